@@ -1,0 +1,76 @@
+"""Shared pieces of the command-line tools: command registration, one-line errors, tables, progress."""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import sys
+from typing import Callable, Iterable, Sequence
+
+import typer
+
+from wmlabel.errors import WeightlessError
+
+
+def one_line_errors(fn: Callable) -> Callable:
+    """Turn a WeightlessError (bad input) into ``error: <file>: <problem>`` on stderr and exit code 1."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except WeightlessError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(1) from None
+        except KeyboardInterrupt:
+            typer.echo("interrupted: finished outputs are kept, no partial file was written", err=True)
+            raise typer.Exit(130) from None
+
+    return wrapper
+
+
+def register_commands(app: typer.Typer, commands: Sequence[tuple[str, str]]) -> None:
+    """Add ``module.main`` of each (name, module) as a command; modules not yet present are left out."""
+    for name, module_name in commands:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name == module_name:
+                continue
+            raise
+        doc = (module.main.__doc__ or "").strip().splitlines()
+        app.command(name, help=(module.main.__doc__ or "").strip() or None, short_help=doc[0] if doc else None)(one_line_errors(module.main))
+
+
+def version_callback(value: bool) -> None:
+    if value:
+        from wmlabel import __version__
+
+        typer.echo(f"weightless {__version__}")
+        raise typer.Exit()
+
+
+def print_table(title: str, columns: Sequence[str], rows: Iterable[Sequence], file=None) -> None:
+    """A rich table on stdout (plain text when not a terminal)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=title)
+    for c in columns:
+        table.add_column(str(c))
+    for r in rows:
+        table.add_row(*[_fmt(v) for v in r])
+    Console(file=file or sys.stdout, width=200).print(table)
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def progress(iterable, total: int | None = None, description: str = ""):
+    """A progress bar over ``iterable`` (rich), silent when stderr is not a terminal."""
+    from rich.progress import track
+
+    return track(iterable, total=total, description=description, transient=True, disable=not sys.stderr.isatty())

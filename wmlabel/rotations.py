@@ -1,0 +1,118 @@
+"""Rotations in the project's convention: quaternions are **wxyz** (MuJoCo's order).
+
+scipy's :class:`~scipy.spatial.transform.Rotation` speaks xyzw; this module is the one place that
+converts, so every other module works in wxyz only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+
+def wxyz_to_xyzw(quat_wxyz: np.ndarray) -> np.ndarray:
+    q = np.asarray(quat_wxyz)
+    return np.concatenate([q[..., 1:4], q[..., :1]], axis=-1)
+
+
+def xyzw_to_wxyz(quat_xyzw: np.ndarray) -> np.ndarray:
+    q = np.asarray(quat_xyzw)
+    return np.concatenate([q[..., 3:4], q[..., :3]], axis=-1)
+
+
+def rotation_from_wxyz(quat_wxyz: np.ndarray) -> Rotation:
+    """A scipy Rotation from (..., 4) wxyz quaternions (flattened to a stack)."""
+    q = np.asarray(quat_wxyz, dtype=np.float64).reshape(-1, 4)
+    return Rotation.from_quat(wxyz_to_xyzw(q))
+
+
+def rotation_to_wxyz(rot: Rotation) -> np.ndarray:
+    return xyzw_to_wxyz(rot.as_quat())
+
+
+def quat_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
+    """(..., 3) axis-angle (rad) -> (..., 4) wxyz."""
+    rv = np.asarray(rotvec, dtype=np.float64)
+    out = rotation_to_wxyz(Rotation.from_rotvec(rv.reshape(-1, 3)))
+    return out.reshape(rv.shape[:-1] + (4,))
+
+
+def quat_to_rotvec(quat_wxyz: np.ndarray) -> np.ndarray:
+    q = np.asarray(quat_wxyz, dtype=np.float64)
+    return rotation_from_wxyz(q).as_rotvec().reshape(q.shape[:-1] + (3,))
+
+
+def quat_from_matrix(mat: np.ndarray) -> np.ndarray:
+    m = np.asarray(mat, dtype=np.float64)
+    out = rotation_to_wxyz(Rotation.from_matrix(m.reshape(-1, 3, 3)))
+    return out.reshape(m.shape[:-2] + (4,))
+
+
+def quat_to_matrix(quat_wxyz: np.ndarray) -> np.ndarray:
+    q = np.asarray(quat_wxyz, dtype=np.float64)
+    return rotation_from_wxyz(q).as_matrix().reshape(q.shape[:-1] + (3, 3))
+
+
+def quat_mul(a_wxyz: np.ndarray, b_wxyz: np.ndarray) -> np.ndarray:
+    """Hamilton product a ⊗ b (apply b, then a), broadcasting over leading axes."""
+    a = np.asarray(a_wxyz, dtype=np.float64)
+    b = np.asarray(b_wxyz, dtype=np.float64)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conj(q_wxyz: np.ndarray) -> np.ndarray:
+    q = np.array(q_wxyz, dtype=np.float64)
+    q[..., 1:] *= -1.0
+    return q
+
+
+def quat_rotate(q_wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (..., 3) by quaternions q (..., 4)."""
+    q = np.asarray(q_wxyz, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def quat_continuous(quat_wxyz: np.ndarray) -> np.ndarray:
+    """Flip signs along time (axis 0) so consecutive quaternions lie in the same hemisphere."""
+    q = np.array(quat_wxyz, dtype=np.float64)
+    if len(q) < 2:
+        return q
+    dots = np.sum(q[1:] * q[:-1], axis=-1)
+    flips = np.cumprod(np.where(dots < 0.0, -1.0, 1.0), axis=0)
+    q[1:] *= flips[..., None]
+    return q
+
+
+def quat_normalize(quat_wxyz: np.ndarray) -> np.ndarray:
+    q = np.asarray(quat_wxyz, dtype=np.float64)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def yaw_of(quat_wxyz: np.ndarray) -> np.ndarray:
+    """Heading (rad) about world +z of the body x axis."""
+    x_axis = quat_rotate(quat_wxyz, np.array([1.0, 0.0, 0.0]))
+    return np.arctan2(x_axis[..., 1], x_axis[..., 0])
+
+
+def slerp_wxyz(times_s: np.ndarray, quat_wxyz: np.ndarray, new_times_s: np.ndarray) -> np.ndarray:
+    """Spherical interpolation of a (T, 4) wxyz track onto new times (clamped to the track's span)."""
+    t = np.asarray(times_s, dtype=np.float64)
+    nt = np.clip(np.asarray(new_times_s, dtype=np.float64), t[0], t[-1])
+    if len(t) == 1:
+        return np.repeat(np.asarray(quat_wxyz, dtype=np.float64)[:1], len(nt), axis=0)
+    s = Slerp(t, rotation_from_wxyz(quat_wxyz))
+    return quat_continuous(rotation_to_wxyz(s(nt)))

@@ -1,0 +1,1 @@
+"""One module per ``wmtrain`` command; each defines ``main`` (typer signature) and is listed in ``wmtrain.cli``."""
