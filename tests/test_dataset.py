@@ -118,3 +118,13 @@ def test_human_motion_roundtrip(tmp_path):
 def test_motion_shape_checks(g1):
     with pytest.raises(SchemaError, match="dof_pos_rad has shape"):
         RobotMotion(clip_id="x", fps=50, robot=g1.name, joint_names=list(g1.joint_names), root_pos_m=np.zeros((3, 3)), root_quat_wxyz=np.tile([1, 0, 0, 0], (3, 1)), dof_pos_rad=np.zeros((3, 22)))
+
+
+def test_docs_document_every_column():
+    from conftest import REPO
+
+    text = (REPO / "docs" / "datasets.md").read_text()
+    for kind in wds.SCHEMA_KINDS:
+        for line in wds.schema_markdown(kind).splitlines():
+            if line.startswith("| `"):
+                assert line in text, f"docs/datasets.md is out of date for {kind}: regenerate with wmlabel schema {kind} --markdown"

@@ -28,6 +28,7 @@ COMMANDS = [
     ("export", "wmlabel.commands.export"),
     ("import", "wmlabel.commands.import_"),
     ("scene", "wmlabel.commands.scene"),
+    ("schema", "wmlabel.commands.schema"),
     ("validate", "wmlabel.commands.validate"),
     ("info", "wmlabel.commands.info"),
     ("robots", "wmlabel.commands.robots"),

@@ -325,3 +325,16 @@ def open_dataset(path: str | Path, kind: str | None = None):
     for f in files:
         read_metadata(f) if kind is None else validate_metadata(read_metadata(f), kind, f)
     return ds.dataset([str(f) for f in files], format="parquet")
+
+
+def schema_markdown(kind: str) -> str:
+    """A Markdown table of a schema's columns (docs/datasets.md embeds these; a test keeps them in sync)."""
+    spec = load_schema(kind)
+    lines = [f"### `{spec.name}` (version {spec.version})", "", spec.description, ""]
+    if spec.dims:
+        lines += ["Sizes: " + "; ".join(f"`{k}` = {v}" for k, v in spec.dims.items()), ""]
+    lines += ["| column | type | unit | frame | meaning |", "|---|---|---|---|---|"]
+    for f in spec.fields:
+        lines.append(f"| `{f.name}` | `{f.type}` | {f.unit or '–'} | {f.frame or '–'} | {f.doc} |")
+    lines += ["", "Required metadata keys: " + ", ".join(f"`{k}`" for k in spec.metadata_required), ""]
+    return "\n".join(lines)

@@ -1,0 +1,57 @@
+from __future__ import annotations
+
+import importlib.util
+
+from typer.testing import CliRunner
+
+from conftest import standing_motion
+from wmlabel import __version__
+from wmlabel.cli import COMMANDS as LABEL_COMMANDS
+from wmlabel.cli import app as label_app
+from wmlabel.motion import save_robot_motion
+from wmtrain.cli import COMMANDS as TRAIN_COMMANDS
+from wmtrain.cli import app as train_app
+
+runner = CliRunner()
+
+
+def _present(commands):
+    return [name for name, mod in commands if importlib.util.find_spec(mod) is not None]
+
+
+def test_help_lists_every_command_with_one_line():
+    for app, commands in ((label_app, LABEL_COMMANDS), (train_app, TRAIN_COMMANDS)):
+        res = runner.invoke(app, ["--help"], terminal_width=200)
+        assert res.exit_code == 0
+        for name in _present(commands):
+            line = next((l for l in res.output.splitlines() if l.strip("│ ").startswith(name + " ")), None)
+            assert line is not None, f"{name} missing from --help"
+            assert len(line.strip("│ ")) > len(name) + 3, f"{name} has no help text"
+
+
+def test_version():
+    for app in (label_app, train_app):
+        res = runner.invoke(app, ["--version"])
+        assert res.exit_code == 0 and __version__ in res.output
+
+
+def test_validate_reports_bad_files_in_one_line(g1, tmp_path):
+    save_robot_motion(standing_motion(g1, 5), tmp_path / "good.parquet")
+    (tmp_path / "bad.parquet").write_bytes(b"garbage")
+    res = runner.invoke(label_app, ["validate", str(tmp_path)])
+    assert res.exit_code == 1
+    assert "ok  " in res.output and "good.parquet" in res.output
+    bad_lines = [l for l in res.output.splitlines() if "bad.parquet" in l]
+    assert len(bad_lines) == 1 and "not a readable Parquet file" in bad_lines[0]
+
+
+def test_unknown_robot_is_one_line_error():
+    res = runner.invoke(label_app, ["robots", "no_such_robot"])
+    assert res.exit_code == 1
+    assert res.output.strip().count("\n") == 0 and "unknown robot profile 'no_such_robot'" in res.output
+
+
+def test_robot_table():
+    res = runner.invoke(label_app, ["robots", "g1_23dof"], terminal_width=200)
+    assert res.exit_code == 0
+    assert "left_elbow" in res.output and "left_shoulder_yaw" in res.output
