@@ -1,0 +1,48 @@
+"""What a simulated trial leaves behind: per-control-step robot state, its reference, and contacts."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Rollout:
+    """One trial, sampled at the control rate. World frame Z-up, metres, radians, seconds, wxyz.
+
+    Arrays are (T, ...) with T control steps; ``ref_*`` hold the reference motion at the same times.
+    ``contacts[t]`` is the set of (robot body, scene element) pairs touching at step t, where the scene
+    element is a box name or ``"ground"``.
+    """
+
+    dt_s: float
+    root_pos_m: np.ndarray  # (T, 3)
+    root_quat_wxyz: np.ndarray  # (T, 4)
+    root_lin_vel_m_s: np.ndarray  # (T, 3) world frame
+    dof_pos_rad: np.ndarray  # (T, K)
+    dof_vel_rad_s: np.ndarray  # (T, K)
+    body_pos_m: np.ndarray  # (T, B, 3)
+    ref_root_pos_m: np.ndarray
+    ref_root_quat_wxyz: np.ndarray
+    ref_root_lin_vel_m_s: np.ndarray
+    ref_dof_pos_rad: np.ndarray
+    ref_dof_vel_rad_s: np.ndarray
+    ref_body_pos_m: np.ndarray
+    contacts: list[set[tuple[str, str]]] = field(default_factory=list)
+    fell: bool = False
+    body_names: list[str] = field(default_factory=list)
+    joint_names: list[str] = field(default_factory=list)
+    info: dict = field(default_factory=dict)
+
+    @property
+    def num_steps(self) -> int:
+        return len(self.root_pos_m)
+
+    def contact_fraction(self, body: str, element: str | None = None, start: int = 0, stop: int | None = None) -> float:
+        """Fraction of steps in [start, stop) where ``body`` touches ``element`` (any scene element if None)."""
+        window = self.contacts[start:stop]
+        if not window:
+            return 0.0
+        hits = sum(any(b == body and (element is None or e == element) for b, e in c) for c in window)
+        return hits / len(window)
