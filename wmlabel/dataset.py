@@ -28,7 +28,7 @@ import pyarrow.parquet as pq
 from wmlabel.errors import SchemaError
 
 METADATA_KEY = b"weightless"
-SCHEMA_KINDS = ("human_motion", "robot_motion", "labels")
+SCHEMA_KINDS = ("human_motion", "robot_motion", "labels", "wm_prediction")
 
 
 def schemas_dir() -> Path:

@@ -88,6 +88,9 @@ class EnvConfig:
     decimation: int = 4  # control period = sim_dt_s * decimation = 0.02 s (50 Hz)
     action_scale: float = 0.25  # q_target = q_default + action_scale * a (PBHC)
     action_clip: float = 100.0
+    # Kp of the profile (README §1: armature · (2π·10 Hz)², ζ = 2) times this; Kd times its square root
+    # (same damping ratio). 1 in training; the open-loop replay test stiffens the servos (docs/env.md).
+    pd_gain_scale: float = 1.0
     history_steps: int = 4  # n of the paper's o_{t-n:t-1}
     height_grid_m: float = 0.5  # side of the square of terrain samples
     height_ray_max_m: float = 2.0  # a sample with no hit reads this

@@ -1,0 +1,102 @@
+"""The built-in demo motions: physically sensible SMPL clips that go through the real ingest path."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from wmlabel.demo import _Body, generate, npz_bytes, write_clip, write_demo_inputs
+
+FPS = 30.0
+
+
+@pytest.fixture(scope="module")
+def clips():
+    return {
+        "sit": generate("sit", seat_height_m=0.25, duration_s=4.0, fps=FPS),
+        "lie": generate("lie", incline_deg=45.0, duration_s=7.0, fps=FPS),
+        "lean": generate("lean", contact="elbow", raise_m=0.2, duration_s=5.0, fps=FPS),
+    }
+
+
+def _fk(clip):
+    body = _Body()
+    return body, body.fk(clip.poses, clip.trans)
+
+
+def test_amass_layout_and_synthetic_provenance(clips, tmp_path):
+    from wmlabel.ingest import read_source
+
+    clip, scene = clips["sit"]
+    assert clip.poses.shape == (clip.num_frames, 72) and clip.trans.shape == (clip.num_frames, 3)
+    path = write_clip(clip, tmp_path / f"{clip.clip_id}.npz")
+    with np.load(path) as f:
+        assert {"poses", "trans", "betas", "gender", "mocap_framerate"} <= set(f.files)
+        assert float(f["mocap_framerate"]) == FPS
+        assert json.loads(str(f["provenance"]))["synthetic"] is True
+    human = read_source(path)[0]
+    assert human.num_frames == clip.num_frames and human.fps == FPS
+    # the ingest path sees an upright subject: head well above the pelvis, floor at z = 0
+    head, pelvis = human.joint_index("head"), human.joint_index("pelvis")
+    assert np.all(human.joint_pos_m[:, head, 2] > human.joint_pos_m[:, pelvis, 2] + 0.3)
+    assert scene.frame == "robot" and scene.box("seat").top_height_m() == pytest.approx(0.25)
+
+
+def test_npz_is_byte_deterministic(clips, tmp_path):
+    clip, _ = clips["lean"]
+    assert npz_bytes(clip) == npz_bytes(generate("lean", contact="elbow", raise_m=0.2, duration_s=5.0, fps=FPS)[0])
+    p = write_clip(clip, tmp_path / "a.npz")
+    mtime = p.stat().st_mtime_ns
+    write_clip(clip, p)  # identical content: file left untouched
+    assert p.stat().st_mtime_ns == mtime
+
+
+@pytest.mark.parametrize("task", ["sit", "lie", "lean"])
+def test_feet_planted_flat_and_above_ground(clips, task):
+    clip, _ = clips[task]
+    body, pos = _fk(clip)
+    planted = ["left"] if task == "lean" else ["left", "right"]
+    for side in planted:
+        a = pos[:, body.idx(f"{side}_ankle")]
+        assert np.ptp(a, axis=0).max() < 1e-6  # pinned: no skating
+        # flat foot: the toe joint stays at its rest height relative to the ankle
+        toe = pos[:, body.idx(f"{side}_foot")]
+        assert np.ptp(toe[:, 2] - a[:, 2]) < 2e-3
+    # no ground penetration: every ankle stays at or above its planted height
+    for side in ("left", "right"):
+        z = pos[:, body.idx(f"{side}_ankle"), 2]
+        assert z.min() >= z[0] - 1e-3
+    # smooth timing: joint speeds bounded (no jumps), at rest at both ends
+    vel = np.linalg.norm(np.diff(pos, axis=0), axis=-1) * FPS  # m/s per joint
+    assert vel.max() < 2.5
+    assert vel[:3].max() < 0.05 and vel[-3:].max() < 0.05
+
+
+def test_lean_lifts_the_free_foot_by_the_parameter(clips):
+    clip, _ = clips["lean"]
+    body, pos = _fk(clip)
+    r = body.idx("right_ankle")
+    rise_human = pos[-1, r, 2] - pos[0, r, 2]
+    # designed through the retarget's limb scale (0.8): 0.2 m for the robot is 0.25 m for the human
+    assert rise_human == pytest.approx(0.2 / 0.8, abs=0.01)
+
+
+def test_bad_parameters_are_refused():
+    with pytest.raises(ValueError, match="seat_height_m"):
+        generate("sit", seat_height_m=2.0)
+    with pytest.raises(ValueError, match="contact"):
+        generate("lean", contact="knee")
+    with pytest.raises(ValueError, match="no parameter"):
+        generate("lie", height=3)
+    with pytest.raises(ValueError, match="unknown demo task"):
+        generate("dance")
+
+
+def test_write_demo_inputs_returns_scene_and_provenance(tmp_path):
+    out = write_demo_inputs([{"task": "sit", "seat_height_m": 0.3, "duration_s": 4.0, "fps": FPS}], tmp_path)
+    (path, scene, prov), = out
+    assert path.is_file() and path.suffix == ".npz"
+    assert scene.source["preset"] == "chair" and scene.source["params"]["seat_height_m"] == 0.3
+    assert prov["synthetic"] and prov["task"] == "sit"

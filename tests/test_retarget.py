@@ -1,0 +1,96 @@
+"""Retarget: scale logic, limits, heading initialisation, ground, resampling, the CLI batch path."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from wmlabel.ingest.skeleton import human_motion_from_smpl, neutral_skeleton
+from wmlabel.retarget import default_config, retarget
+from wmlabel.retarget.resample import resample_human
+from wmlabel.retarget.targets import scale_positions
+
+
+def _walk(T=40, fps=30.0, yaw=0.0, height=1.7, swing=0.35):
+    """A synthetic SMPL clip: legs swinging, walking along its heading, turned by ``yaw``."""
+    t = np.arange(T) / fps
+    bp = np.zeros((T, 21, 3))
+    bp[:, 0, 0] = swing * np.sin(2 * np.pi * t)  # left hip flexion
+    bp[:, 1, 0] = -swing * np.sin(2 * np.pi * t)
+    bp[:, 3, 0] = 0.3 * np.clip(np.sin(2 * np.pi * t), 0, None)  # knee
+    from scipy.spatial.transform import Rotation as R
+
+    go = (R.from_euler("z", yaw) * R.from_euler("x", np.pi / 2)).as_rotvec()
+    fwd = R.from_euler("z", yaw).apply([0, -1, 0])  # SMPL +z (forward) → world −y after the x turn
+    tr = np.outer(t * 0.6, fwd) + np.array([0, 0, 0.92])
+    return human_motion_from_smpl(np.tile(go, (T, 1)), bp, tr, fps, "walk", neutral_skeleton(height))
+
+
+def test_scale_positions_bone_lengths(g1):
+    cfg = default_config(g1)
+    hm = _walk(T=3, height=1.9)
+    S, sc = scale_positions(hm, cfg)
+    g = cfg.reference_height_m / 1.9
+    assert sc["global_g"] == pytest.approx(g)
+    n = hm.joint_names
+    for j in ("left_knee", "left_elbow", "spine3"):
+        p = hm.joint_parents[n.index(j)]
+        human_len = np.linalg.norm(hm.joint_pos_m[:, n.index(j)] - hm.joint_pos_m[:, p], axis=-1)
+        robot_len = np.linalg.norm(S[:, n.index(j)] - S[:, p], axis=-1)
+        np.testing.assert_allclose(robot_len, human_len * cfg.bone_scale(j) * g, rtol=1e-9)
+    np.testing.assert_allclose(S[:, 0, 2], hm.joint_pos_m[:, 0, 2] * cfg.root_z * g)
+
+
+@pytest.mark.parametrize("yaw", [0.0, np.pi])  # facing away from the robot's +x must not break the solve
+def test_retarget_limits_ground_heading(g1, yaw):
+    hm = _walk(yaw=yaw)
+    motion, rep = retarget(hm, g1)
+    lo, hi = g1.joint_limits_rad.T
+    assert np.all(motion.dof_pos_rad >= lo - 1e-9) and np.all(motion.dof_pos_rad <= hi + 1e-9)
+    dq = np.abs(np.diff(motion.dof_pos_rad, axis=0)) * motion.fps
+    assert np.all(dq <= g1.velocity_limit_rad_s * (1 + 1e-6))
+    assert rep["joint_limit_violations"] == 0 and rep["velocity_limit_violations"] == 0
+    assert rep["keypoint_error_mean_m"] < 0.08
+    assert rep["ground_penetration_max_m"] < 0.02
+    assert rep["stance_sole_height_mean_m"] is not None and abs(rep["stance_sole_height_mean_m"]) < 0.02
+    from wmlabel import rotations as rot
+
+    heading = rot.yaw_of(motion.root_quat_wxyz)
+    human_heading = yaw - np.pi / 2  # SMPL forward after the AMASS turn is world −y, turned by yaw
+    assert abs(np.angle(np.exp(1j * (np.median(heading) - human_heading)))) < 0.3
+    md = motion.metadata["retarget"]
+    assert md["subject_height_m"] == pytest.approx(1.7) and "bones" in md["scale"] and len(rep["keypoint_error_per_frame_m"]) == motion.num_frames
+
+
+def test_resample_keeps_span_and_every_frame(g1):
+    hm = _walk(T=121, fps=120.0)
+    r = resample_human(hm, 50.0)
+    assert r.num_frames == 51 and r.fps == 50.0
+    np.testing.assert_allclose(r.joint_pos_m[-1], hm.joint_pos_m[-1], atol=1e-9)
+    np.testing.assert_allclose(r.joint_pos_m[10], hm.joint_pos_m[24], atol=1e-9)  # 0.2 s
+    motion, _ = retarget(hm, g1, fps=50.0)
+    assert motion.num_frames == 51 and motion.fps == 50.0
+
+
+def test_cli_batch_skips_bad_file(tmp_path):
+    from typer.testing import CliRunner
+
+    from wmlabel.cli import app
+    from wmlabel.motion import load_robot_motion, save_human_motion
+
+    good = tmp_path / "in" / "good.parquet"
+    good.parent.mkdir()
+    save_human_motion(_walk(T=15), good)
+    (tmp_path / "in" / "broken.npz").write_bytes(b"junk")
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["retarget", str(tmp_path / "in"), "--out", str(out), "--fps", "30"])
+    assert res.exit_code == 1
+    assert "broken.npz" in res.output
+    files = sorted(p.name for p in out.glob("*.parquet"))
+    assert files == ["walk.parquet"]
+    m = load_robot_motion(out / "walk.parquet")
+    assert m.joint_names == list(m.metadata["joint_names"]) and m.metadata["stage_history"][-1]["stage"] == "retarget"
+    rep = json.loads((out / "_reports" / "walk.retarget.json").read_text())
+    assert len(rep["keypoint_error_per_frame_m"]) == m.num_frames

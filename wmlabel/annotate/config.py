@@ -1,0 +1,74 @@
+"""Parameters of the weightlessness-state auto-labelling (``wmlabel annotate``).
+
+All lengths in metres, durations in seconds. The defaults and the readings behind them are in
+``docs/labelling.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from wmlabel.errors import InputError
+
+SUPPORT_RULES = ("load", "contact")
+
+
+@dataclass
+class AnnotateConfig:
+    """How contacts, support and the weightless interval are decided.
+
+    - ``contact_distance_m``: a robot collision geom within this distance of a scene geom or the
+      ground is in contact (MuJoCo collision margin on the scene geoms; penetration counts too).
+    - ``min_contact_duration_s``: per body, contact runs and gaps shorter than this are removed
+      (gaps first, then runs), so single-frame flickers neither start nor split an interval.
+    - ``support_rule``: ``"load"`` (default) — a foot counts in C(t) only when it carries more than
+      ``load_share_threshold`` of the vertical load in a quasi-static force balance; ``"contact"`` —
+      every contact counts, as the paper's text reads literally.
+    - ``support_tolerance_m``: P(t) counts as inside S(t) when it is at most this far outside the hull.
+    - ``support_normal_min_z``: a sole contact adds to S(t) only on a surface whose normal has at
+      least this upward component (ground, or the top of a box; not a wall).
+    - ``friction_coefficient``: friction of the force balance's contact pyramids (None: the scene's).
+    - ``load_regularization``: ridge weight that makes the force balance's solution unique
+      (spreads load instead of picking an arbitrary sparse basis); unitless, forces in units of m·g.
+    - ``root_contact_bodies``: robot bodies whose contacts count like a contact of the root body
+      (pelvis): they are non-foot contacts for the interval and are listed as supporting, but add no
+      joints to A(t). None (default): the hip and thigh links (bodies moved by a joint whose name
+      contains "hip"), which touch a seat together with the pelvis — see docs/labelling.md.
+    """
+
+    contact_distance_m: float = 0.02
+    min_contact_duration_s: float = 0.1
+    support_rule: str = "load"
+    load_share_threshold: float = 0.25
+    support_tolerance_m: float = 0.01
+    support_normal_min_z: float = 0.7
+    friction_coefficient: float | None = None
+    load_regularization: float = 1e-3
+    root_contact_bodies: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.root_contact_bodies is not None:
+            self.root_contact_bodies = tuple(self.root_contact_bodies)
+        if self.support_rule not in SUPPORT_RULES:
+            raise InputError(f"support_rule must be one of {', '.join(SUPPORT_RULES)}, got '{self.support_rule}'")
+        for name in ("contact_distance_m", "min_contact_duration_s", "support_tolerance_m", "load_regularization"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise InputError(f"{name} must be a finite number >= 0, got {v}")
+        if not (0.0 <= self.load_share_threshold < 1.0):
+            raise InputError(f"load_share_threshold must be in [0, 1), got {self.load_share_threshold}")
+        if not (-1.0 <= self.support_normal_min_z <= 1.0):
+            raise InputError(f"support_normal_min_z must be in [-1, 1], got {self.support_normal_min_z}")
+        if self.friction_coefficient is not None and not (self.friction_coefficient >= 0 and math.isfinite(self.friction_coefficient)):
+            raise InputError(f"friction_coefficient must be >= 0, got {self.friction_coefficient}")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["root_contact_bodies"] = None if self.root_contact_bodies is None else list(self.root_contact_bodies)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "AnnotateConfig":
+        known = {k: v for k, v in d.items() if k in cls.__dataclass_fields__}
+        return cls(**known)

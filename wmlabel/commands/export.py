@@ -1,0 +1,68 @@
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+
+def main(
+    path: Path = typer.Argument(..., help="A robot_motion or labels Parquet file, or a dataset directory."),
+    fmt: str = typer.Option(..., "--format", help="mjlab-npz | gmr-pkl | csv (see docs/formats.md)."),
+    out: Path = typer.Option(..., "--out", help="Output file (one clip, name ending in the format's extension) or directory (<clip_id>.<ext> per clip)."),
+    robot: Optional[str] = typer.Option(None, "--robot", help="Write in this profile's joint layout (e.g. g1_29dof for 29-joint trackers; missing joints at 0). Default: the file's robot."),
+) -> None:
+    """Export robot motion to mjlab-npz, gmr-pkl or csv for other trainers and tools.
+
+    mjlab-npz holds joint state plus every body's world pose and velocity (bodies in MuJoCo's depth-first order, written into the file); gmr-pkl is GMR's dict with root_rot in xyzw; csv has one row per frame and a header naming every column. A labels file exports its motion.
+    """
+    import warnings
+
+    from wmlabel import dataset as wds
+    from wmlabel.cliutil import print_table, progress
+    from wmlabel.errors import InputError, WeightlessError
+    from wmlabel.interop import EXTENSIONS, FORMATS, export_motion
+    from wmlabel.motion import check_robot, load_robot_motion
+    from wmlabel.robots import get_profile
+
+    if fmt not in FORMATS:
+        raise InputError(f"unknown --format '{fmt}' (known: {', '.join(FORMATS)})")
+    ext = EXTENSIONS[fmt]
+    target_profile = get_profile(robot) if robot else None
+    files = list(wds.iter_parquet_files([path]))
+    if not files:
+        raise InputError("no Parquet files found", path)
+    single = out.suffix.lower() == ext
+    if single and len(files) > 1:
+        raise InputError(f"{len(files)} clips to export but --out names one {ext} file; give a directory", out)
+    if out.suffix and not single and out.suffix.lower() in {e for e in EXTENSIONS.values()}:
+        raise InputError(f"--out ends in '{out.suffix}' but the format {fmt} writes '{ext}' files", out)
+
+    failures, rows, written = [], [], set()
+    for f in progress(files, total=len(files), description=f"export {fmt}"):
+        try:
+            md = wds.read_metadata(f)
+            if md.get("schema") not in ("robot_motion", "labels"):
+                raise InputError(f"is a '{md.get('schema')}' file; only robot_motion or labels files can be exported", f)
+            motion = load_robot_motion(f)
+            own = get_profile(motion.robot)
+            check_robot(motion.full_metadata(), own, f)
+            profile = target_profile or own
+            target = out if single else out / (wds.clip_path(".", motion.clip_id).stem + ext)
+            if target in written:
+                raise InputError(f"clip_id '{motion.clip_id}' appears twice; {target} would be overwritten", f)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                export_motion(motion, profile, fmt, target)
+            for w in caught:
+                typer.echo(f"warning: {w.message}", err=True)
+            written.add(target)
+            rows.append((motion.clip_id, motion.num_frames, motion.fps, profile.name, profile.num_dof, str(target)))
+        except WeightlessError as exc:
+            failures.append(str(exc))
+            typer.echo(f"error: {exc}", err=True)
+    if rows:
+        print_table(f"export {fmt}", ["clip", "frames", "fps", "robot", "joints", "file"], rows)
+    if failures:
+        typer.echo(f"{len(failures)} of {len(files)} file(s) failed; {len(rows)} written", err=True)
+        raise typer.Exit(1)

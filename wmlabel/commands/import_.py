@@ -1,0 +1,83 @@
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+
+def main(
+    path: Path = typer.Argument(..., help="A peer motion file, or a directory searched recursively for files of the format's extension."),
+    fmt: str = typer.Option(..., "--format", help="gmr-pkl | mjlab-npz | csv (see docs/formats.md)."),
+    robot: str = typer.Option("g1_23dof", "--robot", help="Profile to import into (name or .toml); joints are mapped by name."),
+    out: Path = typer.Option(..., "--out", help="Output dataset directory (one robot_motion file per clip)."),
+    joint_names: Optional[str] = typer.Option(None, "--joint-names", help="Comma-separated names of the file's joint columns, or @FILE with one per line (for files without names)."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Frame rate for files that do not store one (headerless CSV)."),
+) -> None:
+    """Import GMR .pkl, mjlab-style .npz or CSV motions into robot_motion files.
+
+    Joints are matched by name (a '_joint' suffix is ignored): profile joints the file lacks are locked at 0 rad, file joints the profile lacks are dropped, each with a warning. A 29- or 23-joint G1 file without names is read in MuJoCo order, with a warning. Bad input (NaNs, zero-norm quaternions, wrong joint count, unknown joint names) is reported naming the file and field, and nothing is written for it.
+    """
+    import warnings
+
+    from wmlabel import dataset as wds
+    from wmlabel.cliutil import print_table, progress
+    from wmlabel.errors import InputError, WeightlessError
+    from wmlabel.interop import EXTENSIONS, FORMATS, import_motion
+    from wmlabel.motion import save_robot_motion
+    from wmlabel.robots import get_profile
+
+    if fmt not in FORMATS:
+        raise InputError(f"unknown --format '{fmt}' (known: {', '.join(FORMATS)})")
+    profile = get_profile(robot)
+    names = _parse_names(joint_names)
+    ext = EXTENSIONS[fmt]
+    if path.is_dir():
+        files = sorted(f for f in path.rglob(f"*{ext}") if f.is_file() and not any(p.startswith((".", "_")) for p in f.relative_to(path).parts))
+        if not files:
+            raise InputError(f"no {ext} files in the directory", path)
+    elif path.is_file():
+        files = [path]
+    else:
+        raise InputError("no such file or directory", path)
+
+    failures, rows, seen = [], [], {}
+    for f in progress(files, total=len(files), description=f"import {fmt}"):
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                motion = import_motion(f, fmt, profile, joint_names=names, fps=fps)
+            target = wds.clip_path(out, motion.clip_id)
+            if target in seen:
+                raise InputError(f"clip_id '{motion.clip_id}' also comes from {seen[target]}; outputs would collide", f)
+            for w in caught:
+                typer.echo(f"warning: {w.message}", err=True)
+            save_robot_motion(motion, target)
+            seen[target] = f
+            facts = motion.metadata["import"]
+            rows.append((motion.clip_id, motion.num_frames, motion.fps, len(facts["file_joint_names"]), len(facts["locked_joints"]), len(facts["dropped_joints"]), str(target)))
+        except WeightlessError as exc:
+            failures.append(str(exc))
+            typer.echo(f"error: {exc}", err=True)
+    if rows:
+        print_table(f"import {fmt} → {profile.name}", ["clip", "frames", "fps", "file joints", "locked", "dropped", "file"], rows)
+    if failures:
+        typer.echo(f"{len(failures)} of {len(files)} file(s) failed; {len(rows)} written", err=True)
+        raise typer.Exit(1)
+
+
+def _parse_names(text: str | None) -> list[str] | None:
+    from wmlabel.errors import InputError
+
+    if text is None:
+        return None
+    if text.startswith("@"):
+        p = Path(text[1:])
+        if not p.is_file():
+            raise InputError("joint names file not found", p)
+        names = [ln.strip() for ln in p.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    else:
+        names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise InputError("--joint-names is empty")
+    return names

@@ -1,0 +1,42 @@
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+
+def main(
+    path: Path = typer.Argument(..., help="A file of any stage (human_motion, robot_motion, labels) or a dataset directory."),
+    clip: Optional[str] = typer.Option(None, "--clip", help="Clip id to show (needed when the directory holds several clips)."),
+    save: Optional[Path] = typer.Option(None, "--save", help="Write the recording to this .rrd file (no display needed); open it later with `rerun FILE`."),
+    spawn: bool = typer.Option(False, "--spawn", help="Open a rerun viewer and stream the clip to it (needs a display)."),
+    prediction: Optional[Path] = typer.Option(None, "--prediction", help="A file with a wm_pred column for this clip: predicted relaxation levels are plotted (and colour the robot when there are no labels)."),
+    compare: Optional[Path] = typer.Option(None, "--compare", help="A human_motion file or directory: the human is drawn beside the robot (offset +1 m in y)."),
+) -> None:
+    """Show a clip in rerun: robot capsules coloured by label state, scene, contacts, CoM, time series.
+
+    The robot's collision capsules are posed by MuJoCo forward kinematics; each body is blue (active),
+    red (weightless) or grey (no labels). Contacts and normals, the CoM and its projection, the
+    support polygon, the weightless interval (a lane of the state timeline) and per-joint series of
+    wm_target, joint angles and retarget keypoint errors are logged on the `frame` and `time` timelines.
+    Use --save out.rrd on a machine without a display.
+    """
+    from wmlabel.errors import InputError
+    from wmlabel.viz.inputs import load_clip
+    from wmlabel.viz.rerun import spawn_viewer, write_rrd
+
+    if save is not None and spawn:
+        raise InputError("choose one of --save and --spawn")
+    if save is None and not spawn:
+        raise InputError("nothing to do: give --save out.rrd (no display needed) or --spawn")
+    if save is not None and save.suffix != ".rrd":
+        raise InputError("the recording must be written to a .rrd file", save)
+    inputs = load_clip(path, clip=clip, compare=compare, prediction=prediction)
+    for note in inputs.notes:
+        typer.echo(f"note: {note}", err=True)
+    if save is not None:
+        out = write_rrd(inputs, save)
+        typer.echo(f"wrote {out} (clip '{inputs.clip_id}', {inputs.num_frames} frames, {inputs.kind}); open it with: rerun {out}")
+    else:
+        spawn_viewer(inputs)

@@ -1,0 +1,594 @@
+"""Built-in demo motions: synthetic human motions in SMPL parameters for the paper's three tasks.
+
+* ``sit``  — stand, sit down onto a chair (parameter ``seat_height_m``), stay seated;
+* ``lie``  — sit on a bed's edge, then lie back onto its raised back (parameter ``incline_deg``);
+* ``lean`` — shift the weight onto the left foot, lean on a wall on the left by the elbow or the
+  shoulder (``contact``), then lift the free right foot (parameter ``raise_m``).
+
+Real sitting/lying/leaning recordings with scene geometry are not freely redistributable, so the
+project makes its own. Each clip is written as an AMASS-style ``.npz`` (``poses`` (T, 72) axis-angle,
+``trans`` (T, 3), ``betas``, ``gender``, ``mocap_framerate``; Z-up world) so it goes through the real
+ingest → retarget → smooth → annotate path; a ``provenance`` entry marks it ``synthetic``.
+
+Frames and scenes. The human faces world +x with the left side at +y and starts with the pelvis
+above the origin, as the robot does. The scenes are the **robot-frame** presets of the paper's
+conditions (the conditions are robot conditions: a 0.25 m chair is 0.25 m for the G1), and the human
+motion is designed through the retarget's default scale factors (root x/y 0.80, root z 0.84, limb
+bones 0.80: ``wmlabel/retarget/g1_23dof.toml``) so that the *retargeted* G1 puts its pelvis on the
+seat, its back on the bed and its elbow on the wall. The human is not drawn to a human-sized scene.
+
+Physical sense: the support foot's ankle is pinned in the world (``trans`` is solved per frame so
+it does not move) and the foot is kept flat until it lifts, so there is no skating and no ground
+penetration; all timing is smoothstep-blended (continuous velocity), and the clip starts and ends
+at rest.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from wmlabel import rotations as rot
+
+#: the retarget's default human → G1 scale factors this design aims through (g1_23dof.toml)
+ROOT_XY_SCALE = 0.80
+ROOT_Z_SCALE = 0.84
+LIMB_SCALE = 0.80
+#: G1 geometry the design aims at (wmlabel/robots/g1/g1.xml): pelvis collision sphere below the root
+G1_PELVIS_SPHERE_OFFSET_M = 0.08
+G1_PELVIS_SPHERE_RADIUS_M = 0.07
+#: how far (m) the design presses the G1's pelvis sphere into the seat, so the contact survives IK
+#: error and smoothing (annotate counts contacts within 2 cm, penetration included)
+SEAT_PRESS_M = 0.015
+#: front edge of the chair and bed presets (m, robot frame): the standing G1's heels and shins are
+#: clear of it (its heel is about 0.11 m behind the pelvis), as a person stands in front of a chair
+SEAT_FRONT_X_M = -0.15
+#: how far behind the seat's front edge (m) the seated G1's pelvis sphere ends up
+SIT_DEPTH_M = 0.08
+
+DEFAULT_FPS = 60.0
+SMPL_WORLD = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # SMPL axes (x left, y up, z fwd) → world (facing +x)
+
+
+# ---------------------------------------------------------------------------- small math
+
+
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    """0 → 1 with zero slope at both ends (C¹): 3x² − 2x³ on [0, 1]."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def ramp(t: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    return smoothstep((t - t0) / max(t1 - t0, 1e-9))
+
+
+def rot_x(a) -> np.ndarray:
+    """World rotation(s) about +x (forward): negative angles tip up-vectors toward +y (left)."""
+    a = np.asarray(a, dtype=np.float64)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([o, z, z, z, c, -s, z, s, c], axis=-1).reshape(a.shape + (3, 3))
+
+
+def rot_y(a) -> np.ndarray:
+    """World rotation(s) about +y (left): positive angles tip up-vectors forward (+x)."""
+    a = np.asarray(a, dtype=np.float64)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([c, z, s, z, o, z, -s, z, c], axis=-1).reshape(a.shape + (3, 3))
+
+
+def rot_z(a) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([c, -s, z, s, c, z, z, z, o], axis=-1).reshape(a.shape + (3, 3))
+
+
+# ---------------------------------------------------------------------------- the body
+
+
+@dataclass
+class SmplClip:
+    """SMPL parameters of one clip, AMASS layout (world Z-up)."""
+
+    clip_id: str
+    fps: float
+    poses: np.ndarray  # (T, 72) axis-angle: root + 23 body joints
+    trans: np.ndarray  # (T, 3) m
+    betas: np.ndarray = field(default_factory=lambda: np.zeros(10))
+    gender: str = "neutral"
+    provenance: dict = field(default_factory=dict)
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.poses)
+
+
+class _Body:
+    """Neutral SMPL skeleton helpers: rest joints in world axes, local rotations from global ones."""
+
+    def __init__(self):
+        from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS, neutral_skeleton
+
+        self.skel = neutral_skeleton()
+        self.names = list(SMPL_JOINT_NAMES)
+        self.parents = list(SMPL_PARENTS)
+        self.J = self.skel.rest_joints_m @ SMPL_WORLD.T  # rest joints, world axes (facing +x)
+
+    def idx(self, name: str) -> int:
+        return self.names.index(name)
+
+    def bone(self, child: str) -> np.ndarray:
+        """Rest vector parent → child, world axes."""
+        c = self.idx(child)
+        return self.J[c] - self.J[self.parents[c]]
+
+    def poses_from_globals(self, R_world: dict[str, np.ndarray], T: int) -> np.ndarray:
+        """Global segment rotations (world ← rest-in-world-axes) → SMPL local axis-angles (T, 72).
+
+        Joints not given inherit their parent's global rotation (local identity)."""
+        G = np.empty((T, 24, 3, 3))
+        for i, n in enumerate(self.names):
+            if n in R_world:
+                G[:, i] = np.broadcast_to(R_world[n], (T, 3, 3))
+            else:
+                G[:, i] = G[:, self.parents[i]] if self.parents[i] >= 0 else np.eye(3)
+        # SMPL global = R_world · SMPL_WORLD (SMPL rest axes turned to face +x)
+        S = G @ SMPL_WORLD
+        L = np.empty_like(S)
+        L[:, 0] = S[:, 0]
+        for i in range(1, 24):
+            L[:, i] = np.swapaxes(S[:, self.parents[i]], -1, -2) @ S[:, i]
+        aa = rot.quat_to_rotvec(rot.quat_from_matrix(L.reshape(-1, 3, 3))).reshape(T, 72)
+        return aa
+
+    def fk(self, poses: np.ndarray, trans: np.ndarray) -> np.ndarray:
+        from wmlabel.ingest.skeleton import smpl_fk
+
+        pos, _ = smpl_fk(poses[:, :3], poses[:, 3:], trans, self.skel)
+        return pos
+
+
+def _leg_ik(hip: np.ndarray, ankle: np.ndarray, L1: float, L2: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sagittal two-link IK (world x–z), knee in front: (thigh, shank) pitch angles about +y.
+
+    A segment's pitch p rotates its rest (downward) direction by ``rot_y(p)``: negative p swings a
+    downward segment forward. Returns p for the thigh and for the shank, shape (T,)."""
+    d = ankle - hip
+    dx, dz = d[..., 0], d[..., 2]
+    dist = np.clip(np.hypot(dx, dz), 1e-6, L1 + L2 - 1e-6)
+    # angle of hip→ankle from straight down, forward positive
+    phi = np.arctan2(dx, -dz)
+    a = np.arccos(np.clip((L1**2 + dist**2 - L2**2) / (2 * L1 * dist), -1, 1))  # thigh ahead of the hip→ankle line
+    b = np.arccos(np.clip((L2**2 + dist**2 - L1**2) / (2 * L2 * dist), -1, 1))  # shank behind it
+    thigh_fwd = phi + a
+    shank_fwd = phi - b
+    return -thigh_fwd, -shank_fwd
+
+
+def _arm_down(side: str, abduction_rad=0.0) -> np.ndarray:
+    """Upper-arm global rotation: the T-pose arm turned down along the body, then abducted."""
+    sgn = 1.0 if side == "left" else -1.0
+    return rot_x(-sgn * (math.pi / 2 - np.asarray(abduction_rad)))
+
+
+def _pose_clip(body: _Body, clip_id: str, fps: float, R: dict[str, np.ndarray], pelvis_target: np.ndarray, anchor: Callable[[np.ndarray], np.ndarray] | None, provenance: dict) -> SmplClip:
+    """Globals + pelvis target → SmplClip; with ``anchor``, trans is corrected so the anchored joints
+    stay where the anchor function says (feet planted exactly)."""
+    T = len(pelvis_target)
+    poses = body.poses_from_globals(R, T)
+    trans = pelvis_target - body.J[0]  # pelvis_world = J0 + trans (SMPL)
+    if anchor is not None:
+        pos = body.fk(poses, trans)
+        trans = trans + anchor(pos)
+    return SmplClip(clip_id=clip_id, fps=fps, poses=poses, trans=trans, provenance=provenance)
+
+
+# ---------------------------------------------------------------------------- tasks
+
+
+def _time(duration_s: float, fps: float) -> np.ndarray:
+    return np.arange(int(round(duration_s * fps))) / fps
+
+
+def _leg_chain(body: _Body, side: str, pelvis_pos: np.ndarray, R_pelvis: np.ndarray, ankle_world: np.ndarray, R: dict) -> None:
+    """Fill thigh / shank / flat-foot globals of a planted leg whose ankle is at ``ankle_world``."""
+    hip_rest = body.J[body.idx(f"{side}_hip")] - body.J[0]
+    hip = pelvis_pos + np.einsum("tij,j->ti", R_pelvis, hip_rest)
+    L1 = float(np.linalg.norm(body.bone(f"{side}_knee")[[0, 2]]))
+    L2 = float(np.linalg.norm(body.bone(f"{side}_ankle")[[0, 2]]))
+    # the rest bones lean slightly; correct the pitch by their rest angle
+    off_t = math.atan2(body.bone(f"{side}_knee")[0], -body.bone(f"{side}_knee")[2])
+    off_s = math.atan2(body.bone(f"{side}_ankle")[0], -body.bone(f"{side}_ankle")[2])
+    p_thigh, p_shank = _leg_ik(hip, ankle_world, L1, L2)
+    R[f"{side}_hip"] = rot_y(p_thigh + off_t)
+    R[f"{side}_knee"] = rot_y(p_shank + off_s)
+    R[f"{side}_ankle"] = np.broadcast_to(np.eye(3), R_pelvis.shape)  # flat foot, facing +x
+
+
+def _rest_ankles(body: _Body, pelvis_xy=(0.0, 0.0)) -> dict[str, np.ndarray]:
+    """Ankle positions of the rest stance with the pelvis above ``pelvis_xy`` and the floor at z = 0."""
+    floor = body.J[body.idx("left_ankle"), 2] - body.skel.ankle_height_m
+    out = {}
+    for side in ("left", "right"):
+        a = body.J[body.idx(f"{side}_ankle")] - body.J[0]
+        out[side] = np.array([pelvis_xy[0] + a[0], pelvis_xy[1] + a[1], body.J[body.idx(f"{side}_ankle"), 2] - floor])
+    return out
+
+
+def _standing_pelvis_z(body: _Body) -> float:
+    floor = body.J[body.idx("left_ankle"), 2] - body.skel.ankle_height_m
+    return float(body.J[0, 2] - floor)
+
+
+def _sit_down(body: _Body, t: np.ndarray, t0: float, t1: float, seat_pelvis_x_r: float, seat_pelvis_z_r: float, seated_pitch: np.ndarray | float = 0.0):
+    """Shared sit-down: pelvis target (human frame) and trunk/pelvis pitch over time."""
+    s = ramp(t, t0, t1)
+    stand_z = _standing_pelvis_z(body) - 0.01  # knees soft
+    px = s * (seat_pelvis_x_r / ROOT_XY_SCALE)
+    pz = stand_z + s * (seat_pelvis_z_r / ROOT_Z_SCALE - stand_z)
+    # lean forward while descending (keeps the CoM over the feet), back up once seated
+    bell = np.sin(np.pi * np.clip((t - t0) / (t1 - t0 + 0.6), 0, 1)) ** 2
+    trunk_pitch = 0.55 * bell
+    pelvis_pitch = 0.35 * bell + np.asarray(seated_pitch) * ramp(t, t1 - 0.2, t1 + 0.6)
+    return np.stack([px, np.zeros_like(px), pz], axis=1), pelvis_pitch, trunk_pitch
+
+
+def _trunk(R: dict, R_pelvis: np.ndarray, trunk_pitch: np.ndarray, trunk_roll: np.ndarray | float = 0.0) -> None:
+    """Spread a trunk pitch (about +y, forward positive) and roll over spine1..3, neck, head."""
+    tr = np.asarray(trunk_roll) * np.ones_like(trunk_pitch)
+    for k, n in enumerate(("spine1", "spine2", "spine3")):
+        f = (k + 1) / 3.0
+        R[n] = rot_x(tr * f) @ rot_y(trunk_pitch * f) @ R_pelvis
+    R["neck"] = R["spine3"]
+    R["head"] = R["spine3"]
+
+
+def _arms_relaxed(R: dict, T: int, R_trunk: np.ndarray, forward_rad: np.ndarray | float = 0.15, elbow_rad: np.ndarray | float = 0.3, abduction_rad: float = 0.12) -> None:
+    fwd = np.asarray(forward_rad) * np.ones(T)
+    for side in ("left", "right"):
+        sgn = 1.0 if side == "left" else -1.0
+        upper = R_trunk @ rot_y(-fwd) @ _arm_down(side, abduction_rad)
+        R[f"{side}_collar"] = R_trunk
+        R[f"{side}_shoulder"] = upper
+        # elbow flexion: the forearm swings forward about the upper arm's left axis
+        R[f"{side}_elbow"] = upper @ _elbow_flex(side, np.asarray(elbow_rad) * np.ones(T))
+        R[f"{side}_wrist"] = R[f"{side}_elbow"]
+
+
+def _elbow_flex(side: str, angle) -> np.ndarray:
+    """Local elbow flexion in rest-in-world axes: the T-pose forearm (along ±y) turned forward (+x)."""
+    sgn = 1.0 if side == "left" else -1.0
+    return rot_z(-sgn * np.asarray(angle))
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    defaults: dict[str, Any]
+    make: Callable[..., tuple[SmplClip, Any]]
+    clip_name: Callable[[dict], str]
+
+    def check_params(self, params: dict) -> dict:
+        unknown = sorted(set(params) - set(self.defaults))
+        if unknown:
+            raise ValueError(f"task '{self.name}' has no parameter(s) {unknown} (known: {sorted(self.defaults)})")
+        p = {**self.defaults, **params}
+        for k, v in p.items():
+            if isinstance(self.defaults[k], (int, float)) and not isinstance(self.defaults[k], bool):
+                if not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise ValueError(f"task '{self.name}': {k} must be a number, got {v!r}")
+        _RANGES.get(self.name, lambda p: None)(p)
+        return p
+
+
+def _check_sit(p):
+    if not 0.15 <= p["seat_height_m"] <= 0.40:
+        raise ValueError(f"sit: seat_height_m must be in [0.15, 0.40] m for the G1, got {p['seat_height_m']}")
+    if p["duration_s"] < 4.0:
+        raise ValueError("sit: duration_s must be at least 4 s")
+
+
+def _check_lie(p):
+    if not 0.0 <= p["incline_deg"] <= 90.0:
+        raise ValueError(f"lie: incline_deg must be in [0, 90], got {p['incline_deg']}")
+    if p["duration_s"] < 7.0:
+        raise ValueError("lie: duration_s must be at least 7 s")
+
+
+def _check_lean(p):
+    if p["contact"] not in ("elbow", "shoulder"):
+        raise ValueError(f"lean: contact must be 'elbow' or 'shoulder', got {p['contact']!r}")
+    if not 0.0 <= p["raise_m"] <= 0.35:
+        raise ValueError(f"lean: raise_m must be in [0, 0.35] m, got {p['raise_m']}")
+    if p["duration_s"] < 5.0:
+        raise ValueError("lean: duration_s must be at least 5 s")
+
+
+_RANGES = {"sit": _check_sit, "lie": _check_lie, "lean": _check_lean}
+
+
+def _provenance(task: str, params: dict) -> dict:
+    from wmlabel import __version__
+
+    return {"synthetic": True, "generator": "wmlabel.demo", "task": task, "params": params, "version": __version__}
+
+
+def make_sit(seat_height_m: float = 0.25, duration_s: float = 6.0, fps: float = DEFAULT_FPS, clip_id: str | None = None):
+    """Stand 1 s, sit down onto a chair of ``seat_height_m`` (robot frame) over 2.2 s, stay seated."""
+    from wmlabel.scene import preset
+
+    params = {"seat_height_m": seat_height_m, "duration_s": duration_s, "fps": fps}
+    scene = preset("chair", seat_height_m=seat_height_m, front_x_m=SEAT_FRONT_X_M)
+    seat = scene.box("seat")
+    front_x = seat.center_m[0] + seat.half_size_m[0]
+    body = _Body()
+    t = _time(duration_s, fps)
+    T = len(t)
+    # robot pelvis on the seat: sphere centre just behind the front edge, pressed SEAT_PRESS_M in
+    # well back on the seat, so that once the trunk is upright the CoM sits over the pelvis contact
+    # and the feet carry little load (the load rule then frees the legs)
+    sphere_x = front_x - G1_PELVIS_SPHERE_RADIUS_M - SIT_DEPTH_M
+    target_x = sphere_x
+    target_z = seat_height_m + G1_PELVIS_SPHERE_RADIUS_M - SEAT_PRESS_M + G1_PELVIS_SPHERE_OFFSET_M
+    pelvis, p_pitch, t_pitch = _sit_down(body, t, 1.0, 3.2, target_x, target_z, seated_pitch=-0.20)
+    R: dict[str, np.ndarray] = {}
+    R_pelvis = rot_y(p_pitch)
+    R["pelvis"] = R_pelvis
+    _trunk(R, R_pelvis, t_pitch - 0.15 * ramp(t, 3.0, 3.8))
+    ankles = _rest_ankles(body)
+    for side in ("left", "right"):
+        _leg_chain(body, side, pelvis, R_pelvis, np.broadcast_to(ankles[side], (T, 3)), R)
+    # hands come forward onto the thighs as the body goes down (not onto the seat beside the pelvis)
+    _arms_relaxed(R, T, R["spine3"], forward_rad=0.25 * ramp(t, 1.0, 2.0), elbow_rad=0.3 + 1.0 * ramp(t, 1.0, 2.5))
+    li, ri = body.idx("left_ankle"), body.idx("right_ankle")
+    target = 0.5 * (ankles["left"] + ankles["right"])
+    clip = _pose_clip(body, clip_id or f"demo_sit_{int(round(seat_height_m * 100)):03d}cm", fps, R, pelvis, lambda pos: target - 0.5 * (pos[:, li] + pos[:, ri]), _provenance("sit", params))
+    return clip, scene
+
+
+def make_lie(incline_deg: float = 45.0, duration_s: float = 8.0, fps: float = DEFAULT_FPS, clip_id: str | None = None):
+    """Sit on the bed's edge (1–3.2 s), hold, then lie back onto the back rest at ``incline_deg``."""
+    from wmlabel.scene import preset
+
+    params = {"incline_deg": incline_deg, "duration_s": duration_s, "fps": fps}
+    scene = preset("bed", incline_deg=incline_deg, front_x_m=SEAT_FRONT_X_M)
+    seat = scene.box("bed_seat")
+    front_x = seat.center_m[0] + seat.half_size_m[0]
+    hinge_x = seat.center_m[0] - seat.half_size_m[0]
+    h = seat.top_height_m()
+    body = _Body()
+    t = _time(duration_s, fps)
+    T = len(t)
+    sphere_x = front_x - G1_PELVIS_SPHERE_RADIUS_M - SIT_DEPTH_M
+    sphere_z = h + G1_PELVIS_SPHERE_RADIUS_M - SEAT_PRESS_M
+    # how far back the trunk must recline (from vertical) to lay the G1's back on the back rest
+    theta = math.radians(incline_deg)
+    recline = _recline_angle(sphere_x, sphere_z, hinge_x, h, theta)
+    t_sit, t_lie0, t_lie1 = 3.2, 4.2, 6.4
+    lie = ramp(t, t_lie0, t_lie1)
+    pitch_back = -recline * lie  # pelvis + trunk pitch (negative: backwards)
+    # the pelvis rolls back on its sphere: keep the sphere centre fixed on the seat while pitching
+    pelvis_pitch = pitch_back * 0.75
+    trunk_pitch_rel = pitch_back * 0.25
+    sx, sz = sphere_x, sphere_z
+    ox = sx - G1_PELVIS_SPHERE_OFFSET_M * np.sin(-pelvis_pitch)
+    oz = sz + G1_PELVIS_SPHERE_OFFSET_M * np.cos(pelvis_pitch)
+    sit_pelvis, p_pitch_sit, t_pitch_sit = _sit_down(body, t, 1.0, t_sit, sx, sz + G1_PELVIS_SPHERE_OFFSET_M, seated_pitch=-0.15)
+    pelvis = sit_pelvis.copy()
+    pelvis[:, 0] += lie * (ox / ROOT_XY_SCALE - sx / ROOT_XY_SCALE)
+    pelvis[:, 2] += lie * (oz / ROOT_Z_SCALE - (sz + G1_PELVIS_SPHERE_OFFSET_M) / ROOT_Z_SCALE)
+    R: dict[str, np.ndarray] = {}
+    R_pelvis = rot_y(p_pitch_sit + pelvis_pitch)
+    R["pelvis"] = R_pelvis
+    _trunk(R, R_pelvis, t_pitch_sit + trunk_pitch_rel)
+    ankles = _rest_ankles(body)
+    # feet slide forward a little before the lean (weight off them: they are unloaded while seated)
+    for side in ("left", "right"):
+        a = np.broadcast_to(ankles[side], (T, 3)).copy()
+        _leg_chain(body, side, pelvis, R_pelvis, a, R)
+    _arms_relaxed(R, T, R["spine3"], forward_rad=0.25 * ramp(t, 1.0, 2.0) + 0.3 * lie, elbow_rad=0.3 + 1.0 * ramp(t, 1.0, 2.5))
+    li, ri = body.idx("left_ankle"), body.idx("right_ankle")
+    target = 0.5 * (ankles["left"] + ankles["right"])
+    clip = _pose_clip(body, clip_id or f"demo_lie_{int(round(incline_deg)):02d}deg", fps, R, pelvis, lambda pos: target - 0.5 * (pos[:, li] + pos[:, ri]), _provenance("lie", params))
+    return clip, scene
+
+
+#: G1 back: the torso capsule's radius and the height above the pelvis origin at which it meets a back rest
+G1_TORSO_RADIUS_M = 0.09
+G1_BACK_CONTACT_HEIGHT_M = 0.30
+BACK_PRESS_M = 0.02
+
+
+def _recline_angle(sphere_x: float, sphere_z: float, hinge_x: float, hinge_z: float, theta: float) -> float:
+    """Recline (rad, from vertical) at which the G1's back, leaning about the seated pelvis, reaches a
+    back rest hinged at (hinge_x, hinge_z) rising backwards at ``theta`` from horizontal."""
+    # back rest plane: points q with n·(q − hinge) = 0, n = (sin θ, cos θ) (pointing to the sitter)
+    n = np.array([math.sin(theta), math.cos(theta)])
+    pivot = np.array([sphere_x, sphere_z + G1_PELVIS_SPHERE_OFFSET_M])
+    for deg in np.arange(0.0, 89.5, 0.25):
+        a = math.radians(deg)
+        for r in np.linspace(0.05, G1_BACK_CONTACT_HEIGHT_M + 0.15, 12):
+            p = pivot + r * np.array([-math.sin(a), math.cos(a)]) - G1_TORSO_RADIUS_M * np.array([math.cos(a), math.sin(a)])
+            if np.dot(n, p - np.array([hinge_x, hinge_z])) <= -BACK_PRESS_M:
+                return a
+    return math.radians(89.5)
+
+
+def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: float = 0.45, duration_s: float = 6.5, fps: float = DEFAULT_FPS, clip_id: str | None = None):
+    """Shift onto the left foot (1–2 s), lean left onto a wall by the elbow or shoulder (2–3.3 s), lift
+    the right foot by ``raise_m`` (robot frame, 3.3–4.3 s), hold."""
+    from wmlabel.scene import preset
+
+    params = {"raise_m": raise_m, "contact": contact, "wall_distance_m": wall_distance_m, "duration_s": duration_s, "fps": fps}
+    scene = preset("wall", distance_m=wall_distance_m, side="left")
+    body = _Body()
+    t = _time(duration_s, fps)
+    T = len(t)
+    ankles = _rest_ankles(body)
+    shift = ramp(t, 1.0, 2.0)
+    lean = ramp(t, 2.0, 3.3)
+    lift = ramp(t, 3.3, 4.3)
+    elbow = contact == "elbow"
+    gamma = (0.22 if elbow else 0.30) * lean  # roll toward the wall about the left ankle (rad)
+    # standing pelvis, shifted over the left foot
+    stand_z = _standing_pelvis_z(body) - 0.01
+    left_a = ankles["left"]
+    pelvis0 = np.stack([np.zeros(T), shift * (left_a[1] * 0.9), np.full(T, stand_z)], axis=1)
+    # roll everything above the left ankle by gamma about the ankle (x axis)
+    Rg = rot_x(-gamma)
+    rel = pelvis0 - left_a
+    pelvis = left_a + np.einsum("tij,tj->ti", Rg, rel)
+    R: dict[str, np.ndarray] = {}
+    hip_roll = 0.06 * shift  # a little hip roll as the weight goes over the left leg
+    R_pelvis = Rg @ rot_x(-hip_roll)
+    R["pelvis"] = R_pelvis
+    _trunk(R, R_pelvis, np.zeros(T), trunk_roll=hip_roll)
+    # left (support) leg: straight-ish, from the pelvis to the pinned ankle; foot flat
+    _leg_chain_3d(body, "left", pelvis, R_pelvis, np.broadcast_to(left_a, (T, 3)), R)
+    la, ra = body.idx("left_ankle"), body.idx("right_ankle")
+    R_base = dict(R)
+
+    def build(a_lift: float) -> SmplClip:
+        R = dict(R_base)
+        # right (free) leg: follows the body, then hip and knee flex to lift the foot by raise_m
+        R["right_hip"] = Rg @ rot_x(-0.5 * hip_roll) @ rot_y(-a_lift * lift)
+        R["right_knee"] = R["right_hip"] @ rot_y(1.6 * a_lift * lift)
+        R["right_ankle"] = R["right_knee"] @ rot_y(-0.6 * a_lift * lift)
+        # arms: the right one relaxed; the left one abducted toward the wall, elbow bent (elbow lean) or
+        # kept hanging with the shoulder against the wall (shoulder lean)
+        R_trunk = R["spine3"]
+        _arms_relaxed(R, T, R_trunk, forward_rad=0.1, elbow_rad=0.3, abduction_rad=0.12)
+        if elbow:
+            ab = 0.12 + 0.75 * ramp(t, 1.6, 3.0)
+            flex = 0.3 + 1.5 * ramp(t, 1.6, 3.0)
+            upper = R_trunk @ rot_y(-0.35 * ramp(t, 1.6, 3.0)) @ _arm_down("left", ab)
+            R["left_shoulder"] = upper
+            R["left_elbow"] = upper @ _elbow_flex("left", flex)
+            R["left_wrist"] = R["left_elbow"]
+        else:
+            upper = R_trunk @ _arm_down("left", 0.05 + 0.0 * lean)
+            R["left_shoulder"] = upper
+            R["left_elbow"] = upper @ _elbow_flex("left", 1.2 * ramp(t, 1.6, 3.0))
+            R["left_wrist"] = R["left_elbow"]
+        name = clip_id or f"demo_lean_{contact}_{int(round(raise_m * 100)):02d}cm"
+        return _pose_clip(body, name, fps, R, pelvis, lambda pos: left_a - pos[:, la], _provenance("lean", params))
+
+    # the roll toward the wall already lifts the free foot a little: aim the knee raise so that the
+    # final lift is raise_m for the robot (raise_m / LIMB_SCALE for the human), one correction step
+    want = raise_m / LIMB_SCALE
+    clip = build(_knee_raise_angle(body, want))
+    got = float(body.fk(clip.poses[-1:], clip.trans[-1:])[0, ra, 2] - ankles["right"][2])
+    clip = build(_knee_raise_angle(body, max(want - (got - want), 0.0)))
+    return clip, scene
+
+
+def _leg_chain_3d(body: _Body, side: str, pelvis: np.ndarray, R_pelvis: np.ndarray, ankle_world: np.ndarray, R: dict) -> None:
+    """A planted leg when the body is rolled: sagittal IK in the leg's own (rolled) plane, flat foot."""
+    hip_rest = body.J[body.idx(f"{side}_hip")] - body.J[0]
+    hip = pelvis + np.einsum("tij,j->ti", R_pelvis, hip_rest)
+    d = ankle_world - hip
+    roll = np.arctan2(d[:, 1], -d[:, 2])  # lateral swing of the hip→ankle line
+    Rr = rot_x(roll)
+    # work in the rolled plane: express the ankle relative to the hip, un-rolled
+    d_local = np.einsum("tji,tj->ti", Rr, d)
+    L1 = float(np.linalg.norm(body.bone(f"{side}_knee")))
+    L2 = float(np.linalg.norm(body.bone(f"{side}_ankle")))
+    p_thigh, p_shank = _leg_ik(np.zeros_like(d_local), d_local, L1, L2)
+    R[f"{side}_hip"] = Rr @ rot_y(p_thigh)
+    R[f"{side}_knee"] = Rr @ rot_y(p_shank)
+    R[f"{side}_ankle"] = np.broadcast_to(np.eye(3), R_pelvis.shape)
+
+
+def _knee_raise_angle(body: _Body, raise_human_m: float) -> float:
+    """Hip flexion a (knee 1.6a, ankle −0.6a relative) that lifts the ankle by ``raise_human_m``."""
+    L1 = float(np.linalg.norm(body.bone("right_knee")))
+    L2 = float(np.linalg.norm(body.bone("right_ankle")))
+    lo, hi = 0.0, 1.6
+    for _ in range(50):
+        a = 0.5 * (lo + hi)
+        # thigh pitched forward by a, shank by a − 1.6a = −0.6a (backwards relative to vertical)
+        rise = (L1 + L2) - (L1 * math.cos(a) + L2 * math.cos(0.6 * a))
+        lo, hi = (a, hi) if rise < raise_human_m else (lo, a)
+    return 0.5 * (lo + hi)
+
+
+TASKS: dict[str, Task] = {
+    "sit": Task("sit", {"seat_height_m": 0.25, "duration_s": 6.0, "fps": DEFAULT_FPS}, make_sit, lambda p: f"demo_sit_{int(round(p['seat_height_m'] * 100)):03d}cm"),
+    "lie": Task("lie", {"incline_deg": 45.0, "duration_s": 8.0, "fps": DEFAULT_FPS}, make_lie, lambda p: f"demo_lie_{int(round(p['incline_deg'])):02d}deg"),
+    "lean": Task("lean", {"raise_m": 0.2, "contact": "elbow", "wall_distance_m": 0.45, "duration_s": 6.5, "fps": DEFAULT_FPS}, make_lean, lambda p: f"demo_lean_{p['contact']}_{int(round(p['raise_m'] * 100)):02d}cm"),
+}
+
+#: the demo set of ``pipelines/demo.toml``: one clip per task at the paper's middle condition
+DEFAULT_CLIPS: list[dict] = [
+    {"task": "sit", "seat_height_m": 0.25},
+    {"task": "lie", "incline_deg": 45.0},
+    {"task": "lean", "contact": "elbow", "raise_m": 0.2},
+]
+
+
+def generate(task: str, **params) -> tuple[SmplClip, Any]:
+    """One demo clip and its robot-frame scene: ``generate("sit", seat_height_m=0.3)``."""
+    if task not in TASKS:
+        raise ValueError(f"unknown demo task '{task}' (known: {', '.join(TASKS)})")
+    p = TASKS[task].check_params(params)
+    return TASKS[task].make(**p)
+
+
+# ---------------------------------------------------------------------------- files
+
+
+def npz_bytes(clip: SmplClip) -> bytes:
+    """The clip as an AMASS-style ``.npz``, byte-for-byte deterministic (fixed zip timestamps), so
+    regenerating an unchanged demo leaves its content hash — and the pipeline's skip — intact."""
+    arrays = {
+        "poses": np.asarray(clip.poses, dtype=np.float64),
+        "trans": np.asarray(clip.trans, dtype=np.float64),
+        "betas": np.asarray(clip.betas, dtype=np.float64),
+        "gender": np.array(clip.gender),
+        "mocap_framerate": np.array(float(clip.fps)),
+        "provenance": np.array(json.dumps(clip.provenance, sort_keys=True)),
+    }
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name, arr in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            data = io.BytesIO()
+            np.lib.format.write_array(data, arr, allow_pickle=False)
+            zf.writestr(info, data.getvalue())
+    return buf.getvalue()
+
+
+def write_clip(clip: SmplClip, path: str | Path) -> Path:
+    """Write the ``.npz`` atomically; an identical existing file is left untouched."""
+    from wmlabel.dataset import atomic_write_bytes
+
+    path = Path(path)
+    data = npz_bytes(clip)
+    if not (path.is_file() and path.read_bytes() == data):
+        atomic_write_bytes(path, data)
+    return path
+
+
+def write_demo_inputs(clips: list, out_dir: str | Path) -> list[tuple[Path, Any]]:
+    """Generate the demo clips (``DemoClipSpec`` or dicts with ``task``) into ``out_dir``.
+
+    Returns (npz path, robot-frame Scene, provenance dict) per clip, in order."""
+    out_dir = Path(out_dir)
+    out = []
+    for spec in clips:
+        task, params = (spec.task, dict(spec.params)) if hasattr(spec, "task") else (spec["task"], {k: v for k, v in spec.items() if k != "task"})
+        clip, scene = generate(task, **params)
+        scene.source = {**scene.source, "demo": clip.clip_id}
+        out.append((write_clip(clip, out_dir / f"{clip.clip_id}.npz"), scene, clip.provenance))
+    return out

@@ -1,0 +1,276 @@
+"""BVH reader: CMU-style and LAFAN1-style skeletons, mapped onto SMPL joint names per skeleton family.
+
+* World: BVH files of both families are y-up; positions are turned to the project's Z-up world
+  (y → z, z → −y) and put on the ground per clip (lowest stance sole at z = 0).
+* Units: detected from the leg length (hip → knee → ankle) in file units: the unit among metres,
+  centimetres, millimetres, inches and CMU's ASF unit (1/0.45 inch) that gives the leg length
+  closest to 0.85 m; or given (``unit_m``).
+* Orientations: ``R_world(t) · R_global(t) · C_rest`` where ``C_rest`` holds the canonical body axes
+  (forward, left, up) of the skeleton's *zero pose* (left from the hip joints, up from hips → head).
+  For CMU, whose zero pose is a standing pose facing +z, every joint's orientation is meaningful; for
+  LAFAN1 (zero pose not a standing pose) only the pelvis's is, limb orientations being relative to
+  the zero pose. The retarget derives feet and torso frames from positions, so it needs neither.
+* Subject height: neutral stature scaled by leg length (``height_m`` overrides).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from wmlabel import rotations as rot
+from wmlabel.errors import InputError
+from wmlabel.ingest.common import clip_id_for, source_record
+from wmlabel.ingest.skeleton import (
+    NEUTRAL_ANKLE_HEIGHT_M, NEUTRAL_STATURE_M, NEUTRAL_TOE_HEIGHT_M, SMPL_JOINT_NAMES, SMPL_PARENTS,
+    Y_UP_TO_Z_UP, neutral_skeleton, stance_floor_z,
+)
+
+#: BVH joint name → SMPL joint name, per skeleton family
+FAMILIES: dict[str, dict[str, str]] = {
+    # CMU converted from ASF with the ASF joint names (as in the CMU sample, 131_01)
+    "cmu_asf": {
+        "Hips": "pelvis", "LeftHip": "left_hip", "LeftKnee": "left_knee", "LeftAnkle": "left_ankle", "LeftToe": "left_foot",
+        "RightHip": "right_hip", "RightKnee": "right_knee", "RightAnkle": "right_ankle", "RightToe": "right_foot",
+        "Chest": "spine1", "Chest2": "spine3", "Neck": "neck", "Head": "head",
+        "LeftCollar": "left_collar", "LeftShoulder": "left_shoulder", "LeftElbow": "left_elbow", "LeftWrist": "left_wrist", "LFingers": "left_hand",
+        "RightCollar": "right_collar", "RightShoulder": "right_shoulder", "RightElbow": "right_elbow", "RightWrist": "right_wrist", "RFingers": "right_hand",
+    },
+    # CMU, cgspeed/"Motionbuilder-friendly" naming (LeftUpLeg, LowerBack, LeftToeBase, ...)
+    "cmu": {
+        "Hips": "pelvis", "LeftUpLeg": "left_hip", "LeftLeg": "left_knee", "LeftFoot": "left_ankle", "LeftToeBase": "left_foot",
+        "RightUpLeg": "right_hip", "RightLeg": "right_knee", "RightFoot": "right_ankle", "RightToeBase": "right_foot",
+        "Spine": "spine1", "Spine1": "spine3", "Neck1": "neck", "Head": "head",
+        "LeftShoulder": "left_collar", "LeftArm": "left_shoulder", "LeftForeArm": "left_elbow", "LeftHand": "left_wrist", "LeftFingerBase": "left_hand",
+        "RightShoulder": "right_collar", "RightArm": "right_shoulder", "RightForeArm": "right_elbow", "RightHand": "right_wrist", "RightFingerBase": "right_hand",
+    },
+    # Ubisoft LAFAN1
+    "lafan1": {
+        "Hips": "pelvis", "LeftUpLeg": "left_hip", "LeftLeg": "left_knee", "LeftFoot": "left_ankle", "LeftToe": "left_foot",
+        "RightUpLeg": "right_hip", "RightLeg": "right_knee", "RightFoot": "right_ankle", "RightToe": "right_foot",
+        "Spine": "spine1", "Spine1": "spine2", "Spine2": "spine3", "Neck": "neck", "Head": "head",
+        "LeftShoulder": "left_collar", "LeftArm": "left_shoulder", "LeftForeArm": "left_elbow", "LeftHand": "left_wrist",
+        "RightShoulder": "right_collar", "RightArm": "right_shoulder", "RightForeArm": "right_elbow", "RightHand": "right_wrist",
+    },
+}
+REQUIRED_SMPL = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
+                 "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist")
+UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu_asf": 0.0254 / 0.45}
+TYPICAL_LEG_LENGTH_M = 0.85
+
+
+@dataclass
+class BvhJoint:
+    name: str
+    parent: int
+    offset: np.ndarray
+    channels: list[str] = field(default_factory=list)
+    channel_start: int = 0
+
+
+@dataclass
+class BvhData:
+    joints: list[BvhJoint]
+    frame_time_s: float
+    motion: np.ndarray  # (T, C) raw channel values
+
+    @property
+    def names(self) -> list[str]:
+        return [j.name for j in self.joints]
+
+
+def parse_bvh(path: Path) -> BvhData:
+    try:
+        text = path.read_text(errors="replace")
+    except OSError as exc:
+        raise InputError(f"cannot read ({exc.strerror})", path) from None
+    m = re.search(r"\bMOTION\b", text)
+    if not text.lstrip().startswith("HIERARCHY") or m is None:
+        raise InputError("not a BVH file (no HIERARCHY / MOTION sections)", path)
+    tokens = text[: m.start()].split()[1:]
+    joints: list[BvhJoint] = []
+    stack: list[int] = []
+    nch = 0
+    i = 0
+    pending: BvhJoint | None = None
+    try:
+        while i < len(tokens):
+            t = tokens[i]
+            if t in ("ROOT", "JOINT"):
+                pending = BvhJoint(tokens[i + 1], stack[-1] if stack else -1, np.zeros(3))
+                i += 2
+            elif t == "End":
+                pending = None
+                depth = 0
+                while True:  # skip the End Site block
+                    i += 1
+                    if tokens[i] == "{":
+                        depth += 1
+                    elif tokens[i] == "}":
+                        depth -= 1
+                        if depth == 0:
+                            break
+                i += 1
+            elif t == "{":
+                if pending is None:
+                    raise ValueError("unexpected '{'")
+                joints.append(pending)
+                stack.append(len(joints) - 1)
+                pending = None
+                i += 1
+            elif t == "}":
+                stack.pop()
+                i += 1
+            elif t == "OFFSET":
+                joints[stack[-1]].offset = np.array([float(x) for x in tokens[i + 1 : i + 4]])
+                i += 4
+            elif t == "CHANNELS":
+                n = int(tokens[i + 1])
+                j = joints[stack[-1]]
+                j.channels = tokens[i + 2 : i + 2 + n]
+                j.channel_start = nch
+                nch += n
+                i += 2 + n
+            else:
+                raise ValueError(f"unexpected token '{t}'")
+        lines = text[m.end():].strip().splitlines()
+        nframes = int(lines[0].split(":")[1])
+        frame_time = float(lines[1].split(":")[1])
+        rows = " ".join(lines[2:]).split()
+        motion = np.array(rows, dtype=np.float64)
+    except (ValueError, IndexError) as exc:
+        raise InputError(f"malformed BVH ({exc})", path) from None
+    if not joints or frame_time <= 0 or nframes < 1:
+        raise InputError("BVH without joints, frames or a positive frame time", path)
+    if motion.size < nframes * nch:
+        raise InputError(f"BVH motion has {motion.size} values, expected {nframes} frames x {nch} channels", path)
+    motion = motion[: nframes * nch].reshape(nframes, nch)
+    if not np.isfinite(motion).all():
+        raise InputError("non-finite values in the BVH motion", path)
+    return BvhData(joints, frame_time, motion)
+
+
+def bvh_fk(data: BvhData) -> tuple[np.ndarray, np.ndarray]:
+    """Global positions (T, N, 3, file units) and rotations (T, N, 3, 3) of every BVH joint, file frame."""
+    T = len(data.motion)
+    N = len(data.joints)
+    pos = np.zeros((T, N, 3))
+    R = np.zeros((T, N, 3, 3))
+    for k, j in enumerate(data.joints):
+        vals = data.motion[:, j.channel_start : j.channel_start + len(j.channels)]
+        local_t = np.broadcast_to(j.offset, (T, 3)).copy()
+        rot_axes, rot_cols = "", []
+        for c, name in enumerate(j.channels):
+            lname = name.lower()
+            if lname.endswith("position"):
+                local_t[:, "xyz".index(lname[0])] = vals[:, c]
+            elif lname.endswith("rotation"):
+                rot_axes += lname[0].upper()
+                rot_cols.append(c)
+        # BVH: rotation channels apply in the listed order as intrinsic rotations (R = R1·R2·R3)
+        R_local = Rotation.from_euler(rot_axes, vals[:, rot_cols], degrees=True).as_matrix() if rot_axes else np.broadcast_to(np.eye(3), (T, 3, 3))
+        if j.parent < 0:
+            R[:, k] = R_local
+            pos[:, k] = local_t
+        else:
+            R[:, k] = R[:, j.parent] @ R_local
+            pos[:, k] = pos[:, j.parent] + np.einsum("tij,tj->ti", R[:, j.parent], local_t)
+    return pos, R
+
+
+def detect_family(names: list[str], path: Path) -> str:
+    best, best_score = None, -1
+    have = set(names)
+    for fam, table in FAMILIES.items():
+        mapped = {smpl for bvh, smpl in table.items() if bvh in have}
+        if all(r in mapped for r in REQUIRED_SMPL) and len(mapped) > best_score:
+            best, best_score = fam, len(mapped)
+    if best is None:
+        raise InputError(f"BVH skeleton of no known family (CMU, LAFAN1); joints: {', '.join(names[:12])}...", path)
+    return best
+
+
+def _rest_positions(data: BvhData) -> np.ndarray:
+    P = np.zeros((len(data.joints), 3))
+    for k, j in enumerate(data.joints):
+        P[k] = j.offset if j.parent < 0 else P[j.parent] + j.offset
+    return P
+
+
+def leg_length_units(data: BvhData, table: dict[str, str]) -> float:
+    inv = {v: k for k, v in table.items()}
+    idx = {n: data.names.index(inv[n]) for n in ("left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle")}
+    P = _rest_positions(data)
+    legs = [np.linalg.norm(P[idx[f"{s}_knee"]] - P[idx[f"{s}_hip"]]) + np.linalg.norm(P[idx[f"{s}_ankle"]] - P[idx[f"{s}_knee"]]) for s in ("left", "right")]
+    return float(np.mean(legs))
+
+
+def detect_unit_m(leg_units: float) -> tuple[str, float]:
+    """The unit whose leg length is nearest (in ratio) to a typical adult's."""
+    name = min(UNITS_M, key=lambda u: abs(np.log(max(leg_units * UNITS_M[u], 1e-9) / TYPICAL_LEG_LENGTH_M)))
+    return name, UNITS_M[name]
+
+
+def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | None = None, family: str | None = None):
+    """One BVH clip → [HumanMotion] with the SMPL joints the family maps (positions in m, Z-up)."""
+    from wmlabel.motion import HumanMotion
+
+    path = Path(path)
+    data = parse_bvh(path)
+    fam = family or detect_family(data.names, path)
+    if fam not in FAMILIES:
+        raise InputError(f"unknown BVH family '{fam}' (known: {', '.join(FAMILIES)})")
+    table = FAMILIES[fam]
+    leg_u = leg_length_units(data, table)
+    if unit_m is None:
+        unit_name, unit = detect_unit_m(leg_u)
+    else:
+        unit_name, unit = "given", float(unit_m)
+    # SMPL joints present, in SMPL order
+    bvh_of = {v: k for k, v in table.items() if k in data.names}
+    smpl_names = [n for n in SMPL_JOINT_NAMES if n in bvh_of]
+    cols = [data.names.index(bvh_of[n]) for n in smpl_names]
+    parents = []
+    for n in smpl_names:  # nearest SMPL ancestor that is present
+        p = SMPL_PARENTS[SMPL_JOINT_NAMES.index(n)]
+        while p >= 0 and SMPL_JOINT_NAMES[p] not in bvh_of:
+            p = SMPL_PARENTS[p]
+        parents.append(-1 if p < 0 else smpl_names.index(SMPL_JOINT_NAMES[p]))
+    pos_u, R = bvh_fk(data)
+    # canonical axes of the zero pose, in file coordinates (y-up file)
+    P0 = _rest_positions(data)
+    left = P0[data.names.index(bvh_of["left_hip"])] - P0[data.names.index(bvh_of["right_hip"])]
+    top = bvh_of.get("head", bvh_of.get("neck", bvh_of.get("spine3", bvh_of["left_shoulder"])))
+    up = P0[data.names.index(top)] - P0[data.names.index(bvh_of["pelvis"])]
+    up = up / np.linalg.norm(up)
+    left = left - up * np.dot(left, up)
+    left = left / np.linalg.norm(left)
+    C = np.stack([np.cross(left, up), left, up], axis=1)  # columns forward, left, up
+    W = Y_UP_TO_Z_UP
+    pos = np.einsum("ij,tnj->tni", W, pos_u[:, cols]) * unit
+    Rw = np.einsum("ij,tnjk,kl->tnil", W, R[:, cols], C)
+    quat = rot.quat_from_matrix(Rw)
+    quat = np.stack([rot.quat_continuous(quat[:, j]) for j in range(quat.shape[1])], axis=1)
+    fps = 1.0 / data.frame_time_s
+    if abs(fps - round(fps)) < 1e-3 * fps:
+        fps = float(round(fps))
+    neutral = neutral_skeleton()
+    n_legs = [np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_knee")]) + np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_ankle")]) for s in ("left", "right")]
+    est_height = NEUTRAL_STATURE_M * leg_u * unit / float(np.mean(n_legs))
+    h = float(height_m) if height_m is not None else est_height
+    s = h / NEUTRAL_STATURE_M
+    ankle_h, toe_h = NEUTRAL_ANKLE_HEIGHT_M * s, NEUTRAL_TOE_HEIGHT_M * s
+    floor_z = stance_floor_z(pos, smpl_names, fps, ankle_h, toe_h)
+    pos[..., 2] -= floor_z
+    md = {
+        "source": source_record(path, f"bvh_{fam}"),
+        "ingest": {"bvh_family": fam, "unit": unit_name, "unit_m": unit, "source_fps": fps, "floor_shift_m": -floor_z,
+                   "leg_length_m": leg_u * unit, "height_estimated_m": est_height, "ankle_height_m": ankle_h, "toe_height_m": toe_h,
+                   "bvh_joints": [bvh_of[n] for n in smpl_names]},
+    }
+    return [HumanMotion(clip_id=clip_id_for(path), fps=fps, joint_names=smpl_names, joint_parents=parents,
+                        joint_pos_m=pos, joint_quat_wxyz=quat, subject_height_m=h, metadata=md)]

@@ -1,0 +1,50 @@
+"""Pieces every reader shares: clip ids, the skeleton choice (body model or neutral), the one-line warning."""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from wmlabel import dataset as wds
+from wmlabel.ingest.skeleton import Skeleton, neutral_skeleton
+
+_warned: set[str] = set()
+
+
+def warn_once(message: str) -> None:
+    """One line on stderr, once per process per message."""
+    if message not in _warned:
+        _warned.add(message)
+        print(f"warning: {message}", file=sys.stderr)
+
+
+def clip_id_for(path: Path, suffix: str = "") -> str:
+    """A clip id from a file name (``hmr4d_results`` files are named after their folder)."""
+    stem = path.stem
+    if stem in ("hmr4d_results",) and path.parent.name:
+        stem = f"{path.parent.name}_{stem}"
+    cid = re.sub(r"[^A-Za-z0-9_.-]+", "_", stem + suffix).strip("._") or "clip"
+    return cid
+
+
+def source_record(path: Path, fmt: str) -> dict:
+    return {"file": str(path), "format": fmt, "sha256": wds.file_sha256(path)}
+
+
+def choose_skeleton(model_type: str, gender: str, betas: np.ndarray | None, body_model_dir, height_m: float | None) -> Skeleton:
+    """The subject's skeleton: the real body model when ``body_model_dir`` is given, else the bundled
+    neutral one scaled to ``height_m`` (default: the neutral stature), with a one-line warning."""
+    if body_model_dir is not None:
+        from wmlabel.ingest.bodymodel import skeleton_from_body_model
+
+        skel = skeleton_from_body_model(body_model_dir, model_type, gender, np.zeros(10) if betas is None else betas)
+        if height_m is not None:  # an explicit height wins: scale the subject's own proportions
+            s = float(height_m) / skel.height_m
+            skel = Skeleton(skel.rest_joints_m * s, skel.height_m * s, skel.ankle_height_m * s, skel.toe_height_m * s, skel.source, scale=s)
+        return skel
+    skel = neutral_skeleton(height_m)
+    warn_once(f"no --body-model-dir: using the neutral SMPL skeleton scaled to {skel.height_m:.2f} m (shape and gender ignored; --height-m sets the height)")
+    return skel

@@ -1,0 +1,122 @@
+"""Executors: where the stage code runs. The same function (``runner.process_input``) runs in each.
+
+* ``local`` (default): a process pool of ``workers`` processes on this machine (``workers = 1`` runs
+  in this process, which is what a debugger or a notebook wants), with a progress bar.
+* ``ray``: one Ray task per input file, on a local Ray instance started for the run (``num_cpus =
+  workers``) or on an existing cluster (``address``, e.g. ``ray://head:10001`` or ``auto``). On a
+  cluster, the output root must be a filesystem every node sees, and ``wmlabel`` must be installed
+  on the nodes (or shipped with a Ray runtime environment).
+
+Results arrive as they finish (not in submission order); the runner records each one at once, so
+an interrupted run keeps everything that finished.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Any, Callable, Iterable, Sequence
+
+from wmlabel.errors import InputError
+
+EXECUTORS = ("local", "ray")
+
+
+def _progress(show: bool, total: int, description: str):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    prog = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn(), transient=True, disable=not (show and sys.stderr.isatty()))
+    return prog, total, description
+
+
+class LocalExecutor:
+    """A process pool (``spawn`` start method: no state leaks from the parent into workers)."""
+
+    name = "local"
+
+    def __init__(self, workers: int = 1):
+        if workers < 1:
+            raise InputError(f"--workers must be at least 1, got {workers}")
+        self.workers = workers
+
+    def map(self, fn: Callable, tasks: Sequence, on_result: Callable[[Any], None], *, show_progress: bool = True, description: str = "") -> None:
+        prog, total, desc = _progress(show_progress, len(tasks), description)
+        with prog:
+            bar = prog.add_task(desc, total=total)
+            if self.workers == 1 or len(tasks) == 1:
+                for t in tasks:
+                    on_result(fn(t))
+                    prog.advance(bar)
+                return
+            import multiprocessing as mp
+            from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+            pool = ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), mp_context=mp.get_context("spawn"))
+            try:
+                futures = {pool.submit(fn, t) for t in tasks}
+                while futures:
+                    done, futures = wait(futures, return_when=FIRST_COMPLETED)
+                    for f in done:
+                        on_result(f.result())
+                        prog.advance(bar)
+            except BaseException:
+                # Ctrl-C or a crashed worker: stop the workers now; their outputs are atomic, so at
+                # worst a hidden temp file is left, which the next run removes.
+                for p in list(getattr(pool, "_processes", {}).values()):
+                    p.terminate()
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
+
+
+class RayExecutor:
+    """Ray tasks over the same stage function; a local instance unless ``address`` names a cluster."""
+
+    name = "ray"
+
+    def __init__(self, workers: int = 1, address: str | None = None):
+        self.workers = max(1, workers)
+        self.address = address
+
+    def map(self, fn: Callable, tasks: Sequence, on_result: Callable[[Any], None], *, show_progress: bool = True, description: str = "") -> None:
+        try:
+            import ray
+        except ImportError:  # pragma: no cover
+            raise InputError("--executor ray needs the 'ray' package (pip install 'ray[data]')") from None
+        started = False
+        if not ray.is_initialized():
+            os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+            if self.address:
+                kwargs["address"] = self.address
+            else:
+                kwargs.update(num_cpus=self.workers, address="local")
+            ray.init(**kwargs)
+            started = True
+        remote = ray.remote(num_cpus=1, max_retries=0)(fn)
+        prog, total, desc = _progress(show_progress, len(tasks), description)
+        try:
+            with prog:
+                bar = prog.add_task(desc, total=total)
+                refs = [remote.remote(t) for t in tasks]
+                while refs:
+                    done, refs = ray.wait(refs, num_returns=1)
+                    on_result(ray.get(done[0]))
+                    prog.advance(bar)
+        except BaseException:
+            for r in locals().get("refs", []):
+                ray.cancel(r, force=True)
+            raise
+        finally:
+            if started:
+                ray.shutdown()
+
+
+def get_executor(name: str, *, workers: int = 1, address: str | None = None):
+    if name == "local":
+        if address:
+            raise InputError("--address is for --executor ray")
+        return LocalExecutor(workers)
+    if name == "ray":
+        return RayExecutor(workers, address)
+    raise InputError(f"unknown executor '{name}' (known: {', '.join(EXECUTORS)})")

@@ -1,0 +1,73 @@
+"""WM checkpoints: one ``torch.save`` dict with the weights, the normalisation, the config and the joints.
+
+Keys: ``format`` ("wmtrain.wm/1"), ``config`` (WMConfig as dict), ``model_state``, ``optimizer_state``,
+``epoch`` (completed epochs), ``robot``, ``joint_names``, ``timestep_hz``, ``split`` ({train, val}),
+``best`` ({epoch, score, metrics}), ``version``. The normalisation statistics are model buffers
+(``q_mean``, ``q_std``, rad). Files are written atomically.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from wmlabel.dataset import atomic_write_bytes
+from wmlabel.errors import InputError
+from wmtrain.wm.config import WMConfig
+from wmtrain.wm.model import WMNet, build_model
+
+FORMAT = "wmtrain.wm/1"
+
+
+def save_checkpoint(path: str | Path, payload: dict) -> Path:
+    buf = io.BytesIO()
+    torch.save({"format": FORMAT, **payload}, buf)
+    atomic_write_bytes(path, buf.getvalue())
+    return Path(path)
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("checkpoint not found", path)
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:
+        raise InputError(f"not a readable checkpoint ({type(exc).__name__})", path) from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        raise InputError(f"not a WM checkpoint (format {ckpt.get('format') if isinstance(ckpt, dict) else None!r}, expected {FORMAT})", path)
+    return ckpt
+
+
+@dataclass
+class WMBundle:
+    """A trained WM network ready for inference (eval mode) and what is needed to feed it."""
+
+    model: WMNet
+    config: WMConfig
+    robot: str
+    joint_names: list[str]
+    timestep_hz: float
+    path: Path | None
+    epoch: int
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def window_spec(self):
+        return self.config.window_spec()
+
+
+def load_bundle(path: str | Path, device: str = "cpu") -> WMBundle:
+    """Load a checkpoint (``best.pt`` or ``last.pt``) as an eval-mode model on ``device``."""
+    ckpt = read_checkpoint(path)
+    config = WMConfig.from_dict(ckpt["config"], path)
+    model = build_model(config, len(ckpt["joint_names"]))
+    model.load_state_dict(ckpt["model_state"])
+    model.eval().to(device)
+    return WMBundle(model=model, config=config, robot=ckpt["robot"], joint_names=list(ckpt["joint_names"]), timestep_hz=float(ckpt["timestep_hz"]), path=Path(path), epoch=int(ckpt["epoch"]))

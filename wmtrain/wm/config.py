@@ -1,0 +1,131 @@
+"""Configuration of a WM training run: one flat dataclass, loadable from TOML, paper values as defaults.
+
+TOML files may be flat (``learning_rate = 1e-4``) or grouped in any tables (``[optim]
+learning_rate = 1e-4``): the tables are only for reading convenience, keys are the field names.
+Unknown keys are an error (a typo must not silently train with a default).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from wmlabel.errors import InputError
+
+
+@dataclass
+class WMConfig:
+    # --- data (timesteps are 50 Hz control steps; the trainer resamples other rates) ---
+    timestep_hz: float = 50.0  # the paper's control rate; Δt and the window are counted in these steps
+    history_frames: int = 4  # paper table: 4 historical steps
+    future_frames: int = 5  # paper: horizon l = 5
+    max_future_offset_frames: int = 5  # t̃: δ ~ U{-t̃..t̃} (not given by the paper; 0.1 s)
+    future_offset_per: str = "step"  # "step": δ drawn per sample (timestep); "clip": once per clip and epoch
+    interval_shift_frames: int = 20  # paper: Δt = 20 timesteps (0.4 s), start/end shifted per clip per epoch
+    val_fraction: float = 0.2  # share of clips held out for validation (split by clip, seeded)
+    # --- model (paper table; hidden [256, 256, 64] read as 2 LSTM layers of 256, then FC 64) ---
+    hidden_sizes: list[int] = field(default_factory=lambda: [256, 256, 64])
+    lstm_layers: int = 2  # how many of hidden_sizes are LSTM layers (the rest are fully connected)
+    dropout: float = 0.1  # paper table
+    # --- loss ---
+    smoothness_weight: float = 0.1  # λ (paper: "λ > 0", value not given)
+    # --- optimisation (paper table: Adam, lr 1e-4, batch 64 sequences) ---
+    optimizer: str = "adam"
+    learning_rate: float = 1e-4
+    batch_sequences: int = 64
+    sequence_frames: int = 100  # truncated-sequence length for training (2 s at 50 Hz)
+    sequences_per_epoch: int = 1024  # sequences drawn per epoch (random starts); 0 = one pass over the training frames
+    epochs: int = 60
+    grad_clip_norm: float = 1.0  # 0 disables
+    weight_decay: float = 0.0
+    # --- run ---
+    seed: int = 0
+    device: str = "cpu"
+    select_best_by: str = "interval_iou"  # "interval_iou" (higher is better) or "val_loss" (lower)
+    tensorboard: bool = False
+    num_threads: int = 0  # torch CPU threads; 0 = torch's default
+    plot_clips: int = 4  # PNGs of predicted vs target w for this many validation clips at the end
+
+    def __post_init__(self) -> None:
+        self.hidden_sizes = [int(h) for h in self.hidden_sizes]
+        problems = []
+        if not 1 <= self.lstm_layers <= len(self.hidden_sizes):
+            problems.append(f"lstm_layers must be 1..{len(self.hidden_sizes)} (len(hidden_sizes)), got {self.lstm_layers}")
+        if self.history_frames < 0 or self.future_frames < 1:
+            problems.append("history_frames must be >= 0 and future_frames >= 1")
+        if min(self.hidden_sizes, default=0) < 1:
+            problems.append("hidden_sizes must be positive")
+        if not 0.0 <= self.dropout < 1.0:
+            problems.append(f"dropout must be in [0, 1), got {self.dropout}")
+        if not 0.0 <= self.val_fraction < 1.0:
+            problems.append(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        if self.sequence_frames < 2 or self.batch_sequences < 1 or self.epochs < 0 or self.learning_rate <= 0:
+            problems.append("sequence_frames >= 2, batch_sequences >= 1, epochs >= 0 and learning_rate > 0 are required")
+        if self.smoothness_weight < 0:
+            problems.append("smoothness_weight must be >= 0")
+        if self.future_offset_per not in ("step", "clip"):
+            problems.append(f"future_offset_per must be 'step' or 'clip', got {self.future_offset_per!r}")
+        if self.select_best_by not in ("interval_iou", "val_loss"):
+            problems.append(f"select_best_by must be 'interval_iou' or 'val_loss', got {self.select_best_by!r}")
+        if self.optimizer.lower() not in ("adam", "adamw"):
+            problems.append(f"optimizer must be 'adam' or 'adamw', got {self.optimizer!r}")
+        if self.timestep_hz <= 0:
+            problems.append("timestep_hz must be positive")
+        if problems:
+            raise InputError("invalid WM config: " + "; ".join(problems))
+
+    @property
+    def window_frames(self) -> int:
+        return self.history_frames + 1 + self.future_frames
+
+    def window_spec(self):
+        from wmtrain.windows import WindowSpec
+
+        return WindowSpec(self.history_frames, self.future_frames, self.max_future_offset_frames)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def replace(self, **changes: Any) -> "WMConfig":
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], path: str | Path | None = None) -> "WMConfig":
+        flat = _flatten(data)
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(flat) - known)
+        if unknown:
+            raise InputError(f"unknown WM config keys {unknown} (known: {', '.join(sorted(known))})", path)
+        try:
+            return cls(**flat)
+        except TypeError as exc:
+            raise InputError(f"bad WM config ({exc})", path) from None
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "WMConfig":
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise InputError("config file not found", path) from None
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"not valid TOML ({exc})", path) from None
+        return cls.from_dict(data, path)
+
+    def to_toml(self) -> str:
+        import tomli_w
+
+        return "# resolved WM training config (wmtrain fit)\n" + tomli_w.dumps(self.to_dict())
+
+
+def _flatten(data: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in data.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v))
+        else:
+            out[k] = v
+    return out
