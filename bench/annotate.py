@@ -32,18 +32,23 @@ def main() -> None:
     motion = base.replace(root_pos_m=np.tile(base.root_pos_m, (reps, 1))[: args.frames], root_quat_wxyz=np.tile(base.root_quat_wxyz, (reps, 1))[: args.frames], dof_pos_rad=np.tile(base.dof_pos_rad, (reps, 1))[: args.frames], dof_vel_rad_s=np.tile(base.dof_vel_rad_s, (reps, 1))[: args.frames])
     scene = scripted_scene(base)
     T = motion.num_frames
+    # the same clip with 0.2 mm of root jitter per frame: no two frames share contact points, so
+    # the reuse of a held pose's hull and force balance never applies (the worst case)
+    rng = np.random.default_rng(0)
+    jittered = motion.replace(root_pos_m=motion.root_pos_m + rng.normal(scale=2e-4, size=motion.root_pos_m.shape))
     print(f"robot {p.name} ({p.num_dof} DOF), scene chair 0.25 m, {T} frames, 1 process")
-    for rule in ("load", "contact"):
+    for rule, clip, label in (("load", motion, "scripted"), ("contact", motion, "scripted"), ("load", jittered, "jittered"), ("contact", jittered, "jittered")):
+        motion_r = clip
         cfg = AnnotateConfig(support_rule=rule)
         replay = ContactReplay(p, scene, cfg.contact_distance_m)
         t0 = time.perf_counter()
-        raw = replay.run(p.qpos_from(motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad))
+        raw = replay.run(p.qpos_from(motion_r.root_pos_m, motion_r.root_quat_wxyz, motion_r.dof_pos_rad))
         t_replay = time.perf_counter() - t0
         t0 = time.perf_counter()
-        labels = annotate(motion, p, scene, cfg, replay=replay)
+        labels = annotate(motion_r, p, scene, cfg, replay=replay)
         dt = time.perf_counter() - t0
         frac = labels.metadata["summary"]["weightless_fraction"]
-        print(f"{rule:8s} rule: {T / dt:9.0f} frames/s end to end (replay alone {T / t_replay:9.0f} frames/s, {len(raw.frame)} raw contacts); weightless {100 * frac:.0f}% of frames")
+        print(f"{label:9s} {rule:8s} rule: {T / dt:9.0f} frames/s end to end (replay alone {T / t_replay:9.0f} frames/s, {len(raw.frame)} raw contacts); weightless {100 * frac:.0f}% of frames")
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"peak memory (max RSS): {peak_mib:.0f} MiB")
 

@@ -48,10 +48,13 @@ def main() -> None:
         "w=9, m=5": SmoothConfig(ma_window_samples=9, median_window_samples=5),
     }
     print(f"{args.frames} frames x {profile.num_dof} joints at {args.fps:g} fps, best of {args.repeats}")
+    print("  (frames/s by CPU time of this process, i.e. per core; wall-clock figure in brackets)")
     for name, cfg in configs.items():
         smooth(clip, profile, cfg)  # warm-up (imports, caches)
-        best = min(_timed(lambda: smooth(clip, profile, cfg)) for _ in range(args.repeats))
-        print(f"  {name:50s} {args.frames / best:12,.0f} frames/s  ({best * 1e3:.1f} ms)")
+        runs = [_timed(lambda: smooth(clip, profile, cfg)) for _ in range(args.repeats)]
+        cpu = min(r[0] for r in runs)
+        wall = min(r[1] for r in runs)
+        print(f"  {name:50s} {args.frames / cpu:12,.0f} frames/s  ({args.frames / wall:,.0f} wall; {cpu * 1e3:.0f} ms CPU)")
     tracemalloc.start()
     smooth(clip, profile, SmoothConfig())
     _, peak = tracemalloc.get_traced_memory()
@@ -60,10 +63,11 @@ def main() -> None:
     print(f"  process peak RSS: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
 
-def _timed(fn) -> float:
-    t0 = time.perf_counter()
+def _timed(fn) -> tuple[float, float]:
+    """(CPU seconds, wall seconds) of one call. CPU time is robust to other processes sharing the cores."""
+    c0, t0 = time.process_time(), time.perf_counter()
     fn()
-    return time.perf_counter() - t0
+    return time.process_time() - c0, time.perf_counter() - t0
 
 
 if __name__ == "__main__":

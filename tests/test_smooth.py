@@ -121,8 +121,9 @@ def test_quaternion_crossing_hemisphere_stays_continuous(g1):
     assert rep["max_dev_root_rot_rad"] == pytest.approx(np.max(err), abs=1e-9)
 
 
+@pytest.mark.parametrize("window", [3, 4, 5])
 @pytest.mark.parametrize("step_frame", [150, 151])
-def test_step_timing_preserved_with_compensation(g1, step_frame):
+def test_step_timing_preserved_with_compensation(g1, step_frame, window):
     T = 300
     dof = np.tile(g1.default_pose_rad, (T, 1))
     dof[step_frame:, KNEE] += 0.5
@@ -134,11 +135,12 @@ def test_step_timing_preserved_with_compensation(g1, step_frame):
         return i - 1 + (-y[i - 1]) / (y[i] - y[i - 1])
 
     original = crossing(dof)
-    on, rep_on = smooth(m, g1, SmoothConfig(ma_window_samples=5))
+    on, rep_on = smooth(m, g1, SmoothConfig(ma_window_samples=window))
     assert abs(crossing(on.dof_pos_rad) - original) <= 1.0
-    off, rep_off = smooth(m, g1, SmoothConfig(ma_window_samples=5, lag_compensation=False))
-    assert rep_off["lag_frames"] == rep_on["lag_frames"] == 4.0  # (w - 1) / 2 samples x factor 2
-    assert rep_off["lag_s"] == pytest.approx(4.0 / FPS)
+    off, rep_off = smooth(m, g1, SmoothConfig(ma_window_samples=window, lag_compensation=False))
+    lag = (window - 1) / 2 * 2  # (w - 1) / 2 samples x factor 2
+    assert rep_off["lag_frames"] == rep_on["lag_frames"] == lag
+    assert rep_off["lag_s"] == pytest.approx(lag / FPS)
     assert not rep_off["lag_compensated"] and rep_on["residual_lag_frames"] == 0.0
     # without compensation the step comes late by the reported lag
     assert abs(crossing(off.dof_pos_rad) - original - rep_off["lag_frames"]) <= 1.0

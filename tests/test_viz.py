@@ -347,6 +347,19 @@ def test_unlabelled_motion_is_grey_and_prediction_is_plotted(dataset, g1, tmp_pa
     assert colors == {tuple(STATE_COLORS_RGB[2])}
 
 
+def test_scripted_motion_shows_the_scene_it_was_made_for(g1, tmp_path):
+    from wmlabel.motion import save_robot_motion
+    from wmlabel.scene import preset
+    from wmlabel.viz.rerun import record_file
+
+    motion = standing_motion(g1, 5, 50.0, "scripted")
+    motion.metadata["scripted"] = {"kind": "lean", "scene": preset("wall", side="right").to_dict()}
+    ents = read_rrd(record_file(save_robot_motion(motion, tmp_path / "s.parquet"), tmp_path / "s.rrd"))
+    assert ents["/world/scene/wall"]["static"]
+    center = component_at(ents["/world/scene/wall"], "Boxes3D:centers", None)[0]
+    assert center[1] < -0.3  # the right (-y) side
+
+
 def test_human_input_and_compare_side_by_side(dataset, tmp_path):
     from wmlabel.viz.rerun import COMPARE_OFFSET_M, record_file
 
@@ -378,8 +391,10 @@ def test_view_command(dataset, tmp_path):
     assert not (tmp_path / "x.rrd").exists()
     r = runner.invoke(app, ["view", str(root / "labels"), "--clip", "nope", "--save", str(tmp_path / "x.rrd")])
     assert r.exit_code == 1 and "nope" in r.output
-    r = runner.invoke(app, ["view", str(root / "labels"), "--clip", "sit_demo"])
-    assert r.exit_code == 1 and "--save" in r.output
+    r = runner.invoke(app, ["view", str(root / "labels"), "--clip", "sit_demo"], env={"DISPLAY": "", "WAYLAND_DISPLAY": ""})
+    assert r.exit_code == 1 and "--save" in r.output  # headless: no viewer to spawn
+    r = runner.invoke(app, ["view", str(root / "human"), "--compare", str(root / "human"), "--save", str(tmp_path / "x.rrd")])
+    assert r.exit_code == 1 and "robot clip" in r.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["v.rrd"]  # nothing partial left behind
 
 

@@ -28,6 +28,13 @@ import pyarrow.parquet as pq
 from wmlabel.errors import SchemaError
 
 METADATA_KEY = b"weightless"
+
+
+def _umask_mode() -> int:
+    """The mode a plain ``open()`` would give a new file (mkstemp's temp files are 0600)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 SCHEMA_KINDS = ("human_motion", "robot_motion", "labels", "wm_prediction")
 
 
@@ -241,6 +248,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -260,6 +268,7 @@ def write_table(table: pa.Table, path: str | Path, kind: str) -> Path:
     os.close(fd)
     try:
         pq.write_table(table, tmp, compression="zstd")
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -369,7 +369,8 @@ def make_lie(incline_deg: float = 45.0, duration_s: float = 8.0, fps: float = DE
     body = _Body()
     t = _time(duration_s, fps)
     T = len(t)
-    sphere_x = front_x - G1_PELVIS_SPHERE_RADIUS_M - SIT_DEPTH_M
+    # deep on the seat, the pelvis close to the back rest's hinge, as one sits before lying back
+    sphere_x = hinge_x + G1_PELVIS_SPHERE_RADIUS_M + LIE_HINGE_GAP_M
     sphere_z = h + G1_PELVIS_SPHERE_RADIUS_M - SEAT_PRESS_M
     # how far back the trunk must recline (from vertical) to lay the G1's back on the back rest
     theta = math.radians(incline_deg)
@@ -403,6 +404,8 @@ def make_lie(incline_deg: float = 45.0, duration_s: float = 8.0, fps: float = DE
     return clip, scene
 
 
+#: gap (m) between the seated G1's pelvis sphere and the bed's back-rest hinge before lying back
+LIE_HINGE_GAP_M = 0.06
 #: G1 back: the torso capsule's radius and the height above the pelvis origin at which it meets a back rest
 G1_TORSO_RADIUS_M = 0.09
 G1_BACK_CONTACT_HEIGHT_M = 0.30
@@ -476,19 +479,28 @@ def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: flo
             R["left_elbow"] = upper @ _elbow_flex("left", flex)
             R["left_wrist"] = R["left_elbow"]
         else:
-            upper = R_trunk @ _arm_down("left", 0.05 + 0.0 * lean)
+            # upper arm brought in front of the body and the forearm across the belly, so that the
+            # shoulder (upper-arm capsule), not the elbow, is what reaches the wall
+            k = ramp(t, 1.6, 3.0)
+            # (the last factor turns the upper arm about its own axis: internal rotation, forearm inward)
+            upper = R_trunk @ rot_y(-0.45 * k) @ _arm_down("left", 0.12 - 0.42 * k) @ rot_y(1.0 * k)
             R["left_shoulder"] = upper
-            R["left_elbow"] = upper @ _elbow_flex("left", 1.2 * ramp(t, 1.6, 3.0))
+            R["left_elbow"] = upper @ _elbow_flex("left", 0.3 + 1.3 * k)
             R["left_wrist"] = R["left_elbow"]
         name = clip_id or f"demo_lean_{contact}_{int(round(raise_m * 100)):02d}cm"
         return _pose_clip(body, name, fps, R, pelvis, lambda pos: left_a - pos[:, la], _provenance("lean", params))
 
     # the roll toward the wall already lifts the free foot a little: aim the knee raise so that the
-    # final lift is raise_m for the robot (raise_m / LIMB_SCALE for the human), one correction step
+    # final lift is raise_m for the robot (raise_m / LIMB_SCALE for the human)
     want = raise_m / LIMB_SCALE
-    clip = build(_knee_raise_angle(body, want))
-    got = float(body.fk(clip.poses[-1:], clip.trans[-1:])[0, ra, 2] - ankles["right"][2])
-    clip = build(_knee_raise_angle(body, max(want - (got - want), 0.0)))
+    aim = want
+    for _ in range(6):
+        clip = build(_knee_raise_angle(body, max(aim, 0.0)))
+        ends = body.fk(clip.poses[[0, -1]], clip.trans[[0, -1]])
+        got = float(ends[1, ra, 2] - ends[0, ra, 2])
+        if abs(got - want) < 2e-3:
+            break
+        aim -= got - want
     return clip, scene
 
 

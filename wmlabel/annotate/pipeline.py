@@ -9,8 +9,7 @@ from wmlabel.annotate.config import AnnotateConfig
 from wmlabel.annotate.contacts import ContactReplay, remove_flickers
 from wmlabel.annotate.hierarchy import active_joints, body_joint_masks, default_root_contact_bodies
 from wmlabel.annotate.labels import summarize, weightless_interval, wm_target
-from wmlabel.annotate.support import com_in_support as _in_support
-from wmlabel.annotate.support import convex_hull_xy, load_shares
+from wmlabel.annotate.support import distances_outside, hulls_by_frame, load_shares_flat
 from wmlabel.errors import InputError
 from wmlabel.motion import Labels, RobotMotion
 from wmlabel.scene.model import Scene
@@ -78,32 +77,42 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
 
     supporting = mask.copy()
     com = raw.com_pos_m
-    hulls: list[np.ndarray] = []
-    in_support = np.zeros(T, dtype=bool)
-
-    for t in range(T):
-        s, e = off[t], off[t + 1]
-        sp = support_pt[s:e]
-        hull = convex_hull_xy(pts[s:e][sp, :2]) if sp.any() else np.zeros((0, 2))
-        hulls.append(hull)
-        in_support[t] = _in_support(com[t, :2], hull, cfg.support_tolerance_m)
-        if cfg.support_rule == "load" and nonfoot[t]:
-            fb = foot_ids[mask[t, foot_ids]]
-            if len(fb):
-
-                shares = load_shares(pts[s:e], nrm[s:e], com[t], friction, cfg.load_regularization)
-                bodies_t = pbody[s:e]
-                for f in fb:
-                    if shares[bodies_t == f].sum() <= cfg.load_share_threshold:
-                        supporting[t, f] = False
+    # S(t) and P(t) ∈ S(t), all frames at once
+    hulls = hulls_by_frame(pts[support_pt, :2], pframe[support_pt], T)
+    in_support = distances_outside(com[:, :2], hulls) <= cfg.support_tolerance_m
+    # load rule: quasi-static balance in the frames with a non-foot contact and a foot contact
+    if cfg.support_rule == "load":
+        foot_in = mask[:, foot_ids]
+        frames_lb = np.flatnonzero(nonfoot & foot_in.any(axis=1))
+        lb = np.zeros(T, dtype=bool)
+        lb[frames_lb] = True
+        sel = np.flatnonzero(lb[pframe])
+        sel = sel[_reduce_points(pts[sel], nrm[sel], pframe[sel], pbody[sel])]
+        owner = np.searchsorted(frames_lb, pframe[sel])
+        sh = load_shares_flat(pts[sel], nrm[sel], owner, com[frames_lb], friction, cfg.load_regularization)
+        # share of each (frame, foot)
+        foot_share = np.zeros((len(frames_lb), len(foot_ids)))
+        fidx = np.full(nb, -1)
+        fidx[foot_ids] = np.arange(len(foot_ids))
+        on_foot = fidx[pbody[sel]] >= 0
+        np.add.at(foot_share, (owner[on_foot], fidx[pbody[sel]][on_foot]), sh[on_foot])
+        low = foot_share <= cfg.load_share_threshold
+        sub = supporting[frames_lb][:, foot_ids] & ~low
+        rows = supporting[frames_lb]
+        rows[:, foot_ids] = sub
+        supporting[frames_lb] = rows
 
     interval = weightless_interval(in_support, nonfoot)
     masks = body_joint_masks(profile, body_names, rooted)
     active = active_joints(supporting, masks, profile.joint_names.index(profile.waist_joint))
     target = wm_target(interval, active)
 
-    contact_bodies = [[body_names[b] for b in np.flatnonzero(mask[t])] for t in range(T)]
-    supporting_bodies = [[body_names[b] for b in np.flatnonzero(supporting[t])] for t in range(T)]
+    contact_bodies = _names_per_row(mask, body_names)
+    supporting_bodies = _names_per_row(supporting, body_names)
+    point_names = np.array(body_names, dtype=object)[pbody].tolist()
+    point_bodies = [point_names[off[t] : off[t + 1]] for t in range(T)]
+    points_by_frame = np.split(pts, off[1:-1])
+    normals_by_frame = np.split(nrm, off[1:-1])
     params = cfg.to_dict()
     params["root_contact_bodies_used"] = list(rooted)
     params["friction_coefficient_used"] = float(friction)
@@ -114,9 +123,9 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
     labels = Labels(
         motion=out_motion,
         contact_bodies=contact_bodies,
-        contact_points_m=[pts[off[t] : off[t + 1]] for t in range(T)],
-        contact_normals=[nrm[off[t] : off[t + 1]] for t in range(T)],
-        contact_point_bodies=[[body_names[b] for b in pbody[off[t] : off[t + 1]]] for t in range(T)],
+        contact_points_m=points_by_frame,
+        contact_normals=normals_by_frame,
+        contact_point_bodies=point_bodies,
         supporting_bodies=supporting_bodies,
         com_pos_m=com,
         support_polygon_xy_m=hulls,
@@ -130,7 +139,52 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
     return labels
 
 
+def _names_per_row(mask: np.ndarray, names: list[str]) -> list[list[str]]:
+    """Per row of a (T, B) bool mask, the names of its True columns (rows with the same pattern
+    share the work)."""
+    keys = np.packbits(mask, axis=1)
+    cache: dict[bytes, list[str]] = {}
+    out = []
+    for t in range(len(mask)):
+        kb = keys[t].tobytes()
+        got = cache.get(kb)
+        if got is None:
+            got = cache[kb] = [names[b] for b in np.flatnonzero(mask[t])]
+        out.append(list(got))
+    return out
+
+
 def _body_id(model, name: str) -> int:
     import mujoco
 
     return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+
+
+def _reduce_points(points: np.ndarray, normals: np.ndarray, frames: np.ndarray, bodies: np.ndarray) -> np.ndarray:
+    """Indices (sorted) of the contact points kept for the force balance: per (frame, body), the
+    points extreme along ± two tangents of the group's mean normal (at most 4 per group). For
+    points sharing a normal (a sole on flat ground) the kept ones span the same forces and moments
+    as all of them, so the balance is unchanged while the problem shrinks from ~30 to ~12 points."""
+    n = len(points)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    order = np.lexsort((bodies, frames))
+    key_f, key_b = frames[order], bodies[order]
+    starts = np.flatnonzero(np.r_[True, (key_f[1:] != key_f[:-1]) | (key_b[1:] != key_b[:-1])])
+    group = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n]))
+    nm = np.add.reduceat(normals[order], starts, axis=0)
+    nm /= np.maximum(np.linalg.norm(nm, axis=1, keepdims=True), 1e-12)
+    helper = np.where(np.abs(nm[:, 2:3]) < 0.9, np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]]))
+    t1 = np.cross(nm, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(nm, t1)
+    p = points[order]
+    q = np.stack([np.einsum("ij,ij->i", p, t1[group]), np.einsum("ij,ij->i", p, t2[group])], axis=1)
+    q = np.concatenate([q, -q], axis=1)  # (n, 4): ±t1, ±t2
+    best = np.maximum.reduceat(q, starts, axis=0)
+    hit = q >= best[group] - 1e-12
+    idx = np.where(hit, np.arange(n)[:, None], n)
+    first = np.minimum.reduceat(idx, starts, axis=0).reshape(-1)
+    keep = np.zeros(n, dtype=bool)
+    keep[first[first < n]] = True
+    return np.sort(order[keep])

@@ -19,6 +19,7 @@ import numpy as np
 from wmlabel.motion import RobotMotion
 from wmlabel.rotations import quat_from_rotvec, quat_mul
 
+_SEAT_GEOMS = ("pelvis", "left_hip", "right_hip")  # what a seated G1 sits on (pelvis sphere, hip capsules)
 _SOLE_CLEARANCE_M = 0.002  # sole bottom this far above the ground (well inside the contact distance)
 
 
@@ -184,7 +185,7 @@ def sit_motion(profile, seat_height_m: float = 0.25, fps: float = 50.0, *, chair
     The feet are placed so that the seated pelvis is ``pelvis_behind_edge_m`` behind the seat's front
     edge: the thighs then reach over the edge instead of lying on the seat. The shins end vertical and
     the trunk reclines by ``trunk_back_rad``, so the CoM ends behind the feet, near the pelvis.
-    ``metadata["scripted"]["touch_s"]`` is when the pelvis comes within 2 cm of the seat."""
+    ``metadata["scripted"]["touch_s"]`` is when the pelvis or hip geoms come within 2 cm of the seat."""
     from wmlabel.scene.presets import chair
 
     kin = _Kin(profile)
@@ -202,7 +203,7 @@ def sit_motion(profile, seat_height_m: float = 0.25, fps: float = 50.0, *, chair
     touch = None
     for i in range(T):
         root_pos[i], root_quat[i] = kin.anchored_root(dof[i], "left", foot_xy)
-        if touch is None and kin.geom_lowest_z(["pelvis"]) < seat_height_m + 0.02:
+        if touch is None and kin.geom_lowest_z(_SEAT_GEOMS) < seat_height_m + 0.02:
             touch = float(t[i])
     scene = chair(seat_height_m=seat_height_m, front_x_m=chair_front_x_m)
     return _motion(profile, clip_id, fps, root_pos, root_quat, dof, {"kind": "sit", "scene": scene.to_dict(), "touch_s": touch, "seated_s": 2.0})
@@ -227,6 +228,10 @@ def lie_motion(profile, incline_deg: float = 45.0, fps: float = 50.0, *, bed_hei
     back = scene.box("bed_back")
     hinge_x = seat.center_m[0] - seat.half_size_m[0]
     seated, pelvis_c = _solve_seated(kin, bed_height_m, 0.0)
+    # forearms forward over the thighs, so that only the pelvis (then the back) touches the bed
+    for s_ in ("left", "right"):
+        seated[kin.jidx[f"{s_}_shoulder_pitch"]] = -0.5
+        seated[kin.jidx[f"{s_}_elbow"]] = 1.2
     fx, fy = _default_foot_xy(kin, "left")
     # pelvis centre one pelvis radius (+1 cm) in front of the hinge
     r_pelvis = float(kin.m.geom_size[kin.m.geom("pelvis").id, 0])
@@ -286,7 +291,7 @@ def lie_motion(profile, incline_deg: float = 45.0, fps: float = 50.0, *, bed_hei
             gap = 1.0
         else:
             root_pos[i], root_quat[i], dof[i], gap = recline(w_lie[i] * hi_frac)
-        if pelvis_touch is None and kin.geom_lowest_z(["pelvis"]) < bed_height_m + 0.02:
+        if pelvis_touch is None and kin.geom_lowest_z(_SEAT_GEOMS) < bed_height_m + 0.02:
             pelvis_touch = float(t[i])
         if back_touch is None and gap < 0.02:
             back_touch = float(t[i])

@@ -19,34 +19,15 @@ def _cross(o, a, b) -> float:
     return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
 
-_DIRS = np.stack([np.cos(np.linspace(0, 2 * np.pi, 64, endpoint=False)), np.sin(np.linspace(0, 2 * np.pi, 64, endpoint=False))], axis=1)
-
-
 def convex_hull_xy(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (m, 2) of (n, 2) points, exact.
+    """Counter-clockwise convex hull (m, 2) of (n, 2) points (Andrew's monotone chain).
 
-    Fast path: the points extreme along 64 directions are hull vertices, already in ccw order; if
-    any point lies outside their polygon (a vertex with a very flat angle was missed), Andrew's
-    monotone chain runs on the candidates plus those points. Points are rounded to 1 µm;
-    collinear and duplicate points are dropped; 1 or 2 distinct points give themselves (a point
-    or a segment), none an empty (0, 2) array."""
+    Points are rounded to 1 µm; collinear and duplicate points are dropped; 1 or 2 distinct
+    points give themselves (a point or a segment), none an empty (0, 2) array. For many frames
+    at once use :func:`hulls_by_frame`."""
     pts = np.round(np.asarray(points, dtype=np.float64).reshape(-1, 2), 6)
-    if len(pts) <= 2:
-        return np.unique(pts, axis=0) if len(pts) else np.zeros((0, 2))
-    idx = np.argmax(pts @ _DIRS.T, axis=0)
-    keep = idx != np.roll(idx, 1)
-    cand = idx[keep] if keep.any() else idx[:1]
-    H = pts[cand]
-    if len(H) >= 3:
-        e = np.roll(H, -1, axis=0) - H
-        w = pts[:, None, :] - H[None, :, :]
-        cross = e[None, :, 0] * w[:, :, 1] - e[None, :, 1] * w[:, :, 0]
-        if np.all(cross >= -1e-12):
-            # drop exactly collinear candidates
-            prev = np.roll(H, 1, axis=0)
-            turn = (H[:, 0] - prev[:, 0]) * (np.roll(H, -1, axis=0)[:, 1] - prev[:, 1]) - (H[:, 1] - prev[:, 1]) * (np.roll(H, -1, axis=0)[:, 0] - prev[:, 0])
-            return H[turn > 1e-15] if np.count_nonzero(turn > 1e-15) >= 3 else _monotone_chain(pts)
-        return _monotone_chain(np.concatenate([H, pts[np.any(cross < -1e-12, axis=1)]]))
+    if len(pts) == 0:
+        return np.zeros((0, 2))
     return _monotone_chain(pts)
 
 
@@ -187,90 +168,77 @@ def ridge_nnls(A: np.ndarray, b: np.ndarray, regularization: float, max_iter: in
 
 # ----------------------------------------------------------------------------- batched, over frames
 
-_NDIR = 64
-_BDIRS = np.stack([np.cos(np.linspace(0, 2 * np.pi, _NDIR, endpoint=False)), np.sin(np.linspace(0, 2 * np.pi, _NDIR, endpoint=False))], axis=1)
-_CHUNK_POINTS = 8192  # bounds the (points × directions) work arrays to a few MiB
-
-
-def _cyclic_prev(keep: np.ndarray) -> np.ndarray:
-    """For each position of each row, the last kept position strictly before it (cyclically)."""
-    F, D = keep.shape
-    pos = np.where(keep, np.arange(D)[None, :], -1)
-    acc = np.maximum.accumulate(pos, axis=1)  # last kept at or before d
-    last = acc[:, -1:]
-    before = np.concatenate([np.broadcast_to(last, (F, 1)), acc[:, :-1]], axis=1)  # strictly before
-    return np.where(before < 0, last, before)
-
-
 def hulls_by_frame(points_xy: np.ndarray, frame: np.ndarray, num_frames: int) -> list[np.ndarray]:
-    """The ccw convex hull of each frame's points (``frame`` sorted), vectorised over frames.
+    """The ccw convex hull of each frame's points (``frame`` sorted), for all frames at once.
 
-    The points extreme along 64 directions are hull vertices, already in ccw order; repeated and
-    collinear ones are dropped. A frame where some point still lies outside that polygon (a vertex
-    with an exterior angle under 5.6° was missed) is recomputed with :func:`convex_hull_xy`, so the
-    result is exact."""
+    Gift wrapping (Jarvis march) run side by side over frames on padded (F, k) arrays: from the
+    lowest-leftmost point, the next vertex is the point with the smallest counter-clockwise turn
+    from the previous edge (the farthest among exact ties, so collinear points are skipped). Cost
+    O(k · h) per frame with h hull vertices, a few µs for the G1's ~28 sole points. Points are
+    rounded to 1 µm like :func:`convex_hull_xy`, whose result it reproduces."""
     out: list[np.ndarray] = [np.zeros((0, 2))] * num_frames
     if len(points_xy) == 0:
         return out
-    pts_all = np.round(np.asarray(points_xy, dtype=np.float64), 6)
+    pts = np.round(np.asarray(points_xy, dtype=np.float64), 6)
     frame = np.asarray(frame, dtype=np.int64)
-    starts_all = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]])
-    ends_all = np.r_[starts_all[1:], len(pts_all)]
-    # chunks of whole frames
-    g0 = 0
-    while g0 < len(starts_all):
-        g1 = int(np.searchsorted(starts_all, starts_all[g0] + _CHUNK_POINTS, side="left"))
-        g1 = max(g1, g0 + 1)
-        lo, hi = starts_all[g0], ends_all[g1 - 1]
-        _hull_chunk(pts_all[lo:hi], starts_all[g0:g1] - lo, frame[starts_all[g0:g1]], out)
-        g0 = g1
+    starts = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]])
+    counts = np.diff(np.r_[starts, len(pts)])
+    frames_present = frame[starts]
+    F, k = len(starts), int(counts.max())
+    local = np.arange(k)[None, :]
+    valid = local < counts[:, None]
+    Pp = pts[np.where(valid, starts[:, None] + local, starts[:, None])]  # (F, k, 2)
+    # a frame whose points equal the previous frame's (a planted foot replayed kinematically)
+    # reuses its hull: wrap only the frames that changed
+    same = np.zeros(F, dtype=bool)
+    if F > 1:
+        same[1:] = (counts[1:] == counts[:-1]) & np.all(Pp[1:] == Pp[:-1], axis=(1, 2)) & (frames_present[1:] == frames_present[:-1] + 1)
+    new = np.flatnonzero(~same)
+    src = np.maximum.accumulate(np.where(same, 0, np.arange(F)))  # frame whose hull each frame reuses
+    hn = _jarvis(Pp[new], valid[new], counts[new])
+    pos_in_new = np.searchsorted(new, src)
+    for g in range(F):
+        out[int(frames_present[g])] = hn[pos_in_new[g]]
     return out
 
 
-def _hull_chunk(pts: np.ndarray, starts: np.ndarray, frames: np.ndarray, out: list) -> None:
-    F = len(starts)
-    counts = np.diff(np.r_[starts, len(pts)])
-    group = np.repeat(np.arange(F), counts)
-    proj = pts @ _BDIRS.T  # (N, D)
-    best = np.maximum.reduceat(proj, starts, axis=0)
-    is_best = proj >= best[group] - 1e-12
-    cand = np.where(is_best, np.arange(len(pts))[:, None], np.iinfo(np.int64).max)
-    arg = np.minimum.reduceat(cand, starts, axis=0)  # (F, D)
-    keep = arg != np.roll(arg, 1, axis=1)
-    single = ~keep.any(axis=1)  # all directions share one point
-    keep[single, 0] = True
-    # neighbours of each kept vertex among kept vertices (cyclic)
-    prev_pos = _cyclic_prev(keep)
-    next_pos = (D := keep.shape[1]) - 1 - _cyclic_prev(keep[:, ::-1])[:, ::-1]
-    rows = np.arange(F)[:, None]
-    V, Pv, Nv = pts[arg], pts[arg[rows, prev_pos]], pts[arg[rows, next_pos]]
-    turn = (V[..., 0] - Pv[..., 0]) * (Nv[..., 1] - Pv[..., 1]) - (V[..., 1] - Pv[..., 1]) * (Nv[..., 0] - Pv[..., 0])
-    nkeep = keep.sum(axis=1)
-    strict = keep & ((turn > 1e-15) | (nkeep <= 2)[:, None])
-    nstrict = strict.sum(axis=1)
-    # compressed polygons (F, m) of the strict vertices in order, padded by repeating the last one
-    order = np.argsort(~strict, axis=1, kind="stable")
-    m = int(max(nstrict.max(), 1))
-    sel = np.take_along_axis(arg, order[:, :m], axis=1)
-    last = np.take_along_axis(sel, np.maximum(nstrict - 1, 0)[:, None], axis=1)
-    sel = np.where(np.arange(m)[None, :] < nstrict[:, None], sel, last)
-    poly = pts[sel]  # (F, m, 2)
-    big3 = nstrict >= 3
-    bad = (nkeep >= 3) & ~big3
-    if big3.any():
-        # every point of the frame on the left of (or on) each edge; the padding adds zero-length
-        # edges and the closing edge last → first
-        e = np.roll(poly, -1, axis=1) - poly
-        w = pts[:, None, :] - poly[group]
-        cross = e[group, :, 0] * w[:, :, 1] - e[group, :, 1] * w[:, :, 0]
-        outside = np.any(cross < -1e-12, axis=1) & big3[group]
-        bad |= np.bincount(group, weights=outside, minlength=F) > 0
-    for g in range(F):
-        t = int(frames[g])
-        if bad[g]:
-            out[t] = convex_hull_xy(pts[starts[g] : starts[g] + counts[g]])
-        else:
-            out[t] = poly[g, : max(nstrict[g], 1)]
+def _jarvis(Pp: np.ndarray, valid: np.ndarray, counts: np.ndarray) -> list[np.ndarray]:
+    """Gift wrapping over padded (F, k, 2) point sets; see :func:`hulls_by_frame`."""
+    F, k = Pp.shape[0], Pp.shape[1]
+    X, Y = Pp[..., 0], Pp[..., 1]
+    rows = np.arange(F)
+    minx = np.where(valid, X, np.inf).min(axis=1)
+    start = np.argmin(np.where(valid & (X == minx[:, None]), Y, np.inf), axis=1)
+    verts = np.full((F, k + 1), -1, dtype=np.int64)
+    verts[:, 0] = start
+    nverts = np.ones(F, dtype=np.int64)
+    cur = start.copy()
+    dx, dy = np.zeros(F), -np.ones(F)  # previous edge direction: straight down
+    live = np.ones(F, dtype=bool)
+    two_pi = 2.0 * np.pi
+    for _ in range(k):
+        if not live.any():
+            break
+        cx, cy = X[rows, cur], Y[rows, cur]
+        vx, vy = X - cx[:, None], Y - cy[:, None]
+        d2 = vx * vx + vy * vy
+        ok = valid & (d2 > 0.0)
+        ang = np.arctan2(dx[:, None] * vy - dy[:, None] * vx, dx[:, None] * vx + dy[:, None] * vy)
+        ang = np.where(ang < -1e-12, ang + two_pi, np.maximum(ang, 0.0))
+        ang = np.where(ok, ang, np.inf)
+        amin = ang.min(axis=1)
+        tie = ang <= amin[:, None] + 1e-12
+        nxt = np.argmax(np.where(tie & ok, d2, -1.0), axis=1)
+        stop = ~np.isfinite(amin) | (nxt == start) | ~live
+        adv = ~stop
+        verts[rows[adv], nverts[adv]] = nxt[adv]
+        nverts[adv] += 1
+        ndx, ndy = X[rows, nxt] - cx, Y[rows, nxt] - cy
+        dx = np.where(adv, ndx, dx)
+        dy = np.where(adv, ndy, dy)
+        cur = np.where(adv, nxt, cur)
+        live &= adv
+    return [Pp[g, verts[g, : nverts[g]]] for g in range(F)]
 
 
 def distances_outside(points_xy: np.ndarray, hulls: list[np.ndarray]) -> np.ndarray:
@@ -303,31 +271,64 @@ def distances_outside(points_xy: np.ndarray, hulls: list[np.ndarray]) -> np.ndar
     return out
 
 
-def load_shares_batch(groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], friction: float, regularization: float = 1e-3, max_iter: int = 60) -> list[np.ndarray]:
-    """:func:`load_shares` for many frames at once: ``groups`` = [(points (k,3), normals (k,3), com (3,))].
-
-    The frames' dual Newton iterations (see :func:`ridge_nnls`) run side by side on zero-padded
-    (F, 6, n) arrays; a padded column never becomes active, so each frame's answer is its own."""
-    F = len(groups)
-    if F == 0:
+def load_shares_batch(groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], friction: float, regularization: float = 1e-3) -> list[np.ndarray]:
+    """:func:`load_shares` for many frames at once: ``groups`` = [(points (k,3), normals (k,3), com (3,))]."""
+    if not groups:
         return []
-    if regularization <= 0:
-        return [load_shares(p, n, c, friction, regularization) for p, n, c in groups]
     ks = np.array([len(g[0]) for g in groups])
-    kmax = int(ks.max())
-    if kmax == 0:
-        return [np.zeros(0) for _ in groups]
+    owner = np.repeat(np.arange(len(groups)), ks)
+    P = np.concatenate([np.asarray(g[0], float).reshape(-1, 3) for g in groups])
+    N = np.concatenate([np.asarray(g[1], float).reshape(-1, 3) for g in groups])
+    C = np.stack([np.asarray(g[2], float) for g in groups])
+    sh = load_shares_flat(P, N, owner, C, friction, regularization)
+    return np.split(sh, np.cumsum(ks)[:-1])
+
+
+def load_shares_flat(points_m: np.ndarray, normals: np.ndarray, owner: np.ndarray, com_m: np.ndarray, friction: float, regularization: float = 1e-3, max_iter: int = 60) -> np.ndarray:
+    """Per-point vertical load shares for many frames at once (see :func:`load_shares`).
+
+    ``owner`` (n,) sorted: the frame (row of ``com_m`` (F, 3)) of each point. The frames' dual
+    Newton iterations (see :func:`ridge_nnls`) run side by side on zero-padded (F, 6, 4k) arrays;
+    a padded column never becomes active, so each frame's answer is its own."""
+    owner = np.asarray(owner, dtype=np.int64)
+    n_pts = len(owner)
+    F = len(com_m)
+    if n_pts == 0 or F == 0:
+        return np.zeros(n_pts)
+    if regularization <= 0:
+        out = np.zeros(n_pts)
+        for f in range(F):
+            sel = owner == f
+            out[sel] = load_shares(points_m[sel], normals[sel], com_m[f], friction, regularization)
+        return out
+    counts = np.bincount(owner, minlength=F)
+    kmax = int(counts.max())
+    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    pos = np.arange(n_pts) - starts[owner]
     P = np.zeros((F, kmax, 3))
     N = np.zeros((F, kmax, 3))
-    C = np.zeros((F, 3))
+    N[..., 2] = 1.0
     valid = np.zeros((F, kmax), dtype=bool)
-    for f, (p, n, c) in enumerate(groups):
-        P[f, : len(p)] = p
-        N[f, : len(p)] = n
-        C[f] = c
-        valid[f, : len(p)] = True
-    N = N / np.maximum(np.linalg.norm(N, axis=2, keepdims=True), 1e-12)
-    N[~valid] = (0.0, 0.0, 1.0)
+    P[owner, pos] = points_m
+    nn = np.asarray(normals, dtype=np.float64)
+    N[owner, pos] = nn / np.maximum(np.linalg.norm(nn, axis=1, keepdims=True), 1e-12)
+    valid[owner, pos] = True
+    C = np.asarray(com_m, dtype=np.float64)
+    # consecutive frames with the very same contacts and CoM (a held pose) share one solve
+    same = np.zeros(F, dtype=bool)
+    if F > 1:
+        same[1:] = (counts[1:] == counts[:-1]) & np.all(P[1:] == P[:-1], axis=(1, 2)) & np.all(N[1:] == N[:-1], axis=(1, 2)) & np.all(C[1:] == C[:-1], axis=1)
+    if same.any():
+        new = np.flatnonzero(~same)
+        src = np.searchsorted(new, np.maximum.accumulate(np.where(same, 0, np.arange(F))))
+        sub = _shares_padded(P[new], N[new], valid[new], C[new], friction, regularization, max_iter)
+        return sub[src][owner, pos]
+    return _shares_padded(P, N, valid, C, friction, regularization, max_iter)[owner, pos]
+
+
+def _shares_padded(P: np.ndarray, N: np.ndarray, valid: np.ndarray, C: np.ndarray, friction: float, regularization: float, max_iter: int) -> np.ndarray:
+    """(F, k) vertical load shares of padded contact sets; see :func:`load_shares_flat`."""
+    F, kmax = valid.shape
     t1, t2 = _tangents(N.reshape(-1, 3))
     t1, t2 = t1.reshape(F, kmax, 3), t2.reshape(F, kmax, 3)
     mu = float(friction)
@@ -384,5 +385,4 @@ def load_shares_batch(groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], f
     fz = (lam.reshape(F, kmax, 4) * gens[..., 2]).sum(axis=2)
     fz = np.maximum(fz, 0.0) * valid
     tot = fz.sum(axis=1, keepdims=True)
-    shares = np.where(tot > 1e-9, fz / np.maximum(tot, 1e-300), 0.0)
-    return [shares[f, : ks[f]] for f in range(F)]
+    return np.where(tot > 1e-9, fz / np.maximum(tot, 1e-300), 0.0)

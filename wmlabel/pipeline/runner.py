@@ -64,6 +64,7 @@ class InputTask:
     scene_override: dict | None = None  # a scene dict assigned to this input (demo clips)
     prior: dict | None = None  # this input's manifest entry from an earlier run
     provenance: dict | None = None  # merged into the clips' metadata["source"] (demo: synthetic)
+    manifest_key: str | None = None  # how the manifest names this input (see manifest_key())
 
 
 @dataclass
@@ -86,6 +87,7 @@ class InputResult:
     errors: list[dict] = field(default_factory=list)  # {file, clip_id, stage, error}
     stage_time_s: dict[str, float] = field(default_factory=lambda: {s: 0.0 for s in STAGES})
     retarget_key: str | None = None
+    manifest_key: str | None = None
 
     @property
     def failed(self) -> bool:
@@ -226,7 +228,7 @@ def process_input(task: InputTask) -> InputResult:
     """Run every stage that is not up to date for one input file; never raises for a bad clip."""
     from wmlabel.robots import get_profile
 
-    res = InputResult(input_path=task.input_path, input_sha256=task.input_sha256)
+    res = InputResult(input_path=task.input_path, input_sha256=task.input_sha256, manifest_key=task.manifest_key)
     try:
         profile = get_profile(task.robot)
     except Exception as exc:
@@ -418,6 +420,16 @@ def find_inputs(config: PipelineConfig) -> list[Path]:
     return out
 
 
+def manifest_key(input_path: str | Path, root: str | Path) -> str:
+    """The manifest's name for an input: relative to the output root when it lies inside it (the demo's
+    generated inputs: an output folder moved or copied elsewhere stays up to date), else absolute."""
+    p, r = Path(input_path).resolve(), Path(root).resolve()
+    try:
+        return "./" + p.relative_to(r).as_posix()
+    except ValueError:
+        return str(p)
+
+
 def load_manifest(root: Path) -> dict[str, dict]:
     """input path → its latest manifest entry (lines cut short by a kill are ignored)."""
     path = root / MANIFEST_NAME
@@ -456,7 +468,7 @@ def manifest_entry(res: InputResult) -> dict:
             "weightless_fraction": c.weightless_fraction,
             "interval_s": c.interval_s,
         }
-    return {"input": res.input_path, "sha256": res.input_sha256, "retarget_key": res.retarget_key, "clips": clips, "time_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    return {"input": res.manifest_key or res.input_path, "file": res.input_path, "sha256": res.input_sha256, "retarget_key": res.retarget_key, "clips": clips, "time_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
 
 
 def _clean_temp_files(root: Path) -> None:
@@ -554,6 +566,7 @@ def prepare_tasks(config: PipelineConfig) -> list[InputTask]:
     tasks = []
     for p in inputs:
         key = str(p)
+        mkey = manifest_key(p, root)
         tasks.append(
             InputTask(
                 input_path=key,
@@ -565,7 +578,8 @@ def prepare_tasks(config: PipelineConfig) -> list[InputTask]:
                 scene_rules=[(r.match, r.scene) for r in config.scene_rules],
                 scene_default=config.scene_default,
                 scene_override=overrides.get(key),
-                prior=manifest.get(key),
+                prior=manifest.get(mkey),
+                manifest_key=mkey,
                 provenance=provenance.get(key),
             )
         )
@@ -578,7 +592,7 @@ def fully_up_to_date(task: InputTask) -> InputResult | None:
     if not prior or prior.get("sha256") != task.input_sha256 or not prior.get("clips"):
         return None
     rkey = retarget_key(task)
-    res = InputResult(input_path=task.input_path, input_sha256=task.input_sha256, retarget_key=rkey)
+    res = InputResult(input_path=task.input_path, input_sha256=task.input_sha256, retarget_key=rkey, manifest_key=task.manifest_key)
     for clip_id, rec in prior["clips"].items():
         skey = smooth_key(rkey, clip_id, task)
         spec = scene_spec_for(task, clip_id)
@@ -628,7 +642,7 @@ def run_pipeline(
             _append_line(errors_path, {**e, "time_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")})
         if from_worker:  # an input that was fully up to date keeps its manifest entry as it is
             entry = manifest_entry(res)
-            _append_line(manifest_path, entry if entry["clips"] else {"input": res.input_path, "removed": True})
+            _append_line(manifest_path, entry if entry["clips"] else {"input": entry["input"], "removed": True})
         if on_result is not None:
             on_result(res)
 

@@ -29,7 +29,8 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
     cfg = config if config is not None else default_config(profile)
     src_fps = float(human.fps)
     h = resample_human(human, float(fps) if fps else src_fps)
-    targets = build_targets(h, cfg)
+    sole_local = sole_points_local(profile)
+    targets = build_targets(h, cfg, sole_local)
     st: dict = {}
     t0 = time.perf_counter()
     solver = solve_mink if cfg.method == "mink" else solve_dls
@@ -38,7 +39,6 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
     # ground: lowest sole point over the stance frames at z = 0 (clearance added)
     feet = [profile.feet[s].body for s in ("left", "right")]
     fpos, fmat = robot_body_poses(profile, qpos, feet)
-    sole_local = sole_points_local(profile)
     lows = np.stack([sole_lowest_z(fpos[:, k], fmat[:, k], *sole_local[s]) for k, s in enumerate(("left", "right"))], axis=1)
     # stance frames where the foot tracks its target (|Δz| < 3 cm): a pose the robot cannot reach
     # (a kneel, a deep squat) must not lift the whole clip

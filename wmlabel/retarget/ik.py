@@ -7,7 +7,8 @@ position limits and velocity limits (|Δq| ≤ v_max / fps per frame) are enforc
 
 The DLS step minimises Σ_b w_b ‖J_b Δq − e_b‖² + λ‖Δq‖² + μ‖q + Δq − q_prev‖²_joints over the
 free joints (e_b: position error, or rotation error as a world-frame rotation vector); joints that
-hit a position or velocity bound are clamped and frozen for the remaining iterations of the frame.
+the step would push past a position or velocity bound are held at the bound and the rest re-solved
+(an active set recomputed every iteration).
 """
 
 from __future__ import annotations
@@ -48,100 +49,226 @@ class _Problem:
 
 
 def _rot_err(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """World-frame rotation vector taking R to R_target."""
-    E = R_target @ R.T
-    c = np.clip((np.trace(E) - 1.0) * 0.5, -1.0, 1.0)
-    v = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
-    th = np.arccos(c)
-    if th < 1e-6:
-        return 0.5 * v
-    if th > np.pi - 1e-4:  # near 180°: axis from the symmetric part
-        w, V = np.linalg.eigh(E + E.T)
-        return th * V[:, -1]
-    return v * (th / (2.0 * np.sin(th)))
+    """World-frame rotation vector taking R to R_target (single pair; see :func:`_rot_err_quat`)."""
+    from wmlabel.rotations import quat_from_matrix
+
+    return _rot_err_quat(quat_from_matrix(R_target)[None], quat_from_matrix(R)[None])[0]
+
+
+def _rot_err_quat(qt: np.ndarray, qc: np.ndarray) -> np.ndarray:
+    """(n, 3) world-frame rotation vectors taking wxyz quaternions qc to qt (shortest way)."""
+    # q_err = qt ⊗ conj(qc)
+    w1, x1, y1, z1 = qt[:, 0], qt[:, 1], qt[:, 2], qt[:, 3]
+    w2, x2, y2, z2 = qc[:, 0], -qc[:, 1], -qc[:, 2], -qc[:, 3]
+    w = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
+    v = np.stack([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=1)
+    sgn = np.where(w < 0, -1.0, 1.0)
+    w, v = w * sgn, v * sgn[:, None]
+    s = np.sqrt(np.sum(v * v, axis=1))
+    k = np.where(s > 1e-9, 2.0 * np.arctan2(s, w) / np.maximum(s, 1e-12), 2.0)
+    return v * k[:, None]
+
+
+class _Jacobian:
+    """Analytic world-frame Jacobians of body origins for a tree of hinges under a free root.
+
+    MuJoCo's free-joint convention: qvel[0:3] is the root's world linear velocity, qvel[3:6] its
+    angular velocity in the root frame. Hinge column j for body b: ω = axis_j, v = axis_j × (p_b − anchor_j),
+    when joint j is an ancestor of b. Matches ``mj_jacBody`` (tests/test_retarget_ik.py).
+    """
+
+    def __init__(self, m, body_ids):
+        self.nv = m.nv
+        self.body_ids = np.asarray(body_ids)
+        self.hinge_dofs = np.array([m.jnt_dofadr[j] for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE])
+        self.hinge_jnts = np.array([j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE])
+        free = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+        if len(free) != 1 or m.jnt_dofadr[free[0]] != 0:
+            raise ValueError("the robot model must have one free root joint first")
+        self.root_body = int(m.jnt_bodyid[free[0]])
+        A = np.zeros((len(body_ids), m.nv), dtype=bool)
+        for i, b in enumerate(body_ids):
+            while b > 0:
+                for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+                    n = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3}.get(int(m.jnt_type[j]), 1)
+                    A[i, m.jnt_dofadr[j] : m.jnt_dofadr[j] + n] = True
+                b = m.body_parentid[b]
+        self.mask = A.astype(float)  # (B, nv)
+
+    def compute(self, d, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(B, 3, nv) position and rotation Jacobians at the current ``d`` (after mj_kinematics),
+        for the bodies ``rows`` (indices into ``body_ids``; default all)."""
+        rows = np.arange(len(self.body_ids)) if rows is None else rows
+        p = d.xpos[self.body_ids[rows]]  # (B, 3)
+        axes = np.zeros((self.nv, 3))
+        anchors = np.zeros((self.nv, 3))
+        axes[3:6] = d.xmat[self.root_body].reshape(3, 3).T  # rows = the root's local axes in world
+        anchors[3:6] = d.xpos[self.root_body]
+        axes[self.hinge_dofs] = d.xaxis[self.hinge_jnts]
+        anchors[self.hinge_dofs] = d.xanchor[self.hinge_jnts]
+        mask = self.mask[rows]  # (B, nv)
+        rx = p[:, 0:1] - anchors[:, 0]
+        ry = p[:, 1:2] - anchors[:, 1]
+        rz = p[:, 2:3] - anchors[:, 2]
+        ax, ay, az = axes[:, 0], axes[:, 1], axes[:, 2]
+        jp = np.empty((len(rows), 3, self.nv))
+        jp[:, 0] = (ay * rz - az * ry) * mask
+        jp[:, 1] = (az * rx - ax * rz) * mask
+        jp[:, 2] = (ax * ry - ay * rx) * mask
+        jp[:, :, 0:3] = np.eye(3)
+        jr = axes.T[None] * mask[:, None, :]
+        return jp, jr
 
 
 def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None = None) -> np.ndarray:
-    """(T, nq) qpos from the fast DLS solve."""
+    """(T, nq) qpos from the fast DLS solve.
+
+    Speed comes from doing little in Python per iteration: MuJoCo writes each body's Jacobian
+    straight into rows of a preallocated matrix (``mj_jacBody``), errors and normal equations are a
+    handful of vectorised operations, the SPD system is solved by LAPACK's Cholesky (``dposv``), and
+    warm starting lets most frames converge in a few iterations (``tolerance``).
+    """
+    from scipy.linalg.lapack import dposv
+
+    from wmlabel.rotations import quat_from_matrix
+
+    from wmlabel.retarget.quality import sole_points_local
+
     pb = _Problem(profile, config, fps)
     m, d, nv = pb.m, pb.d, pb.nv
     T, B = targets.pos.shape[:2]
-    W1 = np.array([b.w1 for b in config.bodies], dtype=float)
-    W2 = np.array([b.w2 for b in config.bodies], dtype=float)
+    q_targets = quat_from_matrix(targets.rot)  # (T, B, 4)
+    # floor constraint: the lowest sole point of each foot stays at z >= 0 (a penalty row, weight w_floor)
+    soles = sole_points_local(profile)
+    floor_feet = [(m.body(profile.feet[s].body).id, soles[s][0], soles[s][1]) for s in ("left", "right")]
+    w_floor = 1e4
+    jfl = np.zeros((3, nv))
+    Jf = np.zeros((2, nv))
+    ef = np.zeros(2)
+    foot_rows = [b for b, bt in enumerate(config.bodies) if bt.frame in ("left_foot", "right_foot")]
+    foot_side = {b: (0 if config.bodies[b].frame == "left_foot" else 1) for b in foot_rows}
+    bid = pb.body_ids
+    stages = []
+    for W in (np.array([b.w1 for b in config.bodies], float), np.array([b.w2 for b in config.bodies], float)):
+        pos_b = np.flatnonzero(W[:, 0] > 0)
+        rot_b = np.flatnonzero(W[:, 1] > 0)
+        Jp = np.zeros((3 * len(pos_b), nv))
+        Jr = np.zeros((3 * len(rot_b), nv))
+        wp = np.repeat(W[pos_b, 0], 3)
+        wr = np.repeat(W[rot_b, 1], 3)
+        # rows of the z coordinate of each foot in Jp (for the floor weighting)
+        fz = [(3 * list(pos_b).index(b) + 2, foot_side[b], list(pos_b).index(b)) for b in foot_rows if b in pos_b]
+        stages.append(dict(pos_b=pos_b, rot_b=rot_b, pos_ids=bid[pos_b], rot_ids=bid[rot_b], Jp=Jp, Jr=Jr, wp=wp, wr=wr, fz=fz,
+                           jac_views=[(int(bid[b]), Jp[3 * i : 3 * i + 3]) for i, b in enumerate(pos_b)],
+                           rot_views=[(int(bid[b]), Jr[3 * i : 3 * i + 3]) for i, b in enumerate(rot_b)]))
     out = np.zeros((T, m.nq))
     q = pb.initial_qpos(targets)
     q_prev = None
     iters_total = 0
-    jadr = pb.dadr  # joint dofs in profile order
-    foot_b = {b for b, bt in enumerate(config.bodies) if bt.frame in ("left_foot", "right_foot")}
-    foot_side = {b: (0 if config.bodies[b].frame == "left_foot" else 1) for b in foot_b}
-    Jbuf = np.zeros((6 * B, nv))
-    ebuf = np.zeros(6 * B)
-    wbuf = np.zeros(6 * B)
+    jadr, qadr = pb.dadr, pb.qadr
+    diag = np.diag_indices(nv)
+    res3 = np.zeros(3)
+    scratch = np.zeros((3, nv))
+    pw = config.posture_weight
     for t in range(T):
         first = t == 0
-        stage_plan = ((W1, config.first_frame_iterations), (W2, config.first_frame_iterations)) if first else ((W1, config.stage1_iterations), (W2, config.stage2_iterations))
+        n_its = (config.first_frame_iterations,) * 2 if first else (config.stage1_iterations, config.stage2_iterations)
         if first:
             lo, hi = pb.lo, pb.hi
         else:
             step = pb.vmax / pb.fps
-            qj_prev = q_prev[pb.qadr]
+            qj_prev = q_prev[qadr]
             lo = np.maximum(pb.lo, qj_prev - step)
             hi = np.minimum(pb.hi, qj_prev + step)
-        free = np.ones(nv, dtype=bool)
-        for W, n_it in stage_plan:
-            active = np.flatnonzero((W[:, 0] > 0) | (W[:, 1] > 0))
+        tp, tq = targets.pos[t], q_targets[t]
+        stance = targets.stance[t]
+        for S, n_it in zip(stages, n_its):
+            tps = tp[S["pos_b"]].reshape(-1)
+            tqs = tq[S["rot_b"]]
+            er = np.zeros(len(S["wr"]))
             last_cost = np.inf
+            lam = config.damping
+            q_before = q.copy()
             for _ in range(n_it):
                 d.qpos[:] = q
                 mujoco.mj_kinematics(m, d)
-                mujoco.mj_comPos(m, d)
-                n = 0
-                cost = 0.0
-                for b in active:
-                    bid = pb.body_ids[b]
-                    mujoco.mj_jacBody(m, d, pb.jacp, pb.jacr, bid)
-                    wp, wr = W[b]
-                    if wp > 0:
-                        e = targets.pos[t, b] - d.xpos[bid]
-                        Jbuf[n : n + 3] = pb.jacp
-                        ebuf[n : n + 3] = e
-                        wbuf[n : n + 3] = wp
-                        if b in foot_b and (targets.stance[t, foot_side[b]] or e[2] > 0):
-                            # the floor is a hard-ish bound: a stance foot, or a foot below its
-                            # floor-referenced target, gets its height weighted 100x
-                            wbuf[n + 2] = 100.0 * wp
-                        cost += wbuf[n : n + 3] @ (e * e)
-                        n += 3
-                    if wr > 0:
-                        e = _rot_err(targets.rot[t, b], d.xmat[bid].reshape(3, 3))
-                        Jbuf[n : n + 3] = pb.jacr
-                        ebuf[n : n + 3] = e
-                        wbuf[n : n + 3] = wr
-                        cost += wr * (e @ e)
-                        n += 3
+                ep = tps - d.xpos[S["pos_ids"]].reshape(-1)
+                for k, b in enumerate(S["rot_ids"]):  # world-frame rotation error: qc ⊗ quat(res) = qt
+                    mujoco.mju_subQuat(res3, tqs[k], d.xquat[b])
+                    er[3 * k : 3 * k + 3] = d.xmat[b].reshape(3, 3) @ res3
+                wp = S["wp"]
+                if S["fz"]:
+                    wp = wp.copy()
+                    for row, side, _i in S["fz"]:
+                        # the floor is a hard-ish bound: a stance foot, or a foot below its
+                        # floor-referenced target, gets its height weighted 100x
+                        if stance[side] or ep[row] > 0:
+                            wp[row] *= 100.0
+                ef[:] = 0.0
+                floor_pts = []
+                for k, (fb, pts, rad) in enumerate(floor_feet):
+                    z = d.xpos[fb, 2] + pts @ d.xmat[fb, 6:9] - rad
+                    i = int(np.argmin(z))
+                    if z[i] < 0.0:
+                        ef[k] = -z[i]
+                        floor_pts.append((k, fb, d.xpos[fb] + d.xmat[fb].reshape(3, 3) @ pts[i]))
+                cost = float(wp @ (ep * ep) + S["wr"] @ (er * er) + w_floor * (ef @ ef))
                 iters_total += 1
-                if last_cost - cost < config.tolerance * max(cost, 1e-12) and last_cost - cost < config.tolerance:
-                    break
-                last_cost = cost
-                J, e, w = Jbuf[:n], ebuf[:n], wbuf[:n]
-                Jw = J * w[:, None]
-                H = J.T @ Jw
-                g = Jw.T @ e
-                H[np.diag_indices(nv)] += config.damping
-                if q_prev is not None and config.posture_weight > 0:
-                    H[jadr, jadr] += config.posture_weight
-                    g[jadr] += config.posture_weight * (q_prev[pb.qadr] - q[pb.qadr])
-                fi = np.flatnonzero(free)
-                dq = np.zeros(nv)
-                dq[fi] = np.linalg.solve(H[np.ix_(fi, fi)], g[fi])
+                if cost > last_cost:
+                    # Levenberg-Marquardt: reject a step that made things worse, retry from the
+                    # last accepted pose with 10x the damping (same Jacobians)
+                    lam *= 10.0
+                    if lam > 1e4:
+                        q[:] = q_before
+                        break
+                    q[:] = q_before
+                else:
+                    if last_cost - cost < config.tolerance:
+                        break
+                    lam = max(lam * 0.5, config.damping)
+                    last_cost = cost
+                    q_before = q.copy()
+                    mujoco.mj_comPos(m, d)
+                    for b, view in S["jac_views"]:
+                        mujoco.mj_jacBody(m, d, view, None, b)
+                    for b, view in S["rot_views"]:
+                        mujoco.mj_jacBody(m, d, None, view, b)
+                    Jp, Jr = S["Jp"], S["Jr"]
+                    JpW = Jp.T * wp
+                    JrW = Jr.T * S["wr"]
+                    H0 = JpW @ Jp + JrW @ Jr
+                    g = JpW @ ep + JrW @ er
+                    for k, fb, point in floor_pts:
+                        mujoco.mj_jac(m, d, jfl, None, point, fb)
+                        H0 += w_floor * np.outer(jfl[2], jfl[2])
+                        g += w_floor * ef[k] * jfl[2]
+                    if q_prev is not None and pw > 0:
+                        H0[jadr, jadr] += pw
+                        g[jadr] += pw * (q_prev[qadr] - q[qadr])
+                H = H0.copy()
+                H[diag] += lam
+                dq = dposv(H, g)[1]
+                qj = q[qadr]
+                qn = qj + dq[jadr]
+                out_lo, out_hi = qn < lo, qn > hi
+                if out_lo.any() or out_hi.any():
+                    # active set: joints the step pushes past a bound are held at it, the rest re-solved
+                    fixed = out_lo | out_hi
+                    dfix = np.where(out_lo, lo - qj, hi - qj)[fixed]
+                    fd = jadr[fixed]
+                    # eliminate the held dofs in place (identity rows), keeping one full-size solve
+                    g2 = g - H[:, fd] @ dfix
+                    H[fd, :] = 0.0
+                    H[:, fd] = 0.0
+                    H[fd, fd] = 1.0
+                    g2[fd] = dfix
+                    dq = dposv(H, g2)[1]
                 mujoco.mj_integratePos(m, q, dq, 1.0)
-                qj = q[pb.qadr]
-                clamped = np.clip(qj, lo, hi)
-                hit = clamped != qj
-                if hit.any():
-                    q[pb.qadr] = clamped
-                    free[jadr[hit]] = False
+                q[qadr] = np.minimum(np.maximum(q[qadr], lo), hi)
+            else:
+                # iterations used up with a step not yet evaluated: keep it only if it helps
+                d.qpos[:] = q
+                mujoco.mj_kinematics(m, d)
         q[3:7] /= np.linalg.norm(q[3:7])
         out[t] = q
         q_prev = q.copy()

@@ -113,7 +113,10 @@ def stance_mask(human, config) -> np.ndarray:
     return np.stack(out, axis=1)
 
 
-def build_targets(human, config) -> Targets:
+def build_targets(human, config, sole_local: dict | None = None) -> Targets:
+    """Targets per config body. ``sole_local``: per foot side, (sole points in the foot frame, radius)
+    (from :func:`wmlabel.retarget.quality.sole_points_local`); with it, a swing foot's target is raised
+    until its tilted sole clears the floor."""
     names = list(human.joint_names)
     S, scales = scale_positions(human, config)
     T = human.num_frames
@@ -140,19 +143,32 @@ def build_targets(human, config) -> Targets:
     foot_z = {}
     for k, side in enumerate(("left", "right")):
         a = P[:, j(f"{side}_ankle")]
+        pel_left = frames["pelvis"][:, :, 1]
         if f"{side}_foot" in names:
-            d = P[:, j(f"{side}_foot")] - a
-            horiz = np.linalg.norm(d[:, :2], axis=-1)
-            yaw = np.where(horiz > 1e-4, np.arctan2(d[:, 1], d[:, 0]), pelvis_yaw)
-            pitch = np.arctan2(-d[:, 2], np.maximum(horiz, 1e-6)) - rest_pitch
+            d = _unit(P[:, j(f"{side}_foot")] - a)
+            # foot frame: forward along ankle→toe (less the rest pitch), left from the pelvis (a foot's
+            # own roll is not observable from two points); yaw stays defined when the foot points down
+            y = _unit(pel_left - d * np.sum(pel_left * d, axis=-1, keepdims=True))
+            x = d
+            z = np.cross(x, y)
+            R_swing = np.stack([x, y, z], axis=-1) @ _rot_y(np.full(T, -rest_pitch))
+            fx = R_swing[:, :, 0]
+            horiz = np.linalg.norm(fx[:, :2], axis=-1)
+            yaw = np.where(horiz > 0.3, np.arctan2(fx[:, 1], fx[:, 0]), pelvis_yaw)
         else:
-            yaw, pitch = pelvis_yaw, np.zeros(T)
-        # the sole gives way to the ground: flat in stance, the human's pitch in the air
-        pitch = np.where(stance[:, k], 0.0, np.clip(pitch, -1.0, 1.0))
-        frames[f"{side}_foot"] = _rot_z(yaw) @ _rot_y(pitch)
+            R_swing = _rot_z(pelvis_yaw)
+            yaw = pelvis_yaw
+        # the sole gives way to the ground: flat (heading only) in stance, the human's foot in the air
+        frames[f"{side}_foot"] = np.where(stance[:, k, None, None], _rot_z(yaw), R_swing)
         # ankle height: the human's scaled sole height (never below the floor) + the robot's ankle height
         zs = np.where(stance[:, k], 0.0, np.maximum(sole[:, k], 0.0) * g * config.bone_scale(f"{side}_ankle"))
-        foot_z[f"{side}_ankle"] = zs + ROBOT_ANKLE_ABOVE_SOLE_M + config.robot_sole_clearance_m
+        z = zs + ROBOT_ANKLE_ABOVE_SOLE_M + config.robot_sole_clearance_m
+        if sole_local is not None and side in sole_local:
+            pts, radius = sole_local[side]
+            # lowest sole point of the target orientation relative to the ankle origin
+            low = np.min(np.einsum("tj,nj->tn", frames[f"{side}_foot"][:, 2, :], pts), axis=1) - radius
+            z = np.maximum(z, -low + config.robot_sole_clearance_m)
+        foot_z[f"{side}_ankle"] = z
     B = len(config.bodies)
     pos = np.zeros((T, B, 3))
     rots = np.broadcast_to(np.eye(3), (T, B, 3, 3)).copy()

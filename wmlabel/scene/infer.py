@@ -313,6 +313,18 @@ def outside_offset(point_xy: np.ndarray, hull: np.ndarray) -> np.ndarray | None:
     return p - near[k]
 
 
+def _feet_hull(kin: Kinematics, t: int, tol_m: float) -> np.ndarray:
+    """Convex hull (ccw) of the sole points on the ground in frame ``t`` (cached per frame)."""
+    cache = kin.__dict__.setdefault("_feet_hull", {})
+    key = (t, tol_m)
+    if key not in cache:
+        sole = np.isin(kin.sample_geom, kin.sole_geoms)
+        p = kin.sample_pos_m[t, sole]
+        low = p[:, 2] - kin.sample_radius_m[sole] < tol_m
+        cache[key] = _hull(p[low, :2])
+    return cache[key]
+
+
 def support_need(kin: Kinematics, frames: np.ndarray, extra_support_xy: np.ndarray, cfg: InferConfig, toward: np.ndarray | None = None) -> float:
     """Fraction of ``frames`` in which the CoM's ground projection is more than ``support_margin_m``
     outside the convex hull of the soles on the ground plus ``extra_support_xy`` (contact points of
@@ -321,13 +333,12 @@ def support_need(kin: Kinematics, frames: np.ndarray, extra_support_xy: np.ndarr
     ``toward`` (a horizontal unit vector): count only frames in which the CoM falls out of the
     polygon on that side (a wall pushes, it cannot pull: it can only hold a body falling toward it).
     With nothing on the ground at all, every frame needs support."""
-    sole_samples = np.isin(kin.sample_geom, kin.sole_geoms)
     extra = np.asarray(extra_support_xy, dtype=np.float64).reshape(-1, 2)
+    extra = _hull(extra) if len(extra) > 2 else extra
     out = 0
     for t in frames:
-        p = kin.sample_pos_m[t, sole_samples]
-        low = p[:, 2] - kin.sample_radius_m[sole_samples] < cfg.foot_ground_tolerance_m
-        off = outside_offset(kin.com_m[t, :2], _hull(np.concatenate([p[low, :2], extra])))
+        feet = _feet_hull(kin, int(t), cfg.foot_ground_tolerance_m)
+        off = outside_offset(kin.com_m[t, :2], _hull(np.concatenate([feet, extra])) if len(extra) else feet)
         if off is None:
             out += 1
             continue
@@ -492,37 +503,53 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
     Top height = the lowest surface point (median over the rest) of the resting seat geoms (sphere
     or capsule surface, not body origins); seat geoms and resting hands (``seat_contact_bodies``)
     within ``contact_tolerance_m`` above it are in contact and span the footprint; the box stands
-    on the ground, oriented with the pelvis' heading."""
+    on the ground, oriented with the pelvis' heading. When the lowest points cannot carry a seat
+    (another geom passes below them: a thigh's end over the shin hanging in front of the seat),
+    they are dropped and the next lowest set the height (up to three tries)."""
     anchor = cfg.seat_bodies[0]
     geoms = _resting_geoms(kin, cfg.seat_bodies, s, e, cfg)
     ev = _evidence("seat", kin, anchor, geoms, s, e)
     if not geoms:
         return Candidate("seat", {**ev, "confidence": 0.0}, reason="no seat geoms rest")
-    smp = np.flatnonzero(np.isin(kin.sample_geom, geoms))
-    low = kin.sample_pos_m[s:e, smp, 2] - kin.sample_radius_m[smp]  # (F, n) lowest point of each sample sphere
-    low_med = np.median(low, axis=0)
-    h = float(low_med.min())
-    if h < cfg.min_height_above_ground_m:
-        return Candidate("seat", {**ev, "height_m": round(h, 4), "confidence": 0.0}, reason=f"rests on the ground (lowest point {h:.3f} m < min_height_above_ground_m)")
-    # hands resting beside the hips at seat level touch the seat too
-    extra = [g for g in _resting_geoms(kin, cfg.seat_contact_bodies, s, e, cfg) if g not in geoms]
-    if extra:
-        xs = np.flatnonzero(np.isin(kin.sample_geom, extra))
-        xl = np.median(kin.sample_pos_m[s:e, xs, 2] - kin.sample_radius_m[xs], axis=0)
-        xs = xs[np.abs(xl - h) <= cfg.contact_tolerance_m]
-        smp = np.concatenate([smp, xs])
-        low_med = np.concatenate([low_med, xl[np.abs(xl - h) <= cfg.contact_tolerance_m]])
-    touching = low_med <= h + cfg.contact_tolerance_m
-    heading = _horizontal(np.median(kin.body_rot[s:e, kin.body_id(anchor)][:, :, 0], axis=0))
-    plane = _Plane(origin=np.array([0.0, 0.0, h]), normal=np.array([0.0, 0.0, 1.0]), a=heading, b=np.cross([0.0, 0.0, 1.0], heading), thickness_m=h)
-    t_smp = smp[touching]
-    core = np.median(kin.sample_pos_m[s:e, t_smp], axis=0)
-    core_ab = plane.local(core)[:, :2]
-    lowest = np.flatnonzero(low_med[touching] <= h + 1e-9)
-    # residual: how far the per-frame support height strays from the fitted (fixed) top
-    residual = float(np.sqrt(np.mean((low.min(axis=1) - h) ** 2)))
-    rect, conflicts, why, kept = _fit_rect(plane, core_ab, kin, t_smp, cfg.seat_margin_m, cfg.max_seat_size_m, cfg, protect=lowest)
+    all_smp = np.flatnonzero(np.isin(kin.sample_geom, geoms))
+    all_low = kin.sample_pos_m[s:e, all_smp, 2] - kin.sample_radius_m[all_smp]  # (F, n) lowest point of each sample sphere
+    usable = np.ones(len(all_smp), dtype=bool)
+    hands = [g for g in _resting_geoms(kin, cfg.seat_contact_bodies, s, e, cfg) if g not in geoms]
     need = support_need(kin, np.arange(s, e), extra_support_xy, cfg)
+    if need < cfg.confidence_threshold:  # confidence <= need: no fit can pass (saves the fit's time)
+        return Candidate("seat", {**ev, "need": round(need, 4), "confidence": round(need, 4)}, reason=f"no support needed: the CoM is over the feet in {100 * (1 - need):.0f}% of the rest")
+    heading = _horizontal(np.median(kin.body_rot[s:e, kin.body_id(anchor)][:, :, 0], axis=0))
+    best = None
+    for _attempt in range(3):
+        smp, low = all_smp[usable], all_low[:, usable]
+        low_med = np.median(low, axis=0)
+        h = float(low_med.min())
+        if h < cfg.min_height_above_ground_m:
+            return Candidate("seat", {**ev, "height_m": round(h, 4), "confidence": 0.0}, reason=f"rests on the ground (lowest point {h:.3f} m < min_height_above_ground_m)")
+        n_seat = len(smp)
+        if hands:  # hands resting beside the hips at seat level touch the seat too
+            xs = np.flatnonzero(np.isin(kin.sample_geom, hands))
+            xl = np.median(kin.sample_pos_m[s:e, xs, 2] - kin.sample_radius_m[xs], axis=0)
+            near = (xl >= h - cfg.penetration_tolerance_m) & (xl <= h + cfg.contact_tolerance_m)
+            smp = np.concatenate([smp, xs[near]])
+            low_med = np.concatenate([low_med, xl[near]])
+        touching = low_med <= h + cfg.contact_tolerance_m
+        is_seat_body = np.arange(len(smp)) < n_seat
+        plane = _Plane(origin=np.array([0.0, 0.0, h]), normal=np.array([0.0, 0.0, 1.0]), a=heading, b=np.cross([0.0, 0.0, 1.0], heading), thickness_m=h)
+        t_smp = smp[touching]
+        core = np.median(kin.sample_pos_m[s:e, t_smp], axis=0)
+        lowest = np.flatnonzero((low_med[touching] <= h + 0.005) & is_seat_body[touching])  # the points that set the height
+        # residual: how far the per-frame support height strays from the fitted (fixed) top
+        residual = float(np.sqrt(np.mean((low.min(axis=1) - h) ** 2)))
+        rect, conflicts, why, kept = _fit_rect(plane, plane.local(core)[:, :2], kin, t_smp, cfg.seat_margin_m, cfg.max_seat_size_m, cfg, protect=lowest)
+        best = (h, plane, t_smp, core, residual, rect, conflicts, why, kept)
+        if conflicts <= max(1, int(0.02 * (e - s))):
+            break
+        drop = np.isin(all_smp, t_smp[lowest])
+        if drop.all() or not (usable & ~drop).any():
+            break
+        usable &= ~drop
+    h, plane, t_smp, core, residual, rect, conflicts, why, kept = best
     score = _confidence(need, (e - s) / kin.fps, residual, conflicts, e - s, cfg)
     ev.update(geoms=sorted({kin.geom_names[kin.sample_geom[i]] for i in t_smp[kept]}), height_m=round(h, 4), residual_m=round(residual, 4), conflict_frames=conflicts, **score)
     if rect is None:
@@ -549,7 +576,7 @@ def _lower_tangent(xy: np.ndarray, r: np.ndarray, max_turn_deg: float = 45.0, st
     return float(ang[i]), float(support[who[i], i])
 
 
-def fit_back(kin: Kinematics, s: int, e: int, cfg: InferConfig) -> Candidate:
+def fit_back(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg: InferConfig) -> Candidate:
     """An inclined slab under the reclined trunk resting in frames [s, e).
 
     In the trunk's sagittal plane (spanned by the torso capsule's axis and the chest axis), the
@@ -604,9 +631,16 @@ def fit_back(kin: Kinematics, s: int, e: int, cfg: InferConfig) -> Candidate:
     r0 = float(kin.geom_radius_m[g0])
     core_ab = np.concatenate([core_ab, core_ab + [0.0, r0], core_ab - [0.0, r0]])
     on_plane = np.concatenate([np.median(depth[:, touching], axis=0) <= d + 0.005] * 3)
+    # a back surface pushes along n: it holds a body whose CoM falls out of the support (feet plus
+    # seats already found) backwards, against n's horizontal part
+    nh = np.array([n[0], n[1], 0.0])
+    toward = -nh / np.linalg.norm(nh) if np.linalg.norm(nh) > 0.3 else None
+    need = support_need(kin, np.arange(s, e), extra_support_xy, cfg, toward=toward)
+    if need < cfg.confidence_threshold:
+        return Candidate("back", {**ev, "need": round(need, 4), "confidence": round(need, 4)}, reason=f"no support needed: the feet and seats hold the CoM in {100 * (1 - need):.0f}% of the rest")
     rect, conflicts, why, kept = _fit_rect(plane, core_ab, kin, smp[touching], cfg.back_margin_m, cfg.max_back_size_m, cfg, protect=np.flatnonzero(on_plane))
     contact = contact[kept[: len(contact)]]
-    score = _confidence(1.0, (e - s) / kin.fps, residual, conflicts, e - s, cfg)
+    score = _confidence(need, (e - s) / kin.fps, residual, conflicts, e - s, cfg)
     ev.update(conflict_frames=conflicts, **score)
     if rect is None:
         ev["confidence"] = 0.0
@@ -667,10 +701,12 @@ def fit_wall(kin: Kinematics, body: str, s: int, e: int, extra_support_xy: np.nd
         return Candidate("wall", {**ev, "confidence": 0.0}, reason="contact is at the ground")
     core_ab = plane.local(contact)[:, :2]
     # a wall stands on the ground (local a = height above it) unless the body is in the way
+    need = support_need(kin, np.arange(s, e), extra_support_xy, cfg, toward=v)
+    if need < cfg.confidence_threshold:
+        return Candidate("wall", {**ev, "need": round(need, 4), "confidence": round(need, 4)}, reason=f"no support needed: the body does not fall toward this side in {100 * (1 - need):.0f}% of the rest")
     on_plane = np.flatnonzero(np.median(reach[:, touching], axis=0) >= d - 0.005)
     rect, conflicts, why, kept = _fit_rect(plane, core_ab, kin, smp[touching], cfg.wall_margin_m, cfg.max_wall_size_m, cfg, reach_a0=0.0, protect=on_plane)
     contact = contact[kept]
-    need = support_need(kin, np.arange(s, e), extra_support_xy, cfg, toward=v)
     score = _confidence(need, (e - s) / kin.fps, residual, conflicts, e - s, cfg)
     ev.update(geoms=sorted({kin.geom_names[kin.sample_geom[i]] for i in smp[touching]}), residual_m=round(residual, 4), conflict_frames=conflicts, **score)
     if rect is None:
@@ -751,7 +787,7 @@ def infer_scene(motion: RobotMotion, profile, config: InferConfig | None = None)
     for s, e in body_rest_intervals(kin, cfg.seat_bodies[0], cfg):
         consider(fit_seat(kin, s, e, np.zeros((0, 2)), cfg))
     for s, e in body_rest_intervals(kin, cfg.back_bodies[0], cfg):
-        consider(fit_back(kin, s, e, cfg))
+        consider(fit_back(kin, s, e, support_xy(), cfg))
     wall_intervals: list[tuple[str, tuple[int, int]]] = []
     for body in cfg.wall_bodies:
         if body not in kin.body_names:

@@ -96,9 +96,12 @@ def load_clip(path: str | Path, clip: str | None = None, compare: str | Path | b
         inputs.motion = inputs.labels.motion
     else:
         inputs.motion = RobotMotion.from_table(table, md)
-    scene_dict = md.get("scene")
+    # labels carry the scene; scripted motions (wmlabel.annotate.scripted) carry the one they were made for
+    scene_dict = md.get("scene") or (md.get("scripted") or {}).get("scene")
     if scene_dict:
         inputs.scene = Scene.from_dict(scene_dict)
+        if inputs.motion is not None and inputs.scene.frame != "robot":
+            inputs.notes.append(f"scene '{inputs.scene.name}' is in the human frame; it is not drawn with the robot (annotate maps it)")
     if inputs.motion is not None:
         inputs.keypoint_errors_m = load_keypoint_errors(file, inputs.clip_id, inputs.num_frames, inputs.notes)
         if prediction is not None:
@@ -112,6 +115,8 @@ def load_clip(path: str | Path, clip: str | None = None, compare: str | Path | b
                 inputs.human = HumanMotion.from_table(htable, hmd)
     elif prediction is not None:
         raise InputError("a prediction can only be shown with a robot clip (robot_motion or labels)", prediction)
+    elif compare:
+        raise InputError("--compare needs a robot clip (robot_motion or labels); this is a human_motion file", file)
     return inputs
 
 

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import io
 import itertools
+import os
 from pathlib import Path
 
 import numpy as np
 
 from wmlabel.dataset import atomic_write_bytes
+from wmlabel.viz import default_file_mode
 from wmlabel.viz.poses import intervals
 
 # Paper-figure colours: active blue, weightless red; faint versions outside the interval.
@@ -69,6 +71,7 @@ def _save(fig, path: str | Path, dpi: int) -> Path:
     plt.close(fig)
     path = Path(path)
     atomic_write_bytes(path, buf.getvalue())
+    os.chmod(path, default_file_mode())  # the atomic write's temp file is 0600
     return path
 
 
@@ -260,11 +263,19 @@ def _draw_snapshots(fig, snaps: dict, fps: float) -> None:
     ends = starts + _axis_z(caps.quat_wxyz) * (2.0 * caps.half_length_m)[None, :, None]
     scene = Scene.from_dict(snaps["scene"]) if snaps["scene"] else None
     boxes = [b.corners_m() for b in scene.boxes] if scene is not None and scene.frame == "robot" else []
-    # frame the robot (all snapshots), not the whole scene: a long bed would shrink the robot
-    pts = np.concatenate([starts.reshape(-1, 3), ends.reshape(-1, 3), sph.pos_m.reshape(-1, 3)])
-    lo, hi = pts.min(axis=0) - 0.15, pts.max(axis=0) + 0.15
-    center = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, 0.0])
-    half = 0.5 * max(hi[0] - lo[0], hi[1] - lo[1], hi[2], 1.0)
+    # frame the robot, not the whole scene (a long bed would shrink it): one common view when the
+    # robot stays in place, else each panel centred on its own pose at the same scale
+    pts = np.concatenate([starts, ends, sph.pos_m], axis=1)  # (n, P, 3)
+    lo, hi = pts.min(axis=1) - 0.15, pts.max(axis=1) + 0.15  # (n, 3)
+    own = 0.5 * np.maximum.reduce([hi[:, 0] - lo[:, 0], hi[:, 1] - lo[:, 1], hi[:, 2], np.ones(len(lo))])
+    all_lo, all_hi = lo.min(axis=0), hi.max(axis=0)
+    common = 0.5 * max(all_hi[0] - all_lo[0], all_hi[1] - all_lo[1], all_hi[2], 1.0)
+    if common <= 1.6 * own.max():
+        half = common
+        centers = np.tile([(all_lo[0] + all_hi[0]) / 2, (all_lo[1] + all_hi[1]) / 2, 0.0], (len(frames), 1))
+    else:
+        half = float(own.max())
+        centers = np.column_stack([(lo[:, 0] + hi[:, 0]) / 2, (lo[:, 1] + hi[:, 1]) / 2, np.zeros(len(frames))])
     axes = fig.subplots(1, len(frames), subplot_kw={"projection": "3d"})
     axes = list(np.atleast_1d(axes))
     width_in = fig.get_figwidth() if hasattr(fig, "get_figwidth") else 11.0
@@ -274,7 +285,7 @@ def _draw_snapshots(fig, snaps: dict, fps: float) -> None:
     eye = np.array([np.cos(np.radians(elev)) * np.cos(np.radians(azim)), np.cos(np.radians(elev)) * np.sin(np.radians(azim)), np.sin(np.radians(elev))])
     faces_idx = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
     for i, (ax, f) in enumerate(zip(axes, frames)):
-        g = half
+        center, g = centers[i], half
         ground = np.array([[center[0] - g, center[1] - g, 0], [center[0] + g, center[1] - g, 0], [center[0] + g, center[1] + g, 0], [center[0] - g, center[1] + g, 0]])
         ax.computed_zorder = False  # draw in call order (zorder counter): ground, scene, robot far-to-near
         z = itertools.count(1)

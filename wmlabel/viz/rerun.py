@@ -31,8 +31,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from wmlabel.rotations import wxyz_to_xyzw
+from wmlabel.viz import default_file_mode
 from wmlabel.viz.poses import (
-    STATE_ACTIVE,
     STATE_COLORS_RGB,
     STATE_WEIGHTLESS,
     blend_colors,
@@ -82,9 +82,12 @@ def joint_palette(joint_names) -> np.ndarray:
 
 
 def new_recording(clip_id: str, *, recording_id: str | None = None) -> rr.RecordingStream:
-    """A fresh recording stream named after the clip (not the global one: several may coexist)."""
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id or f"wmlabel-{clip_id}")
-    return rec
+    """A fresh recording stream for a clip (not the global one: several may coexist).
+
+    The id is random unless given: a viewer merges recordings that share an id, and two views of the
+    same clip (say before and after re-annotating) must not mix. The clip id goes into the
+    recording's name (see :func:`log_clip`)."""
+    return rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
 
 
 def log_world(rec: rr.RecordingStream) -> None:
@@ -413,6 +416,7 @@ def write_rrd(inputs, out_rrd, profile=None) -> Path:
         with rec:  # leaving the block flushes and finalises the file sink (footer written)
             log_clip(rec, inputs, profile)
         del rec
+        os.chmod(tmp, default_file_mode())  # mkstemp makes 0600 files; give the usual umask mode
         os.replace(tmp, out)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

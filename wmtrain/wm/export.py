@@ -71,7 +71,9 @@ def export_model(checkpoint: str | Path | WMBundle, fmt: str, out: str | Path | 
     wrapper = WMExportable(bundle.model).eval()
     example = _example(bundle)
     if fmt == "torchscript":
-        with torch.no_grad():
+        with torch.no_grad(), warnings.catch_warnings():
+            # nn.LSTM's input-size checks are Python branches; the sizes are fixed per model
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
             traced = torch.jit.trace(wrapper, example, check_trace=False)
         buf = io.BytesIO()
         torch.jit.save(traced, buf, _extra_files={"wmtrain.json": json.dumps(meta)})
@@ -83,6 +85,7 @@ def export_model(checkpoint: str | Path | WMBundle, fmt: str, out: str | Path | 
         with torch.no_grad(), warnings.catch_warnings():
             # the LSTM batch-size warning does not apply: h0/c0 are explicit inputs
             warnings.filterwarnings("ignore", message=".*batch_size other than 1.*")
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
             torch.onnx.export(
                 wrapper,
                 example,

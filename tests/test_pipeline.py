@@ -1,0 +1,201 @@
+"""`wmlabel run`: the staged pipeline end to end on short demo clips — labels, skips, failures, Ray."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmlabel.errors import InputError
+from wmlabel.motion import load_labels
+from wmlabel.pipeline import load_pipeline, run_pipeline
+from wmlabel.pipeline.runner import ERRORS_NAME, load_manifest
+
+# short clips (the phases of each task at their shortest) generated at 30 fps, labelled at 50 fps
+PIPELINE = """
+name = "demo-test"
+output = "{out}"
+[demo]
+clips = [
+  { task = "sit", seat_height_m = 0.25, duration_s = 4.0, fps = 30.0 },
+  { task = "lie", incline_deg = 45.0, duration_s = 7.0, fps = 30.0 },
+  { task = "lean", contact = "elbow", raise_m = 0.2, duration_s = 5.0, fps = 30.0 },
+]
+[stages.retarget]
+fps = 50
+[stages.smooth]
+[stages.annotate]
+support_rule = "load"
+"""
+
+
+def _write(tmp: Path, text: str, name: str = "p.toml") -> Path:
+    p = tmp / name
+    p.write_text(text)
+    return p
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("pipe")
+    out = tmp / "out"
+    cfg = load_pipeline(_write(tmp, PIPELINE.replace("{out}", str(out))))
+    summary = run_pipeline(cfg, workers=1, show_progress=False)
+    return tmp, out, cfg, summary
+
+
+def _labels(out: Path, clip: str):
+    return load_labels(out / "labels" / f"{clip}.parquet")
+
+
+def _state(lab, joint_names):
+    """Per interval frame: frozenset of active joints."""
+    idx = np.flatnonzero(lab.weightless_interval)
+    return [frozenset(n for n, a in zip(joint_names, lab.joint_active[t]) if a) for t in idx]
+
+
+LEGS = {f"{s}_{j}" for s in ("left", "right") for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")}
+
+
+def test_demo_labels_have_the_papers_joint_sets(demo_run, g1):
+    _, out, _, summary = demo_run
+    assert not summary.failed, summary.errors
+    names = list(g1.joint_names)
+    arm = lambda side: {f"{side}_shoulder_pitch", f"{side}_shoulder_roll", f"{side}_shoulder_yaw", f"{side}_elbow"}
+    leg = lambda side: {j for j in LEGS if j.startswith(side)}
+    waist = {"waist_yaw", "waist_roll", "waist_pitch"}
+
+    sit = _labels(out, "demo_sit_025cm")
+    states = _state(sit, names)
+    assert states, "sit: no weightless interval"
+    # seated: only waist yaw active; legs and waist roll/pitch weightless (load rule)
+    assert frozenset({"waist_yaw"}) in states
+    assert sum(s == {"waist_yaw"} for s in states) > 0.5 * len(states)
+    assert "pelvis" in sit.contact_bodies[-1]
+
+    lie = _labels(out, "demo_lie_45deg")
+    states = _state(lie, names)
+    w = np.flatnonzero(lie.weightless_interval)
+    pelvis_only = [t for t in w if "torso_link" not in lie.contact_bodies[t]]
+    back = [t for t in w if "torso_link" in lie.contact_bodies[t]]
+    assert pelvis_only and back, "lie: needs a pelvis-only phase, then the back on the bed"
+    for t in pelvis_only:  # while only the pelvis touches: waist roll/pitch weightless
+        act = {n for n, a in zip(names, lie.joint_active[t]) if a}
+        assert not ({"waist_roll", "waist_pitch"} & act)
+    assert all({"waist_roll", "waist_pitch"} <= {n for n, a in zip(names, lie.joint_active[t]) if a} for t in back)
+    assert max(pelvis_only) < min(back)
+
+    lean = _labels(out, "demo_lean_elbow_20cm")
+    states = _state(lean, names)
+    want = frozenset(arm("left") | waist | leg("left"))
+    assert want in states and sum(s == want for s in states) > 0.5 * len(states)
+    last = np.flatnonzero(lean.weightless_interval)[-1]
+    assert "left_elbow_link" in lean.contact_bodies[last]
+    assert not ({"right_ankle_roll_link"} & set(lean.contact_bodies[last]))
+    # provenance: the demo is marked synthetic all the way to the labels
+    assert lean.motion.metadata["source"]["synthetic"] is True
+
+
+def test_rerun_skips_every_clip_and_param_change_reruns_only_downstream(demo_run):
+    tmp, out, cfg, first = demo_run
+    mtimes = {p: p.stat().st_mtime_ns for p in out.rglob("*.parquet")}
+    again = run_pipeline(cfg, workers=1, show_progress=False)
+    assert len(again.clips) == 3
+    assert all(set(c.status.values()) == {"skipped"} for c in again.clips)
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*.parquet")} == mtimes
+    assert again.frames == first.frames and again.weightless_fraction == pytest.approx(first.weightless_fraction)
+
+    # a changed annotate parameter reruns annotate only, into a copy of the output
+    out2 = tmp / "out2"
+    shutil.copytree(out, out2)
+    text = PIPELINE.replace("{out}", str(out2)).replace('support_rule = "load"', 'support_rule = "contact"')
+    changed = run_pipeline(load_pipeline(_write(tmp, text, "p2.toml")), workers=1, show_progress=False)
+    for c in changed.clips:
+        assert c.status == {"retarget": "skipped", "smooth": "skipped", "annotate": "done"}
+    # the literal contact rule keeps the sitting robot's feet in C(t): its legs become active
+    sit = load_labels(out2 / "labels" / "demo_sit_025cm.parquet")
+    assert sit.joint_active[sit.weightless_interval][:, :12].all()
+
+
+def test_broken_input_is_reported_and_the_rest_completes(demo_run, tmp_path):
+    _, out, _, _ = demo_run
+    bad_dir = tmp_path / "more"
+    bad_dir.mkdir()
+    (bad_dir / "broken.npz").write_bytes(b"this is not a zip file")
+    out3 = tmp_path / "out3"
+    shutil.copytree(out, out3)
+    text = PIPELINE.replace("{out}", str(out3)) + f'\n[inputs]\npaths = ["{bad_dir}"]\n'
+    summary = run_pipeline(load_pipeline(_write(tmp_path, text)), workers=1, show_progress=False)
+    assert summary.failed
+    (err,) = summary.errors
+    assert err["file"].endswith("broken.npz") and err["stage"] == "ingest" and "npz" in err["error"]
+    lines = (out3 / ERRORS_NAME).read_text().splitlines()
+    assert len(lines) == 1 and "broken.npz" in lines[0]
+    assert len([c for c in summary.clips if c.status["annotate"] in ("done", "skipped")]) == 3
+    assert not list((out3 / "retarget").glob("broken*"))
+    # the failure is not remembered as done: the next run tries it again
+    assert not any(k.endswith("broken.npz") for k in load_manifest(out3))
+    assert len(load_manifest(out3)) == 3
+
+
+def test_cli_exit_code_and_summary(demo_run, tmp_path):
+    from typer.testing import CliRunner
+
+    from wmlabel.cli import app
+
+    tmp, out, _, _ = demo_run
+    ok = CliRunner().invoke(app, ["run", str(tmp / "p.toml")])
+    assert ok.exit_code == 0, ok.output
+    assert "up to date" in ok.output and "demo_lie_45deg" in ok.output
+    bad = _write(tmp_path, PIPELINE.replace("{out}", str(tmp_path / "o")).replace("[stages.smooth]", "[stages.smooth]\nwindow = 3"))
+    res = CliRunner().invoke(app, ["run", str(bad)])
+    assert res.exit_code == 1 and "unknown parameter" in res.output
+
+
+def test_config_errors_name_the_file(tmp_path):
+    with pytest.raises(InputError, match="no inputs"):
+        load_pipeline(_write(tmp_path, 'name = "x"\n'))
+    with pytest.raises(InputError, match="unknown key"):
+        load_pipeline(_write(tmp_path, '[inputs]\npaths = ["a"]\nfoo = 1\n'))
+    with pytest.raises(InputError, match="p.toml"):
+        load_pipeline(_write(tmp_path, "[inputs\n"))
+    cfg = load_pipeline(_write(tmp_path, '[inputs]\npaths = ["a"]\n[scenes]\ndefault = "flat"\n[[scenes.rules]]\nmatch = "*sit*"\nscene = "chair:seat_height_m=0.3"\n'))
+    assert cfg.scene_for("cmu_sit_01") == "chair:seat_height_m=0.3" and cfg.scene_for("walk") == "flat"
+
+
+def test_demo_toml_is_found_and_runs_at_50_fps():
+    from wmlabel.pipeline import pipelines_dir
+
+    cfg = load_pipeline(pipelines_dir() / "demo.toml")
+    assert cfg.stages["retarget"]["fps"] == 50 and {c.task for c in cfg.demo} == {"sit", "lie", "lean"}
+    assert load_pipeline(pipelines_dir() / "amass-template.toml").inputs.paths
+
+
+@pytest.mark.slow
+def test_ray_executor_gives_the_same_labels(demo_run, tmp_path):
+    pytest.importorskip("ray")
+    tmp, out, _, _ = demo_run
+    out_ray = tmp_path / "ray"
+    cfg = load_pipeline(_write(tmp_path, PIPELINE.replace("{out}", str(out_ray))))
+    summary = run_pipeline(cfg, executor="ray", workers=2, show_progress=False)
+    assert not summary.failed, summary.errors
+    for clip in ("demo_sit_025cm", "demo_lie_45deg", "demo_lean_elbow_20cm"):
+        a, b = _labels(out, clip), _labels(out_ray, clip)
+        np.testing.assert_array_equal(a.motion.dof_pos_rad, b.motion.dof_pos_rad)
+        np.testing.assert_array_equal(a.motion.root_pos_m, b.motion.root_pos_m)
+        np.testing.assert_array_equal(a.weightless_interval, b.weightless_interval)
+        np.testing.assert_array_equal(a.joint_active, b.joint_active)
+        np.testing.assert_array_equal(a.wm_target, b.wm_target)
+
+
+def test_process_pool_gives_the_same_labels(demo_run, tmp_path):
+    tmp, out, _, _ = demo_run
+    out_pool = tmp_path / "pool"
+    summary = run_pipeline(load_pipeline(_write(tmp_path, PIPELINE.replace("{out}", str(out_pool)))), executor="local", workers=2, show_progress=False)
+    assert not summary.failed, summary.errors and summary.workers == 2
+    for clip in ("demo_sit_025cm", "demo_lean_elbow_20cm"):
+        a, b = _labels(out, clip), _labels(out_pool, clip)
+        np.testing.assert_array_equal(a.motion.dof_pos_rad, b.motion.dof_pos_rad)
+        np.testing.assert_array_equal(a.wm_target, b.wm_target)

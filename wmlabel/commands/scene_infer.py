@@ -1,0 +1,94 @@
+"""``wmlabel scene infer FILES --out scene.toml``: fit a scene (seat, back, wall boxes) to robot motions.
+
+Not a top-level command of its own: ``wmlabel scene`` (``wmlabel/commands/scene.py``) delegates its
+``infer`` action here (:func:`infer_files`); :func:`main` is the same entry with its own options for
+a direct call.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+SCENE_SUFFIXES = (".toml", ".json")
+
+
+def infer_files(paths: list[Path], out: Path, *, robot: str = "g1_23dof", config=None) -> int:
+    """Infer a scene per robot_motion (or labels) file in ``paths`` and write it.
+
+    ``out``: a ``.toml``/``.json`` scene file when there is one clip; otherwise a directory that gets
+    ``<clip_id>.scene.toml`` per clip. Each scene gets a report ``<out dir>/_reports/<clip_id>.scene_infer.json``
+    (every candidate with its evidence, accepted or not). Returns the number of files that failed
+    (reported and skipped; nothing partial is written for them)."""
+    import json
+
+    from wmlabel import dataset as wds
+    from wmlabel.cliutil import print_table, progress
+    from wmlabel.errors import InputError, WeightlessError
+    from wmlabel.motion import check_robot, load_robot_motion
+    from wmlabel.robots import get_profile
+    from wmlabel.scene.infer import infer_scene
+    from wmlabel.scene.io import save_scene
+
+    profile = get_profile(robot)
+    files = list(wds.iter_parquet_files(paths))
+    if not files:
+        raise InputError("no Parquet files found in the inputs")
+    single_file = out.suffix.lower() in SCENE_SUFFIXES
+    if single_file and len(files) > 1:
+        raise InputError(f"{len(files)} clips but --out names one scene file; give a directory", out)
+    out_dir = out.parent if single_file else out
+    bad = 0
+    rows = []
+    for f in progress(files, total=len(files), description="scene infer"):
+        try:
+            motion = load_robot_motion(f)
+            check_robot(motion.metadata, profile, f)
+            scene, report = infer_scene(motion, profile, config)
+            target = out if single_file else out_dir / f"{motion.clip_id}.scene.toml"
+            scene.source = {**scene.source, "input": str(f)}
+            save_scene(scene, target)
+            wds.atomic_write_text(out_dir / "_reports" / f"{motion.clip_id}.scene_infer.json", json.dumps({"input": str(f), "scene_file": str(target), "candidates": report}, indent=2, default=_json) + "\n")
+            for r in report:
+                rows.append((motion.clip_id, r["role"], r.get("name", "-") if r["accepted"] else "-", r["body"], f"{r['start_s']:.2f}", f"{r['duration_s']:.2f}", _num(r.get("residual_m")), f"{r.get('confidence', 0.0):.2f}", "yes" if r["accepted"] else r.get("reason", "")))
+            typer.echo(f"wrote {target} ({len(scene.boxes)} inferred boxes)")
+        except WeightlessError as exc:
+            bad += 1
+            typer.echo(f"error: {exc}", err=True)
+    if rows:
+        print_table("scene inference candidates", ["clip", "role", "box", "body", "start s", "duration s", "residual m", "confidence", "used"], rows)
+    return bad
+
+
+def _num(v) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
+def _json(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o).__name__)
+
+
+def main(
+    paths: List[Path] = typer.Argument(..., help="robot_motion (or labels) Parquet files or dataset directories."),
+    out: Path = typer.Option(..., "--out", help="Scene file (.toml/.json) for one clip, else a directory (<clip_id>.scene.toml each)."),
+    confidence_threshold: Optional[float] = typer.Option(None, "--confidence-threshold", help="Boxes below this confidence are reported, not used (default 0.5)."),
+    rest_speed_threshold_m_s: Optional[float] = typer.Option(None, "--rest-speed-threshold-m-s", help="A body rests below this speed (m/s, default 0.05)."),
+    min_rest_duration_s: Optional[float] = typer.Option(None, "--min-rest-duration-s", help="Shortest rest that counts (s, default 0.4)."),
+    robot: str = typer.Option("g1_23dof", "--robot", help="Robot profile the inputs must be for."),
+) -> None:
+    """Infer supporting boxes (seat, back, wall) from where robot motions rest; write scene files."""
+    from wmlabel.scene.infer import InferConfig
+
+    overrides = {k: v for k, v in (("confidence_threshold", confidence_threshold), ("rest_speed_threshold_m_s", rest_speed_threshold_m_s), ("min_rest_duration_s", min_rest_duration_s)) if v is not None}
+    bad = infer_files(list(paths), out, robot=robot, config=InferConfig(**overrides))
+    if bad:
+        typer.echo(f"{bad} file(s) failed", err=True)
+        raise typer.Exit(1)
