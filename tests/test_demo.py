@@ -100,3 +100,41 @@ def test_write_demo_inputs_returns_scene_and_provenance(tmp_path):
     assert path.is_file() and path.suffix == ".npz"
     assert scene.source["preset"] == "chair" and scene.source["params"]["seat_height_m"] == 0.3
     assert prov["synthetic"] and prov["task"] == "sit"
+
+
+def _label(task, **params):
+    """Generate → write → ingest → retarget (50 fps) → smooth → annotate, in process."""
+    import tempfile
+    from pathlib import Path
+
+    from wmlabel.annotate import annotate
+    from wmlabel.ingest import read_source
+    from wmlabel.retarget import retarget
+    from wmlabel.robots import get_profile
+    from wmlabel.smooth import smooth
+
+    prof = get_profile("g1_23dof")
+    clip, scene = generate(task, fps=FPS, **params)
+    with tempfile.TemporaryDirectory() as d:
+        human = read_source(write_clip(clip, Path(d) / f"{clip.clip_id}.npz"))[0]
+    robot, _ = retarget(human, prof, fps=50.0)
+    smoothed, _ = smooth(robot, prof)
+    lab = annotate(smoothed, prof, scene)
+    names = list(prof.joint_names)
+    states = [frozenset(n for n, a in zip(names, lab.joint_active[t]) if a) for t in np.flatnonzero(lab.weightless_interval)]
+    return lab, states
+
+
+@pytest.mark.parametrize("seat", [0.20, 0.30])
+def test_sit_other_paper_seat_heights_free_the_legs(seat):
+    lab, states = _label("sit", seat_height_m=seat, duration_s=4.0)
+    assert states and sum(s == {"waist_yaw"} for s in states) > 0.5 * len(states)
+
+
+def test_shoulder_lean_keeps_the_elbow_weightless():
+    lab, states = _label("lean", contact="shoulder", raise_m=0.2, duration_s=5.0)
+    want = frozenset({"left_shoulder_pitch", "left_shoulder_roll", "left_shoulder_yaw", "waist_yaw", "waist_roll", "waist_pitch"}
+                     | {f"left_{j}" for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")})
+    assert states and sum(s == want for s in states) > 0.5 * len(states)
+    last = np.flatnonzero(lab.weightless_interval)[-1]
+    assert "left_shoulder_yaw_link" in lab.contact_bodies[last] and "left_elbow_link" not in lab.contact_bodies[last]

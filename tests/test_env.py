@@ -342,7 +342,7 @@ def test_reference_replay_keeps_standing_robot_upright(g1):
     tilt, dz = [], []
     for _ in range(r.num_steps - 1):
         k = env.ref_step[0]
-        a = (r.dof_pos_rad[k + 1] - env.default_dof) / env.cfg.action_scale
+        a = (r.dof_pos_rad[k + 1] - env.default_dof) / env.action_scale
         _, _, dones, extras = env.step(torch.as_tensor(a[None], dtype=torch.float32))
         if dones[0]:
             break

@@ -139,6 +139,16 @@ def test_broken_input_is_reported_and_the_rest_completes(demo_run, tmp_path):
     assert not any(k.endswith("broken.npz") for k in load_manifest(out3))
     assert len(load_manifest(out3)) == 3
 
+    # a scene file that does not exist fails that clip's annotate stage only; its stale labels go
+    text += '\n[[scenes.rules]]\nmatch = "demo_lean*"\nscene = "' + str(tmp_path / "missing.toml") + '"\n'
+    summary = run_pipeline(load_pipeline(_write(tmp_path, text, "p3.toml")), workers=1, show_progress=False)
+    by = {c.clip_id: c.status for c in summary.clips}
+    assert by["demo_lean_elbow_20cm"] == {"retarget": "skipped", "smooth": "skipped", "annotate": "failed"}
+    assert by["demo_sit_025cm"]["annotate"] == "skipped"
+    assert {e["stage"] for e in summary.errors} == {"ingest", "annotate"}
+    assert not (out3 / "labels" / "demo_lean_elbow_20cm.parquet").exists()
+    assert (out3 / "smooth" / "demo_lean_elbow_20cm.parquet").exists()
+
 
 def test_cli_exit_code_and_summary(demo_run, tmp_path):
     from typer.testing import CliRunner

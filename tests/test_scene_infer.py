@@ -178,3 +178,47 @@ def test_bad_input_is_refused(g1):
         InferConfig(confidence_threshold=1.5)
     with pytest.raises(InputError):
         InferConfig.from_dict({"no_such_setting": 1})
+
+
+def test_scene_infer_command_writes_scene_and_report(g1, tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from wmlabel.cli import app
+    from wmlabel.motion import save_robot_motion
+    from wmlabel.scene.io import load_scene
+
+    src = tmp_path / "in"
+    save_robot_motion(S.sit_motion(g1, seat_height_m=0.3, clip_id="sit30"), src / "sit30.parquet")
+    out = tmp_path / "scene.toml"
+    res = CliRunner().invoke(app, ["scene", "infer", str(src / "sit30.parquet"), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    scene = load_scene(out)
+    assert [b.evidence["role"] for b in scene.boxes] == ["seat"]
+    assert abs(scene.boxes[0].top_height_m() - 0.3) < 0.03
+    report = json.loads((tmp_path / "_reports" / "sit30.scene_infer.json").read_text())
+    assert any(c["accepted"] for c in report["candidates"]) and any(not c["accepted"] for c in report["candidates"])
+    # a bad input: one-line error, exit 1, nothing written
+    bad = tmp_path / "bad.parquet"
+    bad.write_text("not parquet")
+    res = CliRunner().invoke(app, ["scene", "infer", str(bad), "--out", str(tmp_path / "bad.toml")])
+    assert res.exit_code == 1 and not (tmp_path / "bad.toml").exists()
+
+
+def test_annotate_command_with_scene_infer(g1, tmp_path):
+    from typer.testing import CliRunner
+
+    from wmlabel.cli import app
+    from wmlabel.motion import load_labels, save_robot_motion
+
+    src = tmp_path / "in"
+    save_robot_motion(S.sit_motion(g1, seat_height_m=0.25, clip_id="sit25"), src / "sit25.parquet")
+    save_robot_motion(S.stand_motion(g1, duration_s=1.0, clip_id="stand"), src / "stand.parquet")
+    res = CliRunner().invoke(app, ["annotate", str(src), "--scene", "infer", "--out", str(tmp_path / "labels")])
+    assert res.exit_code == 0, res.output
+    sit = load_labels(tmp_path / "labels" / "sit25.parquet")
+    stand = load_labels(tmp_path / "labels" / "stand.parquet")
+    assert [b["name"] for b in sit.metadata["scene"]["boxes"]] == ["seat"] and sit.weightless_interval.any()
+    assert stand.metadata["scene"]["boxes"] == [] and not stand.weightless_interval.any()
+    assert (tmp_path / "labels" / "_reports" / "sit25.scene_infer.json").is_file()

@@ -13,7 +13,7 @@ from wmtrain.wm.config import WMConfig
 from wmtrain.wm.fit import fit, read_metrics
 
 # a small network for the tests that check plumbing, not learning
-TINY = dict(hidden_sizes=[32, 32, 16], sequences_per_epoch=8, batch_sequences=4, sequence_frames=40, plot_clips=0)
+TINY = dict(hidden_sizes=[32, 32, 16], sequences_per_epoch=8, batch_sequences=4, sequence_frames=40, plot_clips=0, num_threads=1)
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +31,7 @@ def test_paper_network_overfits_a_small_labelled_set(tmp_path, g1):
     data = tmp_path / "data"
     write_synthetic_dataset(data, g1, num_clips=2, num_frames=100, seed=0)
     # the paper's network; a larger learning rate and no augmentation so that it can memorise (12 steps)
-    cfg = WMConfig(epochs=6, sequences_per_epoch=8, sequence_frames=100, batch_sequences=4, learning_rate=5e-3, dropout=0.0, interval_shift_frames=0, max_future_offset_frames=0, val_fraction=0.0, plot_clips=1, smoothness_weight=0.01)
+    cfg = WMConfig(epochs=6, sequences_per_epoch=8, sequence_frames=100, batch_sequences=4, learning_rate=5e-3, dropout=0.0, interval_shift_frames=0, max_future_offset_frames=0, val_fraction=0.0, plot_clips=1, smoothness_weight=0.01, num_threads=1)
     result = fit(data, tmp_path / "run", cfg)
     lines = read_metrics(tmp_path / "run")
     assert len(lines) == 6 and lines[-1]["eval_split"] == "train"
@@ -148,7 +148,7 @@ def test_cli_fit_predict_export(tmp_path, small_dataset):
 
     runner = CliRunner()
     cfg = tmp_path / "wm.toml"
-    cfg.write_text("hidden_sizes = [32, 32, 16]\nsequences_per_epoch = 8\nbatch_sequences = 4\nsequence_frames = 40\nplot_clips = 1\n")
+    cfg.write_text("hidden_sizes = [32, 32, 16]\nsequences_per_epoch = 8\nbatch_sequences = 4\nsequence_frames = 40\nplot_clips = 1\nnum_threads = 1\n")
     run = tmp_path / "run"
     r = runner.invoke(app, ["fit", str(small_dataset), "--out", str(run), "--config", str(cfg), "--epochs", "1", "--seed", "3", "--set", "learning_rate=2e-4"])
     assert r.exit_code == 0, r.output
@@ -171,3 +171,13 @@ def test_cli_fit_predict_export(tmp_path, small_dataset):
     assert r.exit_code == 1 and "tflite" in r.output
     r = runner.invoke(app, ["fit", str(tmp_path / "nowhere"), "--out", str(tmp_path / "r2")])
     assert r.exit_code == 1 and "nowhere" in r.output
+
+
+def test_named_validation_clips(tmp_path, small_dataset):
+    from wmlabel.errors import InputError
+
+    fit(small_dataset, tmp_path / "r", WMConfig(epochs=0, val_clips=["sit_002"], **TINY))
+    split = json.loads((tmp_path / "r" / "split.json").read_text())
+    assert split["val"] == ["sit_002"] and split["train"] == ["sit_000", "sit_001", "sit_003"]
+    with pytest.raises(InputError, match="sit_009"):
+        fit(small_dataset, tmp_path / "r2", WMConfig(epochs=0, val_clips=["sit_009"], **TINY))

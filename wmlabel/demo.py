@@ -265,6 +265,18 @@ def _arms_relaxed(R: dict, T: int, R_trunk: np.ndarray, forward_rad: np.ndarray 
         R[f"{side}_wrist"] = R[f"{side}_elbow"]
 
 
+def _arms_on_belly(R: dict, R_trunk: np.ndarray, k: np.ndarray, forward_rad: np.ndarray, elbow_rad: np.ndarray) -> None:
+    """Blend (k: 0 → 1) both arms from a relaxed pose (``forward_rad``, ``elbow_rad``, as
+    :func:`_arms_relaxed`) into forearms folded across the belly: upper arm a little further forward,
+    turned in about its own axis, elbow bent more — the hands stay on the body, off the bed."""
+    for side in ("left", "right"):
+        sgn = 1.0 if side == "left" else -1.0
+        upper = R_trunk @ rot_y(-(forward_rad + 0.15 * k)) @ _arm_down(side, 0.12 - 0.05 * k) @ rot_y(sgn * 0.9 * k)
+        R[f"{side}_shoulder"] = upper
+        R[f"{side}_elbow"] = upper @ _elbow_flex(side, elbow_rad + 0.3 * k)
+        R[f"{side}_wrist"] = R[f"{side}_elbow"]
+
+
 def _elbow_flex(side: str, angle) -> np.ndarray:
     """Local elbow flexion in rest-in-world axes: the T-pose forearm (along ±y) turned forward (+x)."""
     sgn = 1.0 if side == "left" else -1.0
@@ -397,7 +409,9 @@ def make_lie(incline_deg: float = 45.0, duration_s: float = 8.0, fps: float = DE
     for side in ("left", "right"):
         a = np.broadcast_to(ankles[side], (T, 3)).copy()
         _leg_chain(body, side, pelvis, R_pelvis, a, R)
-    _arms_relaxed(R, T, R["spine3"], forward_rad=0.25 * ramp(t, 1.0, 2.0) + 0.3 * lie, elbow_rad=0.3 + 1.0 * ramp(t, 1.0, 2.5))
+    _arms_on_belly(R, R["spine3"], ramp(t, t_lie0 - 0.6, t_lie0 + 0.6), 0.25 * ramp(t, 1.0, 2.0), 0.3 + 1.0 * ramp(t, 1.0, 2.5))
+    for side in ("left", "right"):
+        R[f"{side}_collar"] = R["spine3"]
     li, ri = body.idx("left_ankle"), body.idx("right_ankle")
     target = 0.5 * (ankles["left"] + ankles["right"])
     clip = _pose_clip(body, clip_id or f"demo_lie_{int(round(incline_deg)):02d}deg", fps, R, pelvis, lambda pos: target - 0.5 * (pos[:, li] + pos[:, ri]), _provenance("lie", params))
@@ -428,8 +442,8 @@ def _recline_angle(sphere_x: float, sphere_z: float, hinge_x: float, hinge_z: fl
 
 
 def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: float = 0.45, duration_s: float = 6.5, fps: float = DEFAULT_FPS, clip_id: str | None = None):
-    """Shift onto the left foot (1–2 s), lean left onto a wall by the elbow or shoulder (2–3.3 s), lift
-    the right foot by ``raise_m`` (robot frame, 3.3–4.3 s), hold."""
+    """Shift onto the left foot (1–2 s), lift the right foot by ``raise_m`` (robot frame, 2–3 s), lean
+    left onto a wall by the elbow or the shoulder (3–4.3 s), hold."""
     from wmlabel.scene import preset
 
     params = {"raise_m": raise_m, "contact": contact, "wall_distance_m": wall_distance_m, "duration_s": duration_s, "fps": fps}
@@ -438,9 +452,11 @@ def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: flo
     t = _time(duration_s, fps)
     T = len(t)
     ankles = _rest_ankles(body)
+    # the free foot lifts before the lean: rolling the body toward the wall about the support ankle
+    # would otherwise raise it off the floor while still "in stance", dragging the retarget
     shift = ramp(t, 1.0, 2.0)
-    lean = ramp(t, 2.0, 3.3)
-    lift = ramp(t, 3.3, 4.3)
+    lift = ramp(t, 2.0, 3.0)
+    lean = ramp(t, 3.0, 4.3)
     elbow = contact == "elbow"
     gamma = (0.22 if elbow else 0.30) * lean  # roll toward the wall about the left ankle (rad)
     # standing pelvis, shifted over the left foot
@@ -472,16 +488,16 @@ def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: flo
         R_trunk = R["spine3"]
         _arms_relaxed(R, T, R_trunk, forward_rad=0.1, elbow_rad=0.3, abduction_rad=0.12)
         if elbow:
-            ab = 0.12 + 0.75 * ramp(t, 1.6, 3.0)
-            flex = 0.3 + 1.5 * ramp(t, 1.6, 3.0)
-            upper = R_trunk @ rot_y(-0.35 * ramp(t, 1.6, 3.0)) @ _arm_down("left", ab)
+            ab = 0.12 + 0.75 * ramp(t, 2.6, 4.0)
+            flex = 0.3 + 1.5 * ramp(t, 2.6, 4.0)
+            upper = R_trunk @ rot_y(-0.35 * ramp(t, 2.6, 4.0)) @ _arm_down("left", ab)
             R["left_shoulder"] = upper
             R["left_elbow"] = upper @ _elbow_flex("left", flex)
             R["left_wrist"] = R["left_elbow"]
         else:
             # upper arm brought in front of the body and the forearm across the belly, so that the
             # shoulder (upper-arm capsule), not the elbow, is what reaches the wall
-            k = ramp(t, 1.6, 3.0)
+            k = ramp(t, 2.6, 4.0)
             # (the last factor turns the upper arm about its own axis: internal rotation, forearm inward)
             upper = R_trunk @ rot_y(-0.45 * k) @ _arm_down("left", 0.12 - 0.42 * k) @ rot_y(1.0 * k)
             R["left_shoulder"] = upper

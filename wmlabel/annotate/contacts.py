@@ -57,6 +57,7 @@ class ContactReplay:
     def __init__(self, profile, scene: Scene, contact_distance_m: float = 0.02):
         self.profile = profile
         self.scene = scene
+        self.contact_distance_m = float(contact_distance_m)
         self.model = build_model(profile, scene)
         m = self.model
         self.scene_geoms = scene_geom_ids(m)  # geom id → scene element name

@@ -42,7 +42,7 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
         if not np.all(np.isfinite(arr)):
             raise InputError(f"clip '{motion.clip_id}': {name} has non-finite values")
     scene_r = prepare_scene(scene, motion)
-    if replay is None or replay.scene is not scene_r:
+    if replay is None or replay.scene is not scene_r or replay.profile is not profile or replay.contact_distance_m != float(cfg.contact_distance_m):
         replay = ContactReplay(profile, scene_r, cfg.contact_distance_m)
     T = motion.num_frames
     qpos = profile.qpos_from(motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad)

@@ -339,27 +339,40 @@ def _shares_padded(P: np.ndarray, N: np.ndarray, valid: np.ndarray, C: np.ndarra
     A = np.concatenate([gens, mom], axis=3).reshape(F, kmax * 4, 6).transpose(0, 2, 1)  # (F, 6, n)
     b = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
     r = float(regularization)
-    eye = np.eye(6)
+    step = 8
+    if F > 2 * step:
+        # warm start: solve every 8th frame from scratch, start the others from the dual solution
+        # of the anchor before them (poses change little in 8 frames, Newton then needs 1–3 steps)
+        anchors = np.arange(0, F, step)
+        y_a = _dual_newton(A[anchors], np.tile(b, (len(anchors), 1)), b, r, max_iter)
+        y = _dual_newton(A, y_a[np.arange(F) // step], b, r, max_iter)
+    else:
+        y = _dual_newton(A, np.tile(b, (F, 1)), b, r, max_iter)
+    lam = np.maximum(np.einsum("fin,fi->fn", A, y), 0.0) / r  # (F, n)
+    fz = (lam.reshape(F, kmax, 4) * gens[..., 2]).sum(axis=2)
+    fz = np.maximum(fz, 0.0) * valid
+    tot = fz.sum(axis=1, keepdims=True)
+    return np.where(tot > 1e-9, fz / np.maximum(tot, 1e-300), 0.0)
 
-    def phi(y):
-        z = np.maximum(np.einsum("fin,fi->fn", A, y), 0.0)
-        return 0.5 * np.einsum("fi,fi->f", y, y) + 0.5 * np.einsum("fn,fn->f", z, z) / r - y @ b
 
-    y = np.tile(b, (F, 1))
-    fval = phi(y)
-    live = np.ones(F, dtype=bool)
+def _dual_newton(A: np.ndarray, y0: np.ndarray, b: np.ndarray, r: float, max_iter: int) -> np.ndarray:
+    """Damped semi-smooth Newton on the dual φ(y) of :func:`ridge_nnls`, batched: A (F, m, n), y0 (F, m)."""
+    F, m, _ = A.shape
+    eye = np.eye(m)
+    y = np.array(y0, dtype=np.float64, copy=True)
+
+    def phi(Al, yl):
+        z = np.maximum(np.einsum("fin,fi->fn", Al, yl), 0.0)
+        return 0.5 * np.einsum("fi,fi->f", yl, yl) + 0.5 * np.einsum("fn,fn->f", z, z) / r - yl @ b
+
+    fval = phi(A, y)
+    idx = np.arange(F)
     for _ in range(max_iter):
-        idx = np.flatnonzero(live)
-        if len(idx) == 0:
-            break
         Al, yl = A[idx], y[idx]
         z = np.einsum("fin,fi->fn", Al, yl)
         act = z > 0.0
-        za = np.where(act, z, 0.0)
-        g = yl + np.einsum("fin,fn->fi", Al, za) / r - b
-        conv = np.einsum("fi,fi->f", g, g) < 1e-24
-        live[idx[conv]] = False
-        keep = ~conv
+        g = yl + np.einsum("fin,fn->fi", Al, np.where(act, z, 0.0)) / r - b
+        keep = np.einsum("fi,fi->f", g, g) >= 1e-24
         idx, Al, yl, g, act = idx[keep], Al[keep], yl[keep], g[keep], act[keep]
         if len(idx) == 0:
             break
@@ -369,20 +382,13 @@ def _shares_padded(P: np.ndarray, N: np.ndarray, valid: np.ndarray, C: np.ndarra
         gd = np.einsum("fi,fi->f", g, d)
         t = np.ones(len(idx))
         f0 = fval[idx]
-        A_save = A
         for _ls in range(30):
             yn = yl + t[:, None] * d
-            zn = np.maximum(np.einsum("fin,fi->fn", Al, yn), 0.0)
-            fn = 0.5 * np.einsum("fi,fi->f", yn, yn) + 0.5 * np.einsum("fn,fn->f", zn, zn) / r - yn @ b
+            fn = phi(Al, yn)
             ok = (fn <= f0 + 1e-4 * t * gd) | (t < 1e-8)
             if ok.all():
                 break
             t = np.where(ok, t, 0.5 * t)
-        A = A_save
         y[idx] = yn
         fval[idx] = fn
-    lam = np.maximum(np.einsum("fin,fi->fn", A, y), 0.0) / r  # (F, n)
-    fz = (lam.reshape(F, kmax, 4) * gens[..., 2]).sum(axis=2)
-    fz = np.maximum(fz, 0.0) * valid
-    tot = fz.sum(axis=1, keepdims=True)
-    return np.where(tot > 1e-9, fz / np.maximum(tot, 1e-300), 0.0)
+    return y

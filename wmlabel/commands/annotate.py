@@ -8,7 +8,7 @@ import typer
 
 def main(
     paths: List[Path] = typer.Argument(..., help="robot_motion (or labels) Parquet files or dataset directories."),
-    scene: Optional[str] = typer.Option(None, "--scene", help="Preset spec (chair:seat_height_m=0.3, bed:incline_deg=45, wall:distance_m=0.35,side=left, flat) or a scene/mesh file. Default: the scene stored in each input's metadata."),
+    scene: Optional[str] = typer.Option(None, "--scene", help="Preset spec (chair:seat_height_m=0.3, bed:incline_deg=45, wall:distance_m=0.35,side=left, flat) or a scene/mesh file, or 'infer' (fit seat/back/wall boxes to where each clip rests; docs/scene_inference.md). Default: the scene stored in each input's metadata."),
     out: Path = typer.Option(..., "--out", help="Output dataset directory for the labels files."),
     support_rule: str = typer.Option("load", "--support-rule", help="load: a foot counts only when it bears load (quasi-static balance); contact: every contact counts."),
     contact_distance_m: float = typer.Option(0.02, "--contact-distance-m", help="Contact when a robot geom is within this distance of the scene (m)."),
@@ -32,7 +32,8 @@ def main(
 
     profile = get_profile(robot)
     cfg = AnnotateConfig(contact_distance_m=contact_distance_m, min_contact_duration_s=min_contact_duration_s, support_rule=support_rule, load_share_threshold=load_share_threshold, support_tolerance_m=support_tolerance_m)
-    given_scene = load_scene(scene) if scene is not None else None  # bad scene: one-line error, nothing written
+    infer = scene is not None and scene.strip().lower() == "infer"  # [scene-infer hook] per-clip inferred scene
+    given_scene = load_scene(scene) if scene is not None and not infer else None  # bad scene: one-line error, nothing written
     files = list(wds.iter_parquet_files(paths))
     if not files:
         raise InputError("no Parquet files found in the inputs")
@@ -46,7 +47,7 @@ def main(
             if md.get("schema") not in ("robot_motion", "labels"):
                 raise InputError(f"is a '{md.get('schema')}' file, annotate needs robot_motion", f)
             check_robot(md, profile, f)
-            if given_scene is None and not md.get("scene"):
+            if given_scene is None and not infer and not md.get("scene"):
                 raise InputError("has no scene in its metadata: pass --scene", f)
             if f.resolve().parent == out_resolved:
                 raise InputError("is inside the output directory; choose another --out", f)
@@ -61,7 +62,12 @@ def main(
         try:
             motion = load_robot_motion(f)
             check_robot(motion.metadata, profile, f)
-            sc = given_scene if given_scene is not None else Scene.from_dict(motion.metadata["scene"])
+            sc = given_scene if given_scene is not None else Scene.from_dict(motion.metadata["scene"]) if not infer else None
+            if infer:  # [scene-infer hook] fit the scene to the clip; candidates go to _reports/<clip>.scene_infer.json
+                from wmlabel.scene.infer import infer_scene
+
+                sc, infer_report = infer_scene(motion, profile)
+                wds.atomic_write_text(out / "_reports" / f"{motion.clip_id}.scene_infer.json", json.dumps({"input": str(f), "candidates": infer_report}, indent=2) + "\n")
             replay = None
             if sc.frame == "robot":
                 replay = replays.get(id(sc))

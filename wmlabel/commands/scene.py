@@ -7,7 +7,7 @@ import typer
 
 
 def main(
-    action: str = typer.Argument(..., help="show: print the scene's boxes; write: save it as a TOML/JSON scene file."),
+    action: str = typer.Argument(..., help="show: print the scene's boxes; write: save it as a TOML/JSON scene file; infer: fit a scene to the robot motion(s) SPEC (--out scene.toml or a directory)."),
     spec: str = typer.Argument(..., help="Preset spec (chair:seat_height_m=0.3, bed:incline_deg=45, wall:distance_m=0.35,side=left, flat), scene file or mesh file (room.obj:up=y)."),
     out: Optional[Path] = typer.Option(None, "--out", help="For write: the .toml or .json file to write."),
 ) -> None:
@@ -16,6 +16,14 @@ def main(
     from wmlabel.errors import InputError
     from wmlabel.scene.io import load_scene, save_scene
 
+    if action == "infer":  # [scene-infer hook, wmlabel/commands/scene_infer.py] SPEC = robot_motion file(s)/dir
+        from wmlabel.commands.scene_infer import infer_files
+
+        if out is None:
+            raise InputError("infer needs --out scene.toml (one clip) or a directory")
+        if infer_files([Path(spec)], out):
+            raise typer.Exit(1)
+        return
     if action not in ("show", "write"):
         raise InputError(f"unknown action '{action}' (show or write)")
     scene = load_scene(spec)

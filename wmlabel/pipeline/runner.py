@@ -397,15 +397,28 @@ def _interval_facts(labels) -> tuple[float, list[float] | None]:
 
 
 def find_inputs(config: PipelineConfig) -> list[Path]:
-    """The input files: files as given, globs expanded (``**`` recurses), directories searched recursively."""
+    """The input files: files as given, globs expanded (``**`` recurses), directories searched
+    recursively for motion files (``INPUT_SUFFIXES``; ``.``/``_``-prefixed folders and anything under
+    the output root skipped, so an output folder inside an input folder is never read back)."""
+    import fnmatch
+
+    out_root = Path(config.output_root).resolve()
+
+    def inside_output(f: Path) -> bool:
+        try:
+            f.resolve().relative_to(out_root)
+            return True
+        except ValueError:
+            return False
+
     found: list[Path] = []
     for pattern in config.inputs.paths:
         p = Path(pattern)
         if any(ch in pattern for ch in "*?["):
             matches = sorted(Path(m) for m in glob.glob(pattern, recursive=True))
-            found += [m for m in matches if m.is_file()]
+            found += [m for m in matches if m.is_file() and not inside_output(m)]
         elif p.is_dir():
-            found += sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in INPUT_SUFFIXES and not any(part.startswith((".", "_")) for part in f.relative_to(p).parts))
+            found += sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in INPUT_SUFFIXES and not any(part.startswith((".", "_")) for part in f.relative_to(p).parts) and not inside_output(f))
         elif p.is_file():
             found.append(p)
         else:
@@ -413,7 +426,7 @@ def find_inputs(config: PipelineConfig) -> list[Path]:
     out, seen = [], set()
     for f in found:
         key = f.resolve()
-        if key in seen or any(Path(f).match(x) or __import__("fnmatch").fnmatch(str(f), x) for x in config.inputs.exclude):
+        if key in seen or any(fnmatch.fnmatch(str(f), x) or f.match(x) for x in config.inputs.exclude):
             continue
         seen.add(key)
         out.append(f)

@@ -31,6 +31,8 @@ class RetargetConfig:
     stage2_iterations: int = 6
     first_frame_iterations: int = 60
     tolerance: float = 1e-4
+    relative_tolerance: float = 0.0
+    stage1_skip_cost: float = 1.0
     mink_damping: float = 0.5
     mink_max_iterations: int = 50
     reference_height_m: float = 1.70

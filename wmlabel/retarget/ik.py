@@ -140,7 +140,9 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
     q_targets = quat_from_matrix(targets.rot)  # (T, B, 4)
     # floor constraint: the lowest sole point of each foot stays at z >= 0 (a penalty row, weight w_floor)
     soles = sole_points_local(profile)
-    floor_feet = [(m.body(profile.feet[s].body).id, soles[s][0], soles[s][1]) for s in ("left", "right")]
+    floor_ids = np.array([m.body(profile.feet[s].body).id for s in ("left", "right")])
+    floor_local = np.stack([soles[s][0] for s in ("left", "right")])  # (2, n, 3), same count per foot
+    floor_rad = np.array([[soles[s][1]] for s in ("left", "right")])
     w_floor = 1e4
     jfl = np.zeros((3, nv))
     Jf = np.zeros((2, nv))
@@ -182,7 +184,7 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
             hi = np.minimum(pb.hi, qj_prev + step)
         tp, tq = targets.pos[t], q_targets[t]
         stance = targets.stance[t]
-        for S, n_it in zip(stages, n_its):
+        for si, (S, n_it) in enumerate(zip(stages, n_its)):
             tps = tp[S["pos_b"]].reshape(-1)
             tqs = tq[S["rot_b"]]
             er = np.zeros(len(S["wr"]))
@@ -206,14 +208,18 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
                             wp[row] *= 100.0
                 ef[:] = 0.0
                 floor_pts = []
-                for k, (fb, pts, rad) in enumerate(floor_feet):
-                    z = d.xpos[fb, 2] + pts @ d.xmat[fb, 6:9] - rad
-                    i = int(np.argmin(z))
-                    if z[i] < 0.0:
-                        ef[k] = -z[i]
-                        floor_pts.append((k, fb, d.xpos[fb] + d.xmat[fb].reshape(3, 3) @ pts[i]))
+                zs = d.xpos[floor_ids, 2][:, None] + np.einsum("fnj,fj->fn", floor_local, d.xmat[floor_ids, 6:9]) - floor_rad
+                imin = zs.argmin(axis=1)
+                for k in (0, 1):
+                    zk = zs[k, imin[k]]
+                    if zk < 0.0:
+                        fb = floor_ids[k]
+                        ef[k] = -zk
+                        floor_pts.append((k, fb, d.xpos[fb] + d.xmat[fb].reshape(3, 3) @ floor_local[k, imin[k]]))
                 cost = float(wp @ (ep * ep) + S["wr"] @ (er * er) + w_floor * (ef @ ef))
                 iters_total += 1
+                if si == 0 and not first and last_cost == np.inf and cost < config.stage1_skip_cost:
+                    break  # warm start already has root, feet and orientations: straight to stage 2
                 if cost > last_cost:
                     # Levenberg-Marquardt: reject a step that made things worse, retry from the
                     # last accepted pose with 10x the damping (same Jacobians)
@@ -223,7 +229,7 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
                         break
                     q[:] = q_before
                 else:
-                    if last_cost - cost < config.tolerance:
+                    if last_cost - cost < max(config.tolerance, config.relative_tolerance * cost):
                         break
                     lam = max(lam * 0.5, config.damping)
                     last_cost = cost

@@ -71,6 +71,13 @@ def quality_report(profile, config, motion, targets, qpos: np.ndarray, feet_pos,
         st = targets.stance[:, k]
         v = np.linalg.norm(np.gradient(feet_pos[:, k, :2], 1.0 / fps, axis=0), axis=-1) if len(qpos) > 1 else np.zeros(len(qpos))
         skate[side] = float(v[st].mean()) if st.any() else 0.0
+    # the human's own skate, scaled to the robot: speed of the stance-foot targets
+    fb = [next(i for i, b in enumerate(config.bodies) if b.frame == f"{s}_foot") for s in ("left", "right")]
+    human_skate = {}
+    for k, side in enumerate(("left", "right")):
+        st = targets.stance[:, k]
+        v = np.linalg.norm(np.gradient(targets.pos[:, fb[k], :2], 1.0 / fps, axis=0), axis=-1) if len(qpos) > 1 else np.zeros(len(qpos))
+        human_skate[side] = float(v[st].mean()) if st.any() else 0.0
     lowest = np.min(np.stack(lowest_all, 1), axis=1)
     pen = float(max(0.0, -lowest.min()))
     pen_frac = float(np.mean(lowest < -0.01))
@@ -88,6 +95,7 @@ def quality_report(profile, config, motion, targets, qpos: np.ndarray, feet_pos,
         "keypoint_error_per_frame_m": [round(float(x), 5) for x in per_frame],
         "foot_skate_m_s": skate,
         "foot_skate_mean_m_s": float(np.mean(list(skate.values()))),
+        "human_foot_skate_m_s": human_skate,
         "ground_penetration_max_m": pen,
         "ground_penetration_frames_over_1cm_frac": pen_frac,
         "stance_sole_height_mean_m": float(stance_low.mean()) if stance_low.size else None,

@@ -600,7 +600,7 @@ def fit_back(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
     chest = R[:, 0]
     n0 = _unit(chest - (chest @ u) * u)
     lateral = _unit(np.cross(n0, u))
-    # circles of the trunk geoms in the sagittal plane: x along -u... use (u, n0) coordinates
+    # circles of the trunk geoms in the sagittal plane, in (along u, along n0) coordinates
     smp = np.flatnonzero(np.isin(kin.sample_geom, geoms))
     med = np.median(kin.sample_pos_m[s:e, smp], axis=0)  # (n, 3)
     rad = kin.sample_radius_m[smp]

@@ -86,7 +86,11 @@ class EnvConfig:
     robot: str = "g1_23dof"
     sim_dt_s: float = 0.005
     decimation: int = 4  # control period = sim_dt_s * decimation = 0.02 s (50 Hz)
-    action_scale: float = 0.25  # q_target = q_default + action_scale * a (PBHC)
+    # q_target = q_default + scale_j * a_j with scale_j = action_scale * effort_j / Kp_j when
+    # action_scale_by_effort (BeyondMimic's rule for these soft 10 Hz gains: a = 1 asks for a quarter of the
+    # motor's effort), else scale_j = action_scale (PBHC's 0.25 rad, meant for stiffer gains).
+    action_scale: float = 0.25
+    action_scale_by_effort: bool = True
     action_clip: float = 100.0
     # Kp of the profile (README §1: armature · (2π·10 Hz)², ζ = 2) times this; Kd times its square root
     # (same damping ratio). 1 in training; the open-loop replay test stiffens the servos (docs/env.md).

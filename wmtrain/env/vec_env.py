@@ -90,6 +90,7 @@ class G1TrackingEnv(VecEnv):
         self.kp_nominal = p.kp_nm_rad * c.pd_gain_scale
         self.kd_nominal = p.kd_nm_s_rad * np.sqrt(c.pd_gain_scale)
         self.effort = p.effort_limit_nm.copy()
+        self.action_scale = c.action_scale * (self.effort / self.kp_nominal if c.action_scale_by_effort else np.ones(K))
         self.scene_friction = reference.scene.friction if reference.scene is not None else 1.0
 
         # Terrain: cast once over the clip's reach (root path ± 1 m) plus every box.
@@ -151,7 +152,7 @@ class G1TrackingEnv(VecEnv):
         self.action_hist[:, 0] = a
         idx = delayed_action_index(self.domain.delay_steps, c.decimation)  # (N, dec)
         applied = self.action_hist[np.arange(N)[:, None], idx]  # (N, dec, K)
-        targets = self.default_dof + c.action_scale * applied
+        targets = self.default_dof + self.action_scale * applied
         self.applied_targets = targets
         if self.torque_gate is not None:
             self.gate = np.clip(np.asarray(self.torque_gate(self), dtype=np.float64).reshape(N, -1), 0.0, 1.0)

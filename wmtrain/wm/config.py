@@ -26,6 +26,7 @@ class WMConfig:
     future_offset_per: str = "step"  # "step": δ drawn per sample (timestep); "clip": once per clip and epoch
     interval_shift_frames: int = 20  # paper: Δt = 20 timesteps (0.4 s), start/end shifted per clip per epoch
     val_fraction: float = 0.2  # share of clips held out for validation (split by clip, seeded)
+    val_clips: list[str] = field(default_factory=list)  # validation clip_ids named explicitly (overrides val_fraction)
     # --- model (paper table; hidden [256, 256, 64] read as 2 LSTM layers of 256, then FC 64) ---
     hidden_sizes: list[int] = field(default_factory=lambda: [256, 256, 64])
     lstm_layers: int = 2  # how many of hidden_sizes are LSTM layers (the rest are fully connected)

@@ -181,12 +181,17 @@ def fit(
     ``config.epochs`` (the config must match the saved one except for RESUMABLE_CHANGES).
     """
     config = config or WMConfig()
-    run_dir = Path(run_dir)
-    say = log or (lambda _msg: None)
-    device = _resolve_device(config.device)
+    threads = torch.get_num_threads()
     if config.num_threads > 0:
         torch.set_num_threads(config.num_threads)
+    try:
+        return _fit(dataset_dir, Path(run_dir), config, resume, log or (lambda _msg: None), show_progress)
+    finally:
+        torch.set_num_threads(threads)  # the caller's setting is restored
 
+
+def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callable[[str], None], show_progress: bool) -> FitResult:
+    device = _resolve_device(config.device)
     ds = wdata.load_dataset(dataset_dir, fps=config.timestep_hz)
     for e in ds.errors:
         say(f"skipped: {e}")
@@ -202,6 +207,14 @@ def fit(
         missing = [c for c in train_ids + val_ids if c not in by_id]
         if missing:
             raise InputError(f"run's clips {missing[:5]} are not in the dataset {dataset_dir}", run_dir)
+    elif config.val_clips:
+        missing = [c for c in config.val_clips if c not in by_id]
+        if missing:
+            raise InputError(f"val_clips {missing} are not in the dataset (clips: {', '.join(sorted(by_id))})", dataset_dir)
+        val_ids = sorted(set(config.val_clips))
+        train_ids = sorted(c for c in by_id if c not in val_ids)
+        if not train_ids:
+            raise InputError("val_clips leaves no clip to train on", dataset_dir)
     else:
         train_ids, val_ids = wdata.split_clips(list(by_id), config.val_fraction, config.seed)
     train = [by_id[c] for c in train_ids]

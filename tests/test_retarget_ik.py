@@ -1,0 +1,100 @@
+"""The IK core: analytic Jacobians, rotation errors, convergence on reachable targets, limits."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from wmlabel.retarget import default_config
+from wmlabel.retarget.ik import _Jacobian, _rot_err, solve_dls, solve_mink
+from wmlabel.retarget.quality import robot_body_poses
+from wmlabel.retarget.targets import Targets
+
+
+def _random_qpos(profile, rng, scale=0.3):
+    q = profile.default_qpos().copy()
+    lo, hi = profile.joint_limits_rad.T
+    q[profile.qpos_adr] = np.clip(q[profile.qpos_adr] + rng.normal(scale=scale, size=profile.num_dof), lo, hi)
+    quat = rng.normal(size=4)
+    q[3:7] = quat / np.linalg.norm(quat)
+    q[:3] = rng.normal(size=3)
+    return q
+
+
+def test_analytic_jacobian_matches_mujoco(g1):
+    m = g1.model
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(3)
+    ids = [m.body(b).id for b in ("pelvis", "left_ankle_roll_link", "right_wrist_yaw_link", "torso_link", "left_knee_link")]
+    jac = _Jacobian(m, ids)
+    for _ in range(3):
+        d.qpos[:] = _random_qpos(g1, rng)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        jp, jr = jac.compute(d)
+        for i, b in enumerate(ids):
+            a, r = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+            mujoco.mj_jacBody(m, d, a, r, b)
+            np.testing.assert_allclose(jp[i], a, atol=1e-12)
+            np.testing.assert_allclose(jr[i], r, atol=1e-12)
+
+
+def test_rotation_error_is_world_rotation_vector():
+    from scipy.spatial.transform import Rotation as R
+
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        Ra = R.random(random_state=rng)
+        w = rng.normal(size=3)
+        w *= 2.5 / np.linalg.norm(w)
+        Rt = R.from_rotvec(w) * Ra
+        np.testing.assert_allclose(_rot_err(Rt.as_matrix(), Ra.as_matrix()), w, atol=1e-9)
+
+
+def _targets_from_robot(profile, config, qpos):
+    names = [b.body for b in config.bodies]
+    pos, mat = robot_body_poses(profile, qpos, names)
+    return Targets(pos=pos, rot=mat, stance=np.zeros((len(qpos), 2), bool), scales={})
+
+
+def test_dls_reaches_reachable_targets_and_matches_mink(g1):
+    cfg = default_config(g1)
+    rng = np.random.default_rng(5)
+    T = 8
+    # a smooth reachable trajectory: default pose slowly bending, root moving, feet off the floor
+    q = np.tile(g1.default_qpos(), (T, 1))
+    q[:, 2] += 0.3
+    dq = rng.normal(scale=0.25, size=g1.num_dof)
+    lo, hi = g1.joint_limits_rad.T
+    for t in range(T):
+        q[t, g1.qpos_adr] = np.clip(g1.default_pose_rad + dq * t / T, lo + 0.05, hi - 0.05)
+    tg = _targets_from_robot(g1, cfg, q)
+    out = solve_dls(g1, cfg, tg, fps=30.0)
+    pos, _ = robot_body_poses(g1, out, [b.body for b in cfg.bodies])
+    err_dls = np.linalg.norm(pos - tg.pos, axis=-1).mean()
+    assert err_dls < 0.01
+    out_m = solve_mink(g1, cfg, tg, fps=30.0, max_iterations=30)
+    pos_m, _ = robot_body_poses(g1, out_m, [b.body for b in cfg.bodies])
+    err_mink = np.linalg.norm(pos_m - tg.pos, axis=-1).mean()
+    assert err_dls <= err_mink + 0.005
+    for o in (out, out_m):
+        dof = o[:, g1.qpos_adr]
+        assert np.all(dof >= lo - 1e-9) and np.all(dof <= hi + 1e-9)
+
+
+def test_unreachable_targets_stay_within_limits(g1):
+    cfg = default_config(g1)
+    T = 6
+    q = np.tile(g1.default_qpos(), (T, 1))
+    tg = _targets_from_robot(g1, cfg, q)
+    feet = [i for i, b in enumerate(cfg.bodies) if b.frame.endswith("_foot")]
+    wrists = [i for i, b in enumerate(cfg.bodies) if "wrist" in b.body]
+    tg.pos[:, feet, 2] += np.linspace(0.0, 0.9, T)[:, None]  # knees to the chest and beyond
+    tg.pos[:, wrists, 0] -= 1.0  # hands far behind the back
+    out = solve_dls(g1, cfg, tg, fps=50.0)
+    dof = out[:, g1.qpos_adr]
+    lo, hi = g1.joint_limits_rad.T
+    assert np.all(dof >= lo - 1e-9) and np.all(dof <= hi + 1e-9)
+    assert np.all(np.abs(np.diff(dof, axis=0)) * 50.0 <= g1.velocity_limit_rad_s * (1 + 1e-9))
+    assert np.isclose(dof, lo).any() or np.isclose(dof, hi).any() or (np.abs(np.diff(dof, axis=0)) * 50.0 >= g1.velocity_limit_rad_s * 0.999).any()
