@@ -168,3 +168,18 @@ def test_mismatched_robot_and_bad_values_are_refused(g1, g1_29):
         annotate(bad, g1, scripted_scene(bad))
     with pytest.raises(InputError, match="support_rule"):
         AnnotateConfig(support_rule="magic")
+
+
+def test_human_frame_scene_is_mapped_with_the_recorded_retarget_scale(g1, sit, sit_load):
+    from wmlabel.scene.mapping import scale_scene
+
+    robot_chair = scripted_scene(sit)
+    human_chair = scale_scene(robot_chair, 1 / 0.8, 1 / 0.9)
+    human_chair.frame = "human"
+    m = sit.replace(metadata={**sit.metadata, "retarget": {"scale": {"root_xy": 0.8, "root_z": 0.9}}})
+    lab = annotate(m, g1, human_chair)
+    assert lab.metadata["scene"]["frame"] == "robot"
+    assert np.isclose(lab.metadata["scene"]["boxes"][0]["center_m"][2], robot_chair.boxes[0].center_m[2])
+    assert np.array_equal(lab.weightless_interval, sit_load.weightless_interval)
+    with pytest.raises(InputError, match="retarget scale"):
+        annotate(sit, g1, human_chair)

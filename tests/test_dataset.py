@@ -127,4 +127,4 @@ def test_docs_document_every_column():
     for kind in wds.SCHEMA_KINDS:
         for line in wds.schema_markdown(kind).splitlines():
             if line.startswith("| `"):
-                assert line in text, f"docs/datasets.md is out of date for {kind}: regenerate with wmlabel schema {kind} --markdown"
+                assert line in text, f"docs/datasets.md is out of date for {kind}: run python docs/regenerate_datasets_doc.py"

@@ -90,7 +90,8 @@ def test_demo_labels_have_the_papers_joint_sets(demo_run, g1):
     lean = _labels(out, "demo_lean_elbow_20cm")
     states = _state(lean, names)
     want = frozenset(arm("left") | waist | leg("left"))
-    assert want in states and sum(s == want for s in states) > 0.5 * len(states)
+    # the free foot is up before the lean, so the whole interval has the paper's lean joint set
+    assert sum(s == want for s in states) >= 0.95 * len(states)
     last = np.flatnonzero(lean.weightless_interval)[-1]
     assert "left_elbow_link" in lean.contact_bodies[last]
     assert not ({"right_ankle_roll_link"} & set(lean.contact_bodies[last]))

@@ -2,8 +2,8 @@
 
 * ``sit``  — stand, sit down onto a chair (parameter ``seat_height_m``), stay seated;
 * ``lie``  — sit on a bed's edge, then lie back onto its raised back (parameter ``incline_deg``);
-* ``lean`` — shift the weight onto the left foot, lean on a wall on the left by the elbow or the
-  shoulder (``contact``), then lift the free right foot (parameter ``raise_m``).
+* ``lean`` — shift the weight onto the left foot, lift the free right foot (parameter ``raise_m``),
+  then lean on a wall on the left by the elbow or the shoulder (``contact``).
 
 Real sitting/lying/leaning recordings with scene geometry are not freely redistributable, so the
 project makes its own. Each clip is written as an AMASS-style ``.npz`` (``poses`` (T, 72) axis-angle,

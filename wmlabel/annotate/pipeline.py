@@ -173,10 +173,12 @@ def _reduce_points(points: np.ndarray, normals: np.ndarray, frames: np.ndarray, 
     starts = np.flatnonzero(np.r_[True, (key_f[1:] != key_f[:-1]) | (key_b[1:] != key_b[:-1])])
     group = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n]))
     nm = np.add.reduceat(normals[order], starts, axis=0)
-    nm /= np.maximum(np.linalg.norm(nm, axis=1, keepdims=True), 1e-12)
+    nlen = np.linalg.norm(nm, axis=1, keepdims=True)
+    mixed = nlen[:, 0] < 1e-6  # opposing normals (a body between two surfaces): keep all its points
+    nm = np.where(mixed[:, None], np.array([[0.0, 0.0, 1.0]]), nm / np.maximum(nlen, 1e-12))
     helper = np.where(np.abs(nm[:, 2:3]) < 0.9, np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]]))
     t1 = np.cross(nm, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t1 /= np.maximum(np.linalg.norm(t1, axis=1, keepdims=True), 1e-12)
     t2 = np.cross(nm, t1)
     p = points[order]
     q = np.stack([np.einsum("ij,ij->i", p, t1[group]), np.einsum("ij,ij->i", p, t2[group])], axis=1)
@@ -187,4 +189,5 @@ def _reduce_points(points: np.ndarray, normals: np.ndarray, frames: np.ndarray, 
     first = np.minimum.reduceat(idx, starts, axis=0).reshape(-1)
     keep = np.zeros(n, dtype=bool)
     keep[first[first < n]] = True
+    keep |= mixed[group]
     return np.sort(order[keep])

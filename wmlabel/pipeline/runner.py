@@ -34,7 +34,7 @@ import traceback
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable
 
 from wmlabel.errors import InputError, WeightlessError
 from wmlabel.pipeline.config import INFER_SCENE, INPUT_SUFFIXES, STAGE_DIRS, STAGES, PipelineConfig, params_hash
@@ -303,7 +303,7 @@ def _ingest_and_retarget(task: InputTask, profile) -> dict:
 
 
 def _run_clip_stages(task: InputTask, profile, clip_id: str, motion, out: ClipOutcome, res: InputResult) -> None:
-    from wmlabel.motion import load_labels, load_robot_motion, save_labels, save_robot_motion
+    from wmlabel.motion import load_robot_motion, save_labels, save_robot_motion
     from wmlabel.pipeline.config import make_stage_config
 
     skey = smooth_key(out.keys["retarget"], clip_id, task)

@@ -145,8 +145,7 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
     floor_rad = np.array([[soles[s][1]] for s in ("left", "right")])
     w_floor = 1e4
     jfl = np.zeros((3, nv))
-    Jf = np.zeros((2, nv))
-    ef = np.zeros(2)
+    ef0 = np.zeros(0)
     foot_rows = [b for b, bt in enumerate(config.bodies) if bt.frame in ("left_foot", "right_foot")]
     foot_side = {b: (0 if config.bodies[b].frame == "left_foot" else 1) for b in foot_rows}
     bid = pb.body_ids
@@ -202,20 +201,19 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
                 if S["fz"]:
                     wp = wp.copy()
                     for row, side, _i in S["fz"]:
-                        # the floor is a hard-ish bound: a stance foot, or a foot below its
-                        # floor-referenced target, gets its height weighted 100x
-                        if stance[side] or ep[row] > 0:
+                        # a swing foot below its floor-referenced target gets its height weighted
+                        # 100x (stance feet are held by the sole rows below)
+                        if not stance[side] and ep[row] > 0:
                             wp[row] *= 100.0
-                ef[:] = 0.0
-                floor_pts = []
+                # every sole point below the floor is a penalty row (not only the lowest: a foot
+                # rocking between heel and toe would otherwise chatter)
                 zs = d.xpos[floor_ids, 2][:, None] + np.einsum("fnj,fj->fn", floor_local, d.xmat[floor_ids, 6:9]) - floor_rad
-                imin = zs.argmin(axis=1)
+                below = zs < 0.0
                 for k in (0, 1):
-                    zk = zs[k, imin[k]]
-                    if zk < 0.0:
-                        fb = floor_ids[k]
-                        ef[k] = -zk
-                        floor_pts.append((k, fb, d.xpos[fb] + d.xmat[fb].reshape(3, 3) @ floor_local[k, imin[k]]))
+                    if stance[k]:  # a stance sole stands *on* the floor: its lowest point is held at z = 0
+                        below[k, zs[k].argmin()] = True
+                below = np.argwhere(below)
+                ef = -zs[below[:, 0], below[:, 1]] if len(below) else ef0
                 cost = float(wp @ (ep * ep) + S["wr"] @ (er * er) + w_floor * (ef @ ef))
                 iters_total += 1
                 if si == 0 and not first and last_cost == np.inf and cost < config.stage1_skip_cost:
@@ -244,10 +242,14 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
                     JrW = Jr.T * S["wr"]
                     H0 = JpW @ Jp + JrW @ Jr
                     g = JpW @ ep + JrW @ er
-                    for k, fb, point in floor_pts:
-                        mujoco.mj_jac(m, d, jfl, None, point, fb)
-                        H0 += w_floor * np.outer(jfl[2], jfl[2])
-                        g += w_floor * ef[k] * jfl[2]
+                    if len(below):
+                        Jf = np.empty((len(below), nv))
+                        for r, (k, n) in enumerate(below):
+                            fb = floor_ids[k]
+                            mujoco.mj_jac(m, d, jfl, None, d.xpos[fb] + d.xmat[fb].reshape(3, 3) @ floor_local[k, n], fb)
+                            Jf[r] = jfl[2]
+                        H0 += w_floor * (Jf.T @ Jf)
+                        g += w_floor * (Jf.T @ ef)
                     if q_prev is not None and pw > 0:
                         H0[jadr, jadr] += pw
                         g[jadr] += pw * (q_prev[qadr] - q[qadr])

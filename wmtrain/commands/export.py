@@ -9,12 +9,10 @@ import typer
 def main(
     checkpoint: Path = typer.Argument(..., help="A WM checkpoint (RUN_DIR/best.pt or last.pt)."),
     format: str = typer.Option(..., "--format", help="torchscript or onnx."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output file (default: the checkpoint's path with .pt -> .ts.pt / .onnx)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output file (default: next to the checkpoint, best.pt -> best.ts.pt / best.onnx)."),
 ) -> None:
     """Export a WM checkpoint as TorchScript or ONNX (runs without this package)."""
     from wmtrain.wm.export import export_model
 
-    if out is None and format == "torchscript":
-        out = checkpoint.with_suffix(".ts.pt")
     path = export_model(checkpoint, format, out)
     typer.echo(f"{path}  (metadata: {path.with_suffix(path.suffix + '.json')})")

@@ -26,7 +26,7 @@ from wmlabel.errors import InputError
 from wmtrain.wm.checkpoint import WMBundle, load_bundle
 from wmtrain.wm.model import WMExportable
 
-FORMATS = {"torchscript": ".pt", "onnx": ".onnx"}
+FORMATS = {"torchscript": ".ts.pt", "onnx": ".onnx"}
 
 
 def export_metadata(bundle: WMBundle) -> dict:
@@ -67,6 +67,8 @@ def export_model(checkpoint: str | Path | WMBundle, fmt: str, out: str | Path | 
         base = bundle.path if bundle.path is not None else Path("wm")
         out = base.with_suffix(FORMATS[fmt])
     out = Path(out)
+    if bundle.path is not None and out.resolve() == Path(bundle.path).resolve():
+        raise InputError("export would overwrite the checkpoint itself; choose another --out", out)
     meta = export_metadata(bundle)
     wrapper = WMExportable(bundle.model).eval()
     example = _example(bundle)

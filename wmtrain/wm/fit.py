@@ -207,6 +207,9 @@ def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callab
         missing = [c for c in train_ids + val_ids if c not in by_id]
         if missing:
             raise InputError(f"run's clips {missing[:5]} are not in the dataset {dataset_dir}", run_dir)
+        extra = sorted(set(by_id) - set(train_ids) - set(val_ids))
+        if extra:
+            say(f"{len(extra)} clip(s) added to the dataset since the run started are not used when resuming: {', '.join(extra[:5])}")
     elif config.val_clips:
         missing = [c for c in config.val_clips if c not in by_id]
         if missing:
