@@ -78,21 +78,25 @@ def main() -> None:
     print(f"{'synthetic 10 min (30 fps)':34s} {n:7d} {cpu:7.2f} {n / cpu:14.0f} {rep['keypoint_error_mean_m']:9.4f} {peak_mb():8.0f}")
     if "--skip-mink" in sys.argv:
         return
-    # fast path vs the reference mink solve run to convergence, on the first 150 AMASS frames
+    # fast path vs the reference mink solve run to convergence, on the real SMPL samples
     from wmlabel.ingest import read_source
     from wmlabel.retarget import default_config, retarget
 
-    amass = SHARED / "amass_dmpl_sample.npz"
-    src = read_source(amass)[0] if amass.is_file() else synthetic_clip(minutes=0.1)
-    src.joint_pos_m, src.joint_quat_wxyz = src.joint_pos_m[:150], src.joint_quat_wxyz[:150]
-    for method in ("dls", "mink"):
-        cfg = default_config(profile)
-        cfg.method = method
-        t0 = time.process_time()
-        m, rep = retarget(src, profile, cfg)
-        cpu = time.process_time() - t0
-        print(f"{'AMASS 150 fr, ' + method:34s} {m.num_frames:7d} {cpu:7.2f} {m.num_frames / cpu:14.0f} {rep['keypoint_error_mean_m']:9.4f} {peak_mb():8.0f}"
-              f"   skate {rep['foot_skate_mean_m_s']:.3f} m/s  jitter {rep['mean_jitter_rad_frame2']:.4f} rad/frame^2")
+    for name in ("amass_dmpl_sample.npz", "gvhmr_tennis_hmr4d_results.pt"):
+        path = SHARED / name
+        if not path.is_file():
+            continue
+        src = read_source(path)[0]
+        for method in ("dls", "dls-nofloor", "mink"):
+            cfg = default_config(profile)
+            cfg.method = method.split("-")[0]
+            if method == "dls-nofloor":  # the same objective as the mink reference (no sole rows)
+                cfg.floor_weight = 0.0
+            t0 = time.process_time()
+            m, rep = retarget(src, profile, cfg)
+            cpu = time.process_time() - t0
+            print(f"{name[:22] + ', ' + method:34s} {m.num_frames:7d} {cpu:7.2f} {m.num_frames / cpu:14.0f} {rep['keypoint_error_mean_m']:9.4f} {peak_mb():8.0f}"
+                  f"   skate {rep['foot_skate_mean_m_s']:.3f} m/s  stance sole {rep['stance_sole_height_mean_m']:.4f} m  penetration {rep['ground_penetration_max_m']:.3f} m  jitter {rep['mean_jitter_rad_frame2']:.4f} rad/frame^2")
 
 
 if __name__ == "__main__":

@@ -80,6 +80,20 @@ def test_sitting_contact_rule_keeps_legs_active(g1, sit, sit_load):
     assert np.all(_target(lab, ["waist_roll", "waist_pitch"], inside) == 0.0)
 
 
+def test_load_threshold_decides_whether_resting_feet_support(g1, sit, sit_load):
+    from wmlabel.annotate.pipeline import leg_mass_share
+
+    # default: a foot supports above its own leg's mass share + 10 % of the body weight
+    used = sit_load.metadata["params"]["load_share_threshold_used"]
+    assert np.isclose(used["left_ankle_roll_link"], leg_mass_share(g1, "left_ankle_roll_link") + 0.10)
+    # seated, each foot carries ~15 % of the weight: below the default, above a 10 % threshold
+    low = annotate(sit, g1, scripted_scene(sit), AnnotateConfig(load_share_threshold=0.10))
+    inside = np.flatnonzero(low.weightless_interval)
+    assert np.all(_target(low, LEGS, inside[-10:]) == 1.0)
+    high = annotate(sit, g1, scripted_scene(sit), AnnotateConfig(load_share_threshold=0.20))
+    assert np.all(_target(high, LEGS, inside[-10:]) == 0.0)
+
+
 def test_sitting_with_the_chair_removed_has_no_interval(g1, sit):
     m = without_scene(sit)
     lab = annotate(m, g1, scripted_scene(m))

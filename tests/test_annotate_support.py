@@ -72,6 +72,15 @@ def test_load_shares_follow_the_lever_rule():
     # a wall alone (horizontal normal, no friction) carries no vertical load
     wall = load_shares(np.array([[0.0, 0.3, 1.0], [0.0, 0, 0]]), np.array([[0, -1.0, 0], [0, 0, 1.0]]), np.array([0.0, 0.1, 0.8]), friction=0.0)
     assert wall[0] < 1e-6 and np.isclose(wall[1], 1.0)
+    # the split between bodies does not depend on how many points each reports: three supports in
+    # a row (9, 1 and 9 points) under the CoM are indeterminate; the most even split is 1/3 each
+    row = [[0.0, y, 0] for y in np.linspace(-0.05, 0.05, 9)] + [[0.5, 0, 0]] + [[1.0, y, 0] for y in np.linspace(-0.05, 0.05, 9)]
+    many, up9 = np.array(row), np.tile([0, 0, 1.0], (19, 1))
+    bodies = np.array(["a"] * 9 + ["c"] + ["b"] * 9)
+    s_b = load_shares(many, up9, np.array([0.5, 0, 0.5]), friction=0.0, regularization=1e-4, bodies=bodies)
+    assert np.allclose([s_b[:9].sum(), s_b[9], s_b[10:].sum()], 1 / 3, atol=0.01)
+    s_p = load_shares(many, up9, np.array([0.5, 0, 0.5]), friction=0.0, regularization=1e-4)
+    assert s_p[9] < 0.1  # a per-point ridge favours the bodies with many points
     # batched = one by one
     groups = [(pts, up, np.array([c, 0, 0.5])) for c in (0.1, 0.5, 0.9)]
     for a, (p, n, c) in zip(load_shares_batch(groups, 0.5), groups):

@@ -131,10 +131,24 @@ def test_sit_other_paper_seat_heights_free_the_legs(seat):
     assert states and sum(s == {"waist_yaw"} for s in states) > 0.5 * len(states)
 
 
+def test_elbow_lean_contact_comes_before_the_com_leaves_the_foot():
+    """One-leg stance first (CoM over the G1's left sole), then the elbow meets the wall, then the CoM
+    leaves the foot: one interval, the paper's lean joint set throughout."""
+    lab, states = _label("lean", contact="elbow", raise_m=0.2, duration_s=5.0)
+    from wmlabel.annotate import segments
+
+    (seg,) = segments(lab.weightless_interval)
+    before = range(seg[0] - 10, seg[0])
+    assert all(lab.com_in_support[t] or "left_elbow_link" in lab.contact_bodies[t] for t in before)
+    one_leg = [t for t in range(seg[0]) if lab.contact_bodies[t] == ["left_ankle_roll_link"]]
+    assert len(one_leg) > 10 and all(lab.com_in_support[t] for t in one_leg)
+    assert len(set(states)) == 1
+
+
 def test_shoulder_lean_keeps_the_elbow_weightless():
     lab, states = _label("lean", contact="shoulder", raise_m=0.2, duration_s=5.0)
     want = frozenset({"left_shoulder_pitch", "left_shoulder_roll", "left_shoulder_yaw", "waist_yaw", "waist_roll", "waist_pitch"}
                      | {f"left_{j}" for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")})
-    assert states and sum(s == want for s in states) > 0.5 * len(states)
+    assert states and sum(s == want for s in states) > 0.9 * len(states)
     last = np.flatnonzero(lab.weightless_interval)[-1]
     assert "left_shoulder_yaw_link" in lab.contact_bodies[last] and "left_elbow_link" not in lab.contact_bodies[last]

@@ -197,3 +197,13 @@ def test_human_motion_from_smpl_y_up_floor():
     hm = human_motion_from_smpl(np.zeros((T, 3)), np.zeros((T, 21, 3)), np.tile([0, 1.5, 0], (T, 1)), 30, "x", y_up=True)
     assert hm.joint_pos_m[..., 2].min() > -0.03
     assert hm.joint_pos_m[0, hm.joint_index("head"), 2] > 1.3
+
+
+def test_bvh_euler_matches_scipy_intrinsic():
+    from scipy.spatial.transform import Rotation
+
+    from wmlabel.ingest.bvh import _euler_intrinsic
+
+    a = np.random.default_rng(0).uniform(-3, 3, (7, 3))
+    for axes in ("ZYX", "ZXY", "XYZ", "YXZ"):
+        np.testing.assert_allclose(_euler_intrinsic(axes, a), Rotation.from_euler(axes, a).as_matrix(), atol=1e-12)

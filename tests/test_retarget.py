@@ -94,3 +94,32 @@ def test_cli_batch_skips_bad_file(tmp_path):
     assert m.joint_names == list(m.metadata["joint_names"]) and m.metadata["stage_history"][-1]["stage"] == "retarget"
     rep = json.loads((out / "_reports" / "walk.retarget.json").read_text())
     assert len(rep["keypoint_error_per_frame_m"]) == m.num_frames
+
+
+@pytest.mark.parametrize("name", ["amass_dmpl_sample.npz", "gvhmr_tennis_hmr4d_results.pt"])
+def test_real_samples_soles_on_floor_in_stance(g1, name):
+    from conftest import shared_file
+    from wmlabel.ingest import read_source
+
+    hm = read_source(shared_file(name))[0]
+    motion, rep = retarget(hm, g1)
+    assert rep["joint_limit_violations"] == 0 and rep["velocity_limit_violations"] == 0
+    assert rep["stance_frames_frac"] > 0.2
+    assert 0.0 <= rep["stance_sole_height_mean_m"] < 0.01  # soles stand on the floor in stance ...
+    assert rep["stance_sole_tilt_mean_deg"] < 3.0  # ... flat ...
+    assert rep["ground_penetration_max_m"] < 0.01  # ... and never below it
+    assert rep["keypoint_error_mean_m"] < 0.06
+
+
+def test_foot_lock_holds_stance_runs_and_stays_continuous():
+    from wmlabel.retarget.targets import lock_stance_xy
+
+    T = 30
+    xy = np.stack([np.linspace(0, 1.5, T), 0.02 * np.sin(np.arange(T))], axis=1)
+    stance = np.zeros(T, bool)
+    stance[3:10] = stance[18:25] = True
+    out = lock_stance_xy(xy, stance)
+    for a, b in ((3, 10), (18, 25)):
+        np.testing.assert_allclose(out[a:b], np.tile(xy[a:b].mean(axis=0), (b - a, 1)))
+    assert np.abs(np.diff(out, axis=0)).max() < 2 * np.abs(np.diff(xy, axis=0)).max() + 0.1  # no jump at run ends
+    np.testing.assert_allclose(lock_stance_xy(xy, np.zeros(T, bool)), xy)

@@ -1,55 +1,31 @@
-"""The IK core: analytic Jacobians, rotation errors, convergence on reachable targets, limits."""
+"""The IK core: rotation-error convention, convergence on reachable targets (vs mink), limits."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
-import pytest
 
 from wmlabel.retarget import default_config
-from wmlabel.retarget.ik import _Jacobian, _rot_err, solve_dls, solve_mink
+from wmlabel.retarget.ik import solve_dls, solve_mink
 from wmlabel.retarget.quality import robot_body_poses
 from wmlabel.retarget.targets import Targets
 
 
-def _random_qpos(profile, rng, scale=0.3):
-    q = profile.default_qpos().copy()
-    lo, hi = profile.joint_limits_rad.T
-    q[profile.qpos_adr] = np.clip(q[profile.qpos_adr] + rng.normal(scale=scale, size=profile.num_dof), lo, hi)
-    quat = rng.normal(size=4)
-    q[3:7] = quat / np.linalg.norm(quat)
-    q[:3] = rng.normal(size=3)
-    return q
-
-
-def test_analytic_jacobian_matches_mujoco(g1):
-    m = g1.model
-    d = mujoco.MjData(m)
-    rng = np.random.default_rng(3)
-    ids = [m.body(b).id for b in ("pelvis", "left_ankle_roll_link", "right_wrist_yaw_link", "torso_link", "left_knee_link")]
-    jac = _Jacobian(m, ids)
-    for _ in range(3):
-        d.qpos[:] = _random_qpos(g1, rng)
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        jp, jr = jac.compute(d)
-        for i, b in enumerate(ids):
-            a, r = np.zeros((3, m.nv)), np.zeros((3, m.nv))
-            mujoco.mj_jacBody(m, d, a, r, b)
-            np.testing.assert_allclose(jp[i], a, atol=1e-12)
-            np.testing.assert_allclose(jr[i], r, atol=1e-12)
-
-
-def test_rotation_error_is_world_rotation_vector():
+def test_rotation_error_convention_is_world_rotation_vector():
+    """The solve's rotation error: R_c · subQuat(q_t, q_c) is the world rotation vector taking R_c to R_t."""
     from scipy.spatial.transform import Rotation as R
 
+    from wmlabel import rotations as rot
+
     rng = np.random.default_rng(0)
+    res = np.zeros(3)
     for _ in range(5):
-        Ra = R.random(random_state=rng)
+        Rc = R.random(random_state=rng)
         w = rng.normal(size=3)
         w *= 2.5 / np.linalg.norm(w)
-        Rt = R.from_rotvec(w) * Ra
-        np.testing.assert_allclose(_rot_err(Rt.as_matrix(), Ra.as_matrix()), w, atol=1e-9)
+        Rt = R.from_rotvec(w) * Rc
+        mujoco.mju_subQuat(res, rot.rotation_to_wxyz(Rt).reshape(-1), rot.rotation_to_wxyz(Rc).reshape(-1))
+        np.testing.assert_allclose(Rc.as_matrix() @ res, w, atol=1e-9)
 
 
 def _targets_from_robot(profile, config, qpos):

@@ -75,7 +75,7 @@ def test_bce_and_total_loss():
     assert parts["loss"] == pytest.approx(parts["bce"] + 0.5 * parts["smoothness"])
 
 
-def _clip_q(T=120, K=23, seed=0):
+def _clip_q(T=80, K=23, seed=0):
     rng = np.random.default_rng(seed)
     return np.cumsum(rng.normal(0, 0.05, (T, K)), axis=0).astype(np.float32)
 
@@ -112,18 +112,18 @@ def test_stateful_stepping_equals_the_sequence_forward():
     inf2 = WMInference(model, cfg.history_frames, cfg.future_frames, num_envs=2)
     q2 = _clip_q(seed=5)
     outs = []
-    for t in range(40):
-        if t == 20:
+    for t in range(30):
+        if t == 15:
             inf2.reset([1])
-        qb = np.stack([q[t], q2[t - 20] if t >= 20 else q2[t]])
+        qb = np.stack([q[t], q2[t - 15] if t >= 15 else q2[t]])
         fb = np.stack([q[np.minimum(np.arange(t, t + 5), T - 1)], q[np.minimum(np.arange(t, t + 5), T - 1)] * 0])
         outs.append(inf2.step(torch.tensor(qb), torch.tensor(fb)))
     out = torch.stack(outs).numpy()
-    np.testing.assert_allclose(out[:, 0], full[:40], atol=1e-5)
+    np.testing.assert_allclose(out[:, 0], full[:30], atol=1e-5)
     # env 1 after its reset behaves like a fresh robot: compare with a fresh single-env run
     ref = WMInference(model, cfg.history_frames, cfg.future_frames)
-    fresh = [ref.step(q2[t], np.zeros((5, 23), np.float32)) for t in range(20)]
-    np.testing.assert_allclose(out[20:, 1], np.stack(fresh), atol=1e-5)
+    fresh = [ref.step(q2[t], np.zeros((5, 23), np.float32)) for t in range(15)]
+    np.testing.assert_allclose(out[15:, 1], np.stack(fresh), atol=1e-5)
     with pytest.raises(ValueError):
         inf.step(q[0], q[:3])
 

@@ -324,6 +324,8 @@ def _check_lean(p):
         raise ValueError(f"lean: raise_m must be in [0, 0.35] m, got {p['raise_m']}")
     if p["duration_s"] < 5.0:
         raise ValueError("lean: duration_s must be at least 5 s")
+    if p["wall_distance_m"] is not None and not (isinstance(p["wall_distance_m"], (int, float)) and 0.2 <= p["wall_distance_m"] <= 1.0):
+        raise ValueError(f"lean: wall_distance_m must be in [0.2, 1.0] m, got {p['wall_distance_m']!r}")
 
 
 _RANGES = {"sit": _check_sit, "lie": _check_lie, "lean": _check_lean}
@@ -418,6 +420,8 @@ def make_lie(incline_deg: float = 45.0, duration_s: float = 8.0, fps: float = DE
     return clip, scene
 
 
+#: lateral position (m) of the standing G1's left sole centre (right: mirrored)
+G1_FOOT_Y_M = 0.12
 #: gap (m) between the seated G1's pelvis sphere and the bed's back-rest hinge before lying back
 LIE_HINGE_GAP_M = 0.06
 #: G1 back: the torso capsule's radius and the height above the pelvis origin at which it meets a back rest
@@ -441,11 +445,17 @@ def _recline_angle(sphere_x: float, sphere_z: float, hinge_x: float, hinge_z: fl
     return math.radians(89.5)
 
 
-def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: float = 0.45, duration_s: float = 6.5, fps: float = DEFAULT_FPS, clip_id: str | None = None):
+#: default wall distance (m, robot frame) per lean contact: the elbow reaches further out than the shoulder
+LEAN_WALL_DISTANCE_M = {"elbow": 0.45, "shoulder": 0.43}
+
+
+def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: float | None = None, duration_s: float = 6.5, fps: float = DEFAULT_FPS, clip_id: str | None = None):
     """Shift onto the left foot (1–2 s), lift the right foot by ``raise_m`` (robot frame, 2–3 s), lean
     left onto a wall by the elbow or the shoulder (3–4.3 s), hold."""
     from wmlabel.scene import preset
 
+    if wall_distance_m is None:
+        wall_distance_m = LEAN_WALL_DISTANCE_M[contact]
     params = {"raise_m": raise_m, "contact": contact, "wall_distance_m": wall_distance_m, "duration_s": duration_s, "fps": fps}
     scene = preset("wall", distance_m=wall_distance_m, side="left")
     body = _Body()
@@ -458,11 +468,14 @@ def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: flo
     lift = ramp(t, 2.0, 3.0)
     lean = ramp(t, 3.0, 4.3)
     elbow = contact == "elbow"
-    gamma = (0.22 if elbow else 0.30) * lean  # roll toward the wall about the left ankle (rad)
+    gamma = (0.17 if elbow else 0.18) * lean  # roll toward the wall about the left ankle (rad)
     # standing pelvis, shifted over the left foot
     stand_z = _standing_pelvis_z(body) - 0.01
     left_a = ankles["left"]
-    pelvis0 = np.stack([np.zeros(T), shift * (left_a[1] * 0.9), np.full(T, stand_z)], axis=1)
+    # the weight goes over the *robot's* left foot: the G1 stands wider than the human (hip bones
+    # scaled 1.4), so the human pelvis shifts past its own ankle to bring the G1's CoM over its sole
+    shift_y = (G1_FOOT_Y_M + 0.045) / ROOT_XY_SCALE  # + the free leg hanging on the other side
+    pelvis0 = np.stack([np.zeros(T), shift * shift_y, np.full(T, stand_z)], axis=1)
     # roll everything above the left ankle by gamma about the ankle (x axis)
     Rg = rot_x(-gamma)
     rel = pelvis0 - left_a
@@ -499,7 +512,7 @@ def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: flo
             # shoulder (upper-arm capsule), not the elbow, is what reaches the wall
             k = ramp(t, 2.6, 4.0)
             # (the last factor turns the upper arm about its own axis: internal rotation, forearm inward)
-            upper = R_trunk @ rot_y(-0.45 * k) @ _arm_down("left", 0.12 - 0.42 * k) @ rot_y(1.0 * k)
+            upper = R_trunk @ rot_y(-0.45 * k) @ _arm_down("left", 0.12 - 0.55 * k) @ rot_y(1.0 * k)
             R["left_shoulder"] = upper
             R["left_elbow"] = upper @ _elbow_flex("left", 0.3 + 1.3 * k)
             R["left_wrist"] = R["left_elbow"]
@@ -553,7 +566,7 @@ def _knee_raise_angle(body: _Body, raise_human_m: float) -> float:
 TASKS: dict[str, Task] = {
     "sit": Task("sit", {"seat_height_m": 0.25, "duration_s": 6.0, "fps": DEFAULT_FPS}, make_sit, lambda p: f"demo_sit_{int(round(p['seat_height_m'] * 100)):03d}cm"),
     "lie": Task("lie", {"incline_deg": 45.0, "duration_s": 8.0, "fps": DEFAULT_FPS}, make_lie, lambda p: f"demo_lie_{int(round(p['incline_deg'])):02d}deg"),
-    "lean": Task("lean", {"raise_m": 0.2, "contact": "elbow", "wall_distance_m": 0.45, "duration_s": 6.5, "fps": DEFAULT_FPS}, make_lean, lambda p: f"demo_lean_{p['contact']}_{int(round(p['raise_m'] * 100)):02d}cm"),
+    "lean": Task("lean", {"raise_m": 0.2, "contact": "elbow", "wall_distance_m": None, "duration_s": 6.5, "fps": DEFAULT_FPS}, make_lean, lambda p: f"demo_lean_{p['contact']}_{int(round(p['raise_m'] * 100)):02d}cm"),
 }
 
 #: the demo set of ``pipelines/demo.toml``: one clip per task at the paper's middle condition

@@ -39,7 +39,7 @@ class PPOConfig:
     critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
     activation: str = "elu"
     obs_normalization: bool = True  # absolute angles and heights of different scales → empirical normalisation
-    init_std: float = 1.0
+    init_std: float = 0.5  # BeyondMimic: 1.0; see docs/env.md "PPO" for why smaller on CPU budgets
     learning_rate: float = 1e-3
     schedule: str = "adaptive"
     desired_kl: float = 0.01

@@ -25,6 +25,10 @@ class AnnotateConfig:
     - ``support_rule``: ``"load"`` (default) — a foot counts in C(t) only when it carries more than
       ``load_share_threshold`` of the vertical load in a quasi-static force balance; ``"contact"`` —
       every contact counts, as the paper's text reads literally.
+    - ``load_share_threshold``: None (default) = the mass share of the foot's own leg plus
+      ``load_share_margin``: a resting leg puts up to its own weight on its foot (G1: 21.6 % of the
+      body per leg), so a foot supports when it also holds up at least ``load_share_margin`` (10 %)
+      of the body's weight beyond that (G1: 0.316). A number overrides it for every foot.
     - ``support_tolerance_m``: P(t) counts as inside S(t) when it is at most this far outside the hull.
     - ``support_normal_min_z``: a sole contact adds to S(t) only on a surface whose normal has at
       least this upward component (ground, or the top of a box; not a wall).
@@ -40,7 +44,8 @@ class AnnotateConfig:
     contact_distance_m: float = 0.02
     min_contact_duration_s: float = 0.1
     support_rule: str = "load"
-    load_share_threshold: float = 0.25
+    load_share_threshold: float | None = None
+    load_share_margin: float = 0.10
     support_tolerance_m: float = 0.01
     support_normal_min_z: float = 0.7
     friction_coefficient: float | None = None
@@ -56,8 +61,10 @@ class AnnotateConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"{name} must be a finite number >= 0, got {v}")
-        if not (0.0 <= self.load_share_threshold < 1.0):
+        if self.load_share_threshold is not None and not (0.0 <= self.load_share_threshold < 1.0):
             raise InputError(f"load_share_threshold must be in [0, 1), got {self.load_share_threshold}")
+        if not (0.0 <= self.load_share_margin < 1.0):
+            raise InputError(f"load_share_margin must be in [0, 1), got {self.load_share_margin}")
         if not (-1.0 <= self.support_normal_min_z <= 1.0):
             raise InputError(f"support_normal_min_z must be in [-1, 1], got {self.support_normal_min_z}")
         if self.friction_coefficient is not None and not (self.friction_coefficient >= 0 and math.isfinite(self.friction_coefficient)):

@@ -77,6 +77,7 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
 
     supporting = mask.copy()
     com = raw.com_pos_m
+    foot_threshold = np.array([cfg.load_share_threshold if cfg.load_share_threshold is not None else leg_mass_share(profile, b) + cfg.load_share_margin for b in profile.foot_bodies])
     # S(t) and P(t) ∈ S(t), all frames at once
     hulls = hulls_by_frame(pts[support_pt, :2], pframe[support_pt], T)
     in_support = distances_outside(com[:, :2], hulls) <= cfg.support_tolerance_m
@@ -89,14 +90,14 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
         sel = np.flatnonzero(lb[pframe])
         sel = sel[_reduce_points(pts[sel], nrm[sel], pframe[sel], pbody[sel])]
         owner = np.searchsorted(frames_lb, pframe[sel])
-        sh = load_shares_flat(pts[sel], nrm[sel], owner, com[frames_lb], friction, cfg.load_regularization)
+        sh = load_shares_flat(pts[sel], nrm[sel], owner, com[frames_lb], friction, cfg.load_regularization, bodies=pbody[sel])
         # share of each (frame, foot)
         foot_share = np.zeros((len(frames_lb), len(foot_ids)))
         fidx = np.full(nb, -1)
         fidx[foot_ids] = np.arange(len(foot_ids))
         on_foot = fidx[pbody[sel]] >= 0
         np.add.at(foot_share, (owner[on_foot], fidx[pbody[sel]][on_foot]), sh[on_foot])
-        low = foot_share <= cfg.load_share_threshold
+        low = foot_share <= foot_threshold[None, :]
         sub = supporting[frames_lb][:, foot_ids] & ~low
         rows = supporting[frames_lb]
         rows[:, foot_ids] = sub
@@ -116,6 +117,7 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
     params = cfg.to_dict()
     params["root_contact_bodies_used"] = list(rooted)
     params["friction_coefficient_used"] = float(friction)
+    params["load_share_threshold_used"] = {b: float(v) for b, v in zip(profile.foot_bodies, foot_threshold)}
     md = wds.derive_metadata(motion.full_metadata(), "labels", "annotate", params)
     md.pop("summary", None)
     md["scene"] = scene_r.to_dict()
@@ -137,6 +139,14 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
     )
     labels.metadata["summary"] = summarize(labels)
     return labels
+
+
+def leg_mass_share(profile, foot_body: str) -> float:
+    """Mass of the leg that ends in ``foot_body`` (the subtree of the first joint below the root on
+    its chain, e.g. the hip pitch link) as a share of the robot's mass."""
+    top = profile.chain_to_root(profile.joint_of_body(foot_body))[-1]
+    m = profile.model
+    return float(m.body_subtreemass[m.joint(top).bodyid[0]] / profile.total_mass_kg)
 
 
 def _names_per_row(mask: np.ndarray, names: list[str]) -> list[list[str]]:

@@ -94,7 +94,7 @@ def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t1, t2
 
 
-def load_shares(points_m: np.ndarray, normals: np.ndarray, com_m: np.ndarray, friction: float, regularization: float = 1e-3) -> np.ndarray:
+def load_shares(points_m: np.ndarray, normals: np.ndarray, com_m: np.ndarray, friction: float, regularization: float = 1e-3, bodies: np.ndarray | None = None) -> np.ndarray:
     """Quasi-static share of the vertical load carried at each contact point, (k,), summing to 1
     (all zeros when the contacts carry no vertical load at all).
 
@@ -102,7 +102,10 @@ def load_shares(points_m: np.ndarray, normals: np.ndarray, com_m: np.ndarray, fr
     non-negative combination of the 4 edges n ± μ t₁, n ± μ t₂ of its linearised friction cone
     (μ = ``friction``); A maps the edge weights to the net force and the net moment about the CoM;
     b = (0, 0, 1, 0, 0, 0) is the support that balances gravity m·g at the CoM (forces in units of
-    m·g). The ridge term r picks the most even of the many balancing solutions."""
+    m·g). The ridge term r picks the most even of the many balancing solutions. With ``bodies``
+    (k,) given, each point's cone edges are scaled by 1/√(points of its body): the ridge then
+    weighs each *body's* total force alike, so how the load splits between bodies does not
+    depend on how many contact points each has (a G1 sole gives 14, the pelvis 1)."""
     P = np.asarray(points_m, dtype=np.float64).reshape(-1, 3)
     N = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     k = len(P)
@@ -112,6 +115,8 @@ def load_shares(points_m: np.ndarray, normals: np.ndarray, com_m: np.ndarray, fr
     t1, t2 = _tangents(N)
     mu = float(friction)
     gens = np.stack([N + mu * t1, N - mu * t1, N + mu * t2, N - mu * t2], axis=1)  # (k, 4, 3)
+    if bodies is not None:
+        gens = gens * _body_point_scale(np.zeros(k, dtype=np.int64), np.asarray(bodies))[:, None, None]
     gens = gens.reshape(-1, 3)
     r = np.repeat(P - np.asarray(com_m, dtype=np.float64)[None], 4, axis=0)
     moments = np.cross(r, gens) / _MOMENT_SCALE_M
@@ -122,6 +127,13 @@ def load_shares(points_m: np.ndarray, normals: np.ndarray, com_m: np.ndarray, fr
     fz = np.maximum(fz, 0.0)
     total = fz.sum()
     return fz / total if total > 1e-9 else np.zeros(k)
+
+
+def _body_point_scale(owner: np.ndarray, bodies: np.ndarray) -> np.ndarray:
+    """1/√n for each point, n = the number of points of the same (owner, body)."""
+    body_idx = np.unique(bodies, return_inverse=True)[1].reshape(-1)
+    _, inv, cnt = np.unique(np.stack([np.asarray(owner).reshape(-1), body_idx], axis=1), axis=0, return_inverse=True, return_counts=True)
+    return 1.0 / np.sqrt(cnt[inv.reshape(-1)])
 
 
 def ridge_nnls(A: np.ndarray, b: np.ndarray, regularization: float, max_iter: int = 100) -> np.ndarray:
@@ -284,10 +296,11 @@ def load_shares_batch(groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], f
     return np.split(sh, np.cumsum(ks)[:-1])
 
 
-def load_shares_flat(points_m: np.ndarray, normals: np.ndarray, owner: np.ndarray, com_m: np.ndarray, friction: float, regularization: float = 1e-3, max_iter: int = 60) -> np.ndarray:
+def load_shares_flat(points_m: np.ndarray, normals: np.ndarray, owner: np.ndarray, com_m: np.ndarray, friction: float, regularization: float = 1e-3, max_iter: int = 60, bodies: np.ndarray | None = None) -> np.ndarray:
     """Per-point vertical load shares for many frames at once (see :func:`load_shares`).
 
-    ``owner`` (n,) sorted: the frame (row of ``com_m`` (F, 3)) of each point. The frames' dual
+    ``owner`` (n,) sorted: the frame (row of ``com_m`` (F, 3)) of each point; ``bodies`` (n,)
+    optional, the body of each point (see :func:`load_shares`). The frames' dual
     Newton iterations (see :func:`ridge_nnls`) run side by side on zero-padded (F, 6, 4k) arrays;
     a padded column never becomes active, so each frame's answer is its own."""
     owner = np.asarray(owner, dtype=np.int64)
@@ -299,7 +312,7 @@ def load_shares_flat(points_m: np.ndarray, normals: np.ndarray, owner: np.ndarra
         out = np.zeros(n_pts)
         for f in range(F):
             sel = owner == f
-            out[sel] = load_shares(points_m[sel], normals[sel], com_m[f], friction, regularization)
+            out[sel] = load_shares(points_m[sel], normals[sel], com_m[f], friction, regularization, None if bodies is None else np.asarray(bodies)[sel])
         return out
     counts = np.bincount(owner, minlength=F)
     kmax = int(counts.max())
@@ -313,27 +326,30 @@ def load_shares_flat(points_m: np.ndarray, normals: np.ndarray, owner: np.ndarra
     nn = np.asarray(normals, dtype=np.float64)
     N[owner, pos] = nn / np.maximum(np.linalg.norm(nn, axis=1, keepdims=True), 1e-12)
     valid[owner, pos] = True
+    W = np.ones((F, kmax))
+    if bodies is not None:
+        W[owner, pos] = _body_point_scale(owner, np.asarray(bodies))
     C = np.asarray(com_m, dtype=np.float64)
     # consecutive frames with the very same contacts and CoM (a held pose) share one solve
     same = np.zeros(F, dtype=bool)
     if F > 1:
-        same[1:] = (counts[1:] == counts[:-1]) & np.all(P[1:] == P[:-1], axis=(1, 2)) & np.all(N[1:] == N[:-1], axis=(1, 2)) & np.all(C[1:] == C[:-1], axis=1)
+        same[1:] = (counts[1:] == counts[:-1]) & np.all(P[1:] == P[:-1], axis=(1, 2)) & np.all(N[1:] == N[:-1], axis=(1, 2)) & np.all(C[1:] == C[:-1], axis=1) & np.all(W[1:] == W[:-1], axis=1)
     if same.any():
         new = np.flatnonzero(~same)
         src = np.searchsorted(new, np.maximum.accumulate(np.where(same, 0, np.arange(F))))
-        sub = _shares_padded(P[new], N[new], valid[new], C[new], friction, regularization, max_iter)
+        sub = _shares_padded(P[new], N[new], valid[new], C[new], friction, regularization, max_iter, W[new])
         return sub[src][owner, pos]
-    return _shares_padded(P, N, valid, C, friction, regularization, max_iter)[owner, pos]
+    return _shares_padded(P, N, valid, C, friction, regularization, max_iter, W)[owner, pos]
 
 
-def _shares_padded(P: np.ndarray, N: np.ndarray, valid: np.ndarray, C: np.ndarray, friction: float, regularization: float, max_iter: int) -> np.ndarray:
+def _shares_padded(P: np.ndarray, N: np.ndarray, valid: np.ndarray, C: np.ndarray, friction: float, regularization: float, max_iter: int, W: np.ndarray | None = None) -> np.ndarray:
     """(F, k) vertical load shares of padded contact sets; see :func:`load_shares_flat`."""
     F, kmax = valid.shape
     t1, t2 = _tangents(N.reshape(-1, 3))
     t1, t2 = t1.reshape(F, kmax, 3), t2.reshape(F, kmax, 3)
     mu = float(friction)
     gens = np.stack([N + mu * t1, N - mu * t1, N + mu * t2, N - mu * t2], axis=2)  # (F, k, 4, 3)
-    gens = gens * valid[:, :, None, None]
+    gens = gens * (valid if W is None else valid * W)[:, :, None, None]
     r_arm = (P - C[:, None, :])[:, :, None, :]
     mom = np.cross(np.broadcast_to(r_arm, gens.shape), gens) / _MOMENT_SCALE_M
     A = np.concatenate([gens, mom], axis=3).reshape(F, kmax * 4, 6).transpose(0, 2, 1)  # (F, 6, n)

@@ -13,7 +13,7 @@ def main(
     support_rule: str = typer.Option("load", "--support-rule", help="load: a foot counts only when it bears load (quasi-static balance); contact: every contact counts."),
     contact_distance_m: float = typer.Option(0.02, "--contact-distance-m", help="Contact when a robot geom is within this distance of the scene (m)."),
     min_contact_duration_s: float = typer.Option(0.1, "--min-contact-duration-s", help="Contact runs and gaps shorter than this are removed (s)."),
-    load_share_threshold: float = typer.Option(0.25, "--load-share-threshold", help="Load rule: a foot supports above this share of the vertical load."),
+    load_share_threshold: Optional[float] = typer.Option(None, "--load-share-threshold", help="Load rule: a foot supports above this share of the vertical load. Default: its own leg's mass share + 0.10 (G1: 0.316)."),
     support_tolerance_m: float = typer.Option(0.01, "--support-tolerance-m", help="P(t) within this distance outside S(t) still counts as inside (m)."),
     robot: str = typer.Option("g1_23dof", "--robot", help="Robot profile the inputs must be for."),
 ) -> None:

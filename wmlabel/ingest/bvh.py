@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from wmlabel import rotations as rot
 from wmlabel.errors import InputError
@@ -154,6 +153,27 @@ def parse_bvh(path: Path) -> BvhData:
     return BvhData(joints, frame_time, motion)
 
 
+def _axis_rotation(axis: str, angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.zeros(angle.shape + (3, 3))
+    i, j = {"X": (1, 2), "Y": (2, 0), "Z": (0, 1)}[axis]
+    k = "XYZ".index(axis)
+    R[..., k, k] = 1.0
+    R[..., i, i] = c
+    R[..., j, j] = c
+    R[..., i, j] = -s
+    R[..., j, i] = s
+    return R
+
+
+def _euler_intrinsic(axes: str, angles_rad: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) = R_axes[0](a0) · R_axes[1](a1) · ... (intrinsic, BVH channel order)."""
+    R = _axis_rotation(axes[0], angles_rad[:, 0])
+    for n in range(1, len(axes)):
+        R = R @ _axis_rotation(axes[n], angles_rad[:, n])
+    return R
+
+
 def bvh_fk(data: BvhData) -> tuple[np.ndarray, np.ndarray]:
     """Global positions (T, N, 3, file units) and rotations (T, N, 3, 3) of every BVH joint, file frame."""
     T = len(data.motion)
@@ -172,7 +192,7 @@ def bvh_fk(data: BvhData) -> tuple[np.ndarray, np.ndarray]:
                 rot_axes += lname[0].upper()
                 rot_cols.append(c)
         # BVH: rotation channels apply in the listed order as intrinsic rotations (R = R1·R2·R3)
-        R_local = Rotation.from_euler(rot_axes, vals[:, rot_cols], degrees=True).as_matrix() if rot_axes else np.broadcast_to(np.eye(3), (T, 3, 3))
+        R_local = _euler_intrinsic(rot_axes, np.radians(vals[:, rot_cols])) if rot_axes else np.broadcast_to(np.eye(3), (T, 3, 3))
         if j.parent < 0:
             R[:, k] = R_local
             pos[:, k] = local_t

@@ -76,6 +76,7 @@ class ClipOutcome:
     frames: int = 0
     weightless_fraction: float | None = None
     interval_s: list[float] | None = None  # [start, end] of the first weightless interval, seconds
+    interval_count: int = 0  # how many separate weightless intervals the clip has
     scene: str | None = None
 
 
@@ -350,6 +351,7 @@ def _run_clip_stages(task: InputTask, profile, clip_id: str, motion, out: ClipOu
         out.frames = int(prior.get("frames", 0))
         out.weightless_fraction = prior.get("weightless_fraction")
         out.interval_s = prior.get("interval_s")
+        out.interval_count = int(prior.get("interval_count", 1 if out.interval_s else 0))
     else:
         t0 = time.perf_counter()
         try:
@@ -368,7 +370,7 @@ def _run_clip_stages(task: InputTask, profile, clip_id: str, motion, out: ClipOu
                 _write_report(task, "annotate", clip_id, summary)
             out.status["annotate"] = "done"
             out.frames = int(labels.num_frames)
-            out.weightless_fraction, out.interval_s = _interval_facts(labels)
+            out.weightless_fraction, out.interval_s, out.interval_count = _interval_facts(labels)
         except Exception as exc:
             res.errors.append(_error(task, clip_id, "annotate", exc))
             _remove_outputs(task, clip_id, "annotate")
@@ -378,19 +380,19 @@ def _run_clip_stages(task: InputTask, profile, clip_id: str, motion, out: ClipOu
     out.outputs["annotate"] = str(_out_path(task, "annotate", clip_id))
 
 
-def _interval_facts(labels) -> tuple[float, list[float] | None]:
+def _interval_facts(labels) -> tuple[float, list[float] | None, int]:
+    """Weightless fraction, [start, end) of the first interval (s), number of intervals."""
     import numpy as np
 
     w = np.asarray(labels.weightless_interval, dtype=bool)
     frac = float(w.mean()) if len(w) else 0.0
     if not w.any():
-        return frac, None
+        return frac, None, 0
     idx = np.flatnonzero(w)
-    # the first run of consecutive frames
     breaks = np.flatnonzero(np.diff(idx) > 1)
     end = idx[breaks[0]] if len(breaks) else idx[-1]
     fps = labels.motion.fps
-    return frac, [float(idx[0] / fps), float((end + 1) / fps)]
+    return frac, [float(idx[0] / fps), float((end + 1) / fps)], int(len(breaks) + 1)
 
 
 # ---------------------------------------------------------------------------- inputs and manifest
@@ -480,6 +482,7 @@ def manifest_entry(res: InputResult) -> dict:
             "frames": c.frames,
             "weightless_fraction": c.weightless_fraction,
             "interval_s": c.interval_s,
+            "interval_count": c.interval_count,
         }
     return {"input": res.manifest_key or res.input_path, "file": res.input_path, "sha256": res.input_sha256, "retarget_key": res.retarget_key, "clips": clips, "time_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
 
@@ -616,7 +619,7 @@ def fully_up_to_date(task: InputTask) -> InputResult | None:
         keys = {"retarget": rkey, "smooth": skey, "annotate": akey}
         if not all(_up_to_date(task, clip_id, s, keys[s]) for s in STAGES):
             return None
-        res.clips.append(ClipOutcome(clip_id=clip_id, status={s: "skipped" for s in STAGES}, keys=keys, outputs={s: rec[s]["output"] for s in STAGES}, frames=int(rec.get("frames", 0)), weightless_fraction=rec.get("weightless_fraction"), interval_s=rec.get("interval_s"), scene=scene_label(spec)))
+        res.clips.append(ClipOutcome(clip_id=clip_id, status={s: "skipped" for s in STAGES}, keys=keys, outputs={s: rec[s]["output"] for s in STAGES}, frames=int(rec.get("frames", 0)), weightless_fraction=rec.get("weightless_fraction"), interval_s=rec.get("interval_s"), interval_count=int(rec.get("interval_count", 1 if rec.get("interval_s") else 0)), scene=scene_label(spec)))
     return res
 
 
@@ -710,7 +713,7 @@ def clip_rows(summary: RunSummary) -> tuple[list[str], list[list]]:
     rows = []
     for c in summary.clips:
         wf = "-" if c.weightless_fraction is None else f"{100 * c.weightless_fraction:.1f}%"
-        iv = "-" if not c.interval_s else f"{c.interval_s[0]:.2f}–{c.interval_s[1]:.2f}"
+        iv = "-" if not c.interval_s else f"{c.interval_s[0]:.2f}–{c.interval_s[1]:.2f}" + (f" (+{c.interval_count - 1} more)" if c.interval_count > 1 else "")
         rows.append([c.clip_id, c.scene or "-", c.status.get("retarget", "-"), c.status.get("smooth", "-"), c.status.get("annotate", "-"), c.frames, wf, iv])
     return cols, rows
 

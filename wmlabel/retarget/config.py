@@ -27,6 +27,7 @@ class RetargetConfig:
     method: str = "dls"
     damping: float = 0.05
     posture_weight: float = 0.02
+    floor_weight: float = 1e4
     stage1_iterations: int = 4
     stage2_iterations: int = 6
     first_frame_iterations: int = 60
@@ -42,6 +43,7 @@ class RetargetConfig:
     bone_scales: dict[str, float] = field(default_factory=dict)
     stance_speed_m_s: float = 0.30
     stance_height_m: float = 0.06
+    foot_lock: bool = True
     robot_sole_clearance_m: float = 0.0
     path: str | None = None
 

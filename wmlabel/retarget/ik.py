@@ -5,10 +5,14 @@ Shared by both: frame 0 starts from the default pose turned to the human pelvis'
 at the root target; every later frame starts from the previous frame's solution (warm start). Joint
 position limits and velocity limits (|Δq| ≤ v_max / fps per frame) are enforced on every frame.
 
-The DLS step minimises Σ_b w_b ‖J_b Δq − e_b‖² + λ‖Δq‖² + μ‖q + Δq − q_prev‖²_joints over the
-free joints (e_b: position error, or rotation error as a world-frame rotation vector); joints that
-the step would push past a position or velocity bound are held at the bound and the rest re-solved
-(an active set recomputed every iteration).
+The DLS (Levenberg-Marquardt) step minimises
+    Σ_b w_b ‖J_b Δq − e_b‖² + w_floor Σ_p ‖J_p,z Δq − e_p‖² + λ‖Δq‖² + μ‖q + Δq − q_prev‖²_joints
+(e_b: position error, or rotation error as a world-frame rotation vector; p: sole points below the
+floor, plus a stance foot's lowest sole point, which is held at z = 0). λ starts at ``damping`` and
+grows 10x when a step raises the cost (the step is then retaken from the last accepted pose).
+Joints the step would push past a position or velocity bound are held at the bound and the rest
+re-solved (an active set recomputed every iteration). Warm-started frames whose stage-1 cost is
+already below ``stage1_skip_cost`` go straight to stage 2.
 """
 
 from __future__ import annotations
@@ -48,78 +52,6 @@ class _Problem:
         return q
 
 
-def _rot_err(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """World-frame rotation vector taking R to R_target (single pair; see :func:`_rot_err_quat`)."""
-    from wmlabel.rotations import quat_from_matrix
-
-    return _rot_err_quat(quat_from_matrix(R_target)[None], quat_from_matrix(R)[None])[0]
-
-
-def _rot_err_quat(qt: np.ndarray, qc: np.ndarray) -> np.ndarray:
-    """(n, 3) world-frame rotation vectors taking wxyz quaternions qc to qt (shortest way)."""
-    # q_err = qt ⊗ conj(qc)
-    w1, x1, y1, z1 = qt[:, 0], qt[:, 1], qt[:, 2], qt[:, 3]
-    w2, x2, y2, z2 = qc[:, 0], -qc[:, 1], -qc[:, 2], -qc[:, 3]
-    w = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
-    v = np.stack([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=1)
-    sgn = np.where(w < 0, -1.0, 1.0)
-    w, v = w * sgn, v * sgn[:, None]
-    s = np.sqrt(np.sum(v * v, axis=1))
-    k = np.where(s > 1e-9, 2.0 * np.arctan2(s, w) / np.maximum(s, 1e-12), 2.0)
-    return v * k[:, None]
-
-
-class _Jacobian:
-    """Analytic world-frame Jacobians of body origins for a tree of hinges under a free root.
-
-    MuJoCo's free-joint convention: qvel[0:3] is the root's world linear velocity, qvel[3:6] its
-    angular velocity in the root frame. Hinge column j for body b: ω = axis_j, v = axis_j × (p_b − anchor_j),
-    when joint j is an ancestor of b. Matches ``mj_jacBody`` (tests/test_retarget_ik.py).
-    """
-
-    def __init__(self, m, body_ids):
-        self.nv = m.nv
-        self.body_ids = np.asarray(body_ids)
-        self.hinge_dofs = np.array([m.jnt_dofadr[j] for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE])
-        self.hinge_jnts = np.array([j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE])
-        free = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
-        if len(free) != 1 or m.jnt_dofadr[free[0]] != 0:
-            raise ValueError("the robot model must have one free root joint first")
-        self.root_body = int(m.jnt_bodyid[free[0]])
-        A = np.zeros((len(body_ids), m.nv), dtype=bool)
-        for i, b in enumerate(body_ids):
-            while b > 0:
-                for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
-                    n = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3}.get(int(m.jnt_type[j]), 1)
-                    A[i, m.jnt_dofadr[j] : m.jnt_dofadr[j] + n] = True
-                b = m.body_parentid[b]
-        self.mask = A.astype(float)  # (B, nv)
-
-    def compute(self, d, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(B, 3, nv) position and rotation Jacobians at the current ``d`` (after mj_kinematics),
-        for the bodies ``rows`` (indices into ``body_ids``; default all)."""
-        rows = np.arange(len(self.body_ids)) if rows is None else rows
-        p = d.xpos[self.body_ids[rows]]  # (B, 3)
-        axes = np.zeros((self.nv, 3))
-        anchors = np.zeros((self.nv, 3))
-        axes[3:6] = d.xmat[self.root_body].reshape(3, 3).T  # rows = the root's local axes in world
-        anchors[3:6] = d.xpos[self.root_body]
-        axes[self.hinge_dofs] = d.xaxis[self.hinge_jnts]
-        anchors[self.hinge_dofs] = d.xanchor[self.hinge_jnts]
-        mask = self.mask[rows]  # (B, nv)
-        rx = p[:, 0:1] - anchors[:, 0]
-        ry = p[:, 1:2] - anchors[:, 1]
-        rz = p[:, 2:3] - anchors[:, 2]
-        ax, ay, az = axes[:, 0], axes[:, 1], axes[:, 2]
-        jp = np.empty((len(rows), 3, self.nv))
-        jp[:, 0] = (ay * rz - az * ry) * mask
-        jp[:, 1] = (az * rx - ax * rz) * mask
-        jp[:, 2] = (ax * ry - ay * rx) * mask
-        jp[:, :, 0:3] = np.eye(3)
-        jr = axes.T[None] * mask[:, None, :]
-        return jp, jr
-
-
 def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None = None) -> np.ndarray:
     """(T, nq) qpos from the fast DLS solve.
 
@@ -143,7 +75,7 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
     floor_ids = np.array([m.body(profile.feet[s].body).id for s in ("left", "right")])
     floor_local = np.stack([soles[s][0] for s in ("left", "right")])  # (2, n, 3), same count per foot
     floor_rad = np.array([[soles[s][1]] for s in ("left", "right")])
-    w_floor = 1e4
+    w_floor = float(config.floor_weight)
     jfl = np.zeros((3, nv))
     ef0 = np.zeros(0)
     foot_rows = [b for b, bt in enumerate(config.bodies) if bt.frame in ("left_foot", "right_foot")]
@@ -323,6 +255,7 @@ def solve_mink(profile, config, targets: Targets, fps: float, stats: dict | None
                 if prev - err < tol:
                     break
                 prev = err
+                # frame 0 is an initialisation, not motion: no velocity limit there
                 vel = mink.solve_ik(conf, act, dt, solver="daqp", damping=config.mink_damping, limits=limits if t else limits[:1])
                 conf.integrate_inplace(vel, dt)
         q = conf.q.copy()

@@ -78,6 +78,8 @@ def quality_report(profile, config, motion, targets, qpos: np.ndarray, feet_pos,
         st = targets.stance[:, k]
         v = np.linalg.norm(np.gradient(targets.pos[:, fb[k], :2], 1.0 / fps, axis=0), axis=-1) if len(qpos) > 1 else np.zeros(len(qpos))
         human_skate[side] = float(v[st].mean()) if st.any() else 0.0
+    tilt = np.degrees(np.arccos(np.clip(feet_mat[:, :, 2, 2], -1.0, 1.0)))  # foot z axis vs world up
+    stance_tilt = tilt[targets.stance]
     lowest = np.min(np.stack(lowest_all, 1), axis=1)
     pen = float(max(0.0, -lowest.min()))
     pen_frac = float(np.mean(lowest < -0.01))
@@ -100,6 +102,8 @@ def quality_report(profile, config, motion, targets, qpos: np.ndarray, feet_pos,
         "ground_penetration_frames_over_1cm_frac": pen_frac,
         "stance_sole_height_mean_m": float(stance_low.mean()) if stance_low.size else None,
         "stance_sole_height_max_m": float(stance_low.max()) if stance_low.size else None,
+        "stance_sole_tilt_mean_deg": float(stance_tilt.mean()) if stance_tilt.size else None,
+        "stance_sole_tilt_max_deg": float(stance_tilt.max()) if stance_tilt.size else None,
         "stance_frames_frac": float(stance_any.mean()),
         "joint_limit_violations": lim_viol,
         "velocity_limit_violations": vel_viol,

@@ -113,6 +113,39 @@ def stance_mask(human, config) -> np.ndarray:
     return np.stack(out, axis=1)
 
 
+def lock_stance_xy(xy: np.ndarray, stance: np.ndarray) -> np.ndarray:
+    """(T, 2) foot target with every contiguous stance run held at the run's mean position, and the
+    swing frames between runs shifted linearly so the track stays continuous (no skate in stance)."""
+    out = np.array(xy, dtype=np.float64)
+    T = len(out)
+    runs = []
+    t = 0
+    while t < T:
+        if stance[t]:
+            u = t
+            while u + 1 < T and stance[u + 1]:
+                u += 1
+            runs.append((t, u))
+            t = u + 1
+        else:
+            t += 1
+    if not runs:
+        return out
+    offs = np.zeros((T, 2))
+    anchors = []  # (frame, offset) at run ends, to blend the swing frames in between
+    for a, b in runs:
+        mean = xy[a : b + 1].mean(axis=0)
+        offs[a : b + 1] = mean - xy[a : b + 1]
+        anchors += [(a, mean - xy[a]), (b, mean - xy[b])]
+    frames = np.array([f for f, _ in anchors], dtype=float)
+    vals = np.array([o for _, o in anchors])
+    swing = ~np.asarray(stance, dtype=bool)
+    ts = np.flatnonzero(swing)
+    for c in range(2):
+        offs[ts, c] = np.interp(ts, frames, vals[:, c])
+    return out + offs
+
+
 def build_targets(human, config, sole_local: dict | None = None) -> Targets:
     """Targets per config body. ``sole_local``: per foot side, (sole points in the foot frame, radius)
     (from :func:`wmlabel.retarget.quality.sole_points_local`); with it, a swing foot's target is raised
@@ -170,6 +203,7 @@ def build_targets(human, config, sole_local: dict | None = None) -> Targets:
             z = np.maximum(z, -low + config.robot_sole_clearance_m)
         foot_z[f"{side}_ankle"] = z
     B = len(config.bodies)
+    locked = {f"{side}_ankle": lock_stance_xy(S[:, j(f"{side}_ankle"), :2], stance[:, k]) for k, side in enumerate(("left", "right"))} if config.foot_lock else {}
     pos = np.zeros((T, B, 3))
     rots = np.broadcast_to(np.eye(3), (T, B, 3, 3)).copy()
     for b, bt in enumerate(config.bodies):
@@ -178,6 +212,8 @@ def build_targets(human, config, sole_local: dict | None = None) -> Targets:
         pos[:, b] = S[:, j(bt.human)]
         if bt.human in foot_z:
             pos[:, b, 2] = foot_z[bt.human]
+        if bt.human in locked:
+            pos[:, b, :2] = locked[bt.human]
         if bt.frame:
             rots[:, b] = frames[bt.frame]
     return Targets(pos=pos, rot=rots, stance=stance, scales=scales)

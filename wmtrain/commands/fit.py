@@ -47,7 +47,7 @@ def main(
     from wmtrain.wm.config import WMConfig
     from wmtrain.wm.fit import fit
 
-    console = Console(stderr=True)
+    console = Console(stderr=True, soft_wrap=True)  # one line per epoch, also in log files
     resuming = (out / "last.pt").is_file() and not restart
     if config is not None:
         cfg = WMConfig.from_toml(config)

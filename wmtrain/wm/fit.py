@@ -260,6 +260,8 @@ def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callab
 
     last_metrics: dict = {}
     progress = _progress(show_progress, config.epochs, start_epoch)
+    if progress is not None:  # log lines go above the live bar, not through it
+        say = lambda msg: progress.console.print(msg, highlight=False)  # noqa: E731
     try:
         for epoch in range(start_epoch + 1, config.epochs + 1):
             t0 = time.perf_counter()
@@ -381,7 +383,9 @@ def _progress(enabled: bool, total: int, done: int):
         return None
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    p = Progress(TextColumn("epochs"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), TimeRemainingColumn(), transient=True)
+    from rich.console import Console
+
+    p = Progress(TextColumn("epochs"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), TimeRemainingColumn(), transient=True, console=Console(stderr=True, soft_wrap=True))
     p.add_task("epochs", total=total, completed=done)
     p.start()
     return p
