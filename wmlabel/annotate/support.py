@@ -131,8 +131,9 @@ def load_shares(points_m: np.ndarray, normals: np.ndarray, com_m: np.ndarray, fr
 
 def _body_point_scale(owner: np.ndarray, bodies: np.ndarray) -> np.ndarray:
     """1/√n for each point, n = the number of points of the same (owner, body)."""
-    body_idx = np.unique(bodies, return_inverse=True)[1].reshape(-1)
-    _, inv, cnt = np.unique(np.stack([np.asarray(owner).reshape(-1), body_idx], axis=1), axis=0, return_inverse=True, return_counts=True)
+    body_idx = np.unique(bodies, return_inverse=True)[1].reshape(-1).astype(np.int64)
+    key = np.asarray(owner, dtype=np.int64).reshape(-1) * (int(body_idx.max()) + 1) + body_idx
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
     return 1.0 / np.sqrt(cnt[inv.reshape(-1)])
 
 
@@ -372,28 +373,31 @@ def _shares_padded(P: np.ndarray, N: np.ndarray, valid: np.ndarray, C: np.ndarra
 
 
 def _dual_newton(A: np.ndarray, y0: np.ndarray, b: np.ndarray, r: float, max_iter: int) -> np.ndarray:
-    """Damped semi-smooth Newton on the dual φ(y) of :func:`ridge_nnls`, batched: A (F, m, n), y0 (F, m)."""
+    """Damped semi-smooth Newton on the dual φ(y) of :func:`ridge_nnls`, batched: A (F, m, n), y0 (F, m).
+
+    Stops per frame when ‖∇φ‖² < 1e-20 (shares then exact to ~1e-9); batched matmuls throughout."""
     F, m, _ = A.shape
     eye = np.eye(m)
     y = np.array(y0, dtype=np.float64, copy=True)
 
     def phi(Al, yl):
-        z = np.maximum(np.einsum("fin,fi->fn", Al, yl), 0.0)
+        z = np.maximum(np.matmul(yl[:, None, :], Al)[:, 0, :], 0.0)
         return 0.5 * np.einsum("fi,fi->f", yl, yl) + 0.5 * np.einsum("fn,fn->f", z, z) / r - yl @ b
 
     fval = phi(A, y)
     idx = np.arange(F)
     for _ in range(max_iter):
         Al, yl = A[idx], y[idx]
-        z = np.einsum("fin,fi->fn", Al, yl)
-        act = z > 0.0
-        g = yl + np.einsum("fin,fn->fi", Al, np.where(act, z, 0.0)) / r - b
-        keep = np.einsum("fi,fi->f", g, g) >= 1e-24
-        idx, Al, yl, g, act = idx[keep], Al[keep], yl[keep], g[keep], act[keep]
+        z = np.matmul(yl[:, None, :], Al)[:, 0, :]
+        za = np.maximum(z, 0.0)
+        g = yl + np.matmul(Al, za[:, :, None])[:, :, 0] / r - b
+        keep = np.einsum("fi,fi->f", g, g) >= 1e-20
+        if not keep.all():
+            idx, Al, yl, g, z = idx[keep], Al[keep], yl[keep], g[keep], z[keep]
         if len(idx) == 0:
             break
-        Aa = Al * act[:, None, :]
-        H = eye + np.einsum("fin,fjn->fij", Aa, Aa) / r
+        Aa = Al * (z > 0.0)[:, None, :]
+        H = eye + np.matmul(Aa, Aa.transpose(0, 2, 1)) / r
         d = -np.linalg.solve(H, g[..., None])[..., 0]
         gd = np.einsum("fi,fi->f", g, d)
         t = np.ones(len(idx))
