@@ -2,19 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
-import typer
-
-from wmlabel.cliutil import register_commands, version_callback
-
-app = typer.Typer(
-    name="wmlabel",
-    help="Human motion → labelled Unitree G1 motion for non-self-stabilizing motions (sit, lie, lean).",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-)
+from wmlabel.cliutil import make_app
 
 COMMANDS = [
     ("demo", "wmlabel.commands.demo"),
@@ -34,13 +22,7 @@ COMMANDS = [
     ("robots", "wmlabel.commands.robots"),
 ]
 
-
-@app.callback()
-def _root(version: Optional[bool] = typer.Option(None, "--version", callback=version_callback, is_eager=True, help="Print the version and exit.")) -> None:
-    """Human motion → labelled Unitree G1 motion for non-self-stabilizing motions (sit, lie, lean)."""
-
-
-register_commands(app, COMMANDS)
+app = make_app("wmlabel", "Human motion → labelled Unitree G1 motion for non-self-stabilizing motions (sit, lie, lean).", COMMANDS)
 
 
 def main() -> None:

@@ -42,6 +42,19 @@ def register_commands(app: typer.Typer, commands: Sequence[tuple[str, str]]) -> 
         app.command(name, help=(module.main.__doc__ or "").strip() or None, short_help=doc[0] if doc else None)(one_line_errors(module.main))
 
 
+def make_app(name: str, help_text: str, commands: Sequence[tuple[str, str]]) -> typer.Typer:
+    """A typer app with ``--version`` and the given (name, module) commands."""
+    app = typer.Typer(name=name, help=help_text, no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
+
+    @app.callback()
+    def _root(version: bool = typer.Option(False, "--version", callback=version_callback, is_eager=True, help="Print the version and exit.")) -> None:
+        pass
+
+    _root.__doc__ = help_text
+    register_commands(app, commands)
+    return app
+
+
 def version_callback(value: bool) -> None:
     if value:
         from wmlabel import __version__

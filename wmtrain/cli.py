@@ -2,19 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
-import typer
-
-from wmlabel.cliutil import register_commands, version_callback
-
-app = typer.Typer(
-    name="wmtrain",
-    help="Train the weightlessness (WM) network and the G1 policies on weightless labels.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-)
+from wmlabel.cliutil import make_app
 
 COMMANDS = [
     ("fit", "wmtrain.commands.fit"),
@@ -26,13 +14,7 @@ COMMANDS = [
     ("eval", "wmtrain.commands.eval"),
 ]
 
-
-@app.callback()
-def _root(version: Optional[bool] = typer.Option(None, "--version", callback=version_callback, is_eager=True, help="Print the version and exit.")) -> None:
-    """Train the weightlessness (WM) network and the G1 policies on weightless labels."""
-
-
-register_commands(app, COMMANDS)
+app = make_app("wmtrain", "Train the weightlessness (WM) network and the G1 policies on weightless labels.", COMMANDS)
 
 
 def main() -> None:

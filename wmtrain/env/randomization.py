@@ -97,7 +97,6 @@ class PushState:
         """Move time on by ``dt_s``; returns the (N, 3) world force to apply during the next step."""
         if not self.cfg.enabled:
             return self.force_n
-        n = len(self.force_n)
         active = self.time_left_s > 0
         self.time_left_s[active] -= dt_s
         ended = active & (self.time_left_s <= 0)
@@ -112,5 +111,4 @@ class PushState:
             ang = self.rng.uniform(-np.pi, np.pi, size=m)
             self.force_n[start] = np.stack([mag * np.cos(ang), mag * np.sin(ang), np.zeros(m)], axis=1)
             self.time_left_s[start] = self.rng.uniform(*self.cfg.duration_s, size=m)
-        _ = n
         return self.force_n

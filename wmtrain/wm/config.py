@@ -47,7 +47,7 @@ class WMConfig:
     device: str = "cpu"
     select_best_by: str = "interval_iou"  # "interval_iou" (higher is better) or "val_loss" (lower)
     tensorboard: bool = False
-    num_threads: int = 0  # torch CPU threads; 0 = torch's default
+    num_threads: int = 0  # torch CPU threads while training; 0 = auto (cpu_count // 4, at least 1: see docs/wm.md)
     plot_clips: int = 4  # PNGs of predicted vs target w for this many validation clips at the end
 
     def __post_init__(self) -> None:

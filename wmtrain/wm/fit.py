@@ -182,12 +182,24 @@ def fit(
     """
     config = config or WMConfig()
     threads = torch.get_num_threads()
-    if config.num_threads > 0:
-        torch.set_num_threads(config.num_threads)
+    torch.set_num_threads(training_threads(config.num_threads))
     try:
         return _fit(dataset_dir, Path(run_dir), config, resume, log or (lambda _msg: None), show_progress)
     finally:
         torch.set_num_threads(threads)  # the caller's setting is restored
+
+
+def training_threads(requested: int) -> int:
+    """CPU threads for training: ``requested``, or for 0 a quarter of the cores (at least 1).
+
+    The LSTM's small matrix products gain little from many threads, while an OpenMP team larger
+    than the cores free on a shared machine stalls at every barrier: on a 2-core machine with one
+    core busy, 2 threads trained ~18x slower than 1 (bench/fit.py)."""
+    import os
+
+    if requested > 0:
+        return requested
+    return max(1, min(torch.get_num_threads(), (os.cpu_count() or 1) // 4))
 
 
 def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callable[[str], None], show_progress: bool) -> FitResult:
