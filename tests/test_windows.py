@@ -148,3 +148,15 @@ def test_dataset_reads_only_labels_and_reports_bad_files(tmp_path, g1):
     assert ds.joint_names == list(g1.joint_names)
     mean, std = wdata.joint_statistics(ds.clips)
     assert mean.shape == (23,) and (std >= 1e-2).all()
+
+
+def test_split_stratified_by_group():
+    groups = {f"sit_{i}": "chair" for i in range(3)} | {f"lie_{i}": "bed" for i in range(3)} | {"lean_0": "wall"}
+    tr, va = wdata.split_clips(list(groups), 0.2, 0, groups)
+    assert sorted(tr + va) == sorted(groups) and not set(tr) & set(va)
+    # one validation clip from every group of two or more; the single wall clip trains
+    assert sorted(groups[c] for c in va) == ["bed", "chair"] and "lean_0" in tr
+    assert wdata.split_clips(list(groups), 0.2, 0, groups) == (tr, va)
+    # one clip per group: no group can spare one, so the plain split is used
+    single = {"a": "chair", "b": "bed", "c": "wall"}
+    assert wdata.split_clips(list(single), 0.2, 0, single) == wdata.split_clips(list(single), 0.2, 0)

@@ -15,6 +15,15 @@ from wmtrain.wm.loss import bce_loss, smoothness_loss, total_loss
 from wmtrain.wm.model import WMNet, build_model
 
 
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """Single-threaded torch: on a shared 2-core machine an OpenMP team of 2 stalls (docs/wm.md)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 def test_paper_defaults():
     c = WMConfig()
     assert (c.learning_rate, c.batch_sequences, c.dropout, c.optimizer) == (1e-4, 64, 0.1, "adam")

@@ -155,12 +155,32 @@ def load_dataset(dataset_dir: str | Path, fps: float = TIMESTEP_HZ, min_frames: 
 # ------------------------------------------------------------------ split
 
 
-def split_clips(clip_ids: list[str], val_fraction: float, seed: int) -> tuple[list[str], list[str]]:
+def split_clips(clip_ids: list[str], val_fraction: float, seed: int, groups: dict[str, str] | None = None) -> tuple[list[str], list[str]]:
     """Seeded split by clip: (train ids, validation ids), each sorted.
 
     ``round(val_fraction · n)`` clips go to validation, at least one when ``val_fraction > 0`` and
     there are two or more clips; with a single clip everything trains and nothing validates.
+
+    With ``groups`` (clip id → group, e.g. the scene: chair / bed / wall) the split is stratified:
+    each group of two or more clips gives ``round(val_fraction · n)`` of them (at least one) to
+    validation, so every kind of motion is both trained on and validated; a group of one clip
+    trains. When that leaves no validation clip at all, the plain split is used.
     """
+    if groups:
+        by_group: dict[str, list[str]] = {}
+        for cid in sorted(set(clip_ids)):
+            by_group.setdefault(str(groups.get(cid)), []).append(cid)
+        train, val = [], []
+        for gi, g in enumerate(sorted(by_group)):
+            members = by_group[g]
+            if len(members) < 2:
+                train += members
+                continue
+            t, v = split_clips(members, val_fraction, seed + 7919 * (gi + 1))
+            train += t
+            val += v
+        if val or val_fraction <= 0:
+            return sorted(train), sorted(val)
     ids = sorted(set(clip_ids))
     n = len(ids)
     n_val = int(round(val_fraction * n))
@@ -174,11 +194,19 @@ def split_clips(clip_ids: list[str], val_fraction: float, seed: int) -> tuple[li
     return train, val
 
 
-def write_split(path: Path, train: list[str], val: list[str], seed: int, val_fraction: float, clips: list[ClipData]) -> None:
+def clip_group(clip: ClipData, key: str) -> str:
+    """The stratification group of a clip: ``"scene"`` → the labels' scene name (chair, bed, wall, …)."""
+    if key == "scene":
+        return str((clip.metadata.get("scene") or {}).get("name") or "none")
+    return "all"
+
+
+def write_split(path: Path, train: list[str], val: list[str], seed: int, val_fraction: float, clips: list[ClipData], groups: dict[str, str] | None = None) -> None:
     by_id = {c.clip_id: c for c in clips}
     doc = {
         "seed": seed,
         "val_fraction": val_fraction,
+        "groups": groups or {},
         "train": train,
         "val": val,
         "files": {cid: str(by_id[cid].path) if by_id[cid].path else None for cid in train + val},

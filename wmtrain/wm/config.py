@@ -27,6 +27,7 @@ class WMConfig:
     interval_shift_frames: int = 20  # paper: Δt = 20 timesteps (0.4 s), start/end shifted per clip per epoch
     val_fraction: float = 0.2  # share of clips held out for validation (split by clip, seeded)
     val_clips: list[str] = field(default_factory=list)  # validation clip_ids named explicitly (overrides val_fraction)
+    stratify_by: str = "scene"  # "scene": split within each scene kind (chair / bed / wall ...); "none": plain split
     # --- model (paper table; hidden [256, 256, 64] read as 2 LSTM layers of 256, then FC 64) ---
     hidden_sizes: list[int] = field(default_factory=lambda: [256, 256, 64])
     lstm_layers: int = 2  # how many of hidden_sizes are LSTM layers (the rest are fully connected)
@@ -69,6 +70,8 @@ class WMConfig:
             problems.append("smoothness_weight must be >= 0")
         if self.future_offset_per not in ("step", "clip"):
             problems.append(f"future_offset_per must be 'step' or 'clip', got {self.future_offset_per!r}")
+        if self.stratify_by not in ("scene", "none"):
+            problems.append(f"stratify_by must be 'scene' or 'none', got {self.stratify_by!r}")
         if self.select_best_by not in ("interval_iou", "val_loss"):
             problems.append(f"select_best_by must be 'interval_iou' or 'val_loss', got {self.select_best_by!r}")
         if self.optimizer.lower() not in ("adam", "adamw"):

@@ -231,14 +231,15 @@ def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callab
         if not train_ids:
             raise InputError("val_clips leaves no clip to train on", dataset_dir)
     else:
-        train_ids, val_ids = wdata.split_clips(list(by_id), config.val_fraction, config.seed)
+        groups = {cid: wdata.clip_group(c, config.stratify_by) for cid, c in by_id.items()} if config.stratify_by != "none" else None
+        train_ids, val_ids = wdata.split_clips(list(by_id), config.val_fraction, config.seed, groups)
     train = [by_id[c] for c in train_ids]
     val = [by_id[c] for c in val_ids]
     eval_clips, eval_split = (val, "val") if val else (train, "train")
 
     run_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_text(run_dir / "config.toml", config.to_toml())
-    wdata.write_split(run_dir / "split.json", train_ids, val_ids, config.seed, config.val_fraction, ds.clips)
+    wdata.write_split(run_dir / "split.json", train_ids, val_ids, config.seed, config.val_fraction, ds.clips, {cid: wdata.clip_group(by_id[cid], config.stratify_by) for cid in train_ids + val_ids})
     if ds.errors:
         atomic_write_text(run_dir / "data_errors.json", json.dumps(ds.errors, indent=2) + "\n")
 
@@ -268,7 +269,7 @@ def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callab
     L = config.sequence_frames
     total_frames = sum(c.num_frames for c in train)
     n_seq = config.sequences_per_epoch or int(math.ceil(total_frames / L))
-    say(f"{len(train)} training clips ({total_frames} timesteps at {config.timestep_hz:g} Hz), {len(val)} validation clips; {n_seq} sequences of {L} steps per epoch, {config.epochs} epochs, device {device}")
+    say(f"{len(train)} training clips ({total_frames} timesteps at {config.timestep_hz:g} Hz), {len(val)} validation clips; {n_seq} sequences of {L} steps per epoch, {config.epochs} epochs, device {device}, {torch.get_num_threads()} CPU thread(s)")
 
     last_metrics: dict = {}
     progress = _progress(show_progress, config.epochs, start_epoch)

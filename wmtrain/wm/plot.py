@@ -37,12 +37,13 @@ def plot_levels(path: str | Path, time_s: np.ndarray, pred: np.ndarray, target: 
         ax.plot(time_s, pred[:, j], color=colors[n % 10], lw=1.8, label=joint_names[j])
         if target is not None:
             ax.plot(time_s, np.asarray(target)[:, j], color=colors[n % 10], lw=1.0, ls="--")
+    dt = (time_s[1] - time_s[0]) if len(time_s) > 1 else 1.0
+    ax.set_xlim(time_s[0], time_s[-1] + dt)
     ax.set_ylim(-0.05, 1.05)
     ax.set_ylabel("relaxation level w (1 active, 0 weightless)")
     ax.set_title(title or "WM network: predicted (solid) vs target (dashed) w")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
     ax.grid(alpha=0.3)
-    dt = (time_s[1] - time_s[0]) if len(time_s) > 1 else 1.0
     im = hm.imshow(pred.T, aspect="auto", cmap="magma", vmin=0, vmax=1, extent=(time_s[0], time_s[-1] + dt, pred.shape[1] - 0.5, -0.5), interpolation="nearest")
     hm.set_yticks(range(len(joint_names)))
     hm.set_yticklabels(joint_names, fontsize=5)
