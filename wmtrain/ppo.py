@@ -188,6 +188,7 @@ def train(
     ppo_cfg: PPOConfig | None = None,
     eval_steps: int | None = None,
     torch_threads: int = 1,
+    wm_checkpoint: str | Path | None = None,  # [wm hook] WM in the loop from the start (the paper's "WM w/o ft")
 ) -> TrainResult:
     """Train (or, with ``resume``, continue) a tracking policy for one clip; export the actor.
 
@@ -205,6 +206,7 @@ def train(
         saved = json.loads((run_dir / "run.json").read_text())
         env_cfg = EnvConfig.from_dict(saved["env"])
         ppo_cfg = PPOConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved["ppo"].items()})
+        wm_checkpoint = wm_checkpoint or saved.get("wm")  # [wm hook]
     env_cfg = env_cfg or EnvConfig()
     ppo_cfg = ppo_cfg or PPOConfig()
     torch.manual_seed(seed)
@@ -212,13 +214,15 @@ def train(
     if torch_threads and device == "cpu":
         torch.set_num_threads(torch_threads)
 
-    env = make_env(labels_dir, clip_id, env_cfg, num_envs, device, seed)
-    eval_env = make_env(labels_dir, clip_id, _eval_cfg(env_cfg), num_envs, device, seed + 10_000)
+    hooks = _wm_hooks(wm_checkpoint, env_cfg, num_envs, device)  # [wm hook]
+    env = make_env(labels_dir, clip_id, env_cfg, num_envs, device, seed, **hooks)
+    eval_env = make_env(labels_dir, clip_id, _eval_cfg(env_cfg), num_envs, device, seed + 10_000, **_wm_hooks(wm_checkpoint, env_cfg, num_envs, device))
     eval_steps = eval_steps or env.max_episode_length
     run_dir.mkdir(parents=True, exist_ok=True)
     wds.atomic_write_text(run_dir / "run.json", json.dumps({
         "labels": str(Path(labels_dir).resolve()), "clip_id": clip_id, "num_envs": num_envs, "seed": seed, "device": device,
         "env": env_cfg.to_dict(), "ppo": asdict(ppo_cfg),
+        **({"kind": "wm_no_ft", "wm": str(Path(wm_checkpoint).resolve())} if wm_checkpoint else {"kind": "baseline"}),  # [wm hook]
     }, indent=2, default=list))
     runner = make_runner(env, ppo_cfg, run_dir, device)
     if resume:
@@ -240,6 +244,17 @@ def train(
     env.close()
     eval_env.close()
     return TrainResult(run_dir, runner.current_learning_iteration + 1, initial, final, exported)
+
+
+def _wm_hooks(wm_checkpoint, env_cfg: EnvConfig, num_envs: int, device: str) -> dict:  # [wm hook]
+    """Environment hooks that put a WM network in the loop (none without a checkpoint); see wmtrain/finetune.py."""
+    if not wm_checkpoint:
+        return {}
+    from wmlabel.robots import get_profile
+
+    from .finetune import wm_hooks
+
+    return wm_hooks(wm_checkpoint, num_envs, device, get_profile(env_cfg.robot), env_cfg.control_dt_s)
 
 
 def export_actor(runner, env, run_dir: str | Path) -> list[Path]:
@@ -284,7 +299,8 @@ def load_policy(run_dir: str | Path, *, num_envs: int = 1, device: str = "cpu", 
     env_d.update(env_overrides or {})
     env_cfg = EnvConfig.from_dict(env_d)
     ppo_cfg = PPOConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved["ppo"].items()})
-    env = make_env(labels_dir or saved["labels"], saved["clip_id"], env_cfg, num_envs, device, int(saved.get("seed", 0)))
+    env = make_env(labels_dir or saved["labels"], saved["clip_id"], env_cfg, num_envs, device, int(saved.get("seed", 0)),
+                   **_wm_hooks(saved.get("wm"), env_cfg, num_envs, device))  # [wm hook]
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints the networks on construction
         runner = make_runner(env, ppo_cfg, None, device)
     runner.load(str(cks[-1]), map_location=device)

@@ -36,9 +36,7 @@ def main(
 ) -> None:
     """Train the LSTM weightlessness (WM) network on a labels dataset.
 
-    Writes RUN_DIR/config.toml (resolved), split.json, metrics.jsonl (one line per epoch), last.pt,
-    best.pt and plots/ of predicted vs target w for validation clips. Run it again with the same
-    --out to resume after an interruption (or with a larger --epochs to train on).
+    Writes RUN_DIR/config.toml (resolved), split.json, metrics.jsonl (one line per epoch), last.pt, best.pt and plots/ of predicted vs target w for validation clips. Run it again with the same --out to resume after an interruption (or with a larger --epochs to train on).
     """
     import sys
 

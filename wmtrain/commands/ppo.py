@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional  # [wm hook]
 
 import typer
 
@@ -16,6 +17,7 @@ def main(
     resume: bool = typer.Option(False, "--resume", help="Continue from the run directory's latest checkpoint."),
     save_interval: int = typer.Option(50, "--save-interval", min=1, help="Checkpoint every N iterations."),
     no_randomization: bool = typer.Option(False, "--no-randomization", help="Switch domain randomisation and pushes off."),
+    wm: Optional[Path] = typer.Option(None, "--wm", help="WM checkpoint (wmtrain fit): gate torques with the WM from the start (the paper's 'WM w/o ft')."),  # [wm hook]
 ) -> None:
     """Train a G1 tracking policy for one clip with rsl_rl PPO (stage-1 imitation)."""
     from wmlabel.errors import InputError
@@ -29,7 +31,8 @@ def main(
     if no_randomization:
         env_cfg = EnvConfig(randomization=RandomizationConfig(enabled=False), pushes=PushConfig(enabled=False))
     res = train(labels_dir, clip, out, num_envs=num_envs, iterations=iterations, device=device, seed=seed, resume=resume,
-                env_cfg=None if resume else env_cfg, ppo_cfg=None if resume else PPOConfig(save_interval=save_interval))
+                env_cfg=None if resume else env_cfg, ppo_cfg=None if resume else PPOConfig(save_interval=save_interval),
+                wm_checkpoint=wm)  # [wm hook]
     i, f = res.initial, res.final
     typer.echo(f"trained {res.iterations} iterations → {res.run_dir}")
     typer.echo(f"mean return {i['mean_return']:.2f} → {f['mean_return']:.2f}; mean episode length {i['mean_length_steps']:.1f} → {f['mean_length_steps']:.1f} steps")

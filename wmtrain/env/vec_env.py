@@ -13,7 +13,8 @@ parameters). Three stepping back ends, chosen by ``EnvConfig.stepping``:
 Everything else (observations, rewards, terminations) is vectorised numpy over environments.
 
 Stage-2 hooks (issue 11): ``torque_gate(env) -> (N, K)`` multiplies the PD torques, τ = τ_PD(a) ⊙ w,
-each control step (applied as a gain factor on the servo, so the effort clamp comes after the gate);
+each control step (applied as a gain factor on the servo with the effort range scaled by w too, so
+τ = w ⊙ clip(τ_PD, ±effort): the gate acts after the effort clip);
 ``extra_obs(env) -> (N, extra_obs_dim)`` adds the observation group ``"wm"``.
 """
 
@@ -81,6 +82,7 @@ class G1TrackingEnv(VecEnv):
         self.sims = [TrackingSim(self.base_model, p, c) for _ in range(N)]
         m = self.base_model
         self.qpos_adr, self.dof_adr = self.sims[0].qpos_adr, self.sims[0].dof_adr
+        self._jnt_ids = np.array([m.joint(n).id for n in p.joint_names])  # for the gated effort range
         self.keypoint_ids = np.array([m.body(n).id for n in reference.body_names])
         self.feet_ids = np.array([m.body(b).id for b in p.foot_bodies])
         self.root_id = m.body(p.root_body).id
@@ -203,12 +205,14 @@ class G1TrackingEnv(VecEnv):
         )
 
     def pd_torque(self, target: np.ndarray, dof_pos: np.ndarray, dof_vel: np.ndarray) -> np.ndarray:
-        """τ = clip(w ⊙ s ⊙ (Kp·(q* − q) − Kd·q̇), ±effort): what the servo applies (N m)."""
+        """τ = w ⊙ clip(s ⊙ (Kp·(q* − q) − Kd·q̇), ±effort): what the servo applies (N m).
+
+        The gate comes after the effort clip (issue 11: τ_t = clip(τ_PD(a_t)) ⊙ w_t)."""
         d = self.domain
         kp = self.kp_nominal * d.kp_scale
         kd = self.kd_nominal * d.kd_scale
-        tau = self.gate * d.motor_strength * (kp * (target - dof_pos) - kd * dof_vel)
-        return np.clip(tau, -self.effort, self.effort)
+        tau = d.motor_strength * (kp * (target - dof_pos) - kd * dof_vel)
+        return self.gate * np.clip(tau, -self.effort, self.effort)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -221,8 +225,12 @@ class G1TrackingEnv(VecEnv):
         g = self.gate * d.motor_strength
         kp = g * self.kp_nominal * d.kp_scale
         kd = g * self.kd_nominal * d.kd_scale
+        # Gate after the effort clip: clip(w·s·τ, ±w·e) = w·clip(s·τ, ±e) for w ≥ 0, so the joint's
+        # actuator force range is scaled by w too (w = 0: range [0, 0], no torque at all).
+        frc = self.gate * self.effort
         for i in ids:
             self.sims[i].set_gains(kp[i], kd[i])
+            self.sims[i].model.jnt_actfrcrange[self._jnt_ids] = np.stack([-frc[i], frc[i]], axis=1)
 
     def _reset_ids(self, ids: np.ndarray) -> None:
         c, r = self.cfg, self.reference

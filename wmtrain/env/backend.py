@@ -1,0 +1,147 @@
+"""Physics back ends of the tracking environment: one interface, C MuJoCo or MuJoCo Warp behind it.
+
+``G1TrackingEnv`` keeps everything that defines the task (observations, rewards, terminations,
+randomisation draws, action delay, pushes, WM gating) and talks to physics only through
+:class:`PhysicsBackend`, so the two back ends cannot drift apart in what they simulate:
+
+* :class:`CpuBackend` — one ``MjModel`` copy per environment (``TrackingSim``), stepped by MuJoCo's
+  threaded ``rollout``, a Python thread pool or a loop (``EnvConfig.stepping``);
+* ``WarpBackend`` (``warp_backend.py``) — every environment a world of one batched MuJoCo Warp model.
+
+Arrays are numpy, environments first; ``ids`` index environments. Gains are the *effective* servo
+gains (motor strength × torque gate × randomised Kp/Kd), the same numbers both back ends write.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from typing import Protocol
+
+import mujoco
+import numpy as np
+
+from .mujoco_env import TrackingSim
+
+BACKENDS = ("cpu", "warp")
+
+
+class PhysicsBackend(Protocol):
+    """What the environment needs from a physics engine (N environments, K actuated joints)."""
+
+    stepping: str  # a name for logs/benchmarks: "rollout" | "threads" | "loop" | "warp"
+
+    def set_gains(self, ids: np.ndarray, kp: np.ndarray, kd: np.ndarray, effort_nm: np.ndarray | None = None) -> None:
+        """Servo gains (len(ids), K): force = clip(kp·(q* − q) − kd·q̇, ±effort_nm) (N m/rad, N m s/rad, N m);
+        ``effort_nm`` None keeps the joints' current actuator force range."""
+
+    def set_domain(self, ids: np.ndarray, mass_scale: np.ndarray, com_offset_m: np.ndarray, com_bodies: np.ndarray, friction: np.ndarray) -> None:
+        """Per-environment masses (len(ids), nbody) ×, CoM offsets (len(ids), C, 3) m on ``com_bodies``, friction (len(ids),)."""
+
+    def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Reset those environments' physics (solver warm start, forces) to (qpos, qvel); kinematics updated."""
+
+    def step(self, targets: np.ndarray, push_force_n: np.ndarray) -> None:
+        """All environments: ``targets.shape[1]`` physics steps with target angles (N, dec, K) rad and a world
+        force (N, 3) N on the push body; kinematics (xpos, xquat) updated to the final state."""
+
+    def read(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(qpos (n, nq), qvel (n, nv), xpos (n, nbody, 3) m world, xquat (n, nbody, 4) wxyz world) as numpy."""
+
+    def contact_counts(self) -> np.ndarray:
+        """(N,) number of contacts MuJoCo currently holds per environment."""
+
+    def close(self) -> None:
+        """Release threads / device memory."""
+
+
+def make_backend(name: str, base_model: mujoco.MjModel, profile, cfg, num_envs: int, device: str = "cpu") -> PhysicsBackend:
+    """The back end called ``name`` ("cpu" or "warp") for ``num_envs`` copies of ``base_model``."""
+    if name == "cpu":
+        return CpuBackend(base_model, profile, cfg, num_envs)
+    if name == "warp":
+        from .warp_backend import WarpBackend
+
+        return WarpBackend(base_model, profile, cfg, num_envs, device=device)
+    raise ValueError(f"unknown physics backend '{name}' ({', '.join(BACKENDS)})")
+
+
+class CpuBackend:
+    """C MuJoCo, one ``TrackingSim`` per environment (the stepping code that used to live in ``G1TrackingEnv``)."""
+
+    def __init__(self, base_model: mujoco.MjModel, profile, cfg, num_envs: int):
+        from .vec_env import AUTO_STEPPING
+
+        self.cfg = cfg
+        self.base_model = base_model
+        self.sims = [TrackingSim(base_model, profile, cfg) for _ in range(num_envs)]
+        self._jnt_ids = np.array([base_model.joint(n).id for n in profile.joint_names])
+        self.stepping = AUTO_STEPPING if cfg.stepping == "auto" else cfg.stepping
+        if self.stepping not in ("rollout", "threads", "loop"):
+            raise ValueError(f"unknown stepping back end '{self.stepping}' (rollout, threads, loop, auto)")
+        self.num_threads = cfg.num_threads or (os.cpu_count() or 1)
+        self._pool = ThreadPoolExecutor(self.num_threads) if self.stepping == "threads" else None
+        if self.stepping == "rollout":
+            self._scratch = [mujoco.MjData(base_model) for _ in range(self.num_threads)]
+            self._models = [s.model for s in self.sims]
+            self._xfrc_col = base_model.nu + 6 * self.sims[0].push_body
+
+    def set_gains(self, ids, kp, kd, effort_nm=None) -> None:
+        for j, i in enumerate(ids):
+            self.sims[i].set_gains(kp[j], kd[j])
+            if effort_nm is not None:
+                self.sims[i].model.jnt_actfrcrange[self._jnt_ids] = np.stack([-effort_nm[j], effort_nm[j]], axis=1)
+
+    def set_domain(self, ids, mass_scale, com_offset_m, com_bodies, friction) -> None:
+        for j, i in enumerate(ids):
+            self.sims[i].apply_randomization(mass_scale[j], com_offset_m[j], com_bodies, float(friction[j]))
+
+    def set_state(self, ids, qpos, qvel) -> None:
+        for j, i in enumerate(ids):
+            self.sims[i].set_state(qpos[j], qvel[j])
+
+    def read(self, ids):
+        ds = [self.sims[i].data for i in ids]
+        return (np.array([d.qpos for d in ds]), np.array([d.qvel for d in ds]),
+                np.array([d.xpos for d in ds]), np.array([d.xquat for d in ds]))
+
+    def contact_counts(self) -> np.ndarray:
+        return np.array([s.data.ncon for s in self.sims], dtype=np.int64)
+
+    def step(self, targets: np.ndarray, force: np.ndarray) -> None:
+        if self.stepping == "rollout":
+            self._step_rollout(targets, force)
+        elif self.stepping == "threads":
+            chunks = np.array_split(np.arange(len(self.sims)), self.num_threads)
+
+            def run(ids):
+                for i in ids:
+                    self.sims[i].step(targets[i], force[i])
+
+            list(self._pool.map(run, [c for c in chunks if len(c)]))
+        else:
+            for i, sim in enumerate(self.sims):
+                sim.step(targets[i], force[i])
+
+    def _step_rollout(self, targets: np.ndarray, force: np.ndarray) -> None:
+        from mujoco import rollout
+
+        m = self.base_model
+        N, dec = len(self.sims), targets.shape[1]
+        init = np.stack([s.get_state() for s in self.sims])
+        warm = np.stack([s.data.qacc_warmstart for s in self.sims])
+        ctrl = np.zeros((N, dec, m.nu + 6 * m.nbody))
+        ctrl[:, :, self.sims[0].act] = targets
+        ctrl[:, :, self._xfrc_col : self._xfrc_col + 3] = force[:, None, :]
+        spec = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
+        state, _ = rollout.rollout(self._models, self._scratch, init, ctrl, control_spec=spec, nstep=dec, initial_warmstart=warm, persistent_pool=True)
+        for i, s in enumerate(self.sims):
+            s.load_state(state[i, -1])
+            s.data.ctrl[s.act] = targets[i, -1]
+            s.data.xfrc_applied[s.push_body, :3] = force[i]
+            mujoco.mj_kinematics(s.model, s.data)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None

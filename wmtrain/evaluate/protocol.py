@@ -1,0 +1,385 @@
+"""The paper's evaluation protocol: three conditions per task, seeded trials with domain randomisation on.
+
+Conditions (paper, "Metrics"; reference README §6):
+
+| task | E¹ / E² / E³ condition | what changes |
+|---|---|---|
+| sit | chair seat 0.20 / 0.25 / 0.30 m | the SCENE: the trained clip's chair box gets that seat height (same footprint) |
+| lie | bed incline 0° / 45° / 90° | the SCENE: the trained clip's bed boxes replaced by ``bed(incline_deg)``, same seat place |
+| lean-shoulder / lean-elbow | free leg raised 0.1 / 0.2 / 0.3 m, pushed | the REFERENCE: a demo lean clip generated for that raise (and its wall) |
+
+Why: a policy is trained on one clip, and the paper's point is that the baseline "learns a fixed motion
+trajectory" and fails when the chair height or bed incline changes — so for sit and lie the reference stays
+the trained motion and only the furniture changes. For lean the condition is the motion itself (how high the
+free leg swings), which the scene cannot express, so each condition's reference is the built-in demo lean
+generated with that raise height (``wmlabel.demo``, labelled by the demo pipeline), with the disturbance
+pushes applied to the free leg's knee instead of the pelvis.
+
+Each trial starts at the clip's first frame (``reference_state_init`` off) and runs until the clip ends or the
+robot falls (the environment's termination); domain randomisation (the paper's table) and pushes stay on, as
+in training. Trials run in parallel batches of ``num_envs`` environments; batch b uses environment seed
+``seed + b`` and each trial keeps its (seed, trial) in the records, so a rerun with the same settings
+reproduces every trial.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import torch
+
+from wmlabel.errors import InputError
+from wmtrain.evaluate.metrics import METRIC_UNITS, tracking_errors
+from wmtrain.evaluate.rollout import Rollout
+from wmtrain.evaluate.success import TASKS, SuccessCriteria, success
+
+# task → (condition values, unit, label format)
+CONDITIONS: dict[str, tuple[tuple[float, ...], str, str]] = {
+    "sit": ((0.20, 0.25, 0.30), "m", "chair {:.2f} m"),
+    "lie": ((0.0, 45.0, 90.0), "deg", "bed {:g}°"),
+    "lean-shoulder": ((0.1, 0.2, 0.3), "m", "leg raised {:.1f} m"),
+    "lean-elbow": ((0.1, 0.2, 0.3), "m", "leg raised {:.1f} m"),
+}
+CONTACT_DISTANCE_M = 0.005  # a MuJoCo contact closer than this counts as touching
+
+
+@dataclass
+class Condition:
+    task: str
+    index: int  # 0, 1, 2 → E¹, E², E³
+    value: float
+    unit: str
+
+    @property
+    def label(self) -> str:
+        return CONDITIONS[self.task][2].format(self.value)
+
+
+def conditions(task: str) -> list[Condition]:
+    if task not in CONDITIONS:
+        raise InputError(f"unknown task '{task}' (known: {', '.join(TASKS)})")
+    values, unit, _ = CONDITIONS[task]
+    return [Condition(task, i, v, unit) for i, v in enumerate(values)]
+
+
+@dataclass
+class ProtocolConfig:
+    trials: int = 50  # per condition (paper)
+    seed: int = 0
+    num_envs: int = 50  # trials simulated in parallel
+    randomization: bool = True  # the paper's domain randomisation (and pushes) on
+    lean_push_body: str = "{side}_knee_link"  # disturbances on the free leg ({side}: left/right, found from the reference)
+    record_trials: int = 1  # rerun recordings of the first N trials of every condition (0: none)
+    criteria: SuccessCriteria = field(default_factory=SuccessCriteria)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# ============================================================ condition scenes and references
+def _box_like(box, **changes):
+    b = copy.deepcopy(box)
+    for k, v in changes.items():
+        setattr(b, k, v)
+    return b
+
+
+def chair_scene(scene, seat_height_m: float):
+    """``scene`` with every chair box replaced by one of the same footprint whose top is at ``seat_height_m``
+    (standing on the ground); a scene without a chair gets ``preset("chair", seat_height_m=...)``."""
+    from wmlabel.scene import preset
+
+    if scene is None or not any(b.kind == "chair" for b in scene.boxes):
+        return preset("chair", seat_height_m=seat_height_m)
+    out = copy.deepcopy(scene)
+    boxes = []
+    for b in out.boxes:
+        if b.kind == "chair":
+            c, h = list(b.center_m), list(b.half_size_m)
+            c[2], h[2] = seat_height_m / 2.0, seat_height_m / 2.0
+            b = _box_like(b, center_m=c, half_size_m=h)
+        boxes.append(b)
+    out.boxes = boxes
+    out.name = f"{scene.name}_chair{int(round(seat_height_m * 100)):03d}cm"
+    return out
+
+
+def bed_scene(scene, incline_deg: float):
+    """``scene`` with its bed boxes replaced by ``preset("bed", incline_deg=...)``, moved so its seat box sits
+    where the trained scene's seat did (the bed back is what the incline changes)."""
+    from wmlabel.scene import preset
+
+    new = preset("bed", incline_deg=incline_deg)
+    if scene is None or not any(b.kind == "bed" for b in scene.boxes):
+        return new
+    old_beds = [b for b in scene.boxes if b.kind == "bed"]
+    old_seat = next((b for b in old_beds if b.name == "bed_seat"), old_beds[0])
+    new_seat = next(b for b in new.boxes if b.name == "bed_seat")
+    shift = np.asarray(old_seat.center_m, dtype=float) - np.asarray(new_seat.center_m, dtype=float)
+    shift[2] = 0.0
+    out = copy.deepcopy(scene)
+    out.boxes = [b for b in out.boxes if b.kind != "bed"] + [_box_like(b, center_m=(np.asarray(b.center_m) + shift).tolist()) for b in new.boxes]
+    out.name = f"{scene.name}_bed{int(round(incline_deg)):02d}deg"
+    return out
+
+
+def condition_reference(base_ref, cond: Condition, lean_refs: dict | None = None):
+    """The reference of one condition: the trained clip with the condition's scene (sit, lie), or the
+    condition's generated lean clip (lean, from ``lean_refs[value]``)."""
+    if cond.task == "sit":
+        return _with_scene(base_ref, chair_scene(base_ref.scene, cond.value))
+    if cond.task == "lie":
+        return _with_scene(base_ref, bed_scene(base_ref.scene, cond.value))
+    if lean_refs is None or cond.value not in lean_refs:
+        raise InputError(f"no reference for lean condition {cond.label}")
+    return lean_refs[cond.value]
+
+
+def _with_scene(ref, scene):
+    r = copy.copy(ref)
+    r.scene = scene
+    return r
+
+
+def lean_references(task: str, out_dir: str | Path, profile, dt_s: float) -> dict:
+    """Generate and label the demo lean clip of every lean condition (``wmlabel.demo`` via the demo pipeline,
+    cached in ``out_dir``) → {raise_m: Reference}."""
+    import tomllib
+
+    from wmlabel.motion import load_labels
+    from wmlabel.pipeline import pipelines_dir, run_pipeline
+    from wmlabel.pipeline.config import pipeline_from_dict
+
+    from wmtrain.env.reference import reference_from_labels
+
+    contact = task.split("-", 1)[1]
+    path = pipelines_dir() / "demo.toml"
+    raw = tomllib.loads(path.read_text())
+    raw["demo"]["clips"] = [{"task": "lean", "contact": contact, "raise_m": float(v)} for v in CONDITIONS[task][0]]
+    cfg = pipeline_from_dict(raw, path, out=Path(out_dir))
+    summary = run_pipeline(cfg, executor="local", workers=1)
+    refs = {}
+    for v in CONDITIONS[task][0]:
+        clip_id = f"demo_lean_{contact}_{int(round(v * 100)):02d}cm"
+        c = next((c for c in summary.clips if c.clip_id == clip_id), None)
+        lab = c.outputs.get("annotate") if c is not None else None
+        if not lab or not Path(lab).is_file():
+            raise InputError(f"the demo pipeline did not label clip '{clip_id}'", out_dir)
+        refs[v] = reference_from_labels(load_labels(lab), profile, dt_s)
+    return refs
+
+
+def free_leg_side(ref) -> str:
+    """'left' or 'right': the leg whose ankle rises highest in the reference (the free, non-supporting leg)."""
+    hi = {}
+    for side in ("left", "right"):
+        name = f"{side}_ankle_roll_link"
+        hi[side] = float(ref.body_pos_m[:, ref.body_names.index(name), 2].max()) if name in ref.body_names else -np.inf
+    return max(hi, key=hi.get)
+
+
+# ============================================================ trials
+def contact_pairs(model, data, body_names: list[str], element_of_geom: dict[int, str], max_dist_m: float = CONTACT_DISTANCE_M) -> set[tuple[str, str]]:
+    """(robot body, scene element) pairs touching in ``data`` (its contact list must be current)."""
+    out = set()
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if c.dist > max_dist_m:
+            continue
+        g1, g2 = int(c.geom1), int(c.geom2)
+        for a, b in ((g1, g2), (g2, g1)):
+            if b in element_of_geom and a not in element_of_geom:
+                out.add((body_names[model.geom_bodyid[a]], element_of_geom[b]))
+    return out
+
+
+def run_trials(policy, env, task: str, record: int = 0, fell_override: bool = False) -> tuple[list[Rollout], list[SimpleNamespace]]:
+    """One episode per environment of ``env`` from the clip's first frame → a Rollout each (control rate),
+    plus rerun-ready traces (qpos per step) of the first ``record`` environments."""
+    import mujoco
+
+    from wmlabel.scene.model import scene_geom_ids
+
+    N, r = env.num_envs, env.reference
+    m = env.base_model
+    element_of_geom = scene_geom_ids(m)
+    body_names = [m.body(i).name for i in range(m.nbody)]
+    kinds = {b.name: b.kind for b in (r.scene.boxes if r.scene is not None else [])}
+    K = env.num_actions
+
+    def snapshot(ids):
+        k = np.minimum(env.ref_step, r.num_steps - 1)
+        for i in ids:
+            s = env.sims[i]
+            mujoco.mj_collision(s.model, s.data)  # contacts of the current state (the rollout back end leaves none)
+            buf[i]["qpos"].append(env.qpos[i].copy())
+            buf[i]["qvel"].append(env.qvel[i].copy())
+            buf[i]["body"].append(env.body_pos[i].copy())
+            buf[i]["k"].append(int(k[i]))
+            buf[i]["contacts"].append(contact_pairs(s.model, s.data, body_names, element_of_geom))
+
+    buf = [{"qpos": [], "qvel": [], "body": [], "k": [], "contacts": [], "rewards": []} for _ in range(N)]
+    active = np.ones(N, dtype=bool)
+    fell = np.zeros(N, dtype=bool)
+    obs = env.reset()
+    snapshot(range(N))
+    with torch.inference_mode():
+        for _ in range(env.max_episode_length):
+            obs, rew, dones, extras = env.step(policy(obs))
+            done = dones.cpu().numpy().astype(bool)
+            tout = extras["time_outs"].cpu().numpy().astype(bool)
+            rw = rew.cpu().numpy()
+            for i in np.nonzero(active)[0]:
+                buf[i]["rewards"].append(float(rw[i]))
+            fell |= active & done & ~tout
+            active &= ~done  # the env was reset: its trial ended with the previous recorded state
+            snapshot(np.nonzero(active)[0])
+            if not active.any():
+                break
+    rollouts, traces = [], []
+    qa, da = env.qpos_adr, env.dof_adr
+    for i in range(N):
+        q, v, k = np.array(buf[i]["qpos"]), np.array(buf[i]["qvel"]), np.array(buf[i]["k"])
+        rollouts.append(Rollout(
+            dt_s=env.dt, root_pos_m=q[:, 0:3], root_quat_wxyz=q[:, 3:7], root_lin_vel_m_s=v[:, 0:3],
+            dof_pos_rad=q[:, qa], dof_vel_rad_s=v[:, da], body_pos_m=np.array(buf[i]["body"]),
+            ref_root_pos_m=r.root_pos_m[k], ref_root_quat_wxyz=r.root_quat_wxyz[k], ref_root_lin_vel_m_s=r.root_lin_vel_m_s[k],
+            ref_dof_pos_rad=r.dof_pos_rad[k], ref_dof_vel_rad_s=r.dof_vel_rad_s[k], ref_body_pos_m=r.body_pos_m[k],
+            contacts=buf[i]["contacts"], fell=bool(fell[i]), body_names=list(r.body_names), joint_names=list(r.joint_names),
+            info={"scene_kinds": kinds, "clip_id": r.clip_id, "steps_reference": r.num_steps},
+        ))
+        if i < record:
+            traces.append(SimpleNamespace(qpos=q, ref_step=k, rewards=np.array(buf[i]["rewards"][: max(len(q) - 1, 0)]), fell_at=None))
+    assert K == rollouts[0].dof_pos_rad.shape[1]
+    return rollouts, traces
+
+
+@dataclass
+class TrialRecord:
+    """One row of ``trials.parquet``."""
+
+    experiment: str
+    kind: str
+    run_dir: str
+    task: str
+    condition: str
+    condition_index: int
+    condition_value: float
+    condition_unit: str
+    trial: int
+    seed: int
+    success: bool
+    fell: bool
+    steps: int
+    E_mpjpe: float
+    E_mpjae: float
+    E_mpjve: float
+    E_root_p: float
+    E_root_r: float
+    E_root_v: float
+    details: str  # JSON: the quantities the success decision used
+
+
+def _json_safe(d: dict) -> str:
+    return json.dumps({k: (float(v) if isinstance(v, (np.floating,)) else v) for k, v in d.items()}, sort_keys=True)
+
+
+def evaluate_run(run_dir: str | Path, task: str, cfg: ProtocolConfig, *, experiment: str | None = None, device: str = "cpu",
+                 work_dir: str | Path | None = None, record_dir: str | Path | None = None, progress=None, lean_refs: dict | None = None) -> list[TrialRecord]:
+    """Run the protocol for one run directory (any kind: baseline, WM w/o ft, WM+ft) → one record per trial.
+
+    ``work_dir`` caches generated lean condition clips; ``record_dir`` receives the rerun recordings."""
+    from wmlabel.robots import get_profile
+
+    from wmtrain.env.reference import load_reference
+    from wmtrain.finetune import load_run_policy, read_run
+
+    run_dir = Path(run_dir)
+    saved = read_run(run_dir)
+    experiment = experiment or saved["kind"]
+    from wmtrain.env.config import EnvConfig
+
+    env_cfg = EnvConfig.from_dict(saved["env"])
+    profile = get_profile(env_cfg.robot)
+    base_ref = load_reference(saved["labels"], saved["clip_id"], profile, env_cfg.control_dt_s)
+    if task.startswith("lean") and lean_refs is None:
+        lean_refs = lean_references(task, Path(work_dir or run_dir / "eval") / "conditions", profile, env_cfg.control_dt_s)
+    records: list[TrialRecord] = []
+    for cond in conditions(task):
+        ref = condition_reference(base_ref, cond, lean_refs)
+        overrides: dict = {"reference_state_init": False, "init_noise_joint_rad": 0.0}
+        if not cfg.randomization:
+            overrides.update(randomization={"enabled": False}, pushes={"enabled": False})
+        else:
+            overrides.update(randomization={"enabled": True})
+        if task.startswith("lean"):
+            overrides.setdefault("pushes", {})
+            overrides["pushes"] = {**overrides["pushes"], "body": cfg.lean_push_body.format(side=free_leg_side(ref))}
+        done = 0
+        batch = 0
+        while done < cfg.trials:
+            n = min(cfg.num_envs, cfg.trials - done)
+            seed = cfg.seed + batch
+            policy, env = load_run_policy(run_dir, reference=ref, num_envs=n, device=device, seed=seed, env_overrides=overrides)
+            rec_n = max(0, min(cfg.record_trials - done, n)) if record_dir is not None else 0
+            rollouts, traces = run_trials(policy, env, task, record=rec_n)
+            for j, ro in enumerate(rollouts):
+                ok, detail = success(task, ro, cfg.criteria)
+                e = tracking_errors(ro)
+                records.append(TrialRecord(experiment, saved["kind"], str(run_dir), task, cond.label, cond.index, float(cond.value), cond.unit,
+                                           done + j, seed, bool(ok), bool(ro.fell), ro.num_steps, **e.to_dict(), details=_json_safe(detail)))
+            for j, tr in enumerate(traces):
+                from wmtrain.commands.play import record_rerun
+
+                name = f"{_slug(experiment)}_{task}_E{cond.index + 1}_trial{done + j:03d}.rrd"
+                record_rerun(env, tr, Path(record_dir) / name)
+            env.close()
+            done += n
+            batch += 1
+            if progress is not None:
+                progress(n)
+    return records
+
+
+def _slug(s: str) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in s).strip("_").lower()
+
+
+# ============================================================ tables
+def summarize(records: list[TrialRecord], task: str) -> tuple[dict, dict]:
+    """(tracking, success): experiment → {metric: mean over all trials of all conditions}, and
+    experiment → [success rate of E¹, E², E³] (experiments in first-seen order)."""
+    tracking: dict[str, dict[str, float]] = {}
+    rates: dict[str, list[float]] = {}
+    names = list(dict.fromkeys(r.experiment for r in records))
+    n_cond = len(conditions(task))
+    for name in names:
+        rows = [r for r in records if r.experiment == name]
+        tracking[name] = {m: float(np.mean([getattr(r, m) for r in rows])) for m in METRIC_UNITS}
+        rates[name] = [float(np.mean([r.success for r in rows if r.condition_index == i])) if any(r.condition_index == i for r in rows) else float("nan")
+                       for i in range(n_cond)]
+    return tracking, rates
+
+
+def write_records(records: list[TrialRecord], path: str | Path, metadata: dict | None = None) -> Path:
+    """Per-trial records → one Parquet file (atomic)."""
+    import io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from wmlabel.dataset import atomic_write_bytes
+
+    cols = {f: [getattr(r, f) for r in records] for f in TrialRecord.__dataclass_fields__}
+    table = pa.table(cols)
+    if metadata:
+        table = table.replace_schema_metadata({b"wmtrain.eval": json.dumps(metadata, default=str).encode()})
+    buf = io.BytesIO()
+    pq.write_table(table, buf)
+    atomic_write_bytes(path, buf.getvalue())
+    return Path(path)
