@@ -39,5 +39,9 @@ def write_plots(summary, plot_dir: Path) -> list[Path]:
     for c in summary.clips:
         lab = c.outputs.get("annotate")
         if c.status.get("annotate") in ("done", "skipped") and lab and Path(lab).is_file():
-            paths.append(plot_labels(load_labels(lab), plot_dir / f"{c.clip_id}.png"))
+            png = plot_dir / f"{c.clip_id}.png"
+            if png.is_file() and png.stat().st_mtime >= Path(lab).stat().st_mtime:
+                paths.append(png)  # up to date, like the labels it shows
+                continue
+            paths.append(plot_labels(load_labels(lab), png))
     return paths

@@ -44,6 +44,13 @@ def _clip_of(path: Path) -> str | None:
         return None
 
 
+def _schema_of(path: Path) -> str | None:
+    try:
+        return wds.read_metadata(path).get("schema")
+    except SchemaError:
+        return None
+
+
 def find_clip_file(path: str | Path, clip: str | None = None) -> Path:
     """The Parquet file of ``clip`` in a file or dataset directory.
 
@@ -157,7 +164,9 @@ def load_prediction(path: str | Path, clip_id: str, num_frames: int, num_joints:
 
     path = Path(path)
     if path.is_dir():
-        path = find_clip_file(path, clip_id)
+        # a prediction directory may also hold the labels themselves: prefer wm_prediction files
+        preds = [f for f in wds.iter_parquet_files([path]) if _schema_of(f) == "wm_prediction" and (_clip_of(f) == clip_id or f.name.startswith(f"{clip_id}."))]
+        path = preds[0] if preds else find_clip_file(path, clip_id)
     try:
         table, _ = wds.read_table(path)
     except SchemaError as exc:
