@@ -68,7 +68,7 @@ def main() -> None:
     for backend in steppings:
         if backend == "warp":  # [warp backend]
             t0 = time.perf_counter()
-            env = G1TrackingEnv(ref, EnvConfig(backend="warp"), num_envs=args.num_envs, seed=0, profile=profile, device=args.device)
+            env = G1TrackingEnv(ref, EnvConfig(), num_envs=args.num_envs, seed=0, profile=profile, device=args.device, backend="warp")
             print(f"warp: model upload + first kernels {time.perf_counter() - t0:.1f} s (device {env.physics.device})")
         else:
             env = G1TrackingEnv(ref, EnvConfig(stepping=backend), num_envs=args.num_envs, seed=0, profile=profile)

@@ -106,9 +106,8 @@ def test_randomisation_lands_in_the_batched_model_fields(pair, g1):
 
 def test_env_on_warp_gives_the_same_observations_and_rewards(g1):
     """The whole task (delay, pushes, randomisation, rewards) on both back ends, same seed and actions."""
-    cfg_c = EnvConfig(stepping="loop", reference_state_init=False)
-    cfg_w = EnvConfig(stepping="loop", reference_state_init=False, backend="warp")
-    env_c, env_w = make_env(g1, cfg_c, num_envs=2, num_frames=60), make_env(g1, cfg_w, num_envs=2, num_frames=60)
+    cfg = EnvConfig(stepping="loop", reference_state_init=False)
+    env_c, env_w = make_env(g1, cfg, num_envs=2, num_frames=60), make_env(g1, cfg, num_envs=2, num_frames=60, backend="warp")
     assert env_w.stepping == "warp" and env_c.stepping == "loop"
     np.testing.assert_allclose(env_c.domain.friction, env_w.domain.friction)
     torch.testing.assert_close(env_c.get_observations()["actor"], env_w.get_observations()["actor"], atol=1e-4, rtol=0)
@@ -126,7 +125,7 @@ def test_env_on_warp_gives_the_same_observations_and_rewards(g1):
 
 def test_unknown_backend_is_refused(g1):
     with pytest.raises(ValueError, match="backend"):
-        make_env(g1, quiet_cfg(backend="physx"))
+        make_env(g1, quiet_cfg(), backend="physx")
 
 
 def test_ppo_trains_one_iteration_on_the_warp_backend(g1, tmp_path):
@@ -140,7 +139,11 @@ def test_ppo_trains_one_iteration_on_the_warp_backend(g1, tmp_path):
                                    "--iterations", "1", "--backend", "warp"])
     assert res.exit_code == 0, res.output
     assert [p.name for p in checkpoints(run)] == ["model_0.pt"]
-    assert json.loads((run / "run.json").read_text())["env"]["backend"] == "warp"
+    assert json.loads((run / "run.json").read_text())["backend"] == "warp"
+    from wmtrain.ppo import load_policy
+
+    _, env = load_policy(run)  # play / evaluation: the C back end (per-environment MjData) whatever trained
+    assert env.stepping != "warp" and len(env.sims) == 1
     summary = json.loads((run / "summary.json").read_text())
     assert np.isfinite(summary["final"]["mean_return"])
 

@@ -73,15 +73,20 @@ def launch(nproc: int, train_kwargs: dict, *, backend_args: list[str] | None = N
 
     ``train_kwargs`` must be JSON-able (configs as dicts: ``env_cfg`` → EnvConfig.to_dict(), ``ppo_cfg`` → asdict)."""
     run_dir = Path(train_kwargs["run_dir"])
+    created = not run_dir.exists()
     run_dir.mkdir(parents=True, exist_ok=True)
     spec = run_dir / "_launch.json"
     spec.write_text(json.dumps(train_kwargs, default=str, indent=2))
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={int(nproc)}", *(backend_args or []),
            "-m", "wmtrain.distributed", str(spec)]
+    rc = 1
     try:
-        return subprocess.call(cmd)
+        rc = subprocess.call(cmd)
+        return rc
     finally:
         spec.unlink(missing_ok=True)
+        if rc != 0 and created and not any(run_dir.iterdir()):
+            run_dir.rmdir()  # nothing partial left behind by a run that failed to start
 
 
 def worker(spec_path: str) -> None:

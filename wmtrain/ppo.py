@@ -120,8 +120,11 @@ def make_env(labels_dir, clip_id: str, env_cfg: EnvConfig, num_envs: int, device
 def make_runner(env, ppo_cfg: PPOConfig, run_dir: str | Path | None, device: str):
     from rsl_rl.runners import OnPolicyRunner
 
+    from .distributed import DistributedRunner, dist_info  # [warp backend]
+
     extra = ("wm",) if getattr(env, "extra_obs", None) is not None else ()
-    return OnPolicyRunner(env, runner_config(ppo_cfg, extra), log_dir=str(run_dir) if run_dir else None, device=device)
+    cls = DistributedRunner if dist_info()[2] > 1 else OnPolicyRunner  # [warp backend] under torchrun: rsl_rl's distributed PPO
+    return cls(env, runner_config(ppo_cfg, extra), log_dir=str(run_dir) if run_dir else None, device=device)
 
 
 def evaluate(env, policy, num_steps: int) -> dict:
@@ -189,11 +192,21 @@ def train(
     eval_steps: int | None = None,
     torch_threads: int = 1,
     wm_checkpoint: str | Path | None = None,  # [wm hook] WM in the loop from the start (the paper's "WM w/o ft")
+    backend: str | None = None,  # [warp backend] physics: "cpu" | "warp" (None: "cpu", or the run's own on resume)
 ) -> TrainResult:
     """Train (or, with ``resume``, continue) a tracking policy for one clip; export the actor.
 
     ``torch_threads`` caps PyTorch's intra-op threads: the physics already uses every core through
-    MuJoCo's rollout pool, and small MLPs gain nothing from more threads on the CPU."""
+    MuJoCo's rollout pool, and small MLPs gain nothing from more threads on the CPU.
+
+    [warp backend] Under torchrun (``WORLD_SIZE`` > 1, see ``wmtrain.distributed``) every process steps its own
+    ``num_envs`` environments (seed + rank) on ``cuda:<LOCAL_RANK>`` (or the CPU with gloo); rank 0 alone
+    evaluates, writes run.json, checkpoints, the exported actor and summary.json."""
+    from .distributed import dist_info, gather_checksums  # [warp backend]
+
+    rank, local_rank, world = dist_info()  # [warp backend]
+    if world > 1 and device.startswith("cuda"):
+        device = f"cuda:{local_rank}"
     run_dir = Path(run_dir)
     existing = checkpoints(run_dir) if run_dir.exists() else []
     if existing and not resume:
@@ -209,34 +222,45 @@ def train(
         wm_checkpoint = wm_checkpoint or saved.get("wm")  # [wm hook]
     env_cfg = env_cfg or EnvConfig()
     ppo_cfg = ppo_cfg or PPOConfig()
+    backend = backend or (saved.get("backend", "cpu") if resume else "cpu")  # [warp backend]
     torch.manual_seed(seed)
     np.random.seed(seed)
     if torch_threads and device == "cpu":
         torch.set_num_threads(torch_threads)
 
     hooks = _wm_hooks(wm_checkpoint, env_cfg, num_envs, device)  # [wm hook]
-    env = make_env(labels_dir, clip_id, env_cfg, num_envs, device, seed, **hooks)
-    eval_env = make_env(labels_dir, clip_id, _eval_cfg(env_cfg), num_envs, device, seed + 10_000, **_wm_hooks(wm_checkpoint, env_cfg, num_envs, device))
+    env = make_env(labels_dir, clip_id, env_cfg, num_envs, device, seed + rank, backend=backend, **hooks)  # [warp backend] seed + rank
+    eval_env = make_env(labels_dir, clip_id, _eval_cfg(env_cfg), num_envs, device, seed + 10_000, backend=backend, **_wm_hooks(wm_checkpoint, env_cfg, num_envs, device)) if rank == 0 else None  # [warp backend]
     eval_steps = eval_steps or env.max_episode_length
-    run_dir.mkdir(parents=True, exist_ok=True)
-    wds.atomic_write_text(run_dir / "run.json", json.dumps({
-        "labels": str(Path(labels_dir).resolve()), "clip_id": clip_id, "num_envs": num_envs, "seed": seed, "device": device,
-        "env": env_cfg.to_dict(), "ppo": asdict(ppo_cfg),
-        **({"kind": "wm_no_ft", "wm": str(Path(wm_checkpoint).resolve())} if wm_checkpoint else {"kind": "baseline"}),  # [wm hook]
-    }, indent=2, default=list))
+    if rank == 0:  # [warp backend]
+        run_dir.mkdir(parents=True, exist_ok=True)
+        wds.atomic_write_text(run_dir / "run.json", json.dumps({
+            "labels": str(Path(labels_dir).resolve()), "clip_id": clip_id, "num_envs": num_envs, "seed": seed, "device": device,
+            "backend": backend, "nproc": world,  # [warp backend]
+            "env": env_cfg.to_dict(), "ppo": asdict(ppo_cfg),
+            **({"kind": "wm_no_ft", "wm": str(Path(wm_checkpoint).resolve())} if wm_checkpoint else {"kind": "baseline"}),  # [wm hook]
+        }, indent=2, default=list))
     runner = make_runner(env, ppo_cfg, run_dir, device)
     if resume:
         runner.load(str(existing[-1]), map_location=device)
         runner.current_learning_iteration += 1  # rsl_rl stores the last finished iteration
     policy = runner.get_inference_policy(device)
-    initial = evaluate(eval_env, policy, eval_steps)
+    initial = evaluate(eval_env, policy, eval_steps) if rank == 0 else {}  # [warp backend]
     runner.alg.train_mode()
     runner.learn(iterations, init_at_random_ep_len=False)
     policy = runner.get_inference_policy(device)
+    dist_rec = None  # [warp backend] every rank's parameter checksum: equal when the ranks stayed in sync
+    if world > 1:
+        dist_rec = {"world_size": world, "backend": str(torch.distributed.get_backend()), "param_checksums": gather_checksums(runner)}
+    if rank != 0:
+        env.close()
+        return TrainResult(run_dir, runner.current_learning_iteration + 1, {}, {}, [])
     final = evaluate(eval_env, policy, eval_steps)
     exported = export_actor(runner, env, run_dir)
     summary = {"iterations_total": runner.current_learning_iteration + 1, "iterations_this_run": iterations, "num_envs": num_envs,
-               "env_steps_this_run": iterations * ppo_cfg.num_steps_per_env * num_envs, "initial": initial, "final": final}
+               "env_steps_this_run": iterations * ppo_cfg.num_steps_per_env * num_envs * world, "initial": initial, "final": final}
+    if dist_rec:  # [warp backend]
+        summary["distributed"] = dist_rec
     prev = run_dir / "summary.json"
     if resume and prev.is_file():
         summary["history"] = json.loads(prev.read_text()).get("history", []) + [json.loads(prev.read_text())]

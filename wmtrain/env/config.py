@@ -106,11 +106,6 @@ class EnvConfig:
     pushes: PushConfig = field(default_factory=PushConfig)
     stepping: str = "auto"  # "rollout" | "threads" | "loop" | "auto" (see vec_env.py)
     num_threads: int = 0  # 0 = all cores
-    # [warp backend] physics engine (docs/scale.md): "cpu" = C MuJoCo per environment (``stepping`` above),
-    # "warp" = every environment a world of one batched MuJoCo Warp model, on the env's torch device.
-    backend: str = "cpu"
-    warp_njmax: int = 0  # constraint rows per world; 0 = warp_backend.DEFAULT_NJMAX (512)
-    warp_nconmax: int = 0  # contacts per world; 0 = warp_backend.DEFAULT_NCONMAX (96)
 
     @property
     def control_dt_s(self) -> float:

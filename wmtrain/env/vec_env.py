@@ -12,6 +12,12 @@ parameters). Three stepping back ends, chosen by ``EnvConfig.stepping``:
 ``"auto"`` picks the back end that ``bench/env.py`` measured fastest on this machine (see docs/env.md).
 Everything else (observations, rewards, terminations) is vectorised numpy over environments.
 
+[warp backend] Physics sits behind ``backend.PhysicsBackend`` (issue 13): ``backend="cpu"`` (default) is the
+C MuJoCo stepping above (``backend.CpuBackend``), ``backend="warp"`` puts every environment in one batched
+MuJoCo Warp model on ``device`` (``warp_backend.WarpBackend``, docs/scale.md); the task code here is shared.
+The back end is a constructor argument, not part of ``EnvConfig``: it changes how, not what, is simulated,
+so a run trained on Warp is evaluated and played with the C back end (per-environment ``MjData``) by default.
+
 Stage-2 hooks (issue 11): ``torque_gate(env) -> (N, K)`` multiplies the PD torques, τ = τ_PD(a) ⊙ w,
 each control step (applied as a gain factor on the servo with the effort range scaled by w too, so
 τ = w ⊙ clip(τ_PD, ±effort): the gate acts after the effort clip);
@@ -20,11 +26,8 @@ each control step (applied as a gain factor on the servo with the effort range s
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
-import mujoco
 import numpy as np
 import torch
 from rsl_rl.env import VecEnv
@@ -36,7 +39,8 @@ from wmlabel.robots import get_profile
 from . import observations as obs_mod
 from . import terminations as term
 from .config import EnvConfig
-from .mujoco_env import HeightMap, TrackingSim, build_sim_model
+from .backend import make_backend  # [warp backend]
+from .mujoco_env import HeightMap, build_sim_model
 from .randomization import PushState, delayed_action_index, sample_domain
 from .reference import Reference
 from .rewards import TERMS, RewardState, compute_rewards
@@ -60,6 +64,7 @@ class G1TrackingEnv(VecEnv):
         torque_gate: Callable[["G1TrackingEnv"], np.ndarray] | None = None,
         extra_obs: Callable[["G1TrackingEnv"], np.ndarray] | None = None,
         extra_obs_dim: int = 0,
+        backend: str = "cpu",  # [warp backend] "cpu" | "warp"
     ):
         self.cfg = cfg or EnvConfig()
         self.profile = profile or get_profile(self.cfg.robot)
@@ -79,9 +84,12 @@ class G1TrackingEnv(VecEnv):
         K, N = p.num_dof, self.num_envs
 
         self.base_model = build_sim_model(p, reference.scene, c)
-        self.sims = [TrackingSim(self.base_model, p, c) for _ in range(N)]
+        # [warp backend] physics behind one interface: C MuJoCo per environment, or one batched MuJoCo Warp model.
+        self.physics = make_backend(backend, self.base_model, p, c, N, device=device)
+        self.sims = getattr(self.physics, "sims", [])  # the C back end's per-environment TrackingSim
         m = self.base_model
-        self.qpos_adr, self.dof_adr = self.sims[0].qpos_adr, self.sims[0].dof_adr
+        self.qpos_adr = np.array([m.joint(n).qposadr[0] for n in p.joint_names])
+        self.dof_adr = np.array([m.joint(n).dofadr[0] for n in p.joint_names])
         self._jnt_ids = np.array([m.joint(n).id for n in p.joint_names])  # for the gated effort range
         self.keypoint_ids = np.array([m.body(n).id for n in reference.body_names])
         self.feet_ids = np.array([m.body(b).id for b in p.foot_bodies])
@@ -124,15 +132,7 @@ class G1TrackingEnv(VecEnv):
         self.domain = sample_domain(c.randomization, self.rng, N, m.nbody, K, len(self.com_ids), c.sim_dt_s, self.scene_friction)
 
         # Stepping back end.
-        self.stepping = AUTO_STEPPING if c.stepping == "auto" else c.stepping
-        if self.stepping not in ("rollout", "threads", "loop"):
-            raise ValueError(f"unknown stepping back end '{self.stepping}' (rollout, threads, loop, auto)")
-        self.num_threads = c.num_threads or (os.cpu_count() or 1)
-        self._pool = ThreadPoolExecutor(self.num_threads) if self.stepping == "threads" else None
-        if self.stepping == "rollout":
-            self._scratch = [mujoco.MjData(m) for _ in range(self.num_threads)]
-            self._models = [s.model for s in self.sims]
-            self._xfrc_col = m.nu + 6 * self.sims[0].push_body
+        self.stepping = self.physics.stepping  # [warp backend] "rollout" | "threads" | "loop" | "warp"
         self._obs: TensorDict | None = None
         self.reset()
 
@@ -160,7 +160,7 @@ class G1TrackingEnv(VecEnv):
             self.gate = np.clip(np.asarray(self.torque_gate(self), dtype=np.float64).reshape(N, -1), 0.0, 1.0)
             self._write_gains(np.arange(N))
         force = self.pushes.advance(self.dt).copy()
-        self._physics(targets, force)
+        self.physics.step(targets, force)  # [warp backend]
         self._read_state(np.arange(N))
         self.ref_step += 1
         self.episode_length_buf += 1
@@ -215,9 +215,7 @@ class G1TrackingEnv(VecEnv):
         return self.gate * np.clip(tau, -self.effort, self.effort)
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
+        self.physics.close()  # [warp backend]
 
     # =============================================================== internals
     def _write_gains(self, ids: np.ndarray) -> None:
@@ -228,9 +226,7 @@ class G1TrackingEnv(VecEnv):
         # Gate after the effort clip: clip(w·s·τ, ±w·e) = w·clip(s·τ, ±e) for w ≥ 0, so the joint's
         # actuator force range is scaled by w too (w = 0: range [0, 0], no torque at all).
         frc = self.gate * self.effort
-        for i in ids:
-            self.sims[i].set_gains(kp[i], kd[i])
-            self.sims[i].model.jnt_actfrcrange[self._jnt_ids] = np.stack([-frc[i], frc[i]], axis=1)
+        self.physics.set_gains(ids, kp[ids], kd[ids], frc[ids])  # [warp backend]
 
     def _reset_ids(self, ids: np.ndarray) -> None:
         c, r = self.cfg, self.reference
@@ -253,10 +249,9 @@ class G1TrackingEnv(VecEnv):
         qvel[:, self.dof_adr] = r.dof_vel_rad_s[phase]
         if c.init_noise_joint_rad > 0:
             qpos[:, self.qpos_adr] += self.rng.uniform(-c.init_noise_joint_rad, c.init_noise_joint_rad, size=(n, self.num_actions))
-        for j, i in enumerate(ids):
-            sim = self.sims[i]
-            sim.apply_randomization(self.domain.mass_scale[i], self.domain.com_offset_m[i], self.com_ids, float(self.domain.friction[i]))
-            sim.set_state(qpos[j], qvel[j])
+        d = self.domain  # [warp backend]
+        self.physics.set_domain(ids, d.mass_scale[ids], d.com_offset_m[ids], self.com_ids, d.friction[ids])
+        self.physics.set_state(ids, qpos, qvel)
         self._write_gains(ids)
         self.pushes.reset(ids)
         self.action_hist[ids] = 0.0
@@ -266,12 +261,11 @@ class G1TrackingEnv(VecEnv):
         self._read_state(ids)
 
     def _read_state(self, ids: np.ndarray) -> None:
-        for i in ids:
-            d = self.sims[i].data
-            self.qpos[i] = d.qpos
-            self.qvel[i] = d.qvel
-            self.body_pos[i] = d.xpos[self.keypoint_ids]
-            self.feet_quat[i] = d.xquat[self.feet_ids]
+        qpos, qvel, xpos, xquat = self.physics.read(ids)  # [warp backend]
+        self.qpos[ids] = qpos
+        self.qvel[ids] = qvel
+        self.body_pos[ids] = xpos[:, self.keypoint_ids]
+        self.feet_quat[ids] = xquat[:, self.feet_ids]
 
     def _terminated(self) -> np.ndarray:
         tc, r = self.cfg.terminations, self.reference
@@ -314,36 +308,4 @@ class G1TrackingEnv(VecEnv):
             groups["wm"] = torch.as_tensor(extra, device=self.device)
         return TensorDict(groups, batch_size=[self.num_envs], device=self.device)
 
-    # ---------------------------------------------------------------- physics
-    def _physics(self, targets: np.ndarray, force: np.ndarray) -> None:
-        if self.stepping == "rollout":
-            self._physics_rollout(targets, force)
-        elif self.stepping == "threads":
-            chunks = np.array_split(np.arange(self.num_envs), self.num_threads)
-
-            def run(ids):
-                for i in ids:
-                    self.sims[i].step(targets[i], force[i])
-
-            list(self._pool.map(run, [c for c in chunks if len(c)]))
-        else:
-            for i, sim in enumerate(self.sims):
-                sim.step(targets[i], force[i])
-
-    def _physics_rollout(self, targets: np.ndarray, force: np.ndarray) -> None:
-        from mujoco import rollout
-
-        m = self.base_model
-        N, dec = self.num_envs, self.cfg.decimation
-        init = np.stack([s.get_state() for s in self.sims])
-        warm = np.stack([s.data.qacc_warmstart for s in self.sims])
-        ctrl = np.zeros((N, dec, m.nu + 6 * m.nbody))
-        ctrl[:, :, self.sims[0].act] = targets
-        ctrl[:, :, self._xfrc_col : self._xfrc_col + 3] = force[:, None, :]
-        spec = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
-        state, _ = rollout.rollout(self._models, self._scratch, init, ctrl, control_spec=spec, nstep=dec, initial_warmstart=warm, persistent_pool=True)
-        for i, s in enumerate(self.sims):
-            s.load_state(state[i, -1])
-            s.data.ctrl[s.act] = targets[i, -1]
-            s.data.xfrc_applied[s.push_body, :3] = force[i]
-            mujoco.mj_kinematics(s.model, s.data)
+    # [warp backend] the C stepping (rollout / threads / loop) moved to backend.CpuBackend.

@@ -38,6 +38,8 @@ contact rows (4 per capsule–plane contact) when a fallen robot lies on the gro
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import torch
 
@@ -65,7 +67,7 @@ class WarpBackend:
         import mujoco
         import warp as wp
 
-        wp.config.quiet = True  # before mujoco_warp's import initialises Warp: no per-kernel load lines
+        wp.config.log_level = 30  # warnings only (Warp 1.19's logger): no banner, no line per kernel module loaded
         import mujoco_warp as mjw
 
         wp.init()
@@ -76,8 +78,8 @@ class WarpBackend:
         self.act = torch.as_tensor(actuator_ids(base_model, profile), dtype=torch.long)
         self.jnt = torch.as_tensor([base_model.joint(n).id for n in profile.joint_names], dtype=torch.long)
         self.push_body = base_model.body(cfg.pushes.body).id
-        njmax = int(njmax or getattr(cfg, "warp_njmax", 0) or DEFAULT_NJMAX)
-        nconmax = int(nconmax or getattr(cfg, "warp_nconmax", 0) or DEFAULT_NCONMAX)
+        njmax = int(njmax or DEFAULT_NJMAX)
+        nconmax = int(nconmax or DEFAULT_NCONMAX)
         self.nominal = {
             "body_mass": base_model.body_mass.copy(),
             "body_inertia": base_model.body_inertia.copy(),
@@ -102,6 +104,11 @@ class WarpBackend:
         self._reset_mask = wp.zeros(N, dtype=bool, device=self.device)
         self._reset_mask_t = t(self._reset_mask)
         self.act, self.jnt = self.act.to(self.tdev), self.jnt.to(self.tdev)
+        # On a GPU, Warp launches on torch's current stream, so kernels and the torch-view writes stay ordered.
+        self._stream = wp.stream_from_torch(torch.cuda.current_stream(self.tdev)) if self.tdev.type == "cuda" else None
+
+    def _on_stream(self):
+        return self.wp.ScopedStream(self._stream) if self._stream is not None else contextlib.nullcontext()
 
     # ----------------------------------------------------------- helpers
     def _t(self, x, dtype=None) -> torch.Tensor:
@@ -142,21 +149,24 @@ class WarpBackend:
         i = self._ids(ids)
         self._reset_mask_t.zero_()
         self._reset_mask_t[i] = True
-        self.mjw.reset_data(self.m, self.d, reset=self._reset_mask)
+        with self._on_stream():
+            self.mjw.reset_data(self.m, self.d, reset=self._reset_mask)
         self.qpos[i] = self._t(qpos)
         self.qvel[i] = self._t(qvel)
-        # Kinematics of every world: a pure function of qpos, so the others' xpos are unchanged.
-        self.mjw.kinematics(self.m, self.d)
+        with self._on_stream():
+            # Kinematics of every world: a pure function of qpos, so the others' xpos are unchanged.
+            self.mjw.kinematics(self.m, self.d)
 
     def step(self, targets: np.ndarray, push_force_n: np.ndarray) -> None:
         tg = self._t(targets)
         self.xfrc[:, self.push_body, :3] = self._t(push_force_n)
         a = self.act
-        for k in range(tg.shape[1]):
-            self.ctrl[:, a] = tg[:, k]
-            self.mjw.step(self.m, self.d)
-        # mj_step leaves xpos at the state *before* integration; the task reads the state after it.
-        self.mjw.kinematics(self.m, self.d)
+        with self._on_stream():
+            for k in range(tg.shape[1]):
+                self.ctrl[:, a] = tg[:, k]
+                self.mjw.step(self.m, self.d)
+            # mj_step leaves xpos at the state *before* integration; the task reads the state after it.
+            self.mjw.kinematics(self.m, self.d)
 
     def read(self, ids):
         i = self._ids(ids)

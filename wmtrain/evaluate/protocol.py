@@ -198,7 +198,7 @@ def contact_pairs(model, data, body_names: list[str], element_of_geom: dict[int,
     return out
 
 
-def run_trials(policy, env, task: str, record: int = 0, fell_override: bool = False) -> tuple[list[Rollout], list[SimpleNamespace]]:
+def run_trials(policy, env, task: str, record: int = 0) -> tuple[list[Rollout], list[SimpleNamespace]]:
     """One episode per environment of ``env`` from the clip's first frame → a Rollout each (control rate),
     plus rerun-ready traces (qpos per step) of the first ``record`` environments."""
     import mujoco
@@ -210,8 +210,6 @@ def run_trials(policy, env, task: str, record: int = 0, fell_override: bool = Fa
     element_of_geom = scene_geom_ids(m)
     body_names = [m.body(i).name for i in range(m.nbody)]
     kinds = {b.name: b.kind for b in (r.scene.boxes if r.scene is not None else [])}
-    K = env.num_actions
-
     def snapshot(ids):
         k = np.minimum(env.ref_step, r.num_steps - 1)
         for i in ids:
@@ -255,7 +253,6 @@ def run_trials(policy, env, task: str, record: int = 0, fell_override: bool = Fa
         ))
         if i < record:
             traces.append(SimpleNamespace(qpos=q, ref_step=k, rewards=np.array(buf[i]["rewards"][: max(len(q) - 1, 0)]), fell_at=None))
-    assert K == rollouts[0].dof_pos_rad.shape[1]
     return rollouts, traces
 
 

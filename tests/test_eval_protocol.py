@@ -1,0 +1,177 @@
+"""The evaluation protocol: condition scenes, contacts and trial records, and a tiny finetune + eval run."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from test_env import make_env, make_labels, quiet_cfg
+from wmtrain.evaluate.protocol import (
+    ProtocolConfig, bed_scene, chair_scene, conditions, contact_pairs, free_leg_side, run_trials, summarize, TrialRecord,
+)
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def test_conditions_are_the_papers():
+    assert [c.value for c in conditions("sit")] == [0.20, 0.25, 0.30]
+    assert [c.value for c in conditions("lie")] == [0.0, 45.0, 90.0]
+    assert [c.value for c in conditions("lean-elbow")] == [0.1, 0.2, 0.3] == [c.value for c in conditions("lean-shoulder")]
+    assert conditions("sit")[0].label == "chair 0.20 m"
+    assert ProtocolConfig().trials == 50
+
+
+def test_chair_scene_changes_only_the_seat_height():
+    from wmlabel.scene import Box, preset
+
+    base = preset("chair", seat_height_m=0.25)
+    base.boxes.append(Box(name="wall", center_m=[0.0, 1.0, 1.0], half_size_m=[1.0, 0.05, 1.0], kind="wall"))
+    out = chair_scene(base, 0.20)
+    seat0, seat = base.boxes[0], out.boxes[0]
+    assert seat.top_height_m() == pytest.approx(0.20)
+    assert seat.center_m[:2] == pytest.approx(seat0.center_m[:2]) and seat.half_size_m[:2] == pytest.approx(seat0.half_size_m[:2])
+    assert out.boxes[1].center_m == base.boxes[1].center_m  # the wall is untouched
+    assert base.boxes[0].top_height_m() == pytest.approx(0.25)  # the input scene is not modified
+    assert chair_scene(None, 0.3).boxes[0].top_height_m() == pytest.approx(0.3)  # no chair → the preset
+
+
+def test_bed_scene_changes_the_incline_at_the_trained_place():
+    from wmlabel.scene import preset
+
+    base = preset("bed", incline_deg=45.0)
+    for b in base.boxes:
+        b.center_m = (np.asarray(b.center_m) + [0.2, 0.1, 0.0]).tolist()
+    flat = bed_scene(base, 0.0)
+    seat = next(b for b in flat.boxes if b.name == "bed_seat")
+    assert seat.center_m == pytest.approx(next(b for b in base.boxes if b.name == "bed_seat").center_m)
+    back0 = next(b for b in base.boxes if b.name == "bed_back")
+    back = next(b for b in flat.boxes if b.name == "bed_back")
+    ref = next(b for b in preset("bed", incline_deg=0.0).boxes if b.name == "bed_back")
+    assert back.quat_wxyz == pytest.approx(ref.quat_wxyz) and not np.allclose(back.quat_wxyz, back0.quat_wxyz)
+
+
+def test_contact_pairs_name_robot_bodies_and_scene_elements(g1):
+    from wmlabel.scene import preset
+    from wmlabel.scene.model import build_model, scene_geom_ids
+
+    m = build_model(g1, preset("chair", seat_height_m=0.25))
+    d = mujoco.MjData(m)
+    names = [m.body(i).name for i in range(m.nbody)]
+    d.qpos[:] = g1.qpos_from(np.array([0.0, 0.0, g1.default_root_height_m - 0.02]), np.array([1.0, 0, 0, 0]), g1.default_pose_rad)
+    mujoco.mj_forward(m, d)
+    pairs = contact_pairs(m, d, names, scene_geom_ids(m))
+    assert {b for b, e in pairs if e == "ground"} <= {"left_ankle_roll_link", "right_ankle_roll_link"}
+    assert any(e == "ground" for _, e in pairs)
+    d.qpos[2] += 0.5  # lifted: touches nothing
+    mujoco.mj_forward(m, d)
+    assert contact_pairs(m, d, names, scene_geom_ids(m)) == set()
+
+
+def test_run_trials_records_one_episode_per_env_against_its_reference(g1):
+    from wmlabel.scene import preset
+
+    env = make_env(g1, quiet_cfg(), num_envs=2, num_frames=30, scene=preset("chair", seat_height_m=0.25))
+    ros, traces = run_trials(lambda obs: torch.zeros(2, g1.num_dof), env, "sit", record=1)
+    r = env.reference
+    assert len(ros) == 2 and len(traces) == 1
+    for ro in ros:
+        n = ro.num_steps
+        assert ro.fell or n == r.num_steps - 1  # survivors: every step until the clip's end
+        np.testing.assert_allclose(ro.ref_dof_pos_rad, r.dof_pos_rad[:n])  # phase 0, 1, 2, ...
+        np.testing.assert_allclose(ro.root_pos_m[0], r.root_pos_m[0], atol=1e-9)  # starts at the clip's first frame
+        assert ro.info["scene_kinds"] == {"seat": "chair"}
+        assert len(ro.contacts) == n and any(("left_ankle_roll_link", "ground") in c for c in ro.contacts)
+    assert traces[0].qpos.shape == (ros[0].num_steps, env.base_model.nq)
+
+
+def test_free_leg_is_the_raised_one(g1):
+    from types import SimpleNamespace
+
+    names = ["left_ankle_roll_link", "right_ankle_roll_link"]
+    pos = np.zeros((10, 2, 3))
+    pos[5, 1, 2] = 0.3
+    assert free_leg_side(SimpleNamespace(body_names=names, body_pos_m=pos)) == "right"
+    pos[6, 0, 2] = 0.4
+    assert free_leg_side(SimpleNamespace(body_names=names, body_pos_m=pos)) == "left"
+
+
+def test_summarize_means_and_rates():
+    def rec(exp, ci, ok, e):
+        return TrialRecord(exp, "baseline", "r", "sit", "c", ci, 0.2, "m", 0, 0, ok, False, 10, e, e, e, e, e, e, "{}")
+
+    recs = [rec("a", 0, True, 1.0), rec("a", 0, False, 3.0), rec("a", 1, True, 2.0), rec("a", 2, False, 2.0)]
+    tracking, rates = summarize(recs, "sit")
+    assert tracking["a"]["E_mpjpe"] == pytest.approx(2.0)
+    assert rates["a"] == [0.5, 1.0, 0.0]
+
+
+def _save_tiny_wm(g1, path):
+    from wmtrain.wm.checkpoint import save_checkpoint
+    from wmtrain.wm.config import WMConfig
+    from wmtrain.wm.model import build_model
+
+    cfg = WMConfig(hidden_sizes=[8, 8], lstm_layers=1)
+    torch.manual_seed(0)
+    model = build_model(cfg, g1.num_dof)
+    save_checkpoint(path, {"config": cfg.to_dict(), "model_state": model.state_dict(), "optimizer_state": None, "epoch": 0,
+                           "robot": "g1_23dof", "joint_names": list(g1.joint_names), "timestep_hz": 50.0, "split": {}, "best": {}, "version": 1})
+    return path
+
+
+def test_tiny_finetune_and_eval_end_to_end(g1, tmp_path):
+    import pyarrow.parquet as pq
+
+    from wmlabel import dataset as wds
+    from wmlabel.motion import save_labels
+    from wmlabel.scene import preset
+    from wmtrain.cli import app
+    from wmtrain.ppo import checkpoints
+
+    labels = tmp_path / "labels"
+    save_labels(make_labels(g1, 30, clip_id="sitclip", scene=preset("chair", seat_height_m=0.25)), wds.clip_path(labels, "sitclip"))
+    wm = _save_tiny_wm(g1, tmp_path / "wm.pt")
+    cli = CliRunner()
+    s1, ft, noft, ev = tmp_path / "s1", tmp_path / "ft", tmp_path / "noft", tmp_path / "ev"
+    res = cli.invoke(app, ["ppo", str(labels), "--clip", "sitclip", "--out", str(s1), "--num-envs", "2", "--iterations", "1"])
+    assert res.exit_code == 0, res.output
+    res = cli.invoke(app, ["ppo", str(labels), "--clip", "sitclip", "--out", str(noft), "--num-envs", "2", "--iterations", "1", "--wm", str(wm)])
+    assert res.exit_code == 0, res.output
+    assert json.loads((noft / "run.json").read_text())["kind"] == "wm_no_ft"
+    res = cli.invoke(app, ["finetune", str(s1), "--wm", str(wm), "--out", str(ft), "--iterations", "1", "--num-envs", "2"])
+    assert res.exit_code == 0, res.output
+    saved = json.loads((ft / "run.json").read_text())
+    assert saved["kind"] == "wm_ft" and saved["stage1_run"] == str(s1.resolve())
+    assert [p.name for p in checkpoints(ft)][-1] == "model_1.pt"  # numbering continues after stage 1's model_0
+    ck = torch.load(checkpoints(ft)[-1], weights_only=False)
+    assert ck["actor_state_dict"]["mlp.0.weight"].shape[1] == torch.load(checkpoints(s1)[-1], weights_only=False)["actor_state_dict"]["mlp.0.weight"].shape[1] + g1.num_dof
+
+    res = cli.invoke(app, ["eval", str(s1), "--task", "sit", "--trials", "2", "--compare", str(noft), "--compare", str(ft), "--out", str(ev)])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.reader((ev / "tracking.csv").open()))
+    assert rows[0][1] == "E_mpjpe (m)" and [r[0] for r in rows[1:]] == ["baseline", "WM w/o ft", "WM+ft"]
+    srows = list(csv.reader((ev / "success.csv").open()))
+    assert srows[0][1:] == ["E1_succ (chair 0.20 m)", "E2_succ (chair 0.25 m)", "E3_succ (chair 0.30 m)"]
+    t = pq.read_table(ev / "trials.parquet").to_pydict()
+    assert len(t["trial"]) == 3 * 3 * 2 and set(t["condition_value"]) == {0.20, 0.25, 0.30}
+    for name, row in zip(["baseline", "WM w/o ft", "WM+ft"], rows[1:]):
+        vals = [v for e, v in zip(t["experiment"], t["E_mpjpe"]) if e == name]
+        assert float(row[1]) == pytest.approx(np.mean(vals))
+        rates = [float(x) for x in next(r for r in srows if r[0] == name)[1:]]
+        for ci in range(3):
+            oks = [s for e, c, s in zip(t["experiment"], t["condition_index"], t["success"]) if e == name and c == ci]
+            assert rates[ci] == pytest.approx(np.mean(oks))
+    assert all("pelvis_chair_fraction" in json.loads(d) for d in t["details"])
+    assert len(list((ev / "recordings").glob("*.rrd"))) == 3 * 3
+    assert (ev / "tables.md").read_text().count("| baseline |") == 2
