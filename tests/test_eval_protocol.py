@@ -175,3 +175,16 @@ def test_tiny_finetune_and_eval_end_to_end(g1, tmp_path):
     assert all("pelvis_chair_fraction" in json.loads(d) for d in t["details"])
     assert len(list((ev / "recordings").glob("*.rrd"))) == 3 * 3
     assert (ev / "tables.md").read_text().count("| baseline |") == 2
+
+
+@pytest.mark.parametrize("task", ["sit", "lie", "lean-elbow", "lean-shoulder"])
+def test_demo_condition_clips_are_named_as_the_demo_names_them(task):
+    from wmlabel.demo import generate
+    from wmtrain.evaluate.protocol import _demo_clip
+
+    for c in conditions(task):
+        spec, clip_id = _demo_clip(task, c.value)
+        params = {k: v for k, v in spec.items() if k != "task"}
+        clip = generate(spec["task"], **params)[0]
+        assert getattr(clip, "clip_id", None) == clip_id
+        assert spec.get("seat_height_m", spec.get("incline_deg", spec.get("raise_m"))) == c.value

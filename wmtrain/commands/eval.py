@@ -19,6 +19,7 @@ def main(
     num_envs: int = typer.Option(50, "--num-envs", min=1, help="Trials simulated in parallel."),
     record: int = typer.Option(1, "--record", min=0, help="Rerun recordings of the first N trials of every condition and run."),
     no_randomization: bool = typer.Option(False, "--no-randomization", help="Switch domain randomisation and pushes off (the paper keeps them on)."),
+    condition_source: str = typer.Option("scene", "--conditions", help="sit/lie: 'scene' (the trained clip, the condition's chair/bed) or 'demo' (a generated demo clip per condition); lean always uses demo clips."),
 ) -> None:
     """Run the paper's evaluation protocol and write its two tables (tracking errors; success rates).
 
@@ -58,7 +59,10 @@ def main(
             names[i] = f"{n} ({runs[i].name})"
     out = out or run_dir / "eval" / task
     out.mkdir(parents=True, exist_ok=True)
-    cfg = ProtocolConfig(trials=trials, seed=seed, num_envs=min(num_envs, trials), randomization=not no_randomization, record_trials=record)
+    if condition_source not in ("scene", "demo"):
+        raise InputError(f"--conditions must be scene or demo, got '{condition_source}'")
+    cfg = ProtocolConfig(trials=trials, seed=seed, num_envs=min(num_envs, trials), randomization=not no_randomization, record_trials=record,
+                         condition_source=condition_source)
     conds = conditions(task)
     t0 = time.time()
     records = []
@@ -66,14 +70,14 @@ def main(
     with Progress(transient=True, disable=not sys.stderr.isatty()) as bar:
         job = bar.add_task(f"eval {task}", total=len(runs) * len(conds) * trials)
         for r, name in zip(runs, names):
-            if task.startswith("lean") and lean_refs is None:
+            if lean_refs is None and (task.startswith("lean") or condition_source == "demo"):
                 from wmlabel.robots import get_profile
 
                 from wmtrain.env.config import EnvConfig
-                from wmtrain.evaluate.protocol import lean_references
+                from wmtrain.evaluate.protocol import demo_references
 
                 ec = EnvConfig.from_dict(read_run(r)["env"])
-                lean_refs = lean_references(task, out / "conditions", get_profile(ec.robot), ec.control_dt_s)
+                lean_refs = demo_references(task, out / "conditions", get_profile(ec.robot), ec.control_dt_s)
             records += evaluate_run(r, task, cfg, experiment=name, device=device, record_dir=out / "recordings" if record else None,
                                     progress=lambda n: bar.advance(job, n), lean_refs=lean_refs)
     wall = time.time() - t0

@@ -75,6 +75,7 @@ class ProtocolConfig:
     randomization: bool = True  # the paper's domain randomisation (and pushes) on
     lean_push_body: str = "{side}_knee_link"  # disturbances on the free leg ({side}: left/right, found from the reference)
     record_trials: int = 1  # rerun recordings of the first N trials of every condition (0: none)
+    condition_source: str = "scene"  # sit/lie: "scene" = trained clip + condition scene; "demo" = a demo clip per condition (lean: always demo)
     criteria: SuccessCriteria = field(default_factory=SuccessCriteria)
 
     def to_dict(self) -> dict:
@@ -129,15 +130,16 @@ def bed_scene(scene, incline_deg: float):
 
 
 def condition_reference(base_ref, cond: Condition, lean_refs: dict | None = None):
-    """The reference of one condition: the trained clip with the condition's scene (sit, lie), or the
-    condition's generated lean clip (lean, from ``lean_refs[value]``)."""
+    """The reference of one condition: the condition's generated demo clip when ``lean_refs`` (value →
+    Reference, see ``demo_references``) has one — always for lean, for sit/lie with ``condition_source="demo"``
+    — else the trained clip with the condition's scene (sit, lie)."""
+    if lean_refs is not None and cond.value in lean_refs:  # generated per condition (always for lean)
+        return lean_refs[cond.value]
     if cond.task == "sit":
         return _with_scene(base_ref, chair_scene(base_ref.scene, cond.value))
     if cond.task == "lie":
         return _with_scene(base_ref, bed_scene(base_ref.scene, cond.value))
-    if lean_refs is None or cond.value not in lean_refs:
-        raise InputError(f"no reference for lean condition {cond.label}")
-    return lean_refs[cond.value]
+    raise InputError(f"no reference for lean condition {cond.label}")
 
 
 def _with_scene(ref, scene):
@@ -146,9 +148,19 @@ def _with_scene(ref, scene):
     return r
 
 
-def lean_references(task: str, out_dir: str | Path, profile, dt_s: float) -> dict:
-    """Generate and label the demo lean clip of every lean condition (``wmlabel.demo`` via the demo pipeline,
-    cached in ``out_dir``) → {raise_m: Reference}."""
+def _demo_clip(task: str, value: float) -> tuple[dict, str]:
+    """The demo pipeline's clip spec and clip id of one condition (``wmlabel.demo`` naming)."""
+    if task == "sit":
+        return {"task": "sit", "seat_height_m": float(value)}, f"demo_sit_{int(round(value * 100)):03d}cm"
+    if task == "lie":
+        return {"task": "lie", "incline_deg": float(value)}, f"demo_lie_{int(round(value)):02d}deg"
+    contact = task.split("-", 1)[1]
+    return {"task": "lean", "contact": contact, "raise_m": float(value)}, f"demo_lean_{contact}_{int(round(value * 100)):02d}cm"
+
+
+def demo_references(task: str, out_dir: str | Path, profile, dt_s: float) -> dict:
+    """Generate and label the demo clip of every condition of ``task`` (``wmlabel.demo`` through the demo
+    pipeline, cached in ``out_dir``: a rerun skips what is up to date) → {condition value: Reference}."""
     import tomllib
 
     from wmlabel.motion import load_labels
@@ -157,21 +169,26 @@ def lean_references(task: str, out_dir: str | Path, profile, dt_s: float) -> dic
 
     from wmtrain.env.reference import reference_from_labels
 
-    contact = task.split("-", 1)[1]
     path = pipelines_dir() / "demo.toml"
     raw = tomllib.loads(path.read_text())
-    raw["demo"]["clips"] = [{"task": "lean", "contact": contact, "raise_m": float(v)} for v in CONDITIONS[task][0]]
+    values = CONDITIONS[task][0]
+    raw["demo"]["clips"] = [_demo_clip(task, v)[0] for v in values]
     cfg = pipeline_from_dict(raw, path, out=Path(out_dir))
     summary = run_pipeline(cfg, executor="local", workers=1)
     refs = {}
-    for v in CONDITIONS[task][0]:
-        clip_id = f"demo_lean_{contact}_{int(round(v * 100)):02d}cm"
+    for v in values:
+        clip_id = _demo_clip(task, v)[1]
         c = next((c for c in summary.clips if c.clip_id == clip_id), None)
         lab = c.outputs.get("annotate") if c is not None else None
         if not lab or not Path(lab).is_file():
             raise InputError(f"the demo pipeline did not label clip '{clip_id}'", out_dir)
         refs[v] = reference_from_labels(load_labels(lab), profile, dt_s)
     return refs
+
+
+def lean_references(task: str, out_dir: str | Path, profile, dt_s: float) -> dict:
+    """The generated demo lean clip of every lean condition → {raise_m: Reference} (see ``demo_references``)."""
+    return demo_references(task, out_dir, profile, dt_s)
 
 
 def free_leg_side(ref) -> str:
@@ -304,8 +321,8 @@ def evaluate_run(run_dir: str | Path, task: str, cfg: ProtocolConfig, *, experim
     env_cfg = EnvConfig.from_dict(saved["env"])
     profile = get_profile(env_cfg.robot)
     base_ref = load_reference(saved["labels"], saved["clip_id"], profile, env_cfg.control_dt_s)
-    if task.startswith("lean") and lean_refs is None:
-        lean_refs = lean_references(task, Path(work_dir or run_dir / "eval") / "conditions", profile, env_cfg.control_dt_s)
+    if lean_refs is None and (task.startswith("lean") or cfg.condition_source == "demo"):
+        lean_refs = demo_references(task, Path(work_dir or run_dir / "eval") / "conditions", profile, env_cfg.control_dt_s)
     records: list[TrialRecord] = []
     for cond in conditions(task):
         ref = condition_reference(base_ref, cond, lean_refs)
