@@ -37,17 +37,12 @@ import dataclasses
 import fnmatch
 import hashlib
 import json
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from wmlabel.errors import InputError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from wmlabel.tomlfile import read_toml
 
 #: the stages, in the order they run; each consumes the previous one's output
 STAGES: tuple[str, ...] = ("retarget", "smooth", "annotate")
@@ -150,13 +145,7 @@ def _str_list(value: Any, where: str, path: Path) -> list[str]:
 def load_pipeline(path: str | Path, *, out: str | Path | None = None) -> PipelineConfig:
     """Read and check a pipeline TOML. ``out`` overrides the file's ``output``."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError("pipeline file not found", path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"not a valid TOML file ({exc})", path) from None
-    return pipeline_from_dict(raw, path, out=out)
+    return pipeline_from_dict(read_toml(path, "pipeline file"), path, out=out)
 
 
 def pipeline_from_dict(raw: dict, path: str | Path, *, out: str | Path | None = None) -> PipelineConfig:

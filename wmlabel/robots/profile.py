@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import functools
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import mujoco
 import numpy as np
 
 from wmlabel.errors import InputError
+from wmlabel.tomlfile import read_toml
 
 
 @dataclass(frozen=True)
@@ -244,12 +244,7 @@ def _find(seq, name: str, by_target: bool = False):
 def load_profile(toml_path: str | Path, mjcf_path: str | Path | None = None) -> RobotProfile:
     """Read a profile TOML (paths inside it are relative to the TOML) and check it against its MJCF."""
     toml_path = Path(toml_path)
-    try:
-        raw = tomllib.loads(toml_path.read_text())
-    except FileNotFoundError:
-        raise InputError("profile file not found", toml_path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML ({exc})", toml_path) from None
+    raw = read_toml(toml_path, "profile file")
     for key in ("name", "joint_order", "waist_joint", "feet"):
         if key not in raw:
             raise InputError(f"profile lacks the key '{key}'", toml_path)

@@ -8,12 +8,12 @@ Unknown keys are an error (a typo must not silently train with a default).
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from wmlabel.errors import InputError
+from wmlabel.tomlfile import read_toml
 
 
 @dataclass
@@ -111,13 +111,7 @@ class WMConfig:
     @classmethod
     def from_toml(cls, path: str | Path) -> "WMConfig":
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise InputError("config file not found", path) from None
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"not valid TOML ({exc})", path) from None
-        return cls.from_dict(data, path)
+        return cls.from_dict(read_toml(path, "config file"), path)
 
     def to_toml(self) -> str:
         import tomli_w
