@@ -152,3 +152,100 @@ def test_shoulder_lean_keeps_the_elbow_weightless():
     assert states and sum(s == want for s in states) > 0.9 * len(states)
     last = np.flatnonzero(lab.weightless_interval)[-1]
     assert "left_shoulder_yaw_link" in lab.contact_bodies[last] and "left_elbow_link" not in lab.contact_bodies[last]
+
+
+# ---------------------------------------------------------------------------- physical consistency
+#: deepest (m) any robot collision geom may be inside a scene box after retarget + smooth. The designs
+#: press the pelvis sphere SEAT_PRESS_M (1.5 cm) into the seat, the back BACK_PRESS_M (0.5 cm) into the
+#: back rest and the arm 1 cm into the wall, so that contacts survive IK error; the tolerance adds IK
+#: and smoothing error on top and equals annotate's contact distance (2 cm). A design that misses its
+#: scene (an elbow 10 cm inside the wall, a head inside the back rest) fails by far.
+PENETRATION_TOL_M = 0.02
+
+
+def _robot(task, **params):
+    """Generate → write → ingest → retarget (50 fps) → smooth: (smoothed RobotMotion, scene)."""
+    import tempfile
+    from pathlib import Path
+
+    from wmlabel.ingest import read_source
+    from wmlabel.retarget import retarget
+    from wmlabel.robots import get_profile
+    from wmlabel.smooth import smooth
+
+    prof = get_profile("g1_23dof")
+    clip, scene = generate(task, fps=FPS, **params)
+    with tempfile.TemporaryDirectory() as d:
+        human = read_source(write_clip(clip, Path(d) / f"{clip.clip_id}.npz"))[0]
+    robot, _ = retarget(human, prof, fps=50.0)
+    smoothed, _ = smooth(robot, prof)
+    return smoothed, scene
+
+
+def _box_distances(motion, scene, profile):
+    """Signed distances (m, negative = penetration) per frame, robot collision geom and scene box, from
+    ``mujoco.mj_geomDistance``: (T, G, B) array, robot geom names, box names. Distances beyond 5 cm
+    are reported as 5 cm (the search bound); deep penetrations saturate near the box's half-thickness,
+    still far past the tolerance."""
+    import mujoco
+
+    from wmlabel.scene.model import build_model, scene_geom_ids
+
+    m = build_model(profile, scene)
+    d = mujoco.MjData(m)
+    scene_geoms = scene_geom_ids(m)
+    boxes = [g for g, n in scene_geoms.items() if n != "ground"]
+    robot = [g for g in range(m.ngeom) if g not in scene_geoms and m.geom_contype[g]]
+    qpos = np.tile(m.qpos0, (motion.num_frames, 1))
+    qpos[:, :3], qpos[:, 3:7] = motion.root_pos_m, motion.root_quat_wxyz
+    qpos[:, profile.qpos_adr] = motion.dof_pos_rad
+    out = np.empty((motion.num_frames, len(robot), len(boxes)))
+    fromto = np.zeros(6)
+    for t in range(motion.num_frames):
+        d.qpos[:] = qpos[t]
+        mujoco.mj_kinematics(m, d)
+        for i, g in enumerate(robot):
+            for k, b in enumerate(boxes):
+                out[t, i, k] = mujoco.mj_geomDistance(m, d, g, b, 0.05, fromto)
+    return out, [m.geom(g).name for g in robot], [scene_geoms[b] for b in boxes]
+
+
+# (task, params, robot geoms that must rest on the named box at the end: within the contact distance)
+_SCENE_CASES = {
+    "sit_25cm": ("sit", {"seat_height_m": 0.25, "duration_s": 4.0}, ["pelvis"], "seat"),
+    "lie_00deg": ("lie", {"incline_deg": 0.0, "duration_s": 7.0}, ["torso"], "bed_back"),
+    "lie_45deg": ("lie", {"incline_deg": 45.0, "duration_s": 7.0}, ["torso"], "bed_back"),
+    "lie_90deg": ("lie", {"incline_deg": 90.0, "duration_s": 7.0}, ["torso"], "bed_back"),
+    "lean_elbow": ("lean", {"contact": "elbow", "raise_m": 0.2, "duration_s": 5.0}, ["left_elbow_yaw"], "wall"),
+    "lean_shoulder": ("lean", {"contact": "shoulder", "raise_m": 0.2, "duration_s": 5.0}, ["left_shoulder_yaw"], "wall"),
+}
+
+
+@pytest.mark.parametrize("case", list(_SCENE_CASES))
+def test_retargeted_body_rests_on_its_scene_without_sinking_into_it(case, g1):
+    """After retarget + smooth the G1 touches its support at the end (sits on the seat, lays its back
+    on the back rest at the bed's incline, leans its elbow/shoulder on the wall) and no collision geom
+    is ever deeper than PENETRATION_TOL_M inside any scene box."""
+    task, params, resting, box = _SCENE_CASES[case]
+    motion, scene = _robot(task, **params)
+    dist, geoms, boxes = _box_distances(motion, scene, g1)
+    t, i, k = np.unravel_index(np.argmin(dist), dist.shape)
+    assert dist[t, i, k] > -PENETRATION_TOL_M, f"{geoms[i]} is {-dist[t, i, k] * 100:.1f} cm inside {boxes[k]} at frame {t}"
+    end = dist[-1, [geoms.index(g) for g in resting], boxes.index(box)]
+    assert np.all(end < 0.02), f"{resting} end {end} m from {box}: not resting on it"
+    if task == "lie":  # the back lies along the back rest: at the bed's incline, not just touching it
+        assert _torso_angle_to_plane_deg(motion, scene.box(box), g1) < 10.0
+
+
+def _torso_angle_to_plane_deg(motion, box, profile):
+    """Angle (°) between the G1 torso's long (z) axis at the last frame and the box's top face."""
+    import mujoco
+
+    m = profile.model
+    d = mujoco.MjData(m)
+    d.qpos[:3], d.qpos[3:7] = motion.root_pos_m[-1], motion.root_quat_wxyz[-1]
+    d.qpos[profile.qpos_adr] = motion.dof_pos_rad[-1]
+    mujoco.mj_kinematics(m, d)
+    z = d.xmat[m.body("torso_link").id].reshape(3, 3)[:, 2]
+    n = box.rotation_matrix()[:, 2]
+    return float(np.degrees(np.arcsin(min(1.0, abs(z @ n)))))

@@ -168,3 +168,29 @@ def test_finetune_from_the_wrong_run_kind_is_refused(tmp_path):
     (run / "run.json").write_text(json.dumps({"kind": "wm_ft", "env": {}, "ppo": {}}))
     with pytest.raises(InputError, match="stage-1"):
         finetune(run, tmp_path / "wm.pt", tmp_path / "out", iterations=1)
+
+
+def test_load_widened_keeps_the_stage1_learning_rate(g1, tmp_path):
+    from wmtrain.finetune import load_widened
+    from wmtrain.ppo import PPOConfig, make_runner
+
+    cfg = PPOConfig(actor_hidden_dims=(16,), critic_hidden_dims=(16,))
+    K = g1.num_dof
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        small = make_runner(make_env(g1, quiet_cfg(), num_envs=2, num_frames=20), cfg, None, "cpu")
+        wm, _ = _tiny_wm(K)
+        big = make_runner(make_env(g1, quiet_cfg(), num_envs=2, num_frames=20, **WMGate(wm).hooks()), cfg, None, "cpu")
+    for gr in small.alg.optimizer.param_groups:
+        gr["lr"] = 3.3e-4
+    small.current_learning_iteration = 41
+    small.save(str(tmp_path / "model_41.pt"))
+    assert load_widened(big, tmp_path / "model_41.pt", K) == 41
+    assert big.alg.learning_rate == pytest.approx(3.3e-4)
+    assert all(gr["lr"] == pytest.approx(3.3e-4) for gr in big.alg.optimizer.param_groups)
+    w_small = small.alg._raw_actor.state_dict()["mlp.0.weight"]
+    w_big = big.alg._raw_actor.state_dict()["mlp.0.weight"]
+    torch.testing.assert_close(w_big[:, : w_small.shape[1]], w_small)
+    assert torch.count_nonzero(w_big[:, w_small.shape[1]:]) == 0

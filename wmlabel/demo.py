@@ -20,7 +20,19 @@ seat, its back on the bed and its elbow on the wall. The human is not drawn to a
 Physical sense: the support foot's ankle is pinned in the world (``trans`` is solved per frame so
 it does not move) and the foot is kept flat until it lifts, so there is no skating and no ground
 penetration; all timing is smoothstep-blended (continuous velocity), and the clip starts and ends
-at rest.
+at rest. After retarget and smoothing the G1 rests *on* its scene and not in it (checked by
+``tests/test_demo.py`` with MuJoCo's collision distances: no geom deeper than 2 cm in any box):
+
+* sit — the pelvis sphere pressed ``SEAT_PRESS_M`` into the seat;
+* lie — the G1's pelvis and torso end reclined by 90° − incline (a few degrees more where the back rest
+  is otherwise out of reach: 48.75° on the 45° bed), so the back lies *along* the back rest (flat on a
+  0° bed, upright against a 90° one), pressed ``BACK_PRESS_M`` into it; the pose is solved on
+  the G1's own collision spheres/capsules (:func:`_lie_pose`), and the human pitches subtract the lean
+  of the retarget's keypoint frames in the SMPL rest pose (:func:`_rest_recline`: pelvis → spine1 leans
+  back ≈ 14°, spine3 → neck ≈ 11°, which the retarget passes on to the G1's pelvis and torso);
+* lean — the body rolls about the support ankle only until the arm is at the wall face (1 cm press), and
+  the wall stands where that arm ends (``LEAN_WALL_DISTANCE_M``); the roll (``LEAN_ROLL_RAD``) is sized so
+  that the arm comes within the contact distance just before the CoM leaves the support foot.
 """
 
 from __future__ import annotations
@@ -371,7 +383,11 @@ def make_sit(seat_height_m: float = 0.25, duration_s: float = 6.0, fps: float = 
 
 
 def make_lie(incline_deg: float = 45.0, duration_s: float = 8.0, fps: float = DEFAULT_FPS, clip_id: str | None = None):
-    """Sit on the bed's edge (1–3.2 s), hold, then lie back onto the back rest at ``incline_deg``."""
+    """Sit on the bed's edge (1–3.2 s), hold, then lie back onto the back rest at ``incline_deg``.
+
+    The G1 ends with pelvis and torso both reclined by about 90° − incline (from vertical), so its back
+    lies along the back rest (flat on a 0° bed, upright against a 90° one), the pelvis sphere pressed
+    into the seat and the trunk pressed ``BACK_PRESS_M`` into the back rest (:func:`_lie_pose`)."""
     from wmlabel.scene import preset
 
     params = {"incline_deg": incline_deg, "duration_s": duration_s, "fps": fps}
@@ -383,31 +399,46 @@ def make_lie(incline_deg: float = 45.0, duration_s: float = 8.0, fps: float = DE
     body = _Body()
     t = _time(duration_s, fps)
     T = len(t)
-    # deep on the seat, the pelvis close to the back rest's hinge, as one sits before lying back
-    sphere_x = hinge_x + G1_PELVIS_SPHERE_RADIUS_M + LIE_HINGE_GAP_M
-    sphere_z = h + G1_PELVIS_SPHERE_RADIUS_M - SEAT_PRESS_M
-    # how far back the trunk must recline (from vertical) to lay the G1's back on the back rest
     theta = math.radians(incline_deg)
-    recline = _recline_angle(sphere_x, sphere_z, hinge_x, h, theta)
-    t_sit, t_lie0, t_lie1 = 3.2, 4.2, 6.4
+    off_p = _rest_recline(body, "pelvis", "spine1")
+    off_t = _rest_recline(body, "spine3", "neck")
+    final, alpha = _lie_pose(theta, hinge_x, front_x, h)  # final G1 root and pelvis/torso recline
+    # deep on the seat, the pelvis close to the back rest's hinge, as one sits before lying back; an
+    # upright back rest that the seated trunk reaches (legs still clear of the seat's front edge) is
+    # leant on from the start instead: lying back against it then slides nothing under the thighs
+    upright_x = float(_lie_pose(theta, hinge_x, front_x, h, upright=True)[0][0])
+    sx = hinge_x + G1_PELVIS_SPHERE_RADIUS_M + LIE_HINGE_GAP_M
+    if upright_x >= front_x - LIE_MAX_SIT_DEPTH_M:
+        sx = min(sx, upright_x)
+    sz = h + G1_PELVIS_SPHERE_RADIUS_M - SEAT_PRESS_M
+    t_sit, t_hold, t_lie0, t_lie1 = 3.2, 3.8, 4.2, 6.4
     lie = ramp(t, t_lie0, t_lie1)
-    pitch_back = -recline * lie  # pelvis + trunk pitch (negative: backwards)
-    # the pelvis rolls back on its sphere: keep the sphere centre fixed on the seat while pitching
-    pelvis_pitch = pitch_back * 0.75
-    trunk_pitch_rel = pitch_back * 0.25
-    sx, sz = sphere_x, sphere_z
-    ox = sx - G1_PELVIS_SPHERE_OFFSET_M * np.sin(-pelvis_pitch)
-    oz = sz + G1_PELVIS_SPHERE_OFFSET_M * np.cos(pelvis_pitch)
-    sit_pelvis, p_pitch_sit, t_pitch_sit = _sit_down(body, t, 1.0, t_sit, sx, sz + G1_PELVIS_SPHERE_OFFSET_M, seated_pitch=-0.15)
-    pelvis = sit_pelvis.copy()
-    pelvis[:, 0] += lie * (ox / ROOT_XY_SCALE - sx / ROOT_XY_SCALE)
-    pelvis[:, 2] += lie * (oz / ROOT_Z_SCALE - (sz + G1_PELVIS_SPHERE_OFFSET_M) / ROOT_Z_SCALE)
+    # seated upright *for the G1* (its torso follows spine3 → neck, which leans back off_t at rest):
+    # a reclined seated torso would already touch an upright back rest before lying back
+    sit_pelvis, p_pitch_sit, t_pitch_sit = _sit_down(body, t, 1.0, t_sit, sx, sz + G1_PELVIS_SPHERE_OFFSET_M, seated_pitch=off_t)
+    # human global pitches (about +y, forward positive) blending from the seated pose into the ones
+    # the retarget turns into a G1 pelvis and torso reclined by alpha (keypoint-frame offsets removed)
+    p_pelvis = (1 - lie) * p_pitch_sit + lie * (off_p - alpha)
+    p_spine3 = (1 - lie) * (p_pitch_sit + t_pitch_sit) + lie * (off_t - alpha)
+    recline = off_p - p_pelvis  # the G1 pelvis recline per frame
+    # G1 root path while lying back: the pelvis rolls on the seat (its sphere stays pressed in) and
+    # slides from the seated spot to where the back meets the back rest
+    up = np.array([0.0, 0.0, 1.0])
+    seat_p0 = np.array([0.0, 0.0, h])
+    root = np.zeros((T, 3))
+    for k in range(T):
+        r = np.array([sx + lie[k] * (final[0] - sx), 0.0, h])
+        r[2] += -SEAT_PRESS_M - _trunk_clearance(r, recline[k], up, seat_p0, "pelvis")
+        root[k] = r
+    root[:, 2] += lie * (final[2] - root[-1, 2])  # a flat back rest may lift the final pose off the seat
+    lie_pelvis = root / np.array([ROOT_XY_SCALE, ROOT_XY_SCALE, ROOT_Z_SCALE])
+    w = ramp(t, t_hold, t_lie0)  # both paths are still here: hand over from the sit-down's
+    pelvis = (1 - w)[:, None] * sit_pelvis + w[:, None] * lie_pelvis
     R: dict[str, np.ndarray] = {}
-    R_pelvis = rot_y(p_pitch_sit + pelvis_pitch)
+    R_pelvis = rot_y(p_pelvis)
     R["pelvis"] = R_pelvis
-    _trunk(R, R_pelvis, t_pitch_sit + trunk_pitch_rel)
+    _trunk(R, R_pelvis, p_spine3 - p_pelvis)
     ankles = _rest_ankles(body)
-    # feet slide forward a little before the lean (weight off them: they are unloaded while seated)
     for side in ("left", "right"):
         a = np.broadcast_to(ankles[side], (T, 3)).copy()
         _leg_chain(body, side, pelvis, R_pelvis, a, R)
@@ -424,29 +455,135 @@ def make_lie(incline_deg: float = 45.0, duration_s: float = 8.0, fps: float = DE
 G1_FOOT_Y_M = 0.12
 #: gap (m) between the seated G1's pelvis sphere and the bed's back-rest hinge before lying back
 LIE_HINGE_GAP_M = 0.06
-#: G1 back: the torso capsule's radius and the height above the pelvis origin at which it meets a back rest
-G1_TORSO_RADIUS_M = 0.09
-G1_BACK_CONTACT_HEIGHT_M = 0.30
-BACK_PRESS_M = 0.02
+#: deepest seated root position behind the bed's front edge (m) at which the G1's shins, feet planted,
+#: still clear the edge
+LIE_MAX_SIT_DEPTH_M = 0.29
+#: the lying G1's root stays at least this far (m) in front of the bed's hinge when it slides back:
+#: the pelvis sphere (radius G1_PELVIS_SPHERE_RADIUS_M) stays mostly over the seat
+LIE_MIN_HINGE_CLEARANCE_M = 0.02
+#: how far (m) the design presses the G1's back into the back rest (as SEAT_PRESS_M for the seat)
+BACK_PRESS_M = 0.005
 
 
-def _recline_angle(sphere_x: float, sphere_z: float, hinge_x: float, hinge_z: float, theta: float) -> float:
-    """Recline (rad, from vertical) at which the G1's back, leaning about the seated pelvis, reaches a
-    back rest hinged at (hinge_x, hinge_z) rising backwards at ``theta`` from horizontal."""
-    # back rest plane: points q with n·(q − hinge) = 0, n = (sin θ, cos θ) (pointing to the sitter)
-    n = np.array([math.sin(theta), math.cos(theta)])
-    pivot = np.array([sphere_x, sphere_z + G1_PELVIS_SPHERE_OFFSET_M])
-    for deg in np.arange(0.0, 89.5, 0.25):
-        a = math.radians(deg)
-        for r in np.linspace(0.05, G1_BACK_CONTACT_HEIGHT_M + 0.15, 12):
-            p = pivot + r * np.array([-math.sin(a), math.cos(a)]) - G1_TORSO_RADIUS_M * np.array([math.cos(a), math.sin(a)])
-            if np.dot(n, p - np.array([hinge_x, hinge_z])) <= -BACK_PRESS_M:
-                return a
-    return math.radians(89.5)
+def _rest_recline(body: _Body, base: str, top: str) -> float:
+    """Recline (rad, backwards positive) of the retarget's keypoint frame ``base → top`` in the SMPL rest
+    pose. The retarget orients the G1's pelvis by pelvis → spine1 and its torso by spine3 → neck
+    (``wmlabel/retarget/targets.py``); in the rest skeleton both lean back (≈ 14° and 11°), so an
+    upright human segment gives a reclined G1 segment and the design must subtract this."""
+    v = body.J[body.idx(top)] - body.J[body.idx(base)]
+    return math.atan2(-v[0], v[2])
 
 
-#: default wall distance (m, robot frame) per lean contact: the elbow reaches further out than the shoulder
-LEAN_WALL_DISTANCE_M = {"elbow": 0.45, "shoulder": 0.43}
+@dataclass(frozen=True)
+class _Capsule:
+    """A G1 collision sphere/capsule in its body's frame at the zero pose (pelvis frame for the torso)."""
+
+    centre: np.ndarray
+    axis: np.ndarray
+    half_length_m: float
+    radius_m: float
+
+    def signed_distance(self, root: np.ndarray, R: np.ndarray, n: np.ndarray, p0: np.ndarray) -> float:
+        """Signed distance (m) of the geom, placed by root position/rotation, from the plane (n, p0)."""
+        c = root + R @ self.centre
+        a = R @ self.axis
+        return float(n @ (c - p0) - abs(n @ a) * self.half_length_m - self.radius_m)
+
+
+_G1_TRUNK_CACHE: dict = {}
+
+
+def _g1_trunk_geoms() -> dict[str, list[_Capsule]]:
+    """The G1's pelvis and torso (incl. head) collision geoms in the pelvis frame, waist at zero — read
+    from the robot model, so the design follows its collision shapes."""
+    if not _G1_TRUNK_CACHE:
+        import mujoco
+
+        from wmlabel.robots import get_profile
+
+        prof = get_profile("g1_23dof")
+        m = prof.model
+        d = mujoco.MjData(m)
+        d.qpos[:] = 0.0
+        d.qpos[3] = 1.0
+        mujoco.mj_kinematics(m, d)
+        sphere, capsule = int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE)
+        for key, bname in (("pelvis", "pelvis"), ("torso", "torso_link")):
+            b = m.body(bname).id
+            out = []
+            for g in range(m.ngeom):
+                if m.geom_bodyid[g] != b or not m.geom_contype[g] or int(m.geom_type[g]) not in (sphere, capsule):
+                    continue
+                xm = d.geom_xmat[g].reshape(3, 3)
+                hl = float(m.geom_size[g][1]) if int(m.geom_type[g]) == capsule else 0.0
+                out.append(_Capsule(d.geom_xpos[g].copy(), xm[:, 2].copy(), hl, float(m.geom_size[g][0])))
+            _G1_TRUNK_CACHE[key] = out
+    return _G1_TRUNK_CACHE
+
+
+def _trunk_clearance(root: np.ndarray, recline: float, n: np.ndarray, p0: np.ndarray, part: str) -> float:
+    """Lowest signed distance (m) of the G1's ``part`` ("pelvis" / "torso") geoms from a plane, pelvis
+    and torso both reclined by ``recline`` (rad) about +y (waist pitch zero)."""
+    R = rot_y(-recline)
+    return min(g.signed_distance(root, R, n, p0) for g in _g1_trunk_geoms()[part])
+
+
+def _lie_pose(theta: float, hinge_x: float, front_x: float, h: float, upright: bool = False) -> tuple[np.ndarray, float]:
+    """Final G1 pose for lying back on a bed whose seat top is at ``h`` (from ``hinge_x`` to
+    ``front_x``, robot frame) and whose back rest rises from the hinge at ``theta`` (rad):
+    (root position (3,) m, recline (rad from vertical) of pelvis and torso).
+
+    The trunk lies along the back rest (recline 90° − θ), the pelvis sphere pressed ``SEAT_PRESS_M``
+    into the seat, and slides along the seat (never past ``LIE_MIN_HINGE_CLEARANCE_M`` in front of the
+    hinge: it stays on the seat) until the trunk is pressed ``BACK_PRESS_M`` into the back rest. If the
+    back rest is still out of reach there, the trunk reclines further until it touches; a flat back
+    rest lifts the pose instead, so that nothing is deeper than the presses. ``upright``: the same slide
+    for an upright trunk (recline 0, no further recline or lift): where a seated G1 meets the back rest."""
+    up = np.array([0.0, 0.0, 1.0])
+    seat_p0 = np.array([0.0, 0.0, h])
+    n = np.array([math.sin(theta), 0.0, math.cos(theta)])
+    back_p0 = np.array([hinge_x, 0.0, h])
+    x_min = hinge_x + LIE_MIN_HINGE_CLEARANCE_M
+
+    def back_gap(r, rec):
+        return min(_trunk_clearance(r, rec, n, back_p0, p) for p in ("pelvis", "torso")) + BACK_PRESS_M
+
+    def on_seat(x, rec):  # the seat fixes the height (it is horizontal: the clearance is linear in z)
+        r = np.array([x, 0.0, h])
+        r[2] += -SEAT_PRESS_M - _trunk_clearance(r, rec, up, seat_p0, "pelvis")
+        return r
+
+    recline = 0.0 if upright else math.pi / 2 - theta
+    root = on_seat(hinge_x + G1_PELVIS_SPHERE_RADIUS_M + LIE_HINGE_GAP_M, recline)
+    if theta > math.radians(5.0):
+        for _ in range(8):  # slide back (or forward) until the back reaches the back rest
+            root = on_seat(float(np.clip(root[0] - back_gap(root, recline) / math.sin(theta), x_min, front_x - 0.05)), recline)
+        if upright:
+            return root, recline
+        step = math.radians(0.25)
+        while back_gap(root, recline) > 1e-3 and recline < math.pi / 2:  # out of reach: recline further
+            recline += step
+            root = on_seat(root[0], recline)
+    for _ in range(8):  # a flat back rest: lift until no deeper than BACK_PRESS_M
+        gap = back_gap(root, recline)
+        if gap > -1e-4 or math.cos(theta) < 0.05:
+            break
+        root[2] -= gap / math.cos(theta)
+    return root, recline
+
+
+#: final roll (rad) toward the wall about the support ankle, per lean contact. The contact must come
+#: before the CoM leaves the support foot (it leaves at about 0.08 rad for the elbow stance, 0.11 for the
+#: shoulder one): the arm's outer surface moves ≈ 0.9 m/rad, so over the last ≈ 0.03 rad of roll it
+#: crosses the 2 cm contact distance and the SEAT_PRESS_M-like 1 cm press, while the CoM ends ≈ 2 cm
+#: past the sole's edge — the wall, not the foot, then holds the lean
+LEAN_ROLL_RAD = {"elbow": 0.11, "shoulder": 0.14}
+#: when the leaning arm is brought out (s): done before the roll, so the roll alone closes the last gap
+LEAN_ARM_S = (2.3, 3.3)
+#: default wall distance (m, robot frame) per lean contact: where the retargeted G1's arm surface is at
+#: the end of the LEAN_ROLL_RAD roll, less a 1 cm press (the elbow reaches further out than the shoulder);
+#: ``tests/test_demo.py`` checks that no geom ends deeper than the documented tolerance
+LEAN_WALL_DISTANCE_M = {"elbow": 0.56, "shoulder": 0.425}
 
 
 def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: float | None = None, duration_s: float = 6.5, fps: float = DEFAULT_FPS, clip_id: str | None = None):
@@ -468,7 +605,7 @@ def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: flo
     lift = ramp(t, 2.0, 3.0)
     lean = ramp(t, 3.0, 4.3)
     elbow = contact == "elbow"
-    gamma = (0.17 if elbow else 0.18) * lean  # roll toward the wall about the left ankle (rad)
+    gamma = LEAN_ROLL_RAD[contact] * lean  # roll toward the wall about the left ankle (rad)
     # standing pelvis, shifted over the left foot
     stand_z = _standing_pelvis_z(body) - 0.01
     left_a = ankles["left"]
@@ -501,16 +638,17 @@ def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: flo
         R_trunk = R["spine3"]
         _arms_relaxed(R, T, R_trunk, forward_rad=0.1, elbow_rad=0.3, abduction_rad=0.12)
         if elbow:
-            ab = 0.12 + 0.75 * ramp(t, 2.6, 4.0)
-            flex = 0.3 + 1.5 * ramp(t, 2.6, 4.0)
-            upper = R_trunk @ rot_y(-0.35 * ramp(t, 2.6, 4.0)) @ _arm_down("left", ab)
+            k = ramp(t, *LEAN_ARM_S)
+            ab = 0.12 + 0.75 * k
+            flex = 0.3 + 1.5 * k
+            upper = R_trunk @ rot_y(-0.35 * k) @ _arm_down("left", ab)
             R["left_shoulder"] = upper
             R["left_elbow"] = upper @ _elbow_flex("left", flex)
             R["left_wrist"] = R["left_elbow"]
         else:
             # upper arm brought in front of the body and the forearm across the belly, so that the
             # shoulder (upper-arm capsule), not the elbow, is what reaches the wall
-            k = ramp(t, 2.6, 4.0)
+            k = ramp(t, *LEAN_ARM_S)
             # (the last factor turns the upper arm about its own axis: internal rotation, forearm inward)
             upper = R_trunk @ rot_y(-0.45 * k) @ _arm_down("left", 0.12 - 0.55 * k) @ rot_y(1.0 * k)
             R["left_shoulder"] = upper

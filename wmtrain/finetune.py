@@ -152,11 +152,18 @@ def widen_state_dict(state: dict, extra_inputs: int) -> dict:
 
 def load_widened(runner, checkpoint: str | Path, extra_inputs: int, device: str = "cpu") -> int:
     """Load a stage-1 rsl_rl checkpoint into ``runner`` (whose actor and critic take ``extra_inputs`` more);
-    returns the stage-1 iteration. The optimiser starts fresh (its moments belong to the old shapes)."""
+    returns the stage-1 iteration. The optimiser's moments start fresh (they belong to the old shapes), but its
+    learning rate continues from stage 1's (the adaptive schedule's last value), as a resumed run would: restarting
+    at the configured 1e-3 made the first fine-tuning updates undo the stage-1 policy in our small-budget runs."""
     ck = torch.load(str(checkpoint), map_location=device, weights_only=False)
     alg = runner.alg
     alg._raw_actor.load_state_dict(widen_state_dict(ck["actor_state_dict"], extra_inputs))
     alg._raw_critic.load_state_dict(widen_state_dict(ck["critic_state_dict"], extra_inputs))
+    groups = (ck.get("optimizer_state_dict") or {}).get("param_groups") or []
+    if groups and "lr" in groups[0]:
+        alg.learning_rate = float(groups[0]["lr"])
+        for g in alg.optimizer.param_groups:
+            g["lr"] = alg.learning_rate
     return int(ck.get("iter", 0))
 
 

@@ -297,6 +297,7 @@ class TrialRecord:
     E_root_r: float
     E_root_v: float
     details: str  # JSON: the quantities the success decision used
+    reference: str = ""  # the condition's reference: "<clip_id> in <scene name>"
 
 
 def _json_safe(d: dict) -> str:
@@ -346,7 +347,8 @@ def evaluate_run(run_dir: str | Path, task: str, cfg: ProtocolConfig, *, experim
                 ok, detail = success(task, ro, cfg.criteria)
                 e = tracking_errors(ro)
                 records.append(TrialRecord(experiment, saved["kind"], str(run_dir), task, cond.label, cond.index, float(cond.value), cond.unit,
-                                           done + j, seed, bool(ok), bool(ro.fell), ro.num_steps, **e.to_dict(), details=_json_safe(detail)))
+                                           done + j, seed, bool(ok), bool(ro.fell), ro.num_steps, **e.to_dict(), details=_json_safe(detail),
+                                           reference=f"{ref.clip_id} in {ref.scene.name if ref.scene is not None else 'flat'}"))
             for j, tr in enumerate(traces):
                 from wmtrain.commands.play import record_rerun
 
