@@ -161,7 +161,7 @@ def _demo_clip(task: str, value: float) -> tuple[dict, str]:
 def demo_references(task: str, out_dir: str | Path, profile, dt_s: float) -> dict:
     """Generate and label the demo clip of every condition of ``task`` (``wmlabel.demo`` through the demo
     pipeline, cached in ``out_dir``: a rerun skips what is up to date) → {condition value: Reference}."""
-    import tomllib
+    from wmlabel.tomlfile import read_toml
 
     from wmlabel.motion import load_labels
     from wmlabel.pipeline import pipelines_dir, run_pipeline
@@ -170,7 +170,7 @@ def demo_references(task: str, out_dir: str | Path, profile, dt_s: float) -> dic
     from wmtrain.env.reference import reference_from_labels
 
     path = pipelines_dir() / "demo.toml"
-    raw = tomllib.loads(path.read_text())
+    raw = read_toml(path, "pipeline file")
     values = CONDITIONS[task][0]
     raw["demo"]["clips"] = [_demo_clip(task, v)[0] for v in values]
     cfg = pipeline_from_dict(raw, path, out=Path(out_dir))
