@@ -48,3 +48,14 @@ def standing_motion(profile, num_frames: int = 50, fps: float = 50.0, clip_id: s
         dof_pos_rad=np.tile(profile.default_pose_rad, (T, 1)),
         metadata={"source": {"file": None, "format": "synthetic"}},
     )
+
+
+@pytest.fixture
+def one_torch_thread():
+    """Single-threaded torch for a test: on a shared 2-core machine an OpenMP team of 2 stalls (docs/wm.md)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -104,21 +104,11 @@ def test_write_demo_inputs_returns_scene_and_provenance(tmp_path):
 
 def _label(task, **params):
     """Generate → write → ingest → retarget (50 fps) → smooth → annotate, in process."""
-    import tempfile
-    from pathlib import Path
-
     from wmlabel.annotate import annotate
-    from wmlabel.ingest import read_source
-    from wmlabel.retarget import retarget
     from wmlabel.robots import get_profile
-    from wmlabel.smooth import smooth
 
     prof = get_profile("g1_23dof")
-    clip, scene = generate(task, fps=FPS, **params)
-    with tempfile.TemporaryDirectory() as d:
-        human = read_source(write_clip(clip, Path(d) / f"{clip.clip_id}.npz"))[0]
-    robot, _ = retarget(human, prof, fps=50.0)
-    smoothed, _ = smooth(robot, prof)
+    smoothed, scene = _robot(task, **params)
     lab = annotate(smoothed, prof, scene)
     names = list(prof.joint_names)
     states = [frozenset(n for n, a in zip(names, lab.joint_active[t]) if a) for t in np.flatnonzero(lab.weightless_interval)]

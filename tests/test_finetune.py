@@ -13,12 +13,7 @@ from test_env import make_env, make_labels, quiet_cfg
 from wmtrain.finetune import WMGate, future_reference_frames, widen_state_dict
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _actuator_torques(env, i: int) -> np.ndarray:

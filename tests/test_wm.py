@@ -15,13 +15,7 @@ from wmtrain.wm.loss import bce_loss, smoothness_loss, total_loss
 from wmtrain.wm.model import WMNet, build_model
 
 
-@pytest.fixture(autouse=True)
-def _one_torch_thread():
-    """Single-threaded torch: on a shared 2-core machine an OpenMP team of 2 stalls (docs/wm.md)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_paper_defaults():

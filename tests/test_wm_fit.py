@@ -13,13 +13,7 @@ from wmtrain.wm.config import WMConfig
 from wmtrain.wm.fit import fit, read_metrics
 
 
-@pytest.fixture(autouse=True)
-def _one_torch_thread():
-    """Single-threaded torch: on a shared 2-core machine an OpenMP team of 2 stalls (docs/wm.md)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 # a small network for the tests that check plumbing, not learning
 TINY = dict(hidden_sizes=[32, 32, 16], sequences_per_epoch=8, batch_sequences=4, sequence_frames=40, plot_clips=0, num_threads=1)
