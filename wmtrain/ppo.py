@@ -311,24 +311,11 @@ def export_actor(runner, env, run_dir: str | Path) -> list[Path]:
 
 
 def load_policy(run_dir: str | Path, *, num_envs: int = 1, device: str = "cpu", labels_dir: str | Path | None = None, env_overrides: dict | None = None):
-    """(policy, env): the latest checkpoint's deterministic actor and an environment for its clip."""
-    run_dir = Path(run_dir)
-    if not (run_dir / "run.json").is_file():
-        raise InputError("is not a run directory (no run.json)", run_dir)
-    cks = checkpoints(run_dir)
-    if not cks:
-        raise InputError("has no checkpoint (model_<it>.pt)", run_dir)
-    saved = json.loads((run_dir / "run.json").read_text())
-    env_d = saved["env"]
-    env_d.update(env_overrides or {})
-    env_cfg = EnvConfig.from_dict(env_d)
-    ppo_cfg = PPOConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved["ppo"].items()})
-    env = make_env(labels_dir or saved["labels"], saved["clip_id"], env_cfg, num_envs, device, int(saved.get("seed", 0)),
-                   **_wm_hooks(saved.get("wm"), env_cfg, num_envs, device))  # [wm hook]
-    with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints the networks on construction
-        runner = make_runner(env, ppo_cfg, None, device)
-    runner.load(str(cks[-1]), map_location=device)
-    return runner.get_inference_policy(device), env
+    """(policy, env): the latest checkpoint's deterministic actor and an environment for its clip
+    (with the run's WM gate when it has one; see :func:`wmtrain.finetune.load_run_policy`)."""
+    from .finetune import load_run_policy
+
+    return load_run_policy(run_dir, num_envs=num_envs, device=device, labels_dir=labels_dir, env_overrides=env_overrides)
 
 
 @dataclass

@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass, field
 import mujoco
 import numpy as np
 
+from wmlabel.annotate.support import convex_hull_xy
 from wmlabel.errors import InputError
 from wmlabel.motion import RobotMotion
 from wmlabel.scene.model import Box, Scene
@@ -267,28 +268,6 @@ def body_rest_intervals(kin: Kinematics, body: str, cfg: InferConfig) -> list[tu
 # ----------------------------------------------------------------------------- support need
 
 
-def _hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (m, 2) of (n, 2) points (monotone chain; <= 2 points: themselves)."""
-    P = sorted(set(map(tuple, np.round(np.asarray(points, dtype=np.float64).reshape(-1, 2), 6).tolist())))
-    if len(P) <= 2:
-        return np.array(P, dtype=np.float64).reshape(-1, 2)
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list = []
-    for q in P:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], q) <= 0:
-            lower.pop()
-        lower.append(q)
-    upper: list = []
-    for q in reversed(P):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], q) <= 0:
-            upper.pop()
-        upper.append(q)
-    return np.array(lower[:-1] + upper[:-1], dtype=np.float64)
-
-
 def outside_offset(point_xy: np.ndarray, hull: np.ndarray) -> np.ndarray | None:
     """Vector from the nearest point of a ccw convex polygon to ``point_xy`` (zero inside);
     None for an empty polygon."""
@@ -321,7 +300,7 @@ def _feet_hull(kin: Kinematics, t: int, tol_m: float) -> np.ndarray:
         sole = np.isin(kin.sample_geom, kin.sole_geoms)
         p = kin.sample_pos_m[t, sole]
         low = p[:, 2] - kin.sample_radius_m[sole] < tol_m
-        cache[key] = _hull(p[low, :2])
+        cache[key] = convex_hull_xy(p[low, :2])
     return cache[key]
 
 
@@ -334,11 +313,11 @@ def support_need(kin: Kinematics, frames: np.ndarray, extra_support_xy: np.ndarr
     polygon on that side (a wall pushes, it cannot pull: it can only hold a body falling toward it).
     With nothing on the ground at all, every frame needs support."""
     extra = np.asarray(extra_support_xy, dtype=np.float64).reshape(-1, 2)
-    extra = _hull(extra) if len(extra) > 2 else extra
+    extra = convex_hull_xy(extra) if len(extra) > 2 else extra
     out = 0
     for t in frames:
         feet = _feet_hull(kin, int(t), cfg.foot_ground_tolerance_m)
-        off = outside_offset(kin.com_m[t, :2], _hull(np.concatenate([feet, extra])) if len(extra) else feet)
+        off = outside_offset(kin.com_m[t, :2], convex_hull_xy(np.concatenate([feet, extra])) if len(extra) else feet)
         if off is None:
             out += 1
             continue
