@@ -13,8 +13,9 @@
 
 Writing: arrays are pickled as ``numpy.ndarray(shape, dtype, buffer)`` so the file loads with
 numpy 1.x as well as 2.x (numpy 2's own pickles name ``numpy._core``, unknown to numpy 1).
-Reading: a restricted unpickler that builds only numpy arrays and plain Python containers, so a
-``.pkl`` from elsewhere cannot run code when it is imported.
+Reading: :func:`wmlabel.safe_load.load_pickle`, a restricted unpickler that builds only numpy
+arrays of plain dtypes and plain Python containers, so a ``.pkl`` from elsewhere cannot run code
+when it is imported.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from wmlabel import rotations as rot
 from wmlabel.errors import InputError
 from wmlabel.interop import common as c
 from wmlabel.motion import RobotMotion
+from wmlabel.safe_load import load_pickle
 
 FORMAT = "gmr-pkl"
 EXTENSION = ".pkl"
@@ -44,29 +46,6 @@ class _PortablePickler(pickle.Pickler):
             arr = np.ascontiguousarray(obj)
             return np.ndarray, (arr.shape, arr.dtype.str, bytearray(arr.tobytes()))
         return NotImplemented
-
-
-_ALLOWED = {
-    ("numpy", "ndarray"),
-    ("numpy", "dtype"),
-    ("numpy._core.multiarray", "_reconstruct"),
-    ("numpy.core.multiarray", "_reconstruct"),
-    ("numpy._core.multiarray", "scalar"),
-    ("numpy.core.multiarray", "scalar"),
-    ("numpy._core.numeric", "_frombuffer"),
-    ("numpy.core.numeric", "_frombuffer"),
-    ("builtins", "bytearray"),
-    ("collections", "OrderedDict"),
-}
-
-
-class _SafeUnpickler(pickle.Unpickler):
-    def find_class(self, module, name):
-        if (module, name) not in _ALLOWED:
-            raise pickle.UnpicklingError(f"refusing to load {module}.{name}: only numpy arrays and plain containers are read")
-        if module.startswith("numpy.core"):  # numpy 1 pickles, read by numpy 2
-            module = "numpy._core" + module[len("numpy.core") :]
-        return super().find_class(module, name)
 
 
 def payload(motion: RobotMotion, profile) -> dict:
@@ -95,20 +74,8 @@ def write(motion: RobotMotion, profile, path: Path) -> Path:
     return path
 
 
-def load_pickle(path: Path):
-    try:
-        with open(path, "rb") as fh:
-            return _SafeUnpickler(fh).load()
-    except FileNotFoundError:
-        raise InputError("file not found", path) from None
-    except pickle.UnpicklingError as exc:
-        raise InputError(f"not a GMR motion pickle ({exc})", path) from None
-    except (EOFError, ValueError, TypeError, AttributeError, ImportError, IndexError, KeyError) as exc:
-        raise InputError(f"not a readable pickle ({type(exc).__name__}: {str(exc)[:120]})", path) from None
-
-
 def read(path: Path, profile, fps: float | None = None) -> c.PeerMotion:
-    data = load_pickle(path)
+    data = load_pickle(path)  # the restricted unpickler: plain arrays and containers, never code
     if not isinstance(data, dict):
         raise InputError(f"holds a {type(data).__name__}, expected a dict of motion fields", path)
     missing = [k for k in REQUIRED if k not in data or data[k] is None]
