@@ -26,7 +26,7 @@ def test_preset_specs_with_parameters():
     assert parse_params("a=1,b=x,c=true", "s") == {"a": 1.0, "b": "x", "c": True}
 
 
-@pytest.mark.parametrize("spec, words", [("chair:seat_height_m=-0.2", "positive"), ("chair:height=0.3", "unexpected"), ("sofa", "neither a preset"), ("chair:seat_height_m", "name=value"), ("wall:side=up", "side")])
+@pytest.mark.parametrize("spec, words", [("chair:seat_height_m=-0.2", "positive"), ("chair:height=0.3", "no parameter.*seat_height_m=0.25"), ("sofa", "neither a preset"), ("chair:seat_height_m", "name=value"), ("wall:side=up", "side")])
 def test_bad_specs_fail_with_one_clear_line(spec, words):
     with pytest.raises(InputError, match=words) as exc:
         load_scene(spec)

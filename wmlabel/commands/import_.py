@@ -8,13 +8,15 @@ import typer
 
 def main(
     path: Path = typer.Argument(..., help="A peer motion file, or a directory searched recursively for files of the format's extension."),
-    fmt: str = typer.Option(..., "--format", help="gmr-pkl | mjlab-npz | csv (see docs/formats.md)."),
+    fmt: str = typer.Option(..., "--format", help="gmr-pkl | mjlab-npz | holosoma-npz | csv (see docs/formats.md)."),
     robot: str = typer.Option("g1_23dof", "--robot", help="Profile to import into (name or .toml); joints are mapped by name."),
     out: Path = typer.Option(..., "--out", help="Output dataset directory (one robot_motion file per clip)."),
     joint_names: Optional[str] = typer.Option(None, "--joint-names", help="Comma-separated names of the file's joint columns, or @FILE with one per line (for files without names)."),
     fps: Optional[float] = typer.Option(None, "--fps", help="Frame rate for files that do not store one (headerless CSV)."),
 ) -> None:
-    """Import GMR .pkl, mjlab-style .npz or CSV motions into robot_motion files.
+    """Import GMR .pkl, mjlab- or holosoma-style .npz or CSV motions into robot_motion files.
+
+    An .npz whose joint_pos is MuJoCo's qpos (root xyz + quaternion wxyz + joints, as holosoma writes) is told from a joints-only one by its widths and joint_names, with either npz format.
 
     Joints are matched by name (a '_joint' suffix is ignored): profile joints the file lacks are locked at 0 rad, file joints the profile lacks are dropped, each with a warning. A 29- or 23-joint G1 file without names is read in MuJoCo order, with a warning. Bad input (NaNs, zero-norm quaternions, wrong joint count, unknown joint names) is reported naming the file and field, and nothing is written for it.
     """

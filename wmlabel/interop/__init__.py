@@ -4,8 +4,9 @@
 >>> export_motion(motion, profile, "mjlab-npz", "clip.npz")          # doctest: +SKIP
 >>> motion = import_motion("clip.pkl", "gmr-pkl", profile)           # doctest: +SKIP
 
-Formats: ``mjlab-npz`` (mjlab / BeyondMimic / holosoma trackers), ``gmr-pkl`` (GMR retargeter
-output), ``csv`` (one row per frame, named columns). Imports map joints by name (a ``_joint``
+Formats: ``mjlab-npz`` (mjlab / BeyondMimic trackers; reading also takes holosoma's qpos layout),
+``holosoma-npz`` (holosoma / IsaacLab-style: ``joint_pos`` = MuJoCo qpos, ``joint_vel`` = qvel),
+``gmr-pkl`` (GMR retargeter output), ``csv`` (one row per frame, named columns). Imports map joints by name (a ``_joint``
 suffix is ignored), lock profile joints the file lacks and drop file joints the profile lacks,
 with an :class:`InteropWarning` each; bad input raises :class:`~wmlabel.errors.InputError`
 naming the file and the field, before anything is written.
@@ -20,11 +21,11 @@ import numpy as np
 from wmlabel.errors import InputError
 from wmlabel.interop import common
 from wmlabel.interop import csv as csv_format
-from wmlabel.interop import gmr_pkl, mjlab_npz
+from wmlabel.interop import gmr_pkl, holosoma_npz, mjlab_npz
 from wmlabel.interop.common import InteropWarning, convert_motion, map_joints
 from wmlabel.motion import RobotMotion
 
-_MODULES = {m.FORMAT: m for m in (mjlab_npz, gmr_pkl, csv_format)}
+_MODULES = {m.FORMAT: m for m in (mjlab_npz, holosoma_npz, gmr_pkl, csv_format)}
 FORMATS = tuple(_MODULES)
 EXTENSIONS = {name: m.EXTENSION for name, m in _MODULES.items()}
 

@@ -90,7 +90,7 @@ def check_frames(path: Path, **arrays: np.ndarray | None) -> int:
     lengths = {k: len(v) for k, v in arrays.items() if v is not None}
     T = next(iter(lengths.values()))
     if T == 0:
-        raise InputError("the motion has no frames", path)
+        raise InputError("has 0 frames", path)
     odd = {k: n for k, n in lengths.items() if n != T}
     if odd:
         raise InputError(f"fields disagree on the number of frames: {lengths}", path)
@@ -212,10 +212,11 @@ def to_robot_motion(peer: PeerMotion, profile, path: Path, fmt: str, clip_id: st
         vel = finite_difference(dof, peer.fps)
     if jm.locked:
         _warn(peer, path, f"{len(jm.locked)} joint(s) of {profile.name} not in the file, locked at 0 rad: {jm.locked}")
-    if jm.dropped:
+    if jm.dropped:  # a dropped joint that never leaves 0 rad (its locked angle) loses nothing: no warning
         stripped = [strip_suffix(n) for n in names]
-        biggest = max(float(np.max(np.abs(peer.dof_pos_rad[:, stripped.index(n)]))) for n in jm.dropped)
-        _warn(peer, path, f"{len(jm.dropped)} joint(s) not in {profile.name} dropped (largest |angle| {biggest:.3g} rad): {jm.dropped}")
+        moved = {n: float(np.max(np.abs(peer.dof_pos_rad[:, stripped.index(n)]))) for n in jm.dropped}
+        if max(moved.values()) > 0.0:
+            _warn(peer, path, f"{len(jm.dropped)} joint(s) not in {profile.name} dropped (largest |angle| {max(moved.values()):.3g} rad): {jm.dropped}")
     lim = profile.joint_limits_rad
     outside = (dof < lim[:, 0] - 1e-3) | (dof > lim[:, 1] + 1e-3)
     if outside.any():

@@ -1,4 +1,9 @@
-"""mjlab / BeyondMimic / holosoma motion ``.npz``: per-frame joint state and every body's world pose and velocity.
+"""mjlab / BeyondMimic motion ``.npz``: per-frame joint state and every body's world pose and velocity.
+
+Reading also takes the holosoma / IsaacLab-style layout, where ``joint_pos`` is MuJoCo's qpos
+(root xyz, root quaternion wxyz, then the joints) and ``joint_vel`` its qvel (6 root velocities,
+then the joints); :func:`joint_layout` tells the two apart from the widths and ``joint_names``.
+Writing that layout is :mod:`wmlabel.interop.holosoma_npz`.
 
 Arrays (T frames, D joints, B bodies; float32 unless noted):
 
@@ -23,7 +28,6 @@ are plain unicode arrays: ``np.load(path)`` reads the file without ``allow_pickl
 from __future__ import annotations
 
 import io
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -32,10 +36,10 @@ from wmlabel import dataset as wds
 from wmlabel.errors import InputError
 from wmlabel.interop import common as c
 from wmlabel.motion import RobotMotion, finite_difference
+from wmlabel.safe_load import load_npz
 
 FORMAT = "mjlab-npz"
 EXTENSION = ".npz"
-REQUIRED = ("joint_pos", "body_pos_w", "body_quat_w")
 
 
 def arrays(motion: RobotMotion, profile) -> dict[str, np.ndarray]:
@@ -65,22 +69,55 @@ def write(motion: RobotMotion, profile, path: Path) -> Path:
     return path
 
 
+ROOT_QPOS = 7  # root position xyz + root quaternion wxyz in front of the joints (MuJoCo free joint qpos)
+ROOT_QVEL = 6  # root linear velocity (world axes) + angular velocity (root body axes) (free joint qvel)
+
+
+def joint_layout(width: int, vel_width: int | None, names: list[str] | None, profile, path: Path) -> str:
+    """``"joints"`` when ``joint_pos`` holds the joints only (mjlab, BeyondMimic), ``"qpos"`` when it
+    is MuJoCo's qpos, root first (holosoma, IsaacLab-style exporters); told apart by the widths of
+    ``joint_pos`` / ``joint_vel`` against the joint names (or, without names, the profile's layouts)."""
+    if names is not None:
+        counts = [len(names)]
+        what = f"{len(names)} joint_names"
+    else:
+        counts = sorted({len(c.mjcf_joint_order(profile)), profile.num_dof})
+        what = f"no joint_names ({profile.name}: {' or '.join(map(str, counts))} joints)"
+    for layout, pos_extra, vel_extra in (("joints", 0, 0), ("qpos", ROOT_QPOS, ROOT_QVEL)):
+        for n in counts:
+            if width == n + pos_extra and (vel_width is None or vel_width == n + vel_extra):
+                return layout
+    vel = "" if vel_width is None else f" (joint_vel {vel_width})"
+    alt = " or ".join(f"{n} with joint_vel {n}" for n in counts)
+    alt_q = " or ".join(f"{n + ROOT_QPOS} with joint_vel {n + ROOT_QVEL}" for n in counts)
+    raise InputError(
+        f"joint count mismatch: joint_pos has {width} columns{vel} for {what}; expected joint_pos {alt} (joints only, "
+        f"as mjlab writes) or {alt_q} (MuJoCo qpos / qvel: root xyz + quaternion wxyz / 6 root velocities, then the "
+        "joints, as holosoma writes)",
+        path,
+    )
+
+
+def _load(path: Path) -> dict[str, np.ndarray]:
+    fields, _ = load_npz(path)  # no pickle: an object field refuses the file
+    return fields
+
+
+def _names(fields: dict, key_options: tuple[str, ...], path: Path) -> tuple[str | None, list[str] | None]:
+    for key in key_options:
+        if key in fields:
+            return key, c.names_list(fields[key], key, path)
+    return None, None
+
+
 def read(path: Path, profile, fps: float | None = None) -> c.PeerMotion:
-    """Parse and check an mjlab-style npz; the root pose is the profile's root body (else body 0)."""
-    try:
-        data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise InputError(f"not a readable .npz file ({type(exc).__name__})", path) from None
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise InputError("is a single .npy array, not an .npz archive of motion fields", path)
-    with data:
-        try:
-            fields = {k: data[k] for k in data.files}
-        except ValueError:
-            raise InputError("holds pickled objects; only plain arrays are read (np.load without allow_pickle)", path) from None
-    missing = [k for k in REQUIRED if k not in fields]
-    if missing:
-        raise InputError(f"lacks the field(s) {missing} of an mjlab motion npz", path)
+    """Parse and check an mjlab- or holosoma-style npz (layout from the widths, see :func:`joint_layout`).
+
+    Joints-only files take the root pose from the profile's root body in ``body_pos_w`` /
+    ``body_quat_w`` (body 0 without ``body_names``); qpos files from ``joint_pos[:, :7]``."""
+    fields = _load(path)
+    if "joint_pos" not in fields:
+        raise InputError("lacks the field 'joint_pos' of an mjlab / holosoma motion npz", path)
     if "fps" in fields:
         rate = c.check_fps(fields["fps"], path)
     elif fps is not None:
@@ -89,43 +126,58 @@ def read(path: Path, profile, fps: float | None = None) -> c.PeerMotion:
         raise InputError("has no field 'fps'; give the frame rate (--fps)", path)
     joint_pos = c.as_float_array(fields["joint_pos"], "joint_pos", path, 2)
     joint_vel = c.as_float_array(fields["joint_vel"], "joint_vel", path, 2) if "joint_vel" in fields else None
-    body_pos = c.as_float_array(fields["body_pos_w"], "body_pos_w", path, 3, 3)
-    body_quat = c.as_float_array(fields["body_quat_w"], "body_quat_w", path, 3, 4)
-    for k in ("body_lin_vel_w", "body_ang_vel_w"):
-        if k in fields:
-            c.as_float_array(fields[k], k, path, 3, 3)  # checked, not needed: recomputed on export
-    c.check_frames(path, joint_pos=joint_pos, joint_vel=joint_vel, body_pos_w=body_pos, body_quat_w=body_quat)
-    if joint_vel is not None and joint_vel.shape != joint_pos.shape:
-        raise InputError(f"field 'joint_vel' has shape {joint_vel.shape}, joint_pos {joint_pos.shape}", path)
-    if body_pos.shape[1] != body_quat.shape[1]:
-        raise InputError(f"body_pos_w has {body_pos.shape[1]} bodies, body_quat_w {body_quat.shape[1]}", path)
-    body_quat = c.unit_quaternions(body_quat, "body_quat_w", path)
-
-    joint_names = None
-    for key in ("joint_names", "dof_names"):
-        if key in fields:
-            joint_names = c.names_list(fields[key], key, path)
-            if len(joint_names) != joint_pos.shape[1]:
-                raise InputError(f"joint count mismatch: joint_pos has {joint_pos.shape[1]} columns, field '{key}' {len(joint_names)} names", path)
-            break
-    root = 0
+    key, joint_names = _names(fields, ("joint_names", "dof_names"), path)
+    layout = joint_layout(joint_pos.shape[1], None if joint_vel is None else joint_vel.shape[1], joint_names, profile, path)
+    if layout == "joints":
+        missing = [k for k in ("body_pos_w", "body_quat_w") if k not in fields]
+        if missing:
+            raise InputError(f"lacks the field(s) {missing}: a joints-only joint_pos needs the root pose from the bodies", path)
+    bodies = _bodies(fields, profile, path)
+    c.check_frames(path, joint_pos=joint_pos, joint_vel=joint_vel, **{k: v for k, v in bodies.items() if k != "root"})
     notes = []
-    if "body_names" in fields:
-        bodies = c.names_list(fields["body_names"], "body_names", path)
-        if len(bodies) != body_pos.shape[1]:
-            raise InputError(f"field 'body_names' has {len(bodies)} names for {body_pos.shape[1]} bodies", path)
-        if profile.root_body not in bodies:
-            raise InputError(f"field 'body_names' has no root body '{profile.root_body}'", path)
-        root = bodies.index(profile.root_body)
+    if layout == "qpos":
+        root_pos = joint_pos[:, :3]
+        root_quat = c.unit_quaternions(joint_pos[:, 3:ROOT_QPOS], "joint_pos[:, 3:7] (root quaternion wxyz)", path)
+        dof_pos, dof_vel = joint_pos[:, ROOT_QPOS:], None if joint_vel is None else joint_vel[:, ROOT_QVEL:]
+        notes.append("joint_pos read as MuJoCo qpos (root xyz, quaternion wxyz, joints), joint_vel as qvel")
     else:
-        notes.append(f"no body_names: root pose taken from body 0 (MuJoCo order puts '{profile.root_body}' first)")
+        root = bodies["root"]
+        if root is None:
+            root = 0
+            notes.append(f"no body_names: root pose taken from body 0 (MuJoCo order puts '{profile.root_body}' first)")
+        root_pos, root_quat = bodies["body_pos_w"][:, root], bodies["body_quat_w"][:, root]
+        dof_pos, dof_vel = joint_pos, joint_vel
     return c.PeerMotion(
         fps=rate,
         joint_names=joint_names,
-        root_pos_m=body_pos[:, root],
-        root_quat_wxyz=body_quat[:, root],
-        dof_pos_rad=joint_pos,
-        dof_vel_rad_s=joint_vel,
+        root_pos_m=root_pos,
+        root_quat_wxyz=root_quat,
+        dof_pos_rad=dof_pos,
+        dof_vel_rad_s=dof_vel,
         metadata=c.parse_metadata(fields.get(c.METADATA_FIELD), path),
         notes=notes,
     )
+
+
+def _bodies(fields: dict, profile, path: Path) -> dict:
+    """The checked body arrays present (``body_pos_w`` …) and ``root``: the index of the profile's
+    root body in ``body_names`` (None when the file has no names)."""
+    out: dict = {}
+    for k, width in (("body_pos_w", 3), ("body_quat_w", 4), ("body_lin_vel_w", 3), ("body_ang_vel_w", 3)):
+        if k in fields:
+            out[k] = c.as_float_array(fields[k], k, path, 3, width)
+    counts = {k: v.shape[1] for k, v in out.items()}
+    if len(set(counts.values())) > 1:
+        raise InputError(f"body fields disagree on the number of bodies: {counts}", path)
+    if "body_quat_w" in out:
+        out["body_quat_w"] = c.unit_quaternions(out["body_quat_w"], "body_quat_w", path)
+    out["root"] = None
+    if "body_names" in fields:
+        names = c.names_list(fields["body_names"], "body_names", path)
+        if counts and len(names) != next(iter(counts.values())):
+            raise InputError(f"field 'body_names' has {len(names)} names for {next(iter(counts.values()))} bodies", path)
+        if profile.root_body in names:
+            out["root"] = names.index(profile.root_body)
+        elif "body_pos_w" in out:
+            raise InputError(f"field 'body_names' has no root body '{profile.root_body}'", path)
+    return out

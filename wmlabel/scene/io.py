@@ -88,11 +88,7 @@ def _load_file(path: Path, options: dict) -> Scene:
         raw = tomllib.loads(text) if suffix == ".toml" else json.loads(text)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"not a valid scene file ({type(exc).__name__}: {str(exc).splitlines()[0][:160]})", path) from None
-    if not isinstance(raw, dict):
-        raise InputError("a scene file must hold a table/object", path)
-    boxes = raw.get("boxes", [])
-    if not isinstance(boxes, list) or not all(isinstance(b, dict) for b in boxes):
-        raise InputError("'boxes' must be a list of tables", path)
+    check_scene_fields(raw, path)
     try:
         scene = Scene.from_dict(raw)
     except InputError as exc:
@@ -102,6 +98,55 @@ def _load_file(path: Path, options: dict) -> Scene:
     if not scene.source:
         scene.source = {"file": str(path)}
     return scene
+
+
+_SCENE_FIELDS = {"name": str, "frame": str, "ground": bool, "friction": "number", "source": dict, "boxes": list}
+_BOX_FIELDS = {"name": str, "kind": str, "center_m": 3, "half_size_m": 3, "quat_wxyz": 4, "evidence": dict}
+_BOX_REQUIRED = ("name", "center_m", "half_size_m")
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _type_problem(value, want) -> str | None:
+    """Why ``value`` is not of the wanted kind: a type, "number", or a vector length."""
+    if want == "number":
+        return None if _is_number(value) else "must be a number"
+    if isinstance(want, int):
+        ok = isinstance(value, list) and len(value) == want and all(_is_number(x) for x in value)
+        return None if ok else f"must be a list of {want} numbers"
+    if want is bool:
+        return None if isinstance(value, bool) else "must be true or false"
+    names = {str: "text", dict: "a table", list: "a list of tables"}
+    return None if isinstance(value, want) else f"must be {names[want]}"
+
+
+def check_scene_fields(raw, path: Path) -> None:
+    """A scene file's fields have the types :meth:`Scene.from_dict` expects; InputError naming the
+    file, the box and the field (with the valid field names for an unknown one) otherwise."""
+    if not isinstance(raw, dict):
+        raise InputError("a scene file must hold a table/object", path)
+    unknown = sorted(set(raw) - set(_SCENE_FIELDS))
+    if unknown:
+        raise InputError(f"unknown scene field(s) {unknown} (valid: {', '.join(_SCENE_FIELDS)})", path)
+    for key, want in _SCENE_FIELDS.items():
+        problem = None if key not in raw else _type_problem(raw[key], want)
+        if problem:
+            raise InputError(f"'{key}' {problem}, got {raw[key]!r}", path)
+    for i, box in enumerate(raw.get("boxes", [])):
+        if not isinstance(box, dict):
+            raise InputError(f"'boxes' must be a list of tables; entry {i} is {box!r}", path)
+        label = f"box '{box['name']}'" if isinstance(box.get("name"), str) else f"box {i}"
+        unknown = sorted(set(box) - set(_BOX_FIELDS))
+        missing = [k for k in _BOX_REQUIRED if k not in box]
+        if unknown or missing:
+            what = f"unknown field(s) {unknown}" if unknown else f"lacks {missing}"
+            raise InputError(f"{label}: {what} (valid: {', '.join(_BOX_FIELDS)}; required: {', '.join(_BOX_REQUIRED)})", path)
+        for key, value in box.items():
+            problem = _type_problem(value, _BOX_FIELDS[key])
+            if problem:
+                raise InputError(f"{label}: {key} {problem}, got {value!r}", path)
 
 
 def _toml_value(v) -> str:

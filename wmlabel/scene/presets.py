@@ -6,6 +6,7 @@ function of its parameters; ``Scene.source`` records the preset and parameters.
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
@@ -78,10 +79,28 @@ PRESETS = {"flat": flat, "chair": chair, "bed": bed, "wall": wall}
 
 
 def preset(name: str, **params) -> Scene:
-    """A preset by name: ``preset("chair", seat_height_m=0.3)``."""
+    """A preset by name: ``preset("chair", seat_height_m=0.3)``. Unknown parameters and values of
+    the wrong type are an InputError listing the preset's parameters."""
     if name not in PRESETS:
-        raise InputError(f"unknown scene preset '{name}' (known: {', '.join(PRESETS)})")
-    try:
-        return PRESETS[name](**params)
-    except TypeError as exc:
-        raise InputError(f"scene preset '{name}': {exc}") from None
+        raise InputError(f"unknown scene preset '{name}' (presets: {', '.join(PRESETS)})")
+    fn = PRESETS[name]
+    defaults = {k: p.default for k, p in inspect.signature(fn).parameters.items()}
+    listing = ", ".join(f"{k}={v}" for k, v in defaults.items()) or "none"
+    unknown = sorted(set(params) - set(defaults))
+    if unknown:
+        raise InputError(f"scene preset '{name}' has no parameter(s) {', '.join(unknown)} (its parameters, with defaults: {listing})")
+    return fn(**{k: _typed(name, k, v, defaults[k]) for k, v in params.items()})
+
+
+def _typed(name: str, key: str, value, default):
+    """``value`` as the type of the parameter's default: a finite number for numeric parameters,
+    a string for text ones."""
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise InputError(f"scene preset '{name}': {key} must be text, got {value!r}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"scene preset '{name}': {key} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise InputError(f"scene preset '{name}': {key} must be a finite number, got {value!r}")
+    return float(value)
