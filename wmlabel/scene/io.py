@@ -144,7 +144,7 @@ def check_scene_fields(raw, path: Path) -> None:
             what = f"unknown field(s) {unknown}" if unknown else f"lacks {missing}"
             raise InputError(f"{label}: {what} (valid: {', '.join(_BOX_FIELDS)}; required: {', '.join(_BOX_REQUIRED)})", path)
         for key, value in box.items():
-            problem = _type_problem(value, _BOX_FIELDS[key])
+            problem = None if key == "evidence" and value is None else _type_problem(value, _BOX_FIELDS[key])
             if problem:
                 raise InputError(f"{label}: {key} {problem}, got {value!r}", path)
 
