@@ -1,4 +1,4 @@
-"""Export to / import from mjlab-npz, gmr-pkl and csv: round trips, file layouts, bad input."""
+"""Export to / import from mjlab-npz, holosoma-npz, gmr-pkl and csv: round trips, file layouts, bad input."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from wmlabel import dataset as wds
 from wmlabel import rotations as rot
 from wmlabel.errors import InputError
 from wmlabel.interop import EXTENSIONS, FORMATS, InteropWarning, export_motion, import_motion
+from wmlabel.interop.common import angular_velocity_world
 from wmlabel.motion import RobotMotion, load_robot_motion, save_robot_motion
 
 FPS = 50.0
@@ -329,3 +330,119 @@ def test_cli_import_joint_names_option(g1, tmp_path):
     assert res.exit_code == 0, res.output
     back = load_robot_motion(tmp_path / "o" / "noname.parquet")
     np.testing.assert_allclose(back.dof_pos_rad, _moving(g1, 10).dof_pos_rad, atol=1e-6)
+
+
+# ---------------------------------------------------------------------------- holosoma (qpos / qvel layout)
+
+# What holosoma's G1 config (holosoma/config_values/robot.py, g1 29-DOF) makes its MotionLoader look up by exact
+# name in a motion file; the two foot contact points are aliased to the ankle roll links (FAKE_BODY_NAME_ALIASES).
+HOLOSOMA_G1_BODIES = [
+    "pelvis", "left_hip_pitch_link", "left_hip_roll_link", "left_hip_yaw_link", "left_knee_link", "left_ankle_pitch_link",
+    "left_ankle_roll_link", "left_ankle_roll_link", "right_hip_pitch_link", "right_hip_roll_link", "right_hip_yaw_link",
+    "right_knee_link", "right_ankle_pitch_link", "right_ankle_roll_link", "right_ankle_roll_link", "waist_yaw_link",
+    "waist_roll_link", "torso_link", "left_shoulder_pitch_link", "left_shoulder_roll_link", "left_shoulder_yaw_link",
+    "left_elbow_link", "left_wrist_roll_link", "left_wrist_pitch_link", "left_wrist_yaw_link", "right_shoulder_pitch_link",
+    "right_shoulder_roll_link", "right_shoulder_yaw_link", "right_elbow_link", "right_wrist_roll_link",
+    "right_wrist_pitch_link", "right_wrist_yaw_link",
+]
+
+
+def _holosoma_loader_checks(path, dof_names):
+    """What holosoma's MotionLoader._load_data_from_motion_npz and _get_index_of_a_in_b do with a file."""
+    with np.load(path) as data:  # plain np.load, as holosoma: no allow_pickle
+        dt = 1.0 / float(data["fps"][0])
+        names, bodies = data["joint_names"].tolist(), data["body_names"].tolist()
+        joint_pos, joint_vel = data["joint_pos"][:, 7:], data["joint_vel"][:, 6:]
+        assert len(names) == joint_pos.shape[1] == joint_vel.shape[1]
+        assert len(bodies) == data["body_pos_w"].shape[1] == data["body_quat_w"].shape[1]
+        for k in ("body_lin_vel_w", "body_ang_vel_w"):
+            assert data[k].shape == data["body_pos_w"].shape
+        assert all(n in names for n in dof_names) and all(b in bodies for b in HOLOSOMA_G1_BODIES)
+        return dt, {k: data[k] for k in data.files}
+
+
+@pytest.mark.parametrize("profile_name", ["g1_23dof", "g1_29dof"])
+def test_holosoma_npz_passes_holosoma_loader_checks(profile_name, tmp_path, request):
+    profile = request.getfixturevalue("g1" if profile_name == "g1_23dof" else "g1_29")
+    g1_29 = request.getfixturevalue("g1_29")
+    motion = _stored(_moving(profile, T=40), tmp_path)
+    path = export_motion(motion, profile, "holosoma-npz", tmp_path / "m.npz")
+    dof_names = [n + "_joint" for n in g1_29.joint_names]  # holosoma's G1 dof_names
+    dt, data = _holosoma_loader_checks(path, dof_names)
+    assert dt == pytest.approx(1 / FPS)
+    assert data["joint_pos"].shape == (40, 36) and data["joint_vel"].shape == (40, 35)
+    assert data["joint_names"].tolist() == dof_names  # MuJoCo order, with the suffix
+    # root in front: the pelvis pose, as body_pos_w / body_quat_w hold it
+    pelvis = data["body_names"].tolist().index("pelvis")
+    np.testing.assert_allclose(data["joint_pos"][:, :3], data["body_pos_w"][:, pelvis], atol=1e-6)
+    np.testing.assert_allclose(data["joint_pos"][:, 3:7], data["body_quat_w"][:, pelvis], atol=1e-6)
+    # qvel as MuJoCo defines it (free joint: world linear, body-frame angular), from central differences of qpos
+    m = g1_29.model
+    qpos = data["joint_pos"].astype(np.float64)
+    for t in (1, 20, 38):
+        qvel = np.zeros(m.nv)
+        mujoco.mj_differentiatePos(m, qvel, 2 * dt, qpos[t - 1], qpos[t + 1])
+        np.testing.assert_allclose(data["joint_vel"][t], qvel, atol=2e-3 * max(1.0, np.abs(qvel).max()))
+    if profile_name == "g1_23dof":  # the wrists the profile locks: at their locked angle, still
+        wrists = [k for k, n in enumerate(dof_names) if "wrist" in n]
+        assert len(wrists) == 6 and not data["joint_pos"][:, 7:][:, wrists].any() and not data["joint_vel"][:, 6:][:, wrists].any()
+
+
+def _holosoma_like(path, g1_29, T=30, names=True, **over):
+    """A file in holosoma's own layout (as its retargeter writes: a 'world' body first, float64, int fps)."""
+    m = _moving(g1_29, T)
+    qpos = np.concatenate([m.root_pos_m, m.root_quat_wxyz, m.dof_pos_rad], axis=1)
+    lin = np.gradient(m.root_pos_m, 1 / FPS, axis=0)
+    ang = rot.quat_rotate(rot.quat_conj(m.root_quat_wxyz), angular_velocity_world(m.root_quat_wxyz, FPS))
+    qvel = np.concatenate([lin, ang, m.dof_vel_rad_s], axis=1)
+    B = len(g1_29.body_names) + 1
+    body_pos = np.zeros((T, B, 3))
+    body_pos[:, 1] = m.root_pos_m
+    body_quat = np.tile([1.0, 0, 0, 0], (T, B, 1))
+    body_quat[:, 1] = m.root_quat_wxyz
+    fields = {"fps": np.array([50]), "joint_pos": qpos, "joint_vel": qvel, "body_pos_w": body_pos, "body_quat_w": body_quat,
+              "body_lin_vel_w": np.zeros((T, B, 3)), "body_ang_vel_w": np.zeros((T, B, 3)),
+              "body_names": np.array(["world", *g1_29.body_names])}
+    if names:
+        fields["joint_names"] = np.array([n + "_joint" for n in g1_29.joint_names])
+    fields.update(over)
+    np.savez(path, **fields)
+    return m
+
+
+def test_import_holosoma_layout_by_widths_and_names(g1, g1_29, tmp_path):
+    src = _holosoma_like(tmp_path / "holo.npz", g1_29)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InteropWarning)
+        m = import_motion(tmp_path / "holo.npz", "mjlab-npz", g1_29)
+    assert m.fps == 50.0 and m.dof_pos_rad.shape == (30, 29)
+    np.testing.assert_allclose(m.root_pos_m, src.root_pos_m, atol=1e-12)  # from qpos[:, :3], not the 'world' body
+    np.testing.assert_allclose(m.root_quat_wxyz, src.root_quat_wxyz, atol=1e-12)
+    np.testing.assert_allclose(m.dof_pos_rad, src.dof_pos_rad, atol=1e-12)
+    np.testing.assert_allclose(m.dof_vel_rad_s, src.dof_vel_rad_s, atol=1e-12)  # qvel[:, 6:]
+    # into the 23-joint profile: moving wrists dropped with a warning
+    with pytest.warns(InteropWarning, match="dropped"):
+        m23 = import_motion(tmp_path / "holo.npz", "holosoma-npz", g1)
+    np.testing.assert_allclose(m23.dof_pos_rad[:, g1.joint_names.index("left_knee")], src.dof_pos_rad[:, g1_29.joint_names.index("left_knee")])
+    # without joint names the widths decide: 36 / 35 = 29 joints in MuJoCo order
+    _holosoma_like(tmp_path / "nonames.npz", g1_29, names=False)
+    with pytest.warns(InteropWarning, match="no joint names"):
+        m = import_motion(tmp_path / "nonames.npz", "mjlab-npz", g1_29)
+    np.testing.assert_allclose(m.dof_pos_rad, src.dof_pos_rad, atol=1e-12)
+
+
+def test_export_holosoma_then_import_either_npz_format(g1_29, tmp_path):
+    motion = _stored(_moving(g1_29, T=25), tmp_path)
+    path = export_motion(motion, g1_29, "holosoma-npz", tmp_path / "h.npz")
+    for fmt in ("mjlab-npz", "holosoma-npz"):
+        _assert_same(motion, import_motion(path, fmt, g1_29))
+
+
+def test_npz_widths_fitting_no_layout_get_one_line(g1_29, tmp_path):
+    _holosoma_like(tmp_path / "odd.npz", g1_29, joint_vel=np.zeros((30, 36)))
+    res = _cli("import", tmp_path / "odd.npz", "--format", "mjlab-npz", "--robot", "g1_29dof", "--out", tmp_path / "o")
+    assert res.exit_code == 1 and not (tmp_path / "o").exists()
+    line = next(ln for ln in res.output.splitlines() if ln.startswith("error: "))
+    assert line == (f"error: {tmp_path / 'odd.npz'}: joint count mismatch: joint_pos has 36 columns (joint_vel 36) for 29 "
+                    "joint_names; expected joint_pos 29 with joint_vel 29 (joints only, as mjlab writes) or 36 with joint_vel 35 "
+                    "(MuJoCo qpos / qvel: root xyz + quaternion wxyz / 6 root velocities, then the joints, as holosoma writes)")

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from wmlabel import dataset as wds
+from wmlabel.errors import InputError
 from wmlabel.ingest.skeleton import Skeleton, neutral_skeleton
 
 _warned: set[str] = set()
