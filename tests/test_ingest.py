@@ -6,11 +6,11 @@ import pickle
 
 import numpy as np
 import pytest
-
 from conftest import shared_file
+
 from wmlabel.errors import InputError
 from wmlabel.ingest import read_source
-from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS, neutral_skeleton, smpl_fk, human_motion_from_smpl
+from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS, human_motion_from_smpl, neutral_skeleton, smpl_fk
 
 
 def test_neutral_skeleton_scales_with_height():
@@ -33,7 +33,9 @@ def test_fk_pelvis_is_rest_plus_transl_and_root_turns_about_pelvis():
     np.testing.assert_allclose(np.abs(q0[0, :, 0]), 1.0)
     # bone lengths are preserved under any pose
     for j, p in enumerate(SMPL_PARENTS[1:], start=1):
-        np.testing.assert_allclose(np.linalg.norm(pos[:, j] - pos[:, p], axis=-1), np.linalg.norm(sk.offsets_m[j]), atol=1e-9)
+        np.testing.assert_allclose(
+            np.linalg.norm(pos[:, j] - pos[:, p], axis=-1), np.linalg.norm(sk.offsets_m[j]), atol=1e-9
+        )
 
 
 def _synthetic_smpl(tmp_path, rng):
@@ -45,8 +47,15 @@ def _synthetic_smpl(tmp_path, rng):
     weights = rng.random((V, 24))
     weights /= weights.sum(axis=1, keepdims=True)
     kintree = np.array([[4294967295] + list(SMPL_PARENTS[1:]), list(range(24))], dtype=np.int64)
-    data = {"v_template": v_template, "shapedirs": rng.normal(scale=0.02, size=(V, 3, 10)), "posedirs": np.zeros((V, 3, 207)),
-            "J_regressor": J_reg, "kintree_table": kintree, "weights": weights, "f": np.zeros((1, 3), dtype=np.int64)}
+    data = {
+        "v_template": v_template,
+        "shapedirs": rng.normal(scale=0.02, size=(V, 3, 10)),
+        "posedirs": np.zeros((V, 3, 207)),
+        "J_regressor": J_reg,
+        "kintree_table": kintree,
+        "weights": weights,
+        "f": np.zeros((1, 3), dtype=np.int64),
+    }
     d = tmp_path / "smpl"
     d.mkdir()
     with open(d / "SMPL_NEUTRAL.pkl", "wb") as f:
@@ -68,8 +77,12 @@ def test_smplx_path_agrees_with_smplx_forward(tmp_path):
     go, bp, tr = rng.normal(size=(T, 3)), rng.normal(scale=0.4, size=(T, 69)), rng.normal(size=(T, 3))
     model = smplx.create(str(root / "smpl" / "SMPL_NEUTRAL.pkl"), model_type="smpl", num_betas=10)
     with torch.no_grad():
-        o = model(betas=torch.tensor(betas[None], dtype=torch.float32).repeat(T, 1), global_orient=torch.tensor(go, dtype=torch.float32),
-                  body_pose=torch.tensor(bp, dtype=torch.float32), transl=torch.tensor(tr, dtype=torch.float32))
+        o = model(
+            betas=torch.tensor(betas[None], dtype=torch.float32).repeat(T, 1),
+            global_orient=torch.tensor(go, dtype=torch.float32),
+            body_pose=torch.tensor(bp, dtype=torch.float32),
+            transl=torch.tensor(tr, dtype=torch.float32),
+        )
     pos, _ = smpl_fk(go, bp, tr, sk)
     np.testing.assert_allclose(pos, o.joints[:, :24].numpy(), atol=2e-5)
     assert sk.source.startswith("smplx:")
@@ -136,7 +149,8 @@ ROOT Hips
     JOINT RightShoulder { OFFSET -5 15 0 CHANNELS 3 Zrotation Yrotation Xrotation
      JOINT RightArm { OFFSET -12 0 0 CHANNELS 3 Zrotation Yrotation Xrotation
       JOINT RightForeArm { OFFSET -26 0 0 CHANNELS 3 Zrotation Yrotation Xrotation
-       JOINT RightHand { OFFSET -25 0 0 CHANNELS 3 Zrotation Yrotation Xrotation End Site { OFFSET -8 0 0 } } } } } } } }
+       JOINT RightHand { OFFSET -25 0 0 CHANNELS 3 Zrotation Yrotation Xrotation End Site { OFFSET -8 0 0 } } } }
+       } } } }
 }
 MOTION
 Frames: 3
@@ -164,7 +178,10 @@ def test_lafan_style_bvh_cm_units_and_z_up(tmp_path):
     np.testing.assert_allclose(hm.joint_pos_m[2, 0, 0] - hm.joint_pos_m[0, 0, 0], 0.04, atol=1e-9)
 
 
-@pytest.mark.parametrize("name,content", [("bad.npz", b"not a zip"), ("bad.pt", b"\x00garbage"), ("bad.bvh", b"HIERARCHY\nROOT Hips {"), ("bad.xyz", b"?")])
+@pytest.mark.parametrize(
+    "name,content",
+    [("bad.npz", b"not a zip"), ("bad.pt", b"\x00garbage"), ("bad.bvh", b"HIERARCHY\nROOT Hips {"), ("bad.xyz", b"?")],
+)
 def test_corrupt_files_raise_input_error_naming_file(tmp_path, name, content):
     p = tmp_path / name
     p.write_bytes(content)
@@ -184,7 +201,15 @@ def test_amass_smplx_layout_and_height_override(tmp_path):
     T = 6
     p = tmp_path / "clip_stageii.npz"
     root = np.tile([np.pi / 2, 0, 0], (T, 1))  # SMPL y-up turned to AMASS z-up
-    np.savez(p, pose_body=np.zeros((T, 63)), root_orient=root, trans=np.tile([0, 0, 0.9], (T, 1)), betas=np.zeros(16), gender="female", mocap_frame_rate=60.0)
+    np.savez(
+        p,
+        pose_body=np.zeros((T, 63)),
+        root_orient=root,
+        trans=np.tile([0, 0, 0.9], (T, 1)),
+        betas=np.zeros(16),
+        gender="female",
+        mocap_frame_rate=60.0,
+    )
     hm = read_source(p, height_m=1.5)[0]
     assert hm.fps == 60.0 and hm.subject_height_m == pytest.approx(1.5)
     n = hm.joint_names
@@ -194,7 +219,9 @@ def test_amass_smplx_layout_and_height_override(tmp_path):
 
 def test_human_motion_from_smpl_y_up_floor():
     T = 3
-    hm = human_motion_from_smpl(np.zeros((T, 3)), np.zeros((T, 21, 3)), np.tile([0, 1.5, 0], (T, 1)), 30, "x", y_up=True)
+    hm = human_motion_from_smpl(
+        np.zeros((T, 3)), np.zeros((T, 21, 3)), np.tile([0, 1.5, 0], (T, 1)), 30, "x", y_up=True
+    )
     assert hm.joint_pos_m[..., 2].min() > -0.03
     assert hm.joint_pos_m[0, hm.joint_index("head"), 2] > 1.3
 

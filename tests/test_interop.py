@@ -8,9 +8,9 @@ import warnings
 import mujoco
 import numpy as np
 import pytest
+from conftest import standing_motion
 from typer.testing import CliRunner
 
-from conftest import standing_motion
 from wmlabel import dataset as wds
 from wmlabel import rotations as rot
 from wmlabel.errors import InputError
@@ -92,7 +92,9 @@ def test_mjlab_npz_loads_with_plain_numpy(g1, tmp_path):
         np.testing.assert_allclose(data["body_pos_w"][t], d.xpos[1:], atol=1e-5)
         q = data["body_quat_w"][t]
         np.testing.assert_allclose(np.abs(np.sum(q * d.xquat[1:], axis=1)), 1.0, atol=1e-5)
-        np.testing.assert_allclose(data["joint_pos"][t], [motion.dof_pos_rad[t, g1.joint_names.index(n)] for n in names], atol=1e-6)
+        np.testing.assert_allclose(
+            data["joint_pos"][t], [motion.dof_pos_rad[t, g1.joint_names.index(n)] for n in names], atol=1e-6
+        )
     np.testing.assert_allclose(data["body_pos_w"][:, 0], motion.root_pos_m, atol=1e-6)
     np.testing.assert_allclose(data["body_quat_w"][:, 0], motion.root_quat_wxyz, atol=1e-6)
 
@@ -119,7 +121,9 @@ def test_mjlab_npz_velocities_match_finite_differences_and_mujoco(g1, tmp_path):
     mujoco.mj_forward(m, d)
     v6 = np.zeros(6)
     for b in (1, 7, 20, 29):
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, b, v6, 0)  # [angular, linear], world axes, at the body frame origin
+        mujoco.mj_objectVelocity(
+            m, d, mujoco.mjtObj.mjOBJ_XBODY, b, v6, 0
+        )  # [angular, linear], world axes, at the body frame origin
         np.testing.assert_allclose(ang[t, b - 1], v6[:3], atol=0.02 * max(1.0, np.linalg.norm(v6[:3])))
         np.testing.assert_allclose(lin[t, b - 1], v6[3:], atol=0.02 * max(1.0, np.linalg.norm(v6[3:])))
 
@@ -172,7 +176,14 @@ def test_import_peer_npz_29_joints_with_suffix_into_23(g1, g1_29, tmp_path):
 
 def test_import_gmr_pkl_without_names_and_with_numpy2_pickle(g1, g1_29, tmp_path):
     m29 = _moving(g1_29, 25)
-    data = {"fps": 30, "root_pos": m29.root_pos_m, "root_rot": rot.wxyz_to_xyzw(m29.root_quat_wxyz), "dof_pos": m29.dof_pos_rad, "local_body_pos": None, "link_body_list": None}
+    data = {
+        "fps": 30,
+        "root_pos": m29.root_pos_m,
+        "root_rot": rot.wxyz_to_xyzw(m29.root_quat_wxyz),
+        "dof_pos": m29.dof_pos_rad,
+        "local_body_pos": None,
+        "link_body_list": None,
+    }
     with open(tmp_path / "gmr.pkl", "wb") as fh:
         pickle.dump(data, fh)  # numpy 2's own pickling, as GMR users on numpy 2 write it
     with pytest.warns(InteropWarning, match="MuJoCo order"):
@@ -210,7 +221,12 @@ def test_headerless_csv_needs_fps_and_reads_xyzw(g1_29, tmp_path):
 
 def _gmr(path, profile, T=10, names=True, **over):
     m = _moving(profile, T)
-    data = {"fps": 30, "root_pos": m.root_pos_m.copy(), "root_rot": rot.wxyz_to_xyzw(m.root_quat_wxyz), "dof_pos": m.dof_pos_rad.copy()}
+    data = {
+        "fps": 30,
+        "root_pos": m.root_pos_m.copy(),
+        "root_rot": rot.wxyz_to_xyzw(m.root_quat_wxyz),
+        "dof_pos": m.dof_pos_rad.copy(),
+    }
     if names:
         data["dof_names"] = list(profile.joint_names)
     data.update(over)
@@ -230,7 +246,10 @@ def _nan_at(a, idx):
         (lambda p, g: _gmr(p, g, dof_pos=_nan_at(_moving(g, 10).dof_pos_rad, (4, 2))), r"'dof_pos' has 1 NaN.*frame 4"),
         (lambda p, g: _gmr(p, g, root_rot=np.zeros((10, 4))), r"'root_rot' has 10 quaternion\(s\) of zero norm"),
         (lambda p, g: _gmr(p, g, dof_names=list(g.joint_names)[:-1]), "joint count mismatch"),
-        (lambda p, g: _gmr(p, g, dof_names=["left_hip_pitch_joint", "tail_joint"] + list(g.joint_names)[2:]), r"unknown to g1_23dof: \['tail_joint'\]"),
+        (
+            lambda p, g: _gmr(p, g, dof_names=["left_hip_pitch_joint", "tail_joint"] + list(g.joint_names)[2:]),
+            r"unknown to g1_23dof: \['tail_joint'\]",
+        ),
         (lambda p, g: _gmr(p, g, names=False, dof_pos=np.zeros((10, 12))), "12 joint columns and no joint names"),
         (lambda p, g: _gmr(p, g, root_pos=np.zeros((9, 3))), "disagree on the number of frames"),
         (lambda p, g: _gmr(p, g, fps=0), "fps"),
@@ -247,7 +266,9 @@ def test_bad_gmr_input_names_file_and_field(g1, tmp_path, make, needle):
 
 def test_bad_npz_and_csv_input(g1, tmp_path):
     _peer_npz(tmp_path / "z.npz", g1, list(g1.joint_names), body_quat_w=np.zeros((20, 3, 4), np.float32))
-    with pytest.raises(InputError, match=r"z.npz: field 'body_quat_w' has 60 quaternion\(s\) of zero norm, first at frame 0, body 0"):
+    with pytest.raises(
+        InputError, match=r"z.npz: field 'body_quat_w' has 60 quaternion\(s\) of zero norm, first at frame 0, body 0"
+    ):
         import_motion(tmp_path / "z.npz", "mjlab-npz", g1)
     _peer_npz(tmp_path / "n.npz", g1, list(g1.joint_names), body_pos_w=np.full((20, 3, 3), np.nan, np.float32))
     with pytest.raises(InputError, match="'body_pos_w' has 180 NaN"):
@@ -307,7 +328,9 @@ def test_cli_export_to_29_joints_and_single_file(g1, g1_29, tmp_path):
     assert data["joint_pos"].shape == (20, 29)
     names = list(data["joint_names"])
     assert np.all(data["joint_pos"][:, names.index("left_wrist_yaw")] == 0)
-    np.testing.assert_allclose(data["joint_pos"][:, names.index("left_knee")], m.dof_pos_rad[:, g1.joint_names.index("left_knee")], atol=1e-6)
+    np.testing.assert_allclose(
+        data["joint_pos"][:, names.index("left_knee")], m.dof_pos_rad[:, g1.joint_names.index("left_knee")], atol=1e-6
+    )
     res = _cli("export", f, "--format", "csv", "--out", tmp_path / "out.npz")
     assert res.exit_code == 1 and "writes '.csv'" in res.output
 
@@ -326,7 +349,16 @@ def test_cli_import_bad_file_reported_and_skipped(g1, tmp_path):
 def test_cli_import_joint_names_option(g1, tmp_path):
     names = list(g1.joint_names)
     _gmr(tmp_path / "noname.pkl", g1, names=False, dof_pos=_moving(g1, 10).dof_pos_rad[:, ::-1].copy())
-    res = _cli("import", tmp_path / "noname.pkl", "--format", "gmr-pkl", "--out", tmp_path / "o", "--joint-names", ",".join(reversed(names)))
+    res = _cli(
+        "import",
+        tmp_path / "noname.pkl",
+        "--format",
+        "gmr-pkl",
+        "--out",
+        tmp_path / "o",
+        "--joint-names",
+        ",".join(reversed(names)),
+    )
     assert res.exit_code == 0, res.output
     back = load_robot_motion(tmp_path / "o" / "noname.parquet")
     np.testing.assert_allclose(back.dof_pos_rad, _moving(g1, 10).dof_pos_rad, atol=1e-6)
@@ -337,13 +369,38 @@ def test_cli_import_joint_names_option(g1, tmp_path):
 # What holosoma's G1 config (holosoma/config_values/robot.py, g1 29-DOF) makes its MotionLoader look up by exact
 # name in a motion file; the two foot contact points are aliased to the ankle roll links (FAKE_BODY_NAME_ALIASES).
 HOLOSOMA_G1_BODIES = [
-    "pelvis", "left_hip_pitch_link", "left_hip_roll_link", "left_hip_yaw_link", "left_knee_link", "left_ankle_pitch_link",
-    "left_ankle_roll_link", "left_ankle_roll_link", "right_hip_pitch_link", "right_hip_roll_link", "right_hip_yaw_link",
-    "right_knee_link", "right_ankle_pitch_link", "right_ankle_roll_link", "right_ankle_roll_link", "waist_yaw_link",
-    "waist_roll_link", "torso_link", "left_shoulder_pitch_link", "left_shoulder_roll_link", "left_shoulder_yaw_link",
-    "left_elbow_link", "left_wrist_roll_link", "left_wrist_pitch_link", "left_wrist_yaw_link", "right_shoulder_pitch_link",
-    "right_shoulder_roll_link", "right_shoulder_yaw_link", "right_elbow_link", "right_wrist_roll_link",
-    "right_wrist_pitch_link", "right_wrist_yaw_link",
+    "pelvis",
+    "left_hip_pitch_link",
+    "left_hip_roll_link",
+    "left_hip_yaw_link",
+    "left_knee_link",
+    "left_ankle_pitch_link",
+    "left_ankle_roll_link",
+    "left_ankle_roll_link",
+    "right_hip_pitch_link",
+    "right_hip_roll_link",
+    "right_hip_yaw_link",
+    "right_knee_link",
+    "right_ankle_pitch_link",
+    "right_ankle_roll_link",
+    "right_ankle_roll_link",
+    "waist_yaw_link",
+    "waist_roll_link",
+    "torso_link",
+    "left_shoulder_pitch_link",
+    "left_shoulder_roll_link",
+    "left_shoulder_yaw_link",
+    "left_elbow_link",
+    "left_wrist_roll_link",
+    "left_wrist_pitch_link",
+    "left_wrist_yaw_link",
+    "right_shoulder_pitch_link",
+    "right_shoulder_roll_link",
+    "right_shoulder_yaw_link",
+    "right_elbow_link",
+    "right_wrist_roll_link",
+    "right_wrist_pitch_link",
+    "right_wrist_yaw_link",
 ]
 
 
@@ -385,7 +442,11 @@ def test_holosoma_npz_passes_holosoma_loader_checks(profile_name, tmp_path, requ
         np.testing.assert_allclose(data["joint_vel"][t], qvel, atol=2e-3 * max(1.0, np.abs(qvel).max()))
     if profile_name == "g1_23dof":  # the wrists the profile locks: at their locked angle, still
         wrists = [k for k, n in enumerate(dof_names) if "wrist" in n]
-        assert len(wrists) == 6 and not data["joint_pos"][:, 7:][:, wrists].any() and not data["joint_vel"][:, 6:][:, wrists].any()
+        assert (
+            len(wrists) == 6
+            and not data["joint_pos"][:, 7:][:, wrists].any()
+            and not data["joint_vel"][:, 6:][:, wrists].any()
+        )
 
 
 def _holosoma_like(path, g1_29, T=30, names=True, **over):
@@ -400,9 +461,16 @@ def _holosoma_like(path, g1_29, T=30, names=True, **over):
     body_pos[:, 1] = m.root_pos_m
     body_quat = np.tile([1.0, 0, 0, 0], (T, B, 1))
     body_quat[:, 1] = m.root_quat_wxyz
-    fields = {"fps": np.array([50]), "joint_pos": qpos, "joint_vel": qvel, "body_pos_w": body_pos, "body_quat_w": body_quat,
-              "body_lin_vel_w": np.zeros((T, B, 3)), "body_ang_vel_w": np.zeros((T, B, 3)),
-              "body_names": np.array(["world", *g1_29.body_names])}
+    fields = {
+        "fps": np.array([50]),
+        "joint_pos": qpos,
+        "joint_vel": qvel,
+        "body_pos_w": body_pos,
+        "body_quat_w": body_quat,
+        "body_lin_vel_w": np.zeros((T, B, 3)),
+        "body_ang_vel_w": np.zeros((T, B, 3)),
+        "body_names": np.array(["world", *g1_29.body_names]),
+    }
     if names:
         fields["joint_names"] = np.array([n + "_joint" for n in g1_29.joint_names])
     fields.update(over)
@@ -423,7 +491,9 @@ def test_import_holosoma_layout_by_widths_and_names(g1, g1_29, tmp_path):
     # into the 23-joint profile: moving wrists dropped with a warning
     with pytest.warns(InteropWarning, match="dropped"):
         m23 = import_motion(tmp_path / "holo.npz", "holosoma-npz", g1)
-    np.testing.assert_allclose(m23.dof_pos_rad[:, g1.joint_names.index("left_knee")], src.dof_pos_rad[:, g1_29.joint_names.index("left_knee")])
+    np.testing.assert_allclose(
+        m23.dof_pos_rad[:, g1.joint_names.index("left_knee")], src.dof_pos_rad[:, g1_29.joint_names.index("left_knee")]
+    )
     # without joint names the widths decide: 36 / 35 = 29 joints in MuJoCo order
     _holosoma_like(tmp_path / "nonames.npz", g1_29, names=False)
     with pytest.warns(InteropWarning, match="no joint names"):
@@ -443,6 +513,8 @@ def test_npz_widths_fitting_no_layout_get_one_line(g1_29, tmp_path):
     res = _cli("import", tmp_path / "odd.npz", "--format", "mjlab-npz", "--robot", "g1_29dof", "--out", tmp_path / "o")
     assert res.exit_code == 1 and not (tmp_path / "o").exists()
     line = next(ln for ln in res.output.splitlines() if ln.startswith("error: "))
-    assert line == (f"error: {tmp_path / 'odd.npz'}: joint count mismatch: joint_pos has 36 columns (joint_vel 36) for 29 "
-                    "joint_names; expected joint_pos 29 with joint_vel 29 (joints only, as mjlab writes) or 36 with joint_vel 35 "
-                    "(MuJoCo qpos / qvel: root xyz + quaternion wxyz / 6 root velocities, then the joints, as holosoma writes)")
+    assert line == (
+        f"error: {tmp_path / 'odd.npz'}: joint count mismatch: joint_pos has 36 columns (joint_vel 36) for 29 "
+        "joint_names; expected joint_pos 29 with joint_vel 29 (joints only, as mjlab writes) or 36 with joint_vel 35 "
+        "(MuJoCo qpos / qvel: root xyz + quaternion wxyz / 6 root velocities, then the joints, as holosoma writes)"
+    )

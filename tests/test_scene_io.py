@@ -26,7 +26,16 @@ def test_preset_specs_with_parameters():
     assert parse_params("a=1,b=x,c=true", "s") == {"a": 1.0, "b": "x", "c": True}
 
 
-@pytest.mark.parametrize("spec, words", [("chair:seat_height_m=-0.2", "positive"), ("chair:height=0.3", "no parameter.*seat_height_m=0.25"), ("sofa", "neither a preset"), ("chair:seat_height_m", "name=value"), ("wall:side=up", "side")])
+@pytest.mark.parametrize(
+    "spec, words",
+    [
+        ("chair:seat_height_m=-0.2", "positive"),
+        ("chair:height=0.3", "no parameter.*seat_height_m=0.25"),
+        ("sofa", "neither a preset"),
+        ("chair:seat_height_m", "name=value"),
+        ("wall:side=up", "side"),
+    ],
+)
 def test_bad_specs_fail_with_one_clear_line(spec, words):
     with pytest.raises(InputError, match=words) as exc:
         load_scene(spec)
@@ -82,7 +91,11 @@ def test_mesh_scene_gives_one_oriented_box_per_component(tmp_path):
 
 
 def test_human_frame_scene_is_scaled_with_the_retarget_scale():
-    human = Scene(name="h", frame="human", boxes=[Box(name="seat", center_m=[-0.5, 0.2, 0.225], half_size_m=[0.2, 0.2, 0.225], kind="chair")])
+    human = Scene(
+        name="h",
+        frame="human",
+        boxes=[Box(name="seat", center_m=[-0.5, 0.2, 0.225], half_size_m=[0.2, 0.2, 0.225], kind="chair")],
+    )
     md = {"clip_id": "c", "retarget": {"scale": {"root_xy": 0.8, "root_z": 0.6}}}
     robot = human_to_robot(human, md)
     s = robot.box("seat")

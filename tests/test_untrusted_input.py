@@ -47,8 +47,13 @@ def _assert_one_line_error(res, path, needle):
 
 
 def _amass(path, T=8, **over):
-    fields = {"poses": np.zeros((T, 156)), "trans": np.tile([0.0, 0.0, 0.9], (T, 1)), "betas": np.zeros(16),
-              "gender": np.array("female"), "mocap_framerate": np.array(60.0)}
+    fields = {
+        "poses": np.zeros((T, 156)),
+        "trans": np.tile([0.0, 0.0, 0.9], (T, 1)),
+        "betas": np.zeros(16),
+        "gender": np.array("female"),
+        "mocap_framerate": np.array(60.0),
+    }
     fields.update(over)
     np.savez(path, **fields)
     return path
@@ -88,7 +93,9 @@ def test_object_array_inside_real_npz_does_not_run(tmp_path):
     _assert_one_line_error(res, src, "field 'poses' holds Python objects (a pickle)")
     assert not marker.exists()
     peer = tmp_path / "peer.npz"
-    np.savez(peer, fps=np.array([50.0]), joint_pos=np.zeros((4, 29)), joint_names=np.array([Payload(marker)], dtype=object))
+    np.savez(
+        peer, fps=np.array([50.0]), joint_pos=np.zeros((4, 29)), joint_names=np.array([Payload(marker)], dtype=object)
+    )
     res = _cli("import", peer, "--format", "holosoma-npz", "--out", tmp_path / "out2")
     _assert_one_line_error(res, peer, "field 'joint_names' holds Python objects")
     assert not marker.exists()
@@ -96,8 +103,11 @@ def test_object_array_inside_real_npz_does_not_run(tmp_path):
 
 def test_amass_object_gender_and_unused_object_field_are_not_unpickled(tmp_path):
     marker = tmp_path / "marker"
-    src = _amass(tmp_path / "walk.npz", gender=np.array(Payload(marker), dtype=object),
-                 markers_latent_vids=np.array([Payload(marker)], dtype=object))
+    src = _amass(
+        tmp_path / "walk.npz",
+        gender=np.array(Payload(marker), dtype=object),
+        markers_latent_vids=np.array([Payload(marker)], dtype=object),
+    )
     res = _cli("ingest", src, "--out", tmp_path / "out")
     assert res.exit_code == 0, res.output
     assert not marker.exists()
@@ -160,10 +170,15 @@ def test_restricted_unpickler_limits_numpy_paths_to_plain_dtypes(tmp_path):
     marker = tmp_path / "marker"
     obj_dtype = np.dtype("O")
     # an object array rebuilt by numpy's own _reconstruct, its items a payload
-    msg = _gadget(tmp_path, lambda o: (_reconstruct, (np.ndarray, (0,), b"b"), (1, (1,), obj_dtype, False, [Payload(marker)])))
+    msg = _gadget(
+        tmp_path, lambda o: (_reconstruct, (np.ndarray, (0,), b"b"), (1, (1,), obj_dtype, False, [Payload(marker)]))
+    )
     assert "refusing dtype object" in msg
     # a plain dtype whose pickled state claims object fields / flags
-    msg = _gadget(tmp_path, lambda o: (np.dtype, ("f8", False, True), (3, "<", None, ("a",), {"a": (np.dtype("f8"), 0)}, 8, 1, 63)))
+    msg = _gadget(
+        tmp_path,
+        lambda o: (np.dtype, ("f8", False, True), (3, "<", None, ("a",), {"a": (np.dtype("f8"), 0)}, 8, 1, 63)),
+    )
     assert "crafted state for dtype" in msg
     # a record dtype, and a base ndarray called with an object dtype
     assert "refusing dtype" in _gadget(tmp_path, lambda o: (np.dtype, ([("a", "f8"), ("b", "O")],)))
@@ -174,9 +189,16 @@ def test_restricted_unpickler_limits_numpy_paths_to_plain_dtypes(tmp_path):
 
 
 def test_restricted_unpickler_still_reads_numpy_pickles(tmp_path):
-    data = {"a": np.arange(6.0).reshape(2, 3), "b": np.array(["x", "yy"]), "c": np.float64(3.5),
-            "d": [1, "s", None, (2.0,)], "e": np.array([True, False]), "f": np.arange(3, dtype=">i4"),
-            "g": np.asfortranarray(np.ones((2, 3), np.float32)), "h": b"raw"}
+    data = {
+        "a": np.arange(6.0).reshape(2, 3),
+        "b": np.array(["x", "yy"]),
+        "c": np.float64(3.5),
+        "d": [1, "s", None, (2.0,)],
+        "e": np.array([True, False]),
+        "f": np.arange(3, dtype=">i4"),
+        "g": np.asfortranarray(np.ones((2, 3), np.float32)),
+        "h": b"raw",
+    }
     for protocol in range(pickle.HIGHEST_PROTOCOL + 1):
         path = tmp_path / f"p{protocol}.pkl"
         path.write_bytes(pickle.dumps(data, protocol=protocol))
@@ -184,7 +206,11 @@ def test_restricted_unpickler_still_reads_numpy_pickles(tmp_path):
         for k, v in ref.items():
             assert type(back[k]) is type(v)
             if isinstance(v, np.ndarray):
-                assert back[k].dtype == v.dtype and np.array_equal(back[k], v) and back[k].flags.f_contiguous == v.flags.f_contiguous
+                assert (
+                    back[k].dtype == v.dtype
+                    and np.array_equal(back[k], v)
+                    and back[k].flags.f_contiguous == v.flags.f_contiguous
+                )
             else:
                 assert back[k] == v
 
@@ -205,7 +231,10 @@ def _zip_npy(path):
         (lambda p: p.write_bytes(pickle.dumps({"poses": np.zeros((3, 156))})), "is a pickle, not an .npz archive"),
         (lambda p: p.write_bytes(b""), "is empty (0 bytes)"),
         (lambda p: _amass(p, T=0), "has 0 frames"),
-        (lambda p: np.savez(p, poses=np.zeros((3, 156)), mocap_framerate=30.0), "AMASS file without 'trans' (keys: mocap_framerate, poses)"),
+        (
+            lambda p: np.savez(p, poses=np.zeros((3, 156)), mocap_framerate=30.0),
+            "AMASS file without 'trans' (keys: mocap_framerate, poses)",
+        ),
         (lambda p: _amass(p, trans=np.array(["a", "b"])), "field 'trans' holds <U1 values, expected numbers"),
         (lambda p: _amass(p, mocap_framerate=np.array("fast")), "field 'mocap_framerate' holds <U4 values"),
         (lambda p: _amass(p, poses=np.zeros((8, 10))), "'poses' has shape (8, 10), expected (N, 72 | 156 | 165)"),
@@ -220,18 +249,59 @@ def test_odd_npz_files_get_one_line(tmp_path, make, needle):
 def test_truncated_npz_gets_one_line(tmp_path):
     src = _amass(tmp_path / "clip.npz")
     src.write_bytes(src.read_bytes()[:300])
-    _assert_one_line_error(_cli("ingest", src, "--out", tmp_path / "out"), src, "is not a readable .npz archive (BadZipFile")
+    _assert_one_line_error(
+        _cli("ingest", src, "--out", tmp_path / "out"), src, "is not a readable .npz archive (BadZipFile"
+    )
 
 
 @pytest.mark.parametrize(
     "params, needle",
     [
-        ({"smpl_params_global": {"global_orient": "x", "body_pose": torch.zeros(5, 63), "transl": torch.zeros(5, 3)}}, "global_orient' holds <U1 values"),
-        ({"smpl_params_global": {"global_orient": torch.zeros(5, 3), "body_pose": torch.zeros(5, 10), "transl": torch.zeros(5, 3)}}, "body_pose' has shape (5, 10), expected (N, 63)"),
-        ({"smpl_params_global": {"global_orient": torch.zeros(5, 3), "body_pose": torch.zeros(5, 63), "transl": torch.zeros(4, 3)}}, "disagree on the frame count"),
-        ({"smpl_params_global": {"global_orient": torch.zeros(5, 3)}}, "'smpl_params_global' lacks ['body_pose', 'transl']"),
+        (
+            {
+                "smpl_params_global": {
+                    "global_orient": "x",
+                    "body_pose": torch.zeros(5, 63),
+                    "transl": torch.zeros(5, 3),
+                }
+            },
+            "global_orient' holds <U1 values",
+        ),
+        (
+            {
+                "smpl_params_global": {
+                    "global_orient": torch.zeros(5, 3),
+                    "body_pose": torch.zeros(5, 10),
+                    "transl": torch.zeros(5, 3),
+                }
+            },
+            "body_pose' has shape (5, 10), expected (N, 63)",
+        ),
+        (
+            {
+                "smpl_params_global": {
+                    "global_orient": torch.zeros(5, 3),
+                    "body_pose": torch.zeros(5, 63),
+                    "transl": torch.zeros(4, 3),
+                }
+            },
+            "disagree on the frame count",
+        ),
+        (
+            {"smpl_params_global": {"global_orient": torch.zeros(5, 3)}},
+            "'smpl_params_global' lacks ['body_pose', 'transl']",
+        ),
         ({"smpl_params_global": torch.zeros(3)}, "'smpl_params_global' is a Tensor, expected a dict of tensors"),
-        ({"smpl_params_global": {"global_orient": torch.zeros(0, 3), "body_pose": torch.zeros(0, 63), "transl": torch.zeros(0, 3)}}, "has 0 frames"),
+        (
+            {
+                "smpl_params_global": {
+                    "global_orient": torch.zeros(0, 3),
+                    "body_pose": torch.zeros(0, 63),
+                    "transl": torch.zeros(0, 3),
+                }
+            },
+            "has 0 frames",
+        ),
         ([1, 2, 3], "not a GVHMR result"),
     ],
 )
@@ -244,13 +314,21 @@ def test_gvhmr_fields_of_wrong_type_or_shape_get_one_line(tmp_path, params, need
 def test_peer_npz_with_zero_frames_or_missing_keys(tmp_path):
     z = tmp_path / "zero.npz"
     np.savez(z, fps=np.array([50.0]), joint_pos=np.zeros((0, 36)), joint_vel=np.zeros((0, 35)))
-    _assert_one_line_error(_cli("import", z, "--format", "mjlab-npz", "--robot", "g1_29dof", "--out", tmp_path / "o"), z, "has 0 frames")
+    _assert_one_line_error(
+        _cli("import", z, "--format", "mjlab-npz", "--robot", "g1_29dof", "--out", tmp_path / "o"), z, "has 0 frames"
+    )
     m = tmp_path / "nojoints.npz"
     np.savez(m, fps=np.array([50.0]), body_pos_w=np.zeros((3, 30, 3)))
-    _assert_one_line_error(_cli("import", m, "--format", "mjlab-npz", "--out", tmp_path / "o"), m, "lacks the field 'joint_pos'")
+    _assert_one_line_error(
+        _cli("import", m, "--format", "mjlab-npz", "--out", tmp_path / "o"), m, "lacks the field 'joint_pos'"
+    )
     b = tmp_path / "nobodies.npz"
     np.savez(b, fps=np.array([50.0]), joint_pos=np.zeros((3, 23)))
-    _assert_one_line_error(_cli("import", b, "--format", "mjlab-npz", "--out", tmp_path / "o"), b, "lacks the field(s) ['body_pos_w', 'body_quat_w']")
+    _assert_one_line_error(
+        _cli("import", b, "--format", "mjlab-npz", "--out", tmp_path / "o"),
+        b,
+        "lacks the field(s) ['body_pos_w', 'body_quat_w']",
+    )
 
 
 # ---------------------------------------------------------------------------- scene specs and files
@@ -260,11 +338,17 @@ def test_peer_npz_with_zero_frames_or_missing_keys(tmp_path):
     "spec, needle",
     [
         ("chair:seat_height_m=abc", "error: scene preset 'chair': seat_height_m must be a number, got 'abc'"),
-        ("chair:height=0.3", "error: scene preset 'chair' has no parameter(s) height (its parameters, with defaults: "
-                             "seat_height_m=0.25, seat_depth_m=0.4, seat_width_m=0.45, front_x_m=-0.05)"),
+        (
+            "chair:height=0.3",
+            "error: scene preset 'chair' has no parameter(s) height (its parameters, with defaults: "
+            "seat_height_m=0.25, seat_depth_m=0.4, seat_width_m=0.45, front_x_m=-0.05)",
+        ),
         ("bed:incline_deg=inf", "error: scene preset 'bed': incline_deg must be a finite number, got inf"),
         ("wall:side=3", "error: scene preset 'wall': side must be text, got 3.0"),
-        ("sofa", "error: scene spec 'sofa' is neither a preset (flat, chair, bed, wall) nor an existing scene or mesh file"),
+        (
+            "sofa",
+            "error: scene spec 'sofa' is neither a preset (flat, chair, bed, wall) nor an existing scene or mesh file",
+        ),
     ],
 )
 def test_bad_scene_specs_through_the_cli(spec, needle):
@@ -276,10 +360,22 @@ def test_bad_scene_specs_through_the_cli(spec, needle):
 @pytest.mark.parametrize(
     "text, needle",
     [
-        ('[[boxes]]\nname = "seat"\ncenter_m = [0, 0, 0.1]\nhalf_size_m = "big"\n', "box 'seat': half_size_m must be a list of 3 numbers, got 'big'"),
-        ('[[boxes]]\nname = "seat"\ncenter_m = [0, 0, 0.1]\nhalf_size_m = [0.2, "a", 0.1]\n', "box 'seat': half_size_m must be a list of 3 numbers"),
-        ('[[boxes]]\nname = "seat"\ncenter_m = [0, 0]\nhalf_size_m = [0.2, 0.2, 0.1]\n', "box 'seat': center_m must be a list of 3 numbers, got [0, 0]"),
-        ('[[boxes]]\nname = "seat"\ncenter = [0, 0, 0]\nhalf_size_m = [0.2, 0.2, 0.1]\n', "box 'seat': unknown field(s) ['center'] (valid: name, kind, center_m"),
+        (
+            '[[boxes]]\nname = "seat"\ncenter_m = [0, 0, 0.1]\nhalf_size_m = "big"\n',
+            "box 'seat': half_size_m must be a list of 3 numbers, got 'big'",
+        ),
+        (
+            '[[boxes]]\nname = "seat"\ncenter_m = [0, 0, 0.1]\nhalf_size_m = [0.2, "a", 0.1]\n',
+            "box 'seat': half_size_m must be a list of 3 numbers",
+        ),
+        (
+            '[[boxes]]\nname = "seat"\ncenter_m = [0, 0]\nhalf_size_m = [0.2, 0.2, 0.1]\n',
+            "box 'seat': center_m must be a list of 3 numbers, got [0, 0]",
+        ),
+        (
+            '[[boxes]]\nname = "seat"\ncenter = [0, 0, 0]\nhalf_size_m = [0.2, 0.2, 0.1]\n',
+            "box 'seat': unknown field(s) ['center'] (valid: name, kind, center_m",
+        ),
         ('friction = "high"\n', "'friction' must be a number, got 'high'"),
         ('colour = "red"\n', "unknown scene field(s) ['colour'] (valid: name, frame, ground, friction, source, boxes)"),
     ],

@@ -86,10 +86,15 @@ def load_npz(path: str | Path, plain_fields: Iterable[str] | None = None) -> tup
                 if must is not None and key not in must:
                     dropped.append(key)
                     continue
-                raise InputError(f"field '{key}' holds Python objects (a pickle); only plain numeric and text arrays "
-                                 f"are read and {_PICKLE_HINT}", path) from None
+                raise InputError(
+                    f"field '{key}' holds Python objects (a pickle); only plain numeric and text arrays "
+                    f"are read and {_PICKLE_HINT}",
+                    path,
+                ) from None
             except (OSError, EOFError, zipfile.BadZipFile, MemoryError) as exc:
-                raise InputError(f"field '{key}' is unreadable ({type(exc).__name__}: {str(exc)[:120]})", path) from None
+                raise InputError(
+                    f"field '{key}' is unreadable ({type(exc).__name__}: {str(exc)[:120]})", path
+                ) from None
             fields[key] = value
     return fields, dropped
 
@@ -107,13 +112,27 @@ def load_torch(path: str | Path):
     except pickle.UnpicklingError as exc:
         found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", str(exc))
         if found:
-            raise InputError(f"holds a Python object of type '{found.group(1)}', not only tensors; refused unrun "
-                             "(torch.load weights_only=True reads tensors and plain containers)", path) from None
+            raise InputError(
+                f"holds a Python object of type '{found.group(1)}', not only tensors; refused unrun "
+                "(torch.load weights_only=True reads tensors and plain containers)",
+                path,
+            ) from None
         first = next((ln.strip() for ln in str(exc).splitlines() if "WeightsUnpickler error" in ln), "")
         detail = first.replace("WeightsUnpickler error:", "").strip()[:120] or "not a torch file"
         raise InputError(f"is not a readable torch file of tensors ({detail})", path) from None
-    except (RuntimeError, OSError, EOFError, zipfile.BadZipFile, ValueError, AttributeError, TypeError, MemoryError) as exc:
-        raise InputError(f"is not a readable torch file ({type(exc).__name__}: {str(exc).splitlines()[0][:120]})", path) from None
+    except (
+        RuntimeError,
+        OSError,
+        EOFError,
+        zipfile.BadZipFile,
+        ValueError,
+        AttributeError,
+        TypeError,
+        MemoryError,
+    ) as exc:
+        raise InputError(
+            f"is not a readable torch file ({type(exc).__name__}: {str(exc).splitlines()[0][:120]})", path
+        ) from None
 
 
 # ---------------------------------------------------------------------------- restricted pickle
@@ -201,7 +220,9 @@ class PlainUnpickler(pickle._Unpickler):
             elif module in _compat_pickle.IMPORT_MAPPING:
                 module = _compat_pickle.IMPORT_MAPPING[module]
         if (module, name) not in _GLOBALS:
-            raise pickle.UnpicklingError(f"refusing to load {module}.{name}: only numpy arrays and plain containers are read")
+            raise pickle.UnpicklingError(
+                f"refusing to load {module}.{name}: only numpy arrays and plain containers are read"
+            )
         target = _GLOBALS[(module, name)]
         return _NdarrayClass if target is np.ndarray else target
 
@@ -227,13 +248,15 @@ class PlainUnpickler(pickle._Unpickler):
         inst = self.stack[-1]
         if type(inst) is np.ndarray:
             if not (isinstance(state, tuple) and len(state) == 5 and isinstance(state[4], (bytes, bytearray))):
-                raise pickle.UnpicklingError("refusing an array state that is not (version, shape, dtype, order, bytes)")
+                raise pickle.UnpicklingError(
+                    "refusing an array state that is not (version, shape, dtype, order, bytes)"
+                )
             _checked(state[2])
             inst.__setstate__(state)
         elif isinstance(inst, np.dtype):
             own = inst.__reduce__()[2]
             ok = isinstance(state, tuple) and len(state) == len(own) and state[1] in ("<", ">", "|", "=")
-            if not ok or any(a != b for i, (a, b) in enumerate(zip(state, own)) if i != 1):
+            if not ok or any(a != b for i, (a, b) in enumerate(zip(state, own, strict=True)) if i != 1):
                 raise pickle.UnpicklingError(f"refusing a crafted state for dtype {inst}")
             inst.__setstate__(state)
         else:
@@ -272,7 +295,9 @@ def _check_plain(obj, path: Path) -> None:
         seen.add(id(o))
         if isinstance(o, (np.ndarray, np.generic)):
             if o.dtype.hasobject or o.dtype.kind not in PLAIN_KINDS:
-                raise InputError(f"holds an array of dtype {o.dtype}; only plain numeric and text arrays are read", path)
+                raise InputError(
+                    f"holds an array of dtype {o.dtype}; only plain numeric and text arrays are read", path
+                )
         elif isinstance(o, dict):
             todo.extend(o.keys())
             todo.extend(o.values())
@@ -297,9 +322,19 @@ def load_pickle(path: str | Path):
         if str(exc).startswith("invalid load key"):
             raise InputError(f"is not a pickle file ({exc})", path) from None
         raise InputError(f"not a plain pickle of arrays ({str(exc)[:160]})", path) from None
-    except (EOFError, ValueError, TypeError, AttributeError, ImportError, IndexError, KeyError, MemoryError,
-            RecursionError, OverflowError, struct.error) as exc:
+    except (
+        EOFError,
+        ValueError,
+        TypeError,
+        AttributeError,
+        ImportError,
+        IndexError,
+        KeyError,
+        MemoryError,
+        RecursionError,
+        OverflowError,
+        struct.error,
+    ) as exc:
         raise InputError(f"not a readable pickle ({type(exc).__name__}: {str(exc)[:120]})", path) from None
     _check_plain(obj, path)
     return obj
-

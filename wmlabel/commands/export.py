@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -9,12 +8,26 @@ import typer
 def main(
     path: Path = typer.Argument(..., help="A robot_motion or labels Parquet file, or a dataset directory."),
     fmt: str = typer.Option(..., "--format", help="mjlab-npz | holosoma-npz | gmr-pkl | csv (see docs/formats.md)."),
-    out: Path = typer.Option(..., "--out", help="Output file (one clip, name ending in the format's extension) or directory (<clip_id>.<ext> per clip)."),
-    robot: Optional[str] = typer.Option(None, "--robot", help="Write in this profile's joint layout (e.g. g1_29dof for 29-joint trackers; missing joints at 0). Default: the file's robot."),
+    out: Path = typer.Option(
+        ...,
+        "--out",
+        help="Output file (one clip, name ending in the format's extension) or directory (<clip_id>.<ext> per clip).",
+    ),
+    robot: str | None = typer.Option(
+        None,
+        "--robot",
+        help=(
+            "Write in this profile's joint layout (e.g. g1_29dof for 29-joint trackers; missing joints at 0). Default: "
+            "the file's robot."
+        ),
+    ),
 ) -> None:
     """Export robot motion to mjlab-npz, holosoma-npz, gmr-pkl or csv for other trainers and tools.
 
-    mjlab-npz holds joint state plus every body's world pose and velocity (bodies in MuJoCo's depth-first order, written into the file); holosoma-npz is the same with joint_pos / joint_vel as MuJoCo's qpos / qvel (root first, every joint of the MJCF, names with '_joint'), as holosoma's motion loader reads it; gmr-pkl is GMR's dict with root_rot in xyzw; csv has one row per frame and a header naming every column. A labels file exports its motion.
+    mjlab-npz holds joint state plus every body's world pose and velocity (bodies in MuJoCo's depth-first order,
+    written into the file); holosoma-npz is the same with joint_pos / joint_vel as MuJoCo's qpos / qvel (root first,
+    every joint of the MJCF, names with '_joint'), as holosoma's motion loader reads it; gmr-pkl is GMR's dict with
+    root_rot in xyzw; csv has one row per frame and a header naming every column. A labels file exports its motion.
     """
     import warnings
 
@@ -43,7 +56,9 @@ def main(
         try:
             md = wds.read_metadata(f)
             if md.get("schema") not in ("robot_motion", "labels"):
-                raise InputError(f"is a '{md.get('schema')}' file; only robot_motion or labels files can be exported", f)
+                raise InputError(
+                    f"is a '{md.get('schema')}' file; only robot_motion or labels files can be exported", f
+                )
             motion = load_robot_motion(f)
             own = get_profile(motion.robot)
             check_robot(motion.full_metadata(), own, f)

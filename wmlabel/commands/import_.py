@@ -1,24 +1,37 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
 
 def main(
-    path: Path = typer.Argument(..., help="A peer motion file, or a directory searched recursively for files of the format's extension."),
+    path: Path = typer.Argument(
+        ..., help="A peer motion file, or a directory searched recursively for files of the format's extension."
+    ),
     fmt: str = typer.Option(..., "--format", help="gmr-pkl | mjlab-npz | holosoma-npz | csv (see docs/formats.md)."),
-    robot: str = typer.Option("g1_23dof", "--robot", help="Profile to import into (name or .toml); joints are mapped by name."),
+    robot: str = typer.Option(
+        "g1_23dof", "--robot", help="Profile to import into (name or .toml); joints are mapped by name."
+    ),
     out: Path = typer.Option(..., "--out", help="Output dataset directory (one robot_motion file per clip)."),
-    joint_names: Optional[str] = typer.Option(None, "--joint-names", help="Comma-separated names of the file's joint columns, or @FILE with one per line (for files without names)."),
-    fps: Optional[float] = typer.Option(None, "--fps", help="Frame rate for files that do not store one (headerless CSV)."),
+    joint_names: str | None = typer.Option(
+        None,
+        "--joint-names",
+        help="Comma-separated names of the file's joint columns, or @FILE with one per line (for files without names).",
+    ),
+    fps: float | None = typer.Option(
+        None, "--fps", help="Frame rate for files that do not store one (headerless CSV)."
+    ),
 ) -> None:
     """Import GMR .pkl, mjlab- or holosoma-style .npz or CSV motions into robot_motion files.
 
-    An .npz whose joint_pos is MuJoCo's qpos (root xyz + quaternion wxyz + joints, as holosoma writes) is told from a joints-only one by its widths and joint_names, with either npz format.
+    An .npz whose joint_pos is MuJoCo's qpos (root xyz + quaternion wxyz + joints, as holosoma writes) is told from
+    a joints-only one by its widths and joint_names, with either npz format.
 
-    Joints are matched by name (a '_joint' suffix is ignored): profile joints the file lacks are locked at 0 rad, file joints the profile lacks are dropped, each with a warning. A 29- or 23-joint G1 file without names is read in MuJoCo order, with a warning. Bad input (NaNs, zero-norm quaternions, wrong joint count, unknown joint names) is reported naming the file and field, and nothing is written for it.
+    Joints are matched by name (a '_joint' suffix is ignored): profile joints the file lacks are locked at 0 rad,
+    file joints the profile lacks are dropped, each with a warning. A 29- or 23-joint G1 file without names is read
+    in MuJoCo order, with a warning. Bad input (NaNs, zero-norm quaternions, wrong joint count, unknown joint names)
+    is reported naming the file and field, and nothing is written for it.
     """
     import warnings
 
@@ -35,7 +48,11 @@ def main(
     names = _parse_names(joint_names)
     ext = EXTENSIONS[fmt]
     if path.is_dir():
-        files = sorted(f for f in path.rglob(f"*{ext}") if f.is_file() and not any(p.startswith((".", "_")) for p in f.relative_to(path).parts))
+        files = sorted(
+            f
+            for f in path.rglob(f"*{ext}")
+            if f.is_file() and not any(p.startswith((".", "_")) for p in f.relative_to(path).parts)
+        )
         if not files:
             raise InputError(f"no {ext} files in the directory", path)
     elif path.is_file():
@@ -57,12 +74,26 @@ def main(
             save_robot_motion(motion, target)
             seen[target] = f
             facts = motion.metadata["import"]
-            rows.append((motion.clip_id, motion.num_frames, motion.fps, len(facts["file_joint_names"]), len(facts["locked_joints"]), len(facts["dropped_joints"]), str(target)))
+            rows.append(
+                (
+                    motion.clip_id,
+                    motion.num_frames,
+                    motion.fps,
+                    len(facts["file_joint_names"]),
+                    len(facts["locked_joints"]),
+                    len(facts["dropped_joints"]),
+                    str(target),
+                )
+            )
         except WeightlessError as exc:
             failures.append(str(exc))
             typer.echo(f"error: {exc}", err=True)
     if rows:
-        print_table(f"import {fmt} → {profile.name}", ["clip", "frames", "fps", "file joints", "locked", "dropped", "file"], rows)
+        print_table(
+            f"import {fmt} → {profile.name}",
+            ["clip", "frames", "fps", "file joints", "locked", "dropped", "file"],
+            rows,
+        )
     if failures:
         typer.echo(f"{len(failures)} of {len(files)} file(s) failed; {len(rows)} written", err=True)
         raise typer.Exit(1)

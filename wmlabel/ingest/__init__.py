@@ -51,7 +51,11 @@ def iter_source_files(paths) -> list[Path]:
         if p.is_dir():
             for f in sorted(p.rglob("*")):
                 rel = f.relative_to(p).parts
-                if f.is_file() and f.suffix.lower() in SOURCE_SUFFIXES and not any(part.startswith(("_", ".")) for part in rel):
+                if (
+                    f.is_file()
+                    and f.suffix.lower() in SOURCE_SUFFIXES
+                    and not any(part.startswith(("_", ".")) for part in rel)
+                ):
                     out.append(f)
         else:
             out.append(p)

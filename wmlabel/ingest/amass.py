@@ -36,14 +36,25 @@ def _text(v, default: str = "neutral") -> str:
 
 
 # fields the reader uses; an object (pickled) array in any of them refuses the file
-_USED = ("trans", "poses", "pose_body", "root_orient", "mocap_framerate", "mocap_frame_rate", "betas", "surface_model_type")
+_USED = (
+    "trans",
+    "poses",
+    "pose_body",
+    "root_orient",
+    "mocap_framerate",
+    "mocap_frame_rate",
+    "betas",
+    "surface_model_type",
+)
 
 
 def load_amass_npz(path: Path) -> dict:
     """The plain fields of an AMASS file (never unpickling anything), gender read as described above."""
     d, dropped = load_npz(path, plain_fields=_USED)
     if "gender" in dropped:
-        warn_once(f"{path}: 'gender' is stored as a Python object, not text; not unpickled, gender read as unknown (neutral)")
+        warn_once(
+            f"{path}: 'gender' is stored as a Python object, not text; not unpickled, gender read as unknown (neutral)"
+        )
         d["gender"] = np.array("neutral")
     others = [k for k in dropped if k != "gender"]
     if others:
@@ -73,16 +84,22 @@ def _pose(d: dict, path: Path) -> tuple[str, np.ndarray, np.ndarray]:
         root = float_array(d["root_orient"], "root_orient", path, width=3)
         body = float_array(d["pose_body"], "pose_body", path, width=63)
         if len(body) != len(root):
-            raise InputError(f"'pose_body' and 'root_orient' disagree on the frame count ({len(body)} vs {len(root)})", path)
+            raise InputError(
+                f"'pose_body' and 'root_orient' disagree on the frame count ({len(body)} vs {len(root)})", path
+            )
         return "smplx", root, body
-    raise InputError(f"AMASS file with neither 'poses' nor 'pose_body'/'root_orient' (keys: {', '.join(sorted(d))})", path)
+    raise InputError(
+        f"AMASS file with neither 'poses' nor 'pose_body'/'root_orient' (keys: {', '.join(sorted(d))})", path
+    )
 
 
 def read_amass(path: str | Path, body_model_dir=None, height_m: float | None = None):
     """One AMASS clip → [HumanMotion]. ``*_stagei.npz`` (shape only) files are refused."""
     path = Path(path)
     d = load_amass_npz(path)
-    if path.name.endswith("_stagei.npz") or ("trans" not in d and "betas" in d and "poses" not in d and "pose_body" not in d):
+    if path.name.endswith("_stagei.npz") or (
+        "trans" not in d and "betas" in d and "poses" not in d and "pose_body" not in d
+    ):
         raise InputError("is an AMASS shape-only (stagei) file with no motion; give the matching *_stageii.npz", path)
     if "trans" not in d:
         raise InputError(f"AMASS file without 'trans' (keys: {', '.join(sorted(d))})", path)
@@ -90,7 +107,9 @@ def read_amass(path: str | Path, body_model_dir=None, height_m: float | None = N
     fps = _rate(d, path)
     model_type, root, body = _pose(d, path)
     if d.get("surface_model_type") is not None:
-        model_type = {"smplh": "smplh", "smplx": "smplx", "smpl": "smpl"}.get(_text(d["surface_model_type"]), model_type)
+        model_type = {"smplh": "smplh", "smplx": "smplx", "smpl": "smpl"}.get(
+            _text(d["surface_model_type"]), model_type
+        )
     if len(root) == 0 or len(trans) == 0:
         raise InputError(f"has 0 frames ('trans' has {len(trans)}, the pose {len(root)})", path)
     if len(root) != len(trans):
@@ -102,5 +121,15 @@ def read_amass(path: str | Path, body_model_dir=None, height_m: float | None = N
     skel = choose_skeleton(model_type, gender, betas, body_model_dir, height_m)
     # AMASS's floor is z = 0 for the real body; with the neutral skeleton the legs differ, so re-find it.
     floor = 0.0 if skel.source != "neutral" else "stance"
-    md = {"source": source_record(path, f"amass_{model_type}"), "ingest": {"model_type": model_type, "gender": gender, "betas": None if betas is None else betas.tolist(), "source_fps": fps}}
-    return [human_motion_from_smpl(root, body, trans, fps, clip_id_for(path), skel, y_up=False, floor=floor, metadata=md)]
+    md = {
+        "source": source_record(path, f"amass_{model_type}"),
+        "ingest": {
+            "model_type": model_type,
+            "gender": gender,
+            "betas": None if betas is None else betas.tolist(),
+            "source_fps": fps,
+        },
+    }
+    return [
+        human_motion_from_smpl(root, body, trans, fps, clip_id_for(path), skel, y_up=False, floor=floor, metadata=md)
+    ]

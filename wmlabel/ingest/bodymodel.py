@@ -34,7 +34,9 @@ def find_model_file(body_model_dir: str | Path, model_type: str, gender: str) ->
                 tried.append(p.name)
                 if p.is_file():
                     return p
-    raise InputError(f"no {model_type} model file for gender '{gender}' (looked for {', '.join(sorted(set(tried)))})", root)
+    raise InputError(
+        f"no {model_type} model file for gender '{gender}' (looked for {', '.join(sorted(set(tried)))})", root
+    )
 
 
 def skeleton_from_body_model(body_model_dir: str | Path, model_type: str, gender: str, betas: np.ndarray) -> Skeleton:
@@ -45,8 +47,14 @@ def skeleton_from_body_model(body_model_dir: str | Path, model_type: str, gender
     path = find_model_file(body_model_dir, model_type, gender)
     betas = np.asarray(betas, dtype=np.float64).reshape(-1)
     try:
-        model = smplx.create(str(path), model_type=model_type, gender=gender if gender in ("male", "female", "neutral") else "neutral",
-                             num_betas=len(betas), use_pca=False, ext=path.suffix.lstrip("."))
+        model = smplx.create(
+            str(path),
+            model_type=model_type,
+            gender=gender if gender in ("male", "female", "neutral") else "neutral",
+            num_betas=len(betas),
+            use_pca=False,
+            ext=path.suffix.lstrip("."),
+        )
     except Exception as exc:  # smplx raises assorted errors for a bad or mismatched file
         raise InputError(f"cannot load {model_type} body model ({type(exc).__name__}: {exc})", path) from None
     with torch.no_grad():

@@ -55,7 +55,9 @@ def source_record(path: Path, fmt: str) -> dict:
     return {"file": str(path), "format": fmt, "sha256": wds.file_sha256(path)}
 
 
-def choose_skeleton(model_type: str, gender: str, betas: np.ndarray | None, body_model_dir, height_m: float | None) -> Skeleton:
+def choose_skeleton(
+    model_type: str, gender: str, betas: np.ndarray | None, body_model_dir, height_m: float | None
+) -> Skeleton:
     """The subject's skeleton: the real body model when ``body_model_dir`` is given, else the bundled
     neutral one scaled to ``height_m`` (default: the neutral stature), with a one-line warning."""
     if body_model_dir is not None:
@@ -64,8 +66,18 @@ def choose_skeleton(model_type: str, gender: str, betas: np.ndarray | None, body
         skel = skeleton_from_body_model(body_model_dir, model_type, gender, np.zeros(10) if betas is None else betas)
         if height_m is not None:  # an explicit height wins: scale the subject's own proportions
             s = float(height_m) / skel.height_m
-            skel = Skeleton(skel.rest_joints_m * s, skel.height_m * s, skel.ankle_height_m * s, skel.toe_height_m * s, skel.source, scale=s)
+            skel = Skeleton(
+                skel.rest_joints_m * s,
+                skel.height_m * s,
+                skel.ankle_height_m * s,
+                skel.toe_height_m * s,
+                skel.source,
+                scale=s,
+            )
         return skel
     skel = neutral_skeleton(height_m)
-    warn_once(f"no --body-model-dir: using the neutral SMPL skeleton scaled to {skel.height_m:.2f} m (shape and gender ignored; --height-m sets the height)")
+    warn_once(
+        f"no --body-model-dir: using the neutral SMPL skeleton scaled to {skel.height_m:.2f} m "
+        "(shape and gender ignored; --height-m sets the height)"
+    )
     return skel

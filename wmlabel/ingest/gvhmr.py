@@ -32,8 +32,11 @@ def _smpl_params(d, path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     if len(go) == 0:
         raise InputError("has 0 frames", path)
     if not len(go) == len(bp) == len(tr):
-        raise InputError(f"'smpl_params_global' fields disagree on the frame count (global_orient {len(go)}, "
-                         f"body_pose {len(bp)}, transl {len(tr)})", path)
+        raise InputError(
+            f"'smpl_params_global' fields disagree on the frame count (global_orient {len(go)}, "
+            f"body_pose {len(bp)}, transl {len(tr)})",
+            path,
+        )
     return go, bp, tr, betas
 
 
@@ -50,5 +53,13 @@ def read_gvhmr(path: str | Path, body_model_dir=None, height_m: float | None = N
         betas = betas.mean(axis=0)  # GVHMR predicts a shape per frame; the subject has one
     rate = float(fps) if fps is not None else GVHMR_FPS
     skel = choose_skeleton("smpl", "neutral", betas, body_model_dir, height_m)
-    md = {"source": source_record(path, "gvhmr"), "ingest": {"model_type": "smpl", "gender": "neutral", "betas": None if betas is None else betas.tolist(), "source_fps": rate}}
+    md = {
+        "source": source_record(path, "gvhmr"),
+        "ingest": {
+            "model_type": "smpl",
+            "gender": "neutral",
+            "betas": None if betas is None else betas.tolist(),
+            "source_fps": rate,
+        },
+    }
     return [human_motion_from_smpl(go, bp, tr, rate, clip_id_for(path), skel, y_up=True, floor="stance", metadata=md)]

@@ -6,8 +6,8 @@
 
 Formats: ``mjlab-npz`` (mjlab / BeyondMimic trackers; reading also takes holosoma's qpos layout),
 ``holosoma-npz`` (holosoma / IsaacLab-style: ``joint_pos`` = MuJoCo qpos, ``joint_vel`` = qvel),
-``gmr-pkl`` (GMR retargeter output), ``csv`` (one row per frame, named columns). Imports map joints by name (a ``_joint``
-suffix is ignored), lock profile joints the file lacks and drop file joints the profile lacks,
+``gmr-pkl`` (GMR retargeter output), ``csv`` (one row per frame, named columns). Imports map joints
+by name (a ``_joint`` suffix is ignored), lock profile joints the file lacks and drop file joints the profile lacks,
 with an :class:`InteropWarning` each; bad input raises :class:`~wmlabel.errors.InputError`
 naming the file and the field, before anything is written.
 """
@@ -19,9 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from wmlabel.errors import InputError
-from wmlabel.interop import common
+from wmlabel.interop import common, gmr_pkl, holosoma_npz, mjlab_npz
 from wmlabel.interop import csv as csv_format
-from wmlabel.interop import gmr_pkl, holosoma_npz, mjlab_npz
 from wmlabel.interop.common import InteropWarning, convert_motion, map_joints
 from wmlabel.motion import RobotMotion
 
@@ -47,7 +46,9 @@ def export_motion(motion: RobotMotion, profile, fmt: str, path: str | Path) -> P
             raise InputError(f"clip '{motion.clip_id}': {name} has NaN/inf values; nothing exported", path)
     norms = np.linalg.norm(motion.root_quat_wxyz, axis=1)
     if np.any(norms < 1e-6):
-        raise InputError(f"clip '{motion.clip_id}': root_quat_wxyz has quaternions of zero norm; nothing exported", path)
+        raise InputError(
+            f"clip '{motion.clip_id}': root_quat_wxyz has quaternions of zero norm; nothing exported", path
+        )
     motion = motion.replace(root_quat_wxyz=motion.root_quat_wxyz / norms[:, None])
     return mod.write(motion, profile, path)
 

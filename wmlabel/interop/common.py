@@ -116,7 +116,7 @@ def strip_suffix(name: str) -> str:
     return name[: -len(JOINT_SUFFIX)] if name.endswith(JOINT_SUFFIX) else name
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _mjcf_joint_order(mjcf_path: str) -> tuple[str, ...]:
     import mujoco
 
@@ -133,7 +133,7 @@ def mjcf_joint_order(profile) -> tuple[str, ...]:
 
 def model_joint_order(profile) -> list[str]:
     """The profile's joints in the compiled model's qpos order (MuJoCo order, what peers write)."""
-    return [n for _, n in sorted(zip(profile.qpos_adr.tolist(), profile.joint_names))]
+    return [n for _, n in sorted(zip(profile.qpos_adr.tolist(), profile.joint_names, strict=True))]
 
 
 def assumed_joint_names(width: int, profile, path: Path, fmt: str) -> list[str]:
@@ -149,7 +149,13 @@ def assumed_joint_names(width: int, profile, path: Path, fmt: str) -> list[str]:
             f"{Path(profile.mjcf_path).name}) or {profile.num_dof} ({profile.name}); give the names (--joint-names)",
             path,
         )
-    warnings.warn(InteropWarning(f"{path}: no joint names in the file; assumed the {width} columns are {profile.name}'s MJCF joints in MuJoCo order ({names[0]}, {names[1]}, ...)"), stacklevel=3)
+    warnings.warn(
+        InteropWarning(
+            f"{path}: no joint names in the file; assumed the {width} columns are {profile.name}'s MJCF joints "
+            f"in MuJoCo order ({names[0]}, {names[1]}, ...)"
+        ),
+        stacklevel=3,
+    )
     return names
 
 
@@ -173,11 +179,17 @@ def map_joints(file_names: list[str], profile, path: Path, field_name: str = "jo
     stripped = [strip_suffix(n) for n in file_names]
     if len(set(stripped)) != len(stripped):
         dup = sorted({n for n in stripped if stripped.count(n) > 1})
-        raise InputError(f"field '{field_name}' names the joints {dup} twice (with and without '{JOINT_SUFFIX}'?)", path)
+        raise InputError(
+            f"field '{field_name}' names the joints {dup} twice (with and without '{JOINT_SUFFIX}'?)", path
+        )
     known = set(mjcf_joint_order(profile)) | set(profile.joint_names)
-    unknown = [n for n, s in zip(file_names, stripped) if s not in known]
+    unknown = [n for n, s in zip(file_names, stripped, strict=True) if s not in known]
     if unknown:
-        raise InputError(f"field '{field_name}' has joint names unknown to {profile.name}: {unknown[:6]}{' ...' if len(unknown) > 6 else ''}", path)
+        raise InputError(
+            f"field '{field_name}' has joint names unknown to {profile.name}: "
+            f"{unknown[:6]}{' ...' if len(unknown) > 6 else ''}",
+            path,
+        )
     index = {s: i for i, s in enumerate(stripped)}
     src, dst, locked = [], [], []
     for k, name in enumerate(profile.joint_names):
@@ -190,7 +202,9 @@ def map_joints(file_names: list[str], profile, path: Path, field_name: str = "jo
     return JointMap(np.array(src, dtype=np.int64), np.array(dst, dtype=np.int64), locked, dropped)
 
 
-def to_robot_motion(peer: PeerMotion, profile, path: Path, fmt: str, clip_id: str | None = None, joint_names: list[str] | None = None) -> RobotMotion:
+def to_robot_motion(
+    peer: PeerMotion, profile, path: Path, fmt: str, clip_id: str | None = None, joint_names: list[str] | None = None
+) -> RobotMotion:
     """Map a parsed peer motion onto ``profile`` by joint name; record provenance and warnings."""
     names = list(joint_names) if joint_names is not None else peer.joint_names
     D = peer.dof_pos_rad.shape[1]
@@ -216,12 +230,22 @@ def to_robot_motion(peer: PeerMotion, profile, path: Path, fmt: str, clip_id: st
         stripped = [strip_suffix(n) for n in names]
         moved = {n: float(np.max(np.abs(peer.dof_pos_rad[:, stripped.index(n)]))) for n in jm.dropped}
         if max(moved.values()) > 0.0:
-            _warn(peer, path, f"{len(jm.dropped)} joint(s) not in {profile.name} dropped (largest |angle| {max(moved.values()):.3g} rad): {jm.dropped}")
+            _warn(
+                peer,
+                path,
+                f"{len(jm.dropped)} joint(s) not in {profile.name} dropped "
+                f"(largest |angle| {max(moved.values()):.3g} rad): {jm.dropped}",
+            )
     lim = profile.joint_limits_rad
     outside = (dof < lim[:, 0] - 1e-3) | (dof > lim[:, 1] + 1e-3)
     if outside.any():
         worst = [profile.joint_names[k] for k in np.flatnonzero(outside.any(axis=0))]
-        _warn(peer, path, f"{int(outside.sum())} joint value(s) outside {profile.name}'s limits (kept; smoothing clips them): {worst[:6]}")
+        _warn(
+            peer,
+            path,
+            f"{int(outside.sum())} joint value(s) outside {profile.name}'s limits (kept; smoothing clips them): "
+            f"{worst[:6]}",
+        )
 
     clip = clip_id or peer.clip_id or path.stem
     source = {"file": str(path), "format": fmt, "sha256": wds.file_sha256(path)}
@@ -236,9 +260,29 @@ def to_robot_motion(peer: PeerMotion, profile, path: Path, fmt: str, clip_id: st
     if peer.metadata:  # written by weightless: keep its provenance and history
         md = wds.derive_metadata(peer.metadata, "robot_motion", "import", params, **{"import": facts})
     else:
-        md = wds.new_metadata("robot_motion", clip_id=clip, fps=peer.fps, joint_names=profile.joint_names, source=source, robot=profile.name, params=params, stage_history=[wds.stage_record("import", params)], **{"import": facts})
+        md = wds.new_metadata(
+            "robot_motion",
+            clip_id=clip,
+            fps=peer.fps,
+            joint_names=profile.joint_names,
+            source=source,
+            robot=profile.name,
+            params=params,
+            stage_history=[wds.stage_record("import", params)],
+            **{"import": facts},
+        )
     md.update(robot=profile.name, joint_names=list(profile.joint_names), fps=float(peer.fps), clip_id=clip)
-    return RobotMotion(clip_id=clip, fps=peer.fps, robot=profile.name, joint_names=list(profile.joint_names), root_pos_m=peer.root_pos_m, root_quat_wxyz=peer.root_quat_wxyz, dof_pos_rad=dof, dof_vel_rad_s=vel, metadata=md)
+    return RobotMotion(
+        clip_id=clip,
+        fps=peer.fps,
+        robot=profile.name,
+        joint_names=list(profile.joint_names),
+        root_pos_m=peer.root_pos_m,
+        root_quat_wxyz=peer.root_quat_wxyz,
+        dof_pos_rad=dof,
+        dof_vel_rad_s=vel,
+        metadata=md,
+    )
 
 
 def _warn(peer: PeerMotion, path: Path, text: str) -> None:
@@ -258,9 +302,13 @@ def convert_motion(motion: RobotMotion, profile) -> RobotMotion:
     dof[:, jm.dst] = motion.dof_pos_rad[:, jm.src]
     vel[:, jm.dst] = motion.dof_vel_rad_s[:, jm.src]
     if jm.dropped:
-        warnings.warn(InteropWarning(f"clip '{motion.clip_id}': joints not in {profile.name} dropped: {jm.dropped}"), stacklevel=2)
+        warnings.warn(
+            InteropWarning(f"clip '{motion.clip_id}': joints not in {profile.name} dropped: {jm.dropped}"), stacklevel=2
+        )
     md = dict(motion.metadata, robot=profile.name, joint_names=list(profile.joint_names))
-    return motion.replace(robot=profile.name, joint_names=list(profile.joint_names), dof_pos_rad=dof, dof_vel_rad_s=vel, metadata=md)
+    return motion.replace(
+        robot=profile.name, joint_names=list(profile.joint_names), dof_pos_rad=dof, dof_vel_rad_s=vel, metadata=md
+    )
 
 
 # ---------------------------------------------------------------------------- kinematics

@@ -29,7 +29,15 @@ from wmlabel.motion import RobotMotion
 
 FORMAT = "csv"
 EXTENSION = ".csv"
-ROOT_COLUMNS = ["root_pos_x_m", "root_pos_y_m", "root_pos_z_m", "root_quat_w", "root_quat_x", "root_quat_y", "root_quat_z"]
+ROOT_COLUMNS = [
+    "root_pos_x_m",
+    "root_pos_y_m",
+    "root_pos_z_m",
+    "root_quat_w",
+    "root_quat_x",
+    "root_quat_y",
+    "root_quat_z",
+]
 JOINT_UNIT = "_rad"
 
 
@@ -39,7 +47,9 @@ def header(motion: RobotMotion) -> list[str]:
 
 def write(motion: RobotMotion, profile, path: Path) -> Path:
     T = motion.num_frames
-    values = np.concatenate([motion.time_s[:, None], motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad], axis=1)
+    values = np.concatenate(
+        [motion.time_s[:, None], motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad], axis=1
+    )
     buf = io.StringIO()
     buf.write(",".join(header(motion)) + "\n")
     body = np.concatenate([np.arange(T)[:, None].astype(np.float64), values], axis=1)
@@ -84,7 +94,9 @@ def _column_check(data: np.ndarray, names: list[str], path: Path) -> None:
     bad = ~np.isfinite(data)
     if bad.any():
         frame, col = (int(v) for v in np.argwhere(bad)[0])
-        raise InputError(f"field '{names[col]}' has {int(bad[:, col].sum())} NaN/inf value(s), first at frame {frame}", path)
+        raise InputError(
+            f"field '{names[col]}' has {int(bad[:, col].sum())} NaN/inf value(s), first at frame {frame}", path
+        )
 
 
 def _read_named(names: list[str], data: np.ndarray, path: Path, fps: float | None) -> c.PeerMotion:
@@ -124,9 +136,13 @@ def _read_named(names: list[str], data: np.ndarray, path: Path, fps: float | Non
 
 def _read_headerless(data: np.ndarray, path: Path, fps: float | None) -> c.PeerMotion:
     if fps is None:
-        raise InputError("has no header (BeyondMimic/LAFAN layout x,y,z,qx,qy,qz,qw,joints...); give the frame rate (--fps)", path)
+        raise InputError(
+            "has no header (BeyondMimic/LAFAN layout x,y,z,qx,qy,qz,qw,joints...); give the frame rate (--fps)", path
+        )
     if data.shape[1] < 8:
-        raise InputError(f"rows have {data.shape[1]} columns; a headerless motion CSV needs 7 root columns and the joints", path)
+        raise InputError(
+            f"rows have {data.shape[1]} columns; a headerless motion CSV needs 7 root columns and the joints", path
+        )
     names = ["x", "y", "z", "qx", "qy", "qz", "qw"] + [f"joint {i}" for i in range(data.shape[1] - 7)]
     _column_check(data, names, path)
     quat = rot.xyzw_to_wxyz(c.unit_quaternions(data[:, 3:7], "root quaternion (columns 4-7, xyzw)", path))

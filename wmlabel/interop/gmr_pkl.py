@@ -99,6 +99,17 @@ def read(path: Path, profile, fps: float | None = None) -> c.PeerMotion:
         if data.get(key) is not None:
             joint_names = c.names_list(data[key], key, path)
             if len(joint_names) != dof_pos.shape[1]:
-                raise InputError(f"joint count mismatch: dof_pos has {dof_pos.shape[1]} columns, field '{key}' {len(joint_names)} names", path)
+                raise InputError(
+                    f"joint count mismatch: dof_pos has {dof_pos.shape[1]} columns, "
+                    f"field '{key}' {len(joint_names)} names",
+                    path,
+                )
             break
-    return c.PeerMotion(fps=rate, joint_names=joint_names, root_pos_m=root_pos, root_quat_wxyz=quat, dof_pos_rad=dof_pos, metadata=c.parse_metadata(data.get(c.METADATA_FIELD), path))
+    return c.PeerMotion(
+        fps=rate,
+        joint_names=joint_names,
+        root_pos_m=root_pos,
+        root_quat_wxyz=quat,
+        dof_pos_rad=dof_pos,
+        metadata=c.parse_metadata(data.get(c.METADATA_FIELD), path),
+    )

@@ -55,7 +55,9 @@ def arrays(motion: RobotMotion, profile) -> dict[str, np.ndarray]:
             dq[:, j] = motion.dof_vel_rad_s[:, col[name]]
     # free-joint qvel: d/dt of the root position in world axes, the angular velocity in the root's axes
     lin = finite_difference(motion.root_pos_m, motion.fps)
-    ang_root = rot.quat_rotate(rot.quat_conj(motion.root_quat_wxyz), c.angular_velocity_world(motion.root_quat_wxyz, motion.fps))
+    ang_root = rot.quat_rotate(
+        rot.quat_conj(motion.root_quat_wxyz), c.angular_velocity_world(motion.root_quat_wxyz, motion.fps)
+    )
     f32 = np.float32
     out["joint_pos"] = np.concatenate([motion.root_pos_m, motion.root_quat_wxyz, q], axis=1).astype(f32)
     out["joint_vel"] = np.concatenate([lin, ang_root, dq], axis=1).astype(f32)

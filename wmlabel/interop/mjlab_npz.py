@@ -127,11 +127,15 @@ def read(path: Path, profile, fps: float | None = None) -> c.PeerMotion:
     joint_pos = c.as_float_array(fields["joint_pos"], "joint_pos", path, 2)
     joint_vel = c.as_float_array(fields["joint_vel"], "joint_vel", path, 2) if "joint_vel" in fields else None
     key, joint_names = _names(fields, ("joint_names", "dof_names"), path)
-    layout = joint_layout(joint_pos.shape[1], None if joint_vel is None else joint_vel.shape[1], joint_names, profile, path)
+    layout = joint_layout(
+        joint_pos.shape[1], None if joint_vel is None else joint_vel.shape[1], joint_names, profile, path
+    )
     if layout == "joints":
         missing = [k for k in ("body_pos_w", "body_quat_w") if k not in fields]
         if missing:
-            raise InputError(f"lacks the field(s) {missing}: a joints-only joint_pos needs the root pose from the bodies", path)
+            raise InputError(
+                f"lacks the field(s) {missing}: a joints-only joint_pos needs the root pose from the bodies", path
+            )
     bodies = _bodies(fields, profile, path)
     c.check_frames(path, joint_pos=joint_pos, joint_vel=joint_vel, **{k: v for k, v in bodies.items() if k != "root"})
     notes = []
@@ -175,7 +179,9 @@ def _bodies(fields: dict, profile, path: Path) -> dict:
     if "body_names" in fields:
         names = c.names_list(fields["body_names"], "body_names", path)
         if counts and len(names) != next(iter(counts.values())):
-            raise InputError(f"field 'body_names' has {len(names)} names for {next(iter(counts.values()))} bodies", path)
+            raise InputError(
+                f"field 'body_names' has {len(names)} names for {next(iter(counts.values()))} bodies", path
+            )
         if profile.root_body in names:
             out["root"] = names.index(profile.root_body)
         elif "body_pos_w" in out:

@@ -70,7 +70,9 @@ def load_scene(spec_or_path: str | Path) -> Scene:
         return _load_file(hp, parse_params(tail, spec))
     if head in PRESETS:
         return preset(head, **parse_params(tail, spec))
-    raise InputError(f"scene spec '{spec}' is neither a preset ({', '.join(PRESETS)}) nor an existing scene or mesh file")
+    raise InputError(
+        f"scene spec '{spec}' is neither a preset ({', '.join(PRESETS)}) nor an existing scene or mesh file"
+    )
 
 
 def _load_file(path: Path, options: dict) -> Scene:
@@ -87,7 +89,9 @@ def _load_file(path: Path, options: dict) -> Scene:
         text = path.read_text()
         raw = tomllib.loads(text) if suffix == ".toml" else json.loads(text)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"not a valid scene file ({type(exc).__name__}: {str(exc).splitlines()[0][:160]})", path) from None
+        raise InputError(
+            f"not a valid scene file ({type(exc).__name__}: {str(exc).splitlines()[0][:160]})", path
+        ) from None
     check_scene_fields(raw, path)
     try:
         scene = Scene.from_dict(raw)
@@ -142,7 +146,9 @@ def check_scene_fields(raw, path: Path) -> None:
         missing = [k for k in _BOX_REQUIRED if k not in box]
         if unknown or missing:
             what = f"unknown field(s) {unknown}" if unknown else f"lacks {missing}"
-            raise InputError(f"{label}: {what} (valid: {', '.join(_BOX_FIELDS)}; required: {', '.join(_BOX_REQUIRED)})", path)
+            raise InputError(
+                f"{label}: {what} (valid: {', '.join(_BOX_FIELDS)}; required: {', '.join(_BOX_REQUIRED)})", path
+            )
         for key, value in box.items():
             problem = None if key == "evidence" and value is None else _type_problem(value, _BOX_FIELDS[key])
             if problem:
@@ -159,14 +165,21 @@ def _toml_value(v) -> str:
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, dict):
-        return "{ " + ", ".join(f"{json.dumps(str(k))} = {_toml_value(x)}" for k, x in v.items() if x is not None) + " }"
+        return (
+            "{ " + ", ".join(f"{json.dumps(str(k))} = {_toml_value(x)}" for k, x in v.items() if x is not None) + " }"
+        )
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
 def scene_to_toml(scene: Scene) -> str:
     d = scene.to_dict()
-    lines = ["# weightless scene: boxes (centre, half sizes, wxyz orientation) in metres; Z up.",
-             f"name = {_toml_value(d['name'])}", f"frame = {_toml_value(d['frame'])}", f"ground = {_toml_value(d['ground'])}", f"friction = {_toml_value(float(d['friction']))}"]
+    lines = [
+        "# weightless scene: boxes (centre, half sizes, wxyz orientation) in metres; Z up.",
+        f"name = {_toml_value(d['name'])}",
+        f"frame = {_toml_value(d['frame'])}",
+        f"ground = {_toml_value(d['ground'])}",
+        f"friction = {_toml_value(float(d['friction']))}",
+    ]
     if d["source"]:
         lines.append(f"source = {_toml_value(d['source'])}")
     for b in d["boxes"]:
