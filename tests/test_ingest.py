@@ -234,3 +234,38 @@ def test_bvh_euler_matches_scipy_intrinsic():
     a = np.random.default_rng(0).uniform(-3, 3, (7, 3))
     for axes in ("ZYX", "ZXY", "XYZ", "YXZ"):
         np.testing.assert_allclose(_euler_intrinsic(axes, a), Rotation.from_euler(axes, a).as_matrix(), atol=1e-12)
+
+
+def test_body_model_pickle_with_sparse_regressor_and_npz_with_objects(tmp_path):
+    """The layouts real model files have: a scipy CSC J_regressor in a protocol-2 pickle (SMPL .pkl),
+    an .npz with object fields beside the arrays (SMPL-X's joint2num); both give the same skeleton."""
+    import scipy.sparse
+
+    from wmlabel.ingest.bodymodel import skeleton_from_body_model
+
+    rng = np.random.default_rng(3)
+    (tmp_path / "dense").mkdir()
+    root = _synthetic_smpl(tmp_path / "dense", rng)
+    with open(root / "smpl" / "SMPL_NEUTRAL.pkl", "rb") as f:
+        data = pickle.load(f)
+    data["J_regressor"] = np.where(data["J_regressor"] > 1e-4, data["J_regressor"], 0.0)  # sparse, as real ones
+    with open(root / "smpl" / "SMPL_NEUTRAL.pkl", "wb") as f:
+        pickle.dump(data, f)
+    betas = rng.normal(size=10)
+    ref = skeleton_from_body_model(root, "smpl", "neutral", betas)
+    data["J_regressor"] = scipy.sparse.csc_matrix(data["J_regressor"])
+    sparse_dir = tmp_path / "sparse" / "smpl"
+    sparse_dir.mkdir(parents=True)
+    with open(sparse_dir / "SMPL_NEUTRAL.pkl", "wb") as f:
+        pickle.dump(data, f, protocol=2)
+    sk = skeleton_from_body_model(sparse_dir.parent, "smpl", "neutral", betas)
+    np.testing.assert_allclose(sk.rest_joints_m, ref.rest_joints_m, atol=1e-12)
+    npz_dir = tmp_path / "npz" / "smpl"
+    npz_dir.mkdir(parents=True)
+    dense = {k: v for k, v in data.items() if k != "J_regressor"}
+    np.savez(
+        npz_dir / "SMPL_NEUTRAL.npz", J_regressor=data["J_regressor"].toarray(), joint2num=np.array({"a": 1}), **dense
+    )
+    sk_npz = skeleton_from_body_model(npz_dir.parent, "smpl", "neutral", betas)
+    np.testing.assert_allclose(sk_npz.rest_joints_m, sk.rest_joints_m, atol=1e-12)
+    assert sk_npz.height_m == pytest.approx(sk.height_m)

@@ -138,6 +138,25 @@ def test_crafted_pkl_does_not_run(tmp_path):
     assert not marker.exists() and not (tmp_path / "out").exists()
 
 
+def test_crafted_body_model_does_not_run(tmp_path):
+    models, marker = tmp_path / "models", tmp_path / "marker"
+    models.mkdir()
+    (models / "SMPL_NEUTRAL.pkl").write_bytes(pickle.dumps({"v_template": Payload(marker)}, protocol=2))
+    _control(
+        lambda: pickle.loads((models / "SMPL_NEUTRAL.pkl").read_bytes(), encoding="latin1"), marker
+    )  # smplx's load
+    marker.unlink()
+    src = _amass(tmp_path / "walk.npz", poses=np.zeros((8, 72)))
+    res = _cli("ingest", src, "--out", tmp_path / "out", "--body-model-dir", models)
+    _assert_one_line_error(res, models / "SMPL_NEUTRAL.pkl", "refusing to load io.open")
+    assert not marker.exists()
+    # a model that still holds chumpy objects: refused with the way out
+    (models / "SMPL_NEUTRAL.pkl").write_bytes(b"\x80\x02cchumpy.ch\nCh\nq\x00)\x81q\x01.")
+    res = _cli("ingest", src, "--out", tmp_path / "out", "--body-model-dir", models)
+    _assert_one_line_error(res, models / "SMPL_NEUTRAL.pkl", "chumpy.ch.Ch")
+    assert "tools/clean_ch.py" in res.output
+
+
 class _GadgetPickler(pickle.Pickler):
     """Writes what numpy's own pickles name, with crafted arguments or state."""
 

@@ -199,6 +199,38 @@ _GLOBALS = {
     ("collections", "OrderedDict"): collections.OrderedDict,
 }
 _LEAVES = (str, bytes, bytearray, int, float, complex, bool, type(None))
+_CALLABLE = set(_GLOBALS.values()) - {np.ndarray}
+
+
+class SparseMatrixState:
+    """What a pickled ``scipy.sparse`` CSC / CSR matrix holds (its attribute dict: ``data``,
+    ``indices``, ``indptr``, ``_shape``), kept as plain data: the scipy object is never built from
+    the pickle (see :func:`sparse_to_dense`)."""
+
+    def __init__(self, fmt: str):
+        self.format = fmt
+        self.state: dict = {}
+
+
+class _SparseClass:
+    """Handed out for ``scipy.sparse.csc_matrix`` / ``csr_matrix`` when sparse matrices are allowed."""
+
+    def __init__(self, fmt: str):
+        self.format = fmt
+
+
+_SPARSE_GLOBALS = {
+    (module, f"{fmt}_matrix"): fmt
+    for fmt in ("csc", "csr")
+    for module in (f"scipy.sparse._{fmt}", f"scipy.sparse.{fmt}", "scipy.sparse")
+}
+
+
+def _reconstructor(cls, base, state):
+    """``copyreg._reconstructor`` (protocol 0-1 objects), for the sparse stand-in only."""
+    if not isinstance(cls, _SparseClass) or base is not object or state is not None:
+        raise pickle.UnpicklingError("refusing copyreg._reconstructor for anything but a sparse matrix")
+    return SparseMatrixState(cls.format)
 
 
 class PlainUnpickler(pickle._Unpickler):
@@ -213,12 +245,21 @@ class PlainUnpickler(pickle._Unpickler):
 
     dispatch = dict(pickle._Unpickler.dispatch)
 
+    def __init__(self, file, sparse: bool = False):
+        # latin1: Python 2 pickles (SMPL model files) store array bytes as str; numpy reads them back so
+        super().__init__(file, encoding="latin1")
+        self.sparse = sparse
+
     def find_class(self, module, name):
         if self.proto < 3 and self.fix_imports:  # Python 2 names in protocol 0-2 pickles, as pickle maps them
             if (module, name) in _compat_pickle.NAME_MAPPING:
                 module, name = _compat_pickle.NAME_MAPPING[(module, name)]
             elif module in _compat_pickle.IMPORT_MAPPING:
                 module = _compat_pickle.IMPORT_MAPPING[module]
+        if self.sparse and (module, name) in _SPARSE_GLOBALS:
+            return _SparseClass(_SPARSE_GLOBALS[(module, name)])
+        if self.sparse and (module, name) == ("copyreg", "_reconstructor"):
+            return _reconstructor
         if (module, name) not in _GLOBALS:
             raise pickle.UnpicklingError(
                 f"refusing to load {module}.{name}: only numpy arrays and plain containers are read"
@@ -231,6 +272,8 @@ class PlainUnpickler(pickle._Unpickler):
         func = self.stack[-1]
         if func is _NdarrayClass:
             func = _ndarray
+        elif func not in _CALLABLE and func is not _reconstructor:
+            raise pickle.UnpicklingError(f"refusing to call a {type(func).__name__}")
         self.stack[-1] = func(*args)
 
     def load_newobj(self):
@@ -238,6 +281,8 @@ class PlainUnpickler(pickle._Unpickler):
         cls = self.stack.pop()
         if cls is _NdarrayClass:
             self.append(_ndarray(*args))
+        elif isinstance(cls, _SparseClass):
+            self.append(SparseMatrixState(cls.format))
         elif cls in (bytearray, collections.OrderedDict):
             self.append(cls.__new__(cls, *args))
         else:
@@ -247,7 +292,7 @@ class PlainUnpickler(pickle._Unpickler):
         state = self.stack.pop()
         inst = self.stack[-1]
         if type(inst) is np.ndarray:
-            if not (isinstance(state, tuple) and len(state) == 5 and isinstance(state[4], (bytes, bytearray))):
+            if not (isinstance(state, tuple) and len(state) == 5 and isinstance(state[4], (bytes, bytearray, str))):
                 raise pickle.UnpicklingError(
                     "refusing an array state that is not (version, shape, dtype, order, bytes)"
                 )
@@ -259,6 +304,12 @@ class PlainUnpickler(pickle._Unpickler):
             if not ok or any(a != b for i, (a, b) in enumerate(zip(state, own, strict=True)) if i != 1):
                 raise pickle.UnpicklingError(f"refusing a crafted state for dtype {inst}")
             inst.__setstate__(state)
+        elif isinstance(inst, SparseMatrixState):
+            if isinstance(state, tuple) and len(state) == 2 and state[1] is None:  # (dict, slots)
+                state = state[0]
+            if not isinstance(state, dict) or not all(isinstance(k, str) for k in state):
+                raise pickle.UnpicklingError("refusing a sparse matrix state that is not a dict of fields")
+            inst.state = dict(state)
         else:
             raise pickle.UnpicklingError(f"refusing to set the state of a {type(inst).__name__}")
 
@@ -298,6 +349,8 @@ def _check_plain(obj, path: Path) -> None:
                 raise InputError(
                     f"holds an array of dtype {o.dtype}; only plain numeric and text arrays are read", path
                 )
+        elif isinstance(o, SparseMatrixState):
+            todo.append(o.state)
         elif isinstance(o, dict):
             todo.extend(o.keys())
             todo.extend(o.values())
@@ -307,8 +360,9 @@ def _check_plain(obj, path: Path) -> None:
             raise InputError(f"holds a {type(o).__name__}; only numpy arrays and plain containers are read", path)
 
 
-def load_pickle(path: str | Path):
-    """A pickle file read with :class:`PlainUnpickler`; InputError naming the file for anything else."""
+def load_pickle(path: str | Path, sparse: bool = False):
+    """A pickle file read with :class:`PlainUnpickler`; InputError naming the file for anything else.
+    With ``sparse`` scipy CSC / CSR matrices come back as :class:`SparseMatrixState`."""
     path = Path(path)
     try:
         data = path.read_bytes()
@@ -317,7 +371,7 @@ def load_pickle(path: str | Path):
     except OSError as exc:
         raise InputError(f"cannot be read ({exc.strerror or exc})", path) from None
     try:
-        obj = PlainUnpickler(io.BytesIO(data)).load()
+        obj = PlainUnpickler(io.BytesIO(data), sparse=sparse).load()
     except pickle.UnpicklingError as exc:
         if str(exc).startswith("invalid load key"):
             raise InputError(f"is not a pickle file ({exc})", path) from None
@@ -338,3 +392,23 @@ def load_pickle(path: str | Path):
         raise InputError(f"not a readable pickle ({type(exc).__name__}: {str(exc)[:120]})", path) from None
     _check_plain(obj, path)
     return obj
+
+
+def sparse_to_dense(m: SparseMatrixState, name: str, path: Path) -> np.ndarray:
+    """A dense float64 array of a pickled CSC / CSR matrix, its index arrays checked in full
+    (``check_format(full_check=True)``) before scipy touches them."""
+    import scipy.sparse
+
+    st = m.state
+    shape = st.get("_shape", st.get("shape"))
+    try:
+        data, indices, indptr = (np.asarray(st[k]) for k in ("data", "indices", "indptr"))
+        shape = tuple(int(n) for n in shape)
+        cls = scipy.sparse.csc_matrix if m.format == "csc" else scipy.sparse.csr_matrix
+        mat = cls((data, indices, indptr), shape=shape)
+        mat.check_format(full_check=True)
+        return mat.toarray().astype(np.float64)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(
+            f"field '{name}' is not a valid sparse matrix ({type(exc).__name__}: {str(exc)[:100]})", path
+        ) from None

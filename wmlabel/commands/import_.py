@@ -46,19 +46,7 @@ def main(
         raise InputError(f"unknown --format '{fmt}' (known: {', '.join(FORMATS)})")
     profile = get_profile(robot)
     names = _parse_names(joint_names)
-    ext = EXTENSIONS[fmt]
-    if path.is_dir():
-        files = sorted(
-            f
-            for f in path.rglob(f"*{ext}")
-            if f.is_file() and not any(p.startswith((".", "_")) for p in f.relative_to(path).parts)
-        )
-        if not files:
-            raise InputError(f"no {ext} files in the directory", path)
-    elif path.is_file():
-        files = [path]
-    else:
-        raise InputError("no such file or directory", path)
+    files = _input_files(path, EXTENSIONS[fmt])
 
     failures, rows, seen = [], [], {}
     for f in progress(files, total=len(files), description=f"import {fmt}"):
@@ -74,17 +62,8 @@ def main(
             save_robot_motion(motion, target)
             seen[target] = f
             facts = motion.metadata["import"]
-            rows.append(
-                (
-                    motion.clip_id,
-                    motion.num_frames,
-                    motion.fps,
-                    len(facts["file_joint_names"]),
-                    len(facts["locked_joints"]),
-                    len(facts["dropped_joints"]),
-                    str(target),
-                )
-            )
+            counts = [len(facts[k]) for k in ("file_joint_names", "locked_joints", "dropped_joints")]
+            rows.append((motion.clip_id, motion.num_frames, motion.fps, *counts, str(target)))
         except WeightlessError as exc:
             failures.append(str(exc))
             typer.echo(f"error: {exc}", err=True)
@@ -97,6 +76,25 @@ def main(
     if failures:
         typer.echo(f"{len(failures)} of {len(files)} file(s) failed; {len(rows)} written", err=True)
         raise typer.Exit(1)
+
+
+def _input_files(path: Path, ext: str) -> list[Path]:
+    """``path`` itself, or the ``ext`` files under a directory (``.``/``_``-prefixed parts skipped)."""
+    from wmlabel.errors import InputError
+
+    if path.is_file():
+        return [path]
+    if not path.is_dir():
+        raise InputError("no such file or directory", path)
+    hidden = (".", "_")
+    files = sorted(
+        f
+        for f in path.rglob(f"*{ext}")
+        if f.is_file() and not any(p.startswith(hidden) for p in f.relative_to(path).parts)
+    )
+    if not files:
+        raise InputError(f"no {ext} files in the directory", path)
+    return files
 
 
 def _parse_names(text: str | None) -> list[str] | None:

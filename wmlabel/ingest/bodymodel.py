@@ -1,9 +1,14 @@
-"""Shape- and gender-aware rest skeletons from a real SMPL / SMPL-H / SMPL-X model file, via ``smplx``.
+"""Shape- and gender-aware rest skeletons from a real SMPL / SMPL-H / SMPL-X model file (smplx's layout).
 
-Only the rest joints are taken from the model (``J = J_regressor · (v_template + shapedirs · betas)``);
-posing is done by :func:`wmlabel.ingest.skeleton.smpl_fk`, which follows smplx's joint chain exactly
-(``tests/test_ingest_smplx.py`` checks the two agree). For SMPL-H / SMPL-X, SMPL's hand joints 22/23
-are taken at the middle-finger base (``left/right_middle1``), the nearest equivalent.
+Only the rest joints are taken from the model: ``J = J_regressor · (v_template + shapedirs · betas)``
+(SMPL's shape blend, the first step of smplx's ``lbs``); posing is done by
+:func:`wmlabel.ingest.skeleton.smpl_fk`, which follows smplx's joint chain exactly
+(``tests/test_ingest.py`` checks both against ``smplx`` itself). For SMPL-H / SMPL-X, SMPL's hand
+joints 22/23 are taken at the middle-finger base (``left/right_middle1``), the nearest equivalent.
+
+Model files are downloaded from mirrors too, and ``smplx`` opens them with ``pickle.load`` /
+``np.load(allow_pickle=True)``; here they are read through :mod:`wmlabel.safe_load` instead, so a
+crafted model file cannot run code.
 """
 
 from __future__ import annotations
@@ -13,7 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from wmlabel.errors import InputError
+from wmlabel.ingest.common import float_array
 from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, Skeleton
+from wmlabel.safe_load import SparseMatrixState, load_npz, load_pickle, sparse_to_dense
 
 # index of left/right middle1 in each model's joint list (hand root of SMPL's joints 22, 23)
 _MIDDLE1 = {"smplh": (25, 40), "smplx": (28, 43)}
@@ -39,35 +46,57 @@ def find_model_file(body_model_dir: str | Path, model_type: str, gender: str) ->
     )
 
 
-def skeleton_from_body_model(body_model_dir: str | Path, model_type: str, gender: str, betas: np.ndarray) -> Skeleton:
-    """Rest skeleton of a subject with shape ``betas`` from a real body model (through smplx)."""
-    import smplx
-    import torch
+_NEEDED = ("v_template", "shapedirs", "J_regressor")
 
+
+def load_model_arrays(path: Path) -> dict[str, np.ndarray]:
+    """``v_template`` (V, 3), ``shapedirs`` (V, 3, S) and a dense ``J_regressor`` (J, V) of a body model
+    file, read without running anything from it: ``.npz`` without pickle (object fields such as
+    SMPL-X's ``joint2num`` are left unread), ``.pkl`` through the restricted unpickler (numpy arrays,
+    plain containers and scipy CSC/CSR matrices as plain data; chumpy objects are refused)."""
+    if path.suffix.lower() == ".npz":
+        data, _ = load_npz(path, plain_fields=_NEEDED)
+    else:
+        try:
+            data = load_pickle(path, sparse=True)
+        except InputError as exc:
+            hint = "; remove chumpy objects first (smplx's tools/clean_ch.py)" if "chumpy" in exc.problem else ""
+            raise InputError(exc.problem + hint, path) from None
+    if not isinstance(data, dict):
+        raise InputError(f"holds a {type(data).__name__}, expected a dict of body model arrays", path)
+    missing = [k for k in _NEEDED if k not in data]
+    if missing:
+        raise InputError(f"is not an SMPL-family model file: no {missing}", path)
+    out = {}
+    for key in _NEEDED:
+        value = data[key]
+        value = sparse_to_dense(value, key, path) if isinstance(value, SparseMatrixState) else value
+        out[key] = float_array(value, key, path)
+    V = len(out["v_template"])
+    for key, shape in (("v_template", (V, 3)), ("shapedirs", (V, 3, None)), ("J_regressor", (None, V))):
+        arr = out[key]
+        if arr.ndim != len(shape) or any(w is not None and n != w for n, w in zip(arr.shape, shape, strict=True)):
+            raise InputError(f"field '{key}' has shape {arr.shape}, expected {shape} (None: any)", path)
+    if len(out["J_regressor"]) < 24:
+        raise InputError(f"field 'J_regressor' has {len(out['J_regressor'])} joints, fewer than SMPL's 24", path)
+    return out
+
+
+def skeleton_from_body_model(body_model_dir: str | Path, model_type: str, gender: str, betas: np.ndarray) -> Skeleton:
+    """Rest skeleton of a subject with shape ``betas`` from a real body model:
+    ``v = v_template + shapedirs · β`` (the first min(S, len β) shape components), ``J = J_regressor · v``."""
     path = find_model_file(body_model_dir, model_type, gender)
+    m = load_model_arrays(path)
     betas = np.asarray(betas, dtype=np.float64).reshape(-1)
-    try:
-        model = smplx.create(
-            str(path),
-            model_type=model_type,
-            gender=gender if gender in ("male", "female", "neutral") else "neutral",
-            num_betas=len(betas),
-            use_pca=False,
-            ext=path.suffix.lstrip("."),
-        )
-    except Exception as exc:  # smplx raises assorted errors for a bad or mismatched file
-        raise InputError(f"cannot load {model_type} body model ({type(exc).__name__}: {exc})", path) from None
-    with torch.no_grad():
-        nb = int(model.shapedirs.shape[-1])
-        b = torch.zeros(1, nb, dtype=model.shapedirs.dtype)
-        b[0, : min(nb, len(betas))] = torch.as_tensor(betas[:nb], dtype=model.shapedirs.dtype)
-        v = model.v_template[None] + torch.einsum("bl,mkl->bmk", b, model.shapedirs)
-        J = torch.einsum("bik,ji->bjk", v, model.J_regressor)[0].numpy().astype(np.float64)
-        v = v[0].numpy().astype(np.float64)
+    n = min(m["shapedirs"].shape[-1], len(betas))
+    v = m["v_template"] + m["shapedirs"][:, :, :n] @ betas[:n]
+    J = m["J_regressor"] @ v
     if model_type == "smpl":
         rest = J[:24]
     else:
         lm, rm = _MIDDLE1[model_type]
+        if len(J) <= rm:
+            raise InputError(f"a {model_type} model needs {rm + 1} regressed joints, the file has {len(J)}", path)
         rest = np.concatenate([J[:22], J[[lm, rm]]], axis=0)
     sole_y = float(v[:, 1].min())
     names = list(SMPL_JOINT_NAMES)
