@@ -9,7 +9,13 @@ a file goes through this module:
   field may be dropped;
 - :func:`load_torch` — ``torch.load(..., weights_only=True)``: tensors and plain containers only;
 - :func:`load_pickle` — a restricted unpickler that builds only numpy arrays of plain dtypes and
-  plain Python containers (see :class:`PlainUnpickler`).
+  plain Python containers (see :class:`PlainUnpickler`); for body model files also scipy CSC / CSR
+  matrices, kept as their plain arrays (:class:`SparseMatrixState`, :func:`sparse_to_dense`).
+
+The unpickler subclasses the standard library's pure-Python ``pickle._Unpickler``: the C
+unpickler lets a subclass restrict ``find_class`` only, while this one also restricts the opcodes
+that call or set state (``REDUCE``, ``NEWOBJ``, ``BUILD``), where crafted arguments to allowed
+numpy functions would otherwise reach numpy.
 
 Each refusal is an :class:`~wmlabel.errors.InputError` naming the file and what was refused;
 nothing from the file has run by then.
