@@ -249,6 +249,7 @@ def _zip_npy(path):
         (_zip_npy, "is a single .npy array, not an .npz archive of named fields"),
         (lambda p: p.write_bytes(pickle.dumps({"poses": np.zeros((3, 156))})), "is a pickle, not an .npz archive"),
         (lambda p: p.write_bytes(b""), "is empty (0 bytes)"),
+        (lambda p: p.write_text("hello"), "is not an .npz archive (not a zip file)"),
         (lambda p: _amass(p, T=0), "has 0 frames"),
         (
             lambda p: np.savez(p, poses=np.zeros((3, 156)), mocap_framerate=30.0),
@@ -327,6 +328,30 @@ def test_truncated_npz_gets_one_line(tmp_path):
 def test_gvhmr_fields_of_wrong_type_or_shape_get_one_line(tmp_path, params, needle):
     src = tmp_path / "hmr4d_results.pt"
     torch.save(params, src)
+    _assert_one_line_error(_cli("ingest", src, "--out", tmp_path / "out"), src, needle)
+
+
+def _npy_named_pt(path):
+    np.save(path.with_suffix(".npy"), np.zeros(3))
+    path.with_suffix(".npy").rename(path)
+
+
+@pytest.mark.parametrize(
+    "make, needle",
+    [
+        (lambda p: p.write_bytes(pickle.dumps({"smpl_params_global": {}})), "is a plain pickle, not a torch.save file"),
+        (_npy_named_pt, "is a single .npy array, not a torch.save file"),
+        (lambda p: p.write_bytes(b""), "is empty (0 bytes)"),
+        (lambda p: p.write_text("hello"), "is not a torch.save file (neither a zip archive nor the legacy format)"),
+        (
+            lambda p: torch.save({"smpl_params_global": {"transl": np.zeros((3, 3))}}, p),
+            "holds a Python object of type",
+        ),
+    ],
+)
+def test_odd_pt_files_get_one_line(tmp_path, make, needle):
+    src = tmp_path / "hmr4d_results.pt"
+    make(src)
     _assert_one_line_error(_cli("ingest", src, "--out", tmp_path / "out"), src, needle)
 
 

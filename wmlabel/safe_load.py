@@ -105,12 +105,36 @@ def load_npz(path: str | Path, plain_fields: Iterable[str] | None = None) -> tup
     return fields, dropped
 
 
+_TORCH_LEGACY_MAGIC = b"\x80\x02\x8a\x0a\x6c\xfc\x9c\x46\xf9\x20\x6a\xa8\x50\x19"  # pickled magic number
+
+
+def _torch_header_problem(path: Path) -> str | None:
+    """Why ``path`` is no ``torch.save`` file, from its first bytes (None: a zip archive or the legacy format)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(len(_TORCH_LEGACY_MAGIC))
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or exc})"
+    if not head:
+        return "is empty (0 bytes)"
+    if head.startswith(b"PK") or head == _TORCH_LEGACY_MAGIC:
+        return None
+    if head.startswith(b"\x93NUMPY"):
+        return "is a single .npy array, not a torch.save file"
+    if head[:1] in (b"\x80", b"(", b"}", b"]"):
+        return f"is a plain pickle, not a torch.save file; {_PICKLE_HINT}"
+    return "is not a torch.save file (neither a zip archive nor the legacy format)"
+
+
 def load_torch(path: str | Path):
     """A ``.pt`` / ``.pth`` file read with ``torch.load(weights_only=True)``: tensors, numbers,
     strings and plain containers; a file that needs any other class is refused unrun."""
     import torch
 
     path = Path(path)
+    problem = _torch_header_problem(path)
+    if problem:
+        raise InputError(problem, path)
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Detected pickle protocol", category=UserWarning)
@@ -123,22 +147,19 @@ def load_torch(path: str | Path):
                 "(torch.load weights_only=True reads tensors and plain containers)",
                 path,
             ) from None
-        first = next((ln.strip() for ln in str(exc).splitlines() if "WeightsUnpickler error" in ln), "")
-        detail = first.replace("WeightsUnpickler error:", "").strip()[:120] or "not a torch file"
-        raise InputError(f"is not a readable torch file of tensors ({detail})", path) from None
-    except (
-        RuntimeError,
-        OSError,
-        EOFError,
-        zipfile.BadZipFile,
-        ValueError,
-        AttributeError,
-        TypeError,
-        MemoryError,
-    ) as exc:
+        detail = re.search(r"WeightsUnpickler error:\s*(.+?)(?:\n\n|$)", str(exc), re.DOTALL)
         raise InputError(
-            f"is not a readable torch file ({type(exc).__name__}: {str(exc).splitlines()[0][:120]})", path
+            f"is not a readable torch file of tensors ({_first_line(detail.group(1) if detail else str(exc))})", path
         ) from None
+    except Exception as exc:  # weights_only: nothing from the file ran; torch raises many types for damaged files
+        raise InputError(
+            f"is not a readable torch file ({type(exc).__name__}: {_first_line(str(exc))})", path
+        ) from None
+
+
+def _first_line(text: str) -> str:
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return lines[0][:120] if lines else "no detail"
 
 
 # ---------------------------------------------------------------------------- restricted pickle
