@@ -24,7 +24,7 @@ def main() -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from wmlabel.annotate import AnnotateConfig, annotate
     from wmlabel.annotate.contacts import ContactReplay
-    from wmlabel.annotate.scripted import scripted_scene, sit_motion
+    from wmlabel.testing.scripted import scripted_scene, sit_motion
     from wmlabel.robots import get_profile
 
     p = get_profile(args.robot)

@@ -47,7 +47,7 @@ def main() -> None:
     args = ap.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from wmlabel.annotate import annotate
-    from wmlabel.annotate.scripted import scripted_scene, sit_motion
+    from wmlabel.testing.scripted import scripted_scene, sit_motion
     from wmlabel.motion import save_labels
     from wmlabel.robots import get_profile
     from wmlabel.viz.plot import plot_labels

@@ -7,7 +7,7 @@ import pytest
 
 from wmlabel.annotate import AnnotateConfig, annotate, parent_path, summarize
 from wmlabel.annotate.contacts import remove_flickers
-from wmlabel.annotate.scripted import lean_motion, lie_motion, scripted_scene, sit_motion, stand_motion, without_scene
+from wmlabel.testing.scripted import lean_motion, lie_motion, scripted_scene, sit_motion, stand_motion, without_scene
 from wmlabel.errors import InputError
 from wmlabel.motion import load_labels, save_labels
 

@@ -7,7 +7,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from wmlabel.annotate.scripted import sit_motion, stand_motion
+from wmlabel.testing.scripted import sit_motion, stand_motion
 from wmlabel.cli import app
 from wmlabel.motion import load_labels, save_robot_motion
 

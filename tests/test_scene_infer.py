@@ -1,6 +1,6 @@
 """Scene inference from motion (wmlabel.scene.infer): seats, backs and walls from resting bodies.
 
-Motions: helper scripted robot motions (wmlabel.annotate.scripted) with their true scenes hidden,
+Motions: helper scripted robot motions (wmlabel.testing.scripted) with their true scenes hidden,
 plus a shoulder lean and a walking clip built here."""
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from wmlabel.errors import InputError
-from wmlabel.scene.infer import InferConfig, box_plane, forward_kinematics, infer_scene, label_agreement, resolve_scene, rest_intervals, wall_face
+from wmlabel.scene.infer import InferConfig, forward_kinematics, infer_scene, resolve_scene, rest_intervals
 from wmlabel.scene.model import Scene
-
-S = pytest.importorskip("wmlabel.annotate.scripted")
+from wmlabel.testing import scripted as S
+from wmlabel.testing.scenes import box_plane, label_agreement, wall_face
 
 
 def _roles(scene: Scene) -> list[str]:

@@ -9,10 +9,9 @@ import math
 import numpy as np
 import pytest
 
-pipeline = pytest.importorskip("wmlabel.pipeline")
-pytest.importorskip("wmlabel.demo")
+from wmlabel import pipeline
 
-#: the issue's done-when targets (issue 12) on the demo motions with their scenes hidden
+#: the targets of scene inference on the demo motions with their scenes hidden
 SEAT_TOL_M = 0.03
 INCLINE_TOL_DEG = 10.0
 WALL_DISTANCE_TOL_M = 0.05
@@ -49,13 +48,15 @@ def _pairs(root):
 
 def _infer_and_compare(motion, true_labels, profile):
     from wmlabel.annotate import AnnotateConfig, annotate
-    from wmlabel.scene.infer import infer_scene, label_agreement
+    from wmlabel.annotate.config import settings_of
+    from wmlabel.scene.infer import infer_scene
     from wmlabel.scene.model import Scene
+    from wmlabel.testing.scenes import label_agreement
 
     truth = Scene.from_dict(true_labels.metadata["scene"])
     assert truth.boxes, "the demo clip should carry its true scene"
     scene, report = infer_scene(motion, profile)  # the true scene is not passed: hidden
-    cfg = AnnotateConfig.from_dict(true_labels.metadata["params"])
+    cfg = AnnotateConfig.from_dict(settings_of(true_labels.metadata["params"]))
     agree = label_agreement(annotate(motion, profile, truth, cfg), annotate(motion, profile, scene, cfg))
     return truth, scene, agree
 
@@ -71,7 +72,7 @@ def test_demo_sit_seat_height_and_label_agreement(demo_run, g1):
 
 def test_demo_lie_back_incline_and_label_agreement(demo_run, g1):
     """Lying back on the 45° bed: the back rest is found at the bed's incline, the seat at its height."""
-    from wmlabel.scene.infer import box_plane
+    from wmlabel.testing.scenes import box_plane
 
     (clip, motion, labels), = [p for p in _pairs(demo_run) if "lie" in p[0]]
     truth, scene, agree = _infer_and_compare(motion, labels, g1)
@@ -90,7 +91,8 @@ def test_demo_lie_back_incline_and_label_agreement(demo_run, g1):
 @pytest.mark.parametrize("contact", ["elbow", "shoulder"])
 def test_demo_lean_wall_plane_and_label_agreement(demo_run, g1, contact):
     """Leaning on the wall: the wall face is found within 5 cm and 10° of the true one."""
-    from wmlabel.scene.infer import forward_kinematics, wall_face
+    from wmlabel.scene.infer import forward_kinematics
+    from wmlabel.testing.scenes import wall_face
 
     (clip, motion, labels), = [p for p in _pairs(demo_run) if f"lean_{contact}" in p[0]]
     truth, scene, agree = _infer_and_compare(motion, labels, g1)

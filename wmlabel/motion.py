@@ -16,7 +16,7 @@ import numpy as np
 import pyarrow as pa
 
 from wmlabel import dataset as wds
-from wmlabel.errors import SchemaError
+from wmlabel.errors import InputError, SchemaError
 
 
 # ------------------------------------------------------------------------- arrow helpers
@@ -118,6 +118,21 @@ class RobotMotion:
 
     def replace(self, **changes: Any) -> "RobotMotion":
         return replace(self, **changes)
+
+    def check_for(self, profile, min_frames: int = 1) -> None:
+        """Refuse (:class:`InputError`) a clip that a stage cannot run on ``profile``: another robot or joint layout,
+        fewer than ``min_frames`` frames, or non-finite root poses or joint angles."""
+        if self.robot != profile.name or list(self.joint_names) != list(profile.joint_names):
+            raise InputError(
+                f"clip '{self.clip_id}' is for robot '{self.robot}' ({len(self.joint_names)} joints), "
+                f"not '{profile.name}' ({profile.num_dof} joints)"
+            )
+        if self.num_frames < min_frames:
+            have = "no frames" if self.num_frames == 0 else f"{self.num_frames} frame(s)"
+            raise InputError(f"clip '{self.clip_id}' has {have}; at least {min_frames} needed")
+        for name in ("root_pos_m", "root_quat_wxyz", "dof_pos_rad"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise InputError(f"clip '{self.clip_id}': {name} has non-finite values")
 
     def full_metadata(self, kind: str = "robot_motion") -> dict:
         md = dict(self.metadata)

@@ -116,3 +116,24 @@ def slerp_wxyz(times_s: np.ndarray, quat_wxyz: np.ndarray, new_times_s: np.ndarr
         return np.repeat(np.asarray(quat_wxyz, dtype=np.float64)[:1], len(nt), axis=0)
     s = Slerp(t, rotation_from_wxyz(quat_wxyz))
     return quat_continuous(rotation_to_wxyz(s(nt)))
+
+
+def matrix_about(axis: str, angle_rad) -> np.ndarray:
+    """Right-handed rotation matrices (..., 3, 3) about the frame's ``axis`` ("x", "y" or "z") by ``angle_rad``
+    (a number or an array of angles, rad): ``matrix_about("z", a) @ [1, 0, 0] = [cos a, sin a, 0]``."""
+    if axis not in ("x", "y", "z"):
+        raise ValueError(f"axis must be 'x', 'y' or 'z', got {axis!r}")
+    a = np.asarray(angle_rad, dtype=np.float64)
+    return Rotation.from_euler(axis, a.reshape(-1, 1)).as_matrix().reshape(a.shape + (3, 3))
+
+
+def quat_about(axis: str, angle_rad) -> np.ndarray:
+    """wxyz quaternions (..., 4) of :func:`matrix_about`'s rotations."""
+    a = np.asarray(angle_rad, dtype=np.float64)
+    return rotation_to_wxyz(Rotation.from_euler(axis, a.reshape(-1, 1))).reshape(a.shape + (4,))
+
+
+def quat_canonical(quat_wxyz: np.ndarray) -> np.ndarray:
+    """The same rotations with w >= 0 (the hemisphere MuJoCo's ``mju_mat2Quat`` returns)."""
+    q = np.asarray(quat_wxyz, dtype=np.float64)
+    return np.where(q[..., :1] < 0.0, -q, q)

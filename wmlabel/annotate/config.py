@@ -7,8 +7,10 @@ All lengths in metres, durations in seconds. The defaults and the readings behin
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
+from pathlib import Path
 
+from wmlabel.configio import config_from_dict, config_to_dict
 from wmlabel.errors import InputError
 
 SUPPORT_RULES = ("load", "contact")
@@ -71,11 +73,21 @@ class AnnotateConfig:
             raise InputError(f"friction_coefficient must be >= 0, got {self.friction_coefficient}")
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        d["root_contact_bodies"] = None if self.root_contact_bodies is None else list(self.root_contact_bodies)
-        return d
+        """The settings as plain data (tuples as lists), as stored in a labels file's ``params``."""
+        return config_to_dict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "AnnotateConfig":
-        known = {k: v for k, v in d.items() if k in cls.__dataclass_fields__}
-        return cls(**known)
+    def from_dict(cls, d: dict, path: str | Path | None = None) -> AnnotateConfig:
+        """Settings from a table; an unknown key is an :class:`InputError` naming ``path`` and the key. A labels
+        file's ``params`` also hold the values annotate derived (keys ending in :data:`DERIVED_SUFFIX`): pass
+        :func:`settings_of` of them."""
+        return config_from_dict(cls, d, path=path, where="annotate")
+
+
+#: suffix of the keys annotate adds to its settings in a labels file's ``params`` (the values it derived and used)
+DERIVED_SUFFIX = "_used"
+
+
+def settings_of(params: dict) -> dict:
+    """The settings part of a labels file's ``params``: the derived ``*_used`` values left out."""
+    return {k: v for k, v in params.items() if not k.endswith(DERIVED_SUFFIX)}

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from wmlabel.geometry import runs_of_true
+from wmlabel.robots.kinematics import replay
 from wmlabel.scene.model import GROUND_NAME, Scene, build_model, scene_geom_ids
 
 
@@ -44,10 +46,6 @@ class ContactFrames:
         mask[self.frame, self.body] = True
         return mask
 
-    def frame_slices(self) -> np.ndarray:
-        """(T + 1,) offsets: contacts of frame t are ``[off[t], off[t+1])``."""
-        return np.searchsorted(self.frame, np.arange(self.num_frames + 1))
-
 
 class ContactReplay:
     """A MuJoCo model of ``profile`` in ``scene`` set up for kinematic contact queries.
@@ -74,24 +72,17 @@ class ContactReplay:
         self.ground_geom = next((g for g, n in self.scene_geoms.items() if n == GROUND_NAME), -1)
 
     def run(self, qpos: np.ndarray) -> ContactFrames:
-        """Replay ``qpos`` (T, nq) frame by frame."""
-        m, d = self.model, self.data
-        qpos = np.ascontiguousarray(qpos, dtype=np.float64)
-        T = len(qpos)
-        xipos = np.empty((T, m.nbody, 3))
-        frames: list[int] = []
+        """Replay ``qpos`` (T, nq) frame by frame: kinematics, then ``mj_collision`` for the contacts."""
+        m = self.model
+        frames: list[tuple[int, int]] = []
         geoms: list[np.ndarray] = []
         pos: list[np.ndarray] = []
         frm: list[np.ndarray] = []
         dist: list[np.ndarray] = []
-        kin, col = mujoco.mj_kinematics, mujoco.mj_collision
-        dq = d.qpos
-        dxipos = d.xipos
-        for t in range(T):
-            dq[:] = qpos[t]
-            kin(m, d)
-            col(m, d)
-            xipos[t] = dxipos
+        collide = mujoco.mj_collision
+
+        def contacts(t: int, d: mujoco.MjData) -> None:
+            collide(m, d)
             n = d.ncon
             if n:
                 c = d.contact
@@ -100,7 +91,9 @@ class ContactReplay:
                 pos.append(c.pos.copy())
                 frm.append(c.frame[:, :3].copy())
                 dist.append(c.dist.copy())
-        com = np.einsum("b,tbk->tk", self.body_mass, xipos) / self.total_mass_kg
+
+        rep = replay(m, qpos, data=self.data, each_frame=contacts)
+        T, com = rep.num_frames, rep.com_m
         if not frames:
             z3 = np.zeros((0, 3))
             zi = np.zeros(0, dtype=np.int64)
@@ -128,18 +121,11 @@ def remove_flickers(mask: np.ndarray, min_frames: int) -> np.ndarray:
     for b in np.flatnonzero(mask.any(axis=0)):
         col = out[:, b]
         # fill interior gaps
-        for s, e in _runs(~col):
+        for s, e in runs_of_true(~col):
             if s > 0 and e < len(col) and e - s < min_frames:
                 col[s:e] = True
-        for s, e in _runs(col):
+        for s, e in runs_of_true(col):
             if e - s < min_frames:
                 col[s:e] = False
         out[:, b] = col
     return out
-
-
-def _runs(col: np.ndarray) -> list[tuple[int, int]]:
-    """[start, end) of each run of True in a 1-D bool array."""
-    x = np.concatenate([[False], col, [False]]).astype(np.int8)
-    d = np.diff(x)
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from wmlabel.geometry import runs_of_true
+
 
 def weightless_interval(com_in_support: np.ndarray, nonfoot_contact: np.ndarray) -> np.ndarray:
     """The paper's I = {t | P(t) ∉ S(t), C(t) ≠ ∅}, with C(t) read as "a body other than the feet
@@ -18,10 +20,9 @@ def wm_target(interval: np.ndarray, active: np.ndarray) -> np.ndarray:
 
 
 def segments(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, end] (inclusive frame indices) of each run of True."""
-    x = np.concatenate([[0], np.asarray(mask, dtype=np.int8), [0]])
-    d = np.diff(x)
-    return [(int(s), int(e) - 1) for s, e in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1))]
+    """[first, last] (inclusive frame indices, as the summary reports them) of each run of True: the half-open
+    runs of :func:`wmlabel.geometry.runs_of_true` with ``last = stop - 1``."""
+    return [(start, stop - 1) for start, stop in runs_of_true(mask)]
 
 
 def summarize(labels) -> dict:

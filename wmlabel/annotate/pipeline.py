@@ -34,13 +34,7 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
     ``replay`` may pass a prebuilt :class:`ContactReplay` for the same profile, scene and distance
     (a batch over one scene builds it once)."""
     cfg = config or AnnotateConfig()
-    if motion.robot != profile.name or list(motion.joint_names) != list(profile.joint_names):
-        raise InputError(f"clip '{motion.clip_id}' is for robot '{motion.robot}' ({len(motion.joint_names)} joints), not '{profile.name}' ({profile.num_dof} joints)")
-    if motion.num_frames == 0:
-        raise InputError(f"clip '{motion.clip_id}' has no frames")
-    for name, arr in (("root_pos_m", motion.root_pos_m), ("root_quat_wxyz", motion.root_quat_wxyz), ("dof_pos_rad", motion.dof_pos_rad)):
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"clip '{motion.clip_id}': {name} has non-finite values")
+    motion.check_for(profile)
     scene_r = prepare_scene(scene, motion)
     if replay is None or replay.scene is not scene_r or replay.profile is not profile or replay.contact_distance_m != float(cfg.contact_distance_m):
         replay = ContactReplay(profile, scene_r, cfg.contact_distance_m)

@@ -5,84 +5,14 @@ Frames: world, Z-up, metres. P(t) is the CoM projected along gravity (−z), i.e
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy.optimize import nnls
+
+from wmlabel.geometry import convex_hull_xy, distance_outside, distances_outside, hulls_by_frame
 
 # Moments are divided by this length so that force and moment residuals weigh alike (forces are in
 # units of m·g, moments in m·g·m): a 0.1 m lever imbalance costs as much as a 1.0·m·g force one.
 _MOMENT_SCALE_M = 0.1
-
-
-def _cross(o, a, b) -> float:
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-
-def convex_hull_xy(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (m, 2) of (n, 2) points (Andrew's monotone chain).
-
-    Points are rounded to 1 µm; collinear and duplicate points are dropped; 1 or 2 distinct
-    points give themselves (a point or a segment), none an empty (0, 2) array. For many frames
-    at once use :func:`hulls_by_frame`."""
-    pts = np.round(np.asarray(points, dtype=np.float64).reshape(-1, 2), 6)
-    if len(pts) == 0:
-        return np.zeros((0, 2))
-    return _monotone_chain(pts)
-
-
-def _monotone_chain(pts: np.ndarray) -> np.ndarray:
-    P = sorted(set(map(tuple, pts.tolist())))
-    if len(P) <= 2:
-        return np.array(P, dtype=np.float64)
-    lower: list = []
-    for p in P:
-        while len(lower) >= 2 and _cross(lower[-2], lower[-1], p) <= 0.0:
-            lower.pop()
-        lower.append(p)
-    upper: list = []
-    for p in reversed(P):
-        while len(upper) >= 2 and _cross(upper[-2], upper[-1], p) <= 0.0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1], dtype=np.float64)
-
-
-def _seg_dist(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
-    ex, ey = bx - ax, by - ay
-    wx, wy = px - ax, py - ay
-    ee = ex * ex + ey * ey
-    t = 0.0 if ee < 1e-18 else min(1.0, max(0.0, (wx * ex + wy * ey) / ee))
-    dx, dy = wx - t * ex, wy - t * ey
-    return math.sqrt(dx * dx + dy * dy)
-
-
-def distance_outside(point_xy, hull: np.ndarray) -> float:
-    """How far ``point_xy`` lies outside a ccw convex polygon (m); 0 inside; inf for an empty one.
-
-    A 1- or 2-point hull is a point or a segment: the distance to it."""
-    n = len(hull)
-    if n == 0:
-        return float("inf")
-    px, py = float(point_xy[0]), float(point_xy[1])
-    H = hull.tolist()
-    if n == 1:
-        return math.hypot(px - H[0][0], py - H[0][1])
-    if n == 2:
-        return _seg_dist(px, py, H[0][0], H[0][1], H[1][0], H[1][1])
-    inside = True
-    best = float("inf")
-    for i in range(n):
-        a, b = H[i], H[(i + 1) % n]
-        if (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0]) < 0.0:
-            inside = False
-        best = min(best, _seg_dist(px, py, a[0], a[1], b[0], b[1]))
-    return 0.0 if inside else best
-
-
-def com_in_support(com_xy, hull: np.ndarray, tolerance_m: float) -> bool:
-    """P(t) ∈ S(t): inside the hull or at most ``tolerance_m`` outside it; never inside an empty one."""
-    return distance_outside(com_xy, hull) <= tolerance_m
 
 
 def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -137,6 +67,19 @@ def _body_point_scale(owner: np.ndarray, bodies: np.ndarray) -> np.ndarray:
     return 1.0 / np.sqrt(cnt[inv.reshape(-1)])
 
 
+def ridge_nnls_scipy(A: np.ndarray, b: np.ndarray, regularization: float) -> np.ndarray:
+    """argmin_{x ≥ 0} ‖A x − b‖² + r ‖x‖² by ``scipy.optimize.nnls`` on the stacked system
+    [A; √r I] x ≈ [b; 0] — the reference that :func:`ridge_nnls` reproduces (``bench/annotate.py``
+    times both)."""
+    A = np.asarray(A, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    n = A.shape[1]
+    if regularization <= 0:
+        return nnls(A, b, maxiter=50 * n)[0]
+    stacked = np.vstack([A, np.sqrt(float(regularization)) * np.eye(n)])
+    return nnls(stacked, np.r_[b, np.zeros(n)], maxiter=50 * n)[0]
+
+
 def ridge_nnls(A: np.ndarray, b: np.ndarray, regularization: float, max_iter: int = 100) -> np.ndarray:
     """argmin_{x ≥ 0} ‖A x − b‖² + r ‖x‖² for a wide A (m × n, m small: here 6).
 
@@ -144,11 +87,11 @@ def ridge_nnls(A: np.ndarray, b: np.ndarray, regularization: float, max_iter: in
     x = max(0, Aᵀy) / r and F(y) = y + A max(0, Aᵀy) / r − b = 0, the gradient of the convex
     piecewise-quadratic φ(y) = ½‖y‖² + ‖max(0, Aᵀy)‖² / (2r) − bᵀy. Damped semi-smooth Newton on φ
     converges in a few 6 × 6 solves, far cheaper than an active-set NNLS over the n columns.
-    With r = 0 it falls back to ``scipy.optimize.nnls``."""
+    With r = 0 it is :func:`ridge_nnls_scipy`; ``tests/test_annotate_support.py`` checks the two agree."""
     A = np.asarray(A, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     if regularization <= 0:
-        return nnls(A, b, maxiter=50 * A.shape[1])[0]
+        return ridge_nnls_scipy(A, b, 0.0)
     r = float(regularization)
     m = A.shape[0]
     eye = np.eye(m)
@@ -180,108 +123,6 @@ def ridge_nnls(A: np.ndarray, b: np.ndarray, regularization: float, max_iter: in
 
 
 # ----------------------------------------------------------------------------- batched, over frames
-
-def hulls_by_frame(points_xy: np.ndarray, frame: np.ndarray, num_frames: int) -> list[np.ndarray]:
-    """The ccw convex hull of each frame's points (``frame`` sorted), for all frames at once.
-
-    Gift wrapping (Jarvis march) run side by side over frames on padded (F, k) arrays: from the
-    lowest-leftmost point, the next vertex is the point with the smallest counter-clockwise turn
-    from the previous edge (the farthest among exact ties, so collinear points are skipped). Cost
-    O(k · h) per frame with h hull vertices, a few µs for the G1's ~28 sole points. Points are
-    rounded to 1 µm like :func:`convex_hull_xy`, whose result it reproduces."""
-    out: list[np.ndarray] = [np.zeros((0, 2))] * num_frames
-    if len(points_xy) == 0:
-        return out
-    pts = np.round(np.asarray(points_xy, dtype=np.float64), 6)
-    frame = np.asarray(frame, dtype=np.int64)
-    starts = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]])
-    counts = np.diff(np.r_[starts, len(pts)])
-    frames_present = frame[starts]
-    F, k = len(starts), int(counts.max())
-    local = np.arange(k)[None, :]
-    valid = local < counts[:, None]
-    Pp = pts[np.where(valid, starts[:, None] + local, starts[:, None])]  # (F, k, 2)
-    # a frame whose points equal the previous frame's (a planted foot replayed kinematically)
-    # reuses its hull: wrap only the frames that changed
-    same = np.zeros(F, dtype=bool)
-    if F > 1:
-        same[1:] = (counts[1:] == counts[:-1]) & np.all(Pp[1:] == Pp[:-1], axis=(1, 2)) & (frames_present[1:] == frames_present[:-1] + 1)
-    new = np.flatnonzero(~same)
-    src = np.maximum.accumulate(np.where(same, 0, np.arange(F)))  # frame whose hull each frame reuses
-    hn = _jarvis(Pp[new], valid[new], counts[new])
-    pos_in_new = np.searchsorted(new, src)
-    for g in range(F):
-        out[int(frames_present[g])] = hn[pos_in_new[g]]
-    return out
-
-
-def _jarvis(Pp: np.ndarray, valid: np.ndarray, counts: np.ndarray) -> list[np.ndarray]:
-    """Gift wrapping over padded (F, k, 2) point sets; see :func:`hulls_by_frame`."""
-    F, k = Pp.shape[0], Pp.shape[1]
-    X, Y = Pp[..., 0], Pp[..., 1]
-    rows = np.arange(F)
-    minx = np.where(valid, X, np.inf).min(axis=1)
-    start = np.argmin(np.where(valid & (X == minx[:, None]), Y, np.inf), axis=1)
-    verts = np.full((F, k + 1), -1, dtype=np.int64)
-    verts[:, 0] = start
-    nverts = np.ones(F, dtype=np.int64)
-    cur = start.copy()
-    dx, dy = np.zeros(F), -np.ones(F)  # previous edge direction: straight down
-    live = np.ones(F, dtype=bool)
-    two_pi = 2.0 * np.pi
-    for _ in range(k):
-        if not live.any():
-            break
-        cx, cy = X[rows, cur], Y[rows, cur]
-        vx, vy = X - cx[:, None], Y - cy[:, None]
-        d2 = vx * vx + vy * vy
-        ok = valid & (d2 > 0.0)
-        ang = np.arctan2(dx[:, None] * vy - dy[:, None] * vx, dx[:, None] * vx + dy[:, None] * vy)
-        ang = np.where(ang < -1e-12, ang + two_pi, np.maximum(ang, 0.0))
-        ang = np.where(ok, ang, np.inf)
-        amin = ang.min(axis=1)
-        tie = ang <= amin[:, None] + 1e-12
-        nxt = np.argmax(np.where(tie & ok, d2, -1.0), axis=1)
-        stop = ~np.isfinite(amin) | (nxt == start) | ~live
-        adv = ~stop
-        verts[rows[adv], nverts[adv]] = nxt[adv]
-        nverts[adv] += 1
-        ndx, ndy = X[rows, nxt] - cx, Y[rows, nxt] - cy
-        dx = np.where(adv, ndx, dx)
-        dy = np.where(adv, ndy, dy)
-        cur = np.where(adv, nxt, cur)
-        live &= adv
-    return [Pp[g, verts[g, : nverts[g]]] for g in range(F)]
-
-
-def distances_outside(points_xy: np.ndarray, hulls: list[np.ndarray]) -> np.ndarray:
-    """(T,) :func:`distance_outside` of each frame's point from its hull, vectorised over frames."""
-    T = len(hulls)
-    out = np.full(T, np.inf)
-    if T == 0:
-        return out
-    sizes = np.array([len(h) for h in hulls])
-    m = int(sizes.max()) if T else 0
-    if m == 0:
-        return out
-    poly = np.zeros((T, m, 2))
-    for t, h in enumerate(hulls):
-        if len(h):
-            poly[t, : len(h)] = h
-            poly[t, len(h) :] = h[-1]
-    nxt = np.roll(poly, -1, axis=1)
-    # the closing edge of a padded polygon runs from its last real vertex (repeated) to vertex 0
-    p = np.asarray(points_xy, dtype=np.float64)[:, None, :]
-    e = nxt - poly
-    w = p - poly
-    ee = np.einsum("tmk,tmk->tm", e, e)
-    tt = np.clip(np.einsum("tmk,tmk->tm", w, e) / np.maximum(ee, 1e-18), 0.0, 1.0)
-    dist = np.linalg.norm(w - tt[..., None] * e, axis=2).min(axis=1)
-    cross = e[..., 0] * w[..., 1] - e[..., 1] * w[..., 0]
-    inside = np.all(cross >= 0.0, axis=1) & (sizes >= 3)
-    out = np.where(inside, 0.0, dist)
-    out[sizes == 0] = np.inf
-    return out
 
 
 def load_shares_batch(groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], friction: float, regularization: float = 1e-3) -> list[np.ndarray]:
@@ -412,3 +253,16 @@ def _dual_newton(A: np.ndarray, y0: np.ndarray, b: np.ndarray, r: float, max_ite
         y[idx] = yn
         fval[idx] = fn
     return y
+
+
+__all__ = [
+    "convex_hull_xy",
+    "distance_outside",
+    "distances_outside",
+    "hulls_by_frame",
+    "load_shares",
+    "load_shares_batch",
+    "load_shares_flat",
+    "ridge_nnls",
+    "ridge_nnls_scipy",
+]

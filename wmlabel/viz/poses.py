@@ -11,7 +11,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from wmlabel.rotations import quat_from_matrix
+from wmlabel.geometry import runs_of_true
+from wmlabel.robots.kinematics import collision_geom_ids, replay_motion
+from wmlabel.rotations import quat_from_matrix, quat_rotate
 
 # Body label states (one byte per body and frame).
 STATE_UNLABELLED = 0  # the file has no labels: grey
@@ -57,17 +59,14 @@ class RobotPoses:
 
 
 def _local_z(quat_wxyz: np.ndarray) -> np.ndarray:
-    """Third column of the rotation matrix of each wxyz quaternion (..., 4) -> (..., 3)."""
-    w, x, y, z = np.moveaxis(quat_wxyz, -1, 0)
-    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+    """The local z axis in world axes of each wxyz quaternion (..., 4) -> (..., 3)."""
+    return quat_rotate(quat_wxyz, np.array([0.0, 0.0, 1.0]))
 
 
 def collision_geoms(model: mujoco.MjModel) -> tuple[list[int], list[int]]:
     """Ids of the collision capsules and spheres of a robot model (geoms that collide with something)."""
     caps, sph = [], []
-    for g in range(model.ngeom):
-        if not (model.geom_contype[g] or model.geom_conaffinity[g]):
-            continue  # purely visual geoms are not part of the labelling geometry
+    for g in collision_geom_ids(model):  # purely visual geoms are not part of the labelling geometry
         t = int(model.geom_type[g])
         if t == int(mujoco.mjtGeom.mjGEOM_CAPSULE):
             caps.append(g)
@@ -79,27 +78,17 @@ def collision_geoms(model: mujoco.MjModel) -> tuple[list[int], list[int]]:
 def robot_poses(profile, motion) -> RobotPoses:
     """Pose every collision capsule/sphere of ``profile``'s model at every frame of ``motion``.
 
-    Uses ``mj_kinematics`` + ``mj_comPos`` (no dynamics), on the robot-only model: the scene does not
-    change where the robot's geoms are.
+    Uses ``mj_kinematics`` (no dynamics) on the robot-only model: the scene does not change where the robot's
+    geoms are.
     """
     model = profile.model
-    data = mujoco.MjData(model)
-    qpos = profile.qpos_from(motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad)
     caps, sph = collision_geoms(model)
     ids = caps + sph
-    T = motion.num_frames
-    pos = np.zeros((T, len(ids), 3))
-    mats = np.zeros((T, len(ids), 9))
-    com = np.zeros((T, 3))
-    for t in range(T):
-        data.qpos[:] = qpos[t]
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        pos[t] = data.geom_xpos[ids]
-        mats[t] = data.geom_xmat[ids]
-        com[t] = data.subtree_com[0]  # subtree of the world body = whole robot
-    quat = quat_from_matrix(mats.reshape(-1, 3, 3)).reshape(T, len(ids), 4) if ids else np.zeros((T, 0, 4))
-    body_names = [model.body(b).name for b in range(model.nbody)]
+    rep = replay_motion(profile, motion, geoms=ids)
+    T = rep.num_frames
+    pos, com = rep.geom_pos_m, rep.com_m
+    quat = quat_from_matrix(rep.geom_rot) if ids else np.zeros((T, 0, 4))
+    body_names = rep.body_names
 
     def subset(sel: slice, kind_ids: list[int], has_length: bool) -> GeomSet:
         size = model.geom_size[kind_ids] if kind_ids else np.zeros((0, 3))
@@ -162,7 +151,5 @@ def blend_colors(level: np.ndarray) -> np.ndarray:
 
 
 def intervals(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[(start, stop)) frame ranges where a boolean mask is true."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
-    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
+    """Half-open [start, stop) frame ranges where a boolean mask is true (:func:`wmlabel.geometry.runs_of_true`)."""
+    return runs_of_true(mask)

@@ -1,4 +1,4 @@
-"""Scripted robot motions for tests and demos: stand, sit onto a chair, lie back onto a bed, lean on a wall.
+"""Scripted robot motions for tests and benchmarks: stand, sit onto a chair, lie back onto a bed, lean on a wall.
 
 Built from joint-angle keyframes (no human data). Poses that stand on a foot are *foot-anchored*:
 per frame the root pose is solved so that the stance foot is flat on the ground at a fixed place,
@@ -17,7 +17,8 @@ import mujoco
 import numpy as np
 
 from wmlabel.motion import RobotMotion
-from wmlabel.rotations import quat_from_rotvec, quat_mul
+from wmlabel.robots.kinematics import pose
+from wmlabel.rotations import matrix_about, quat_canonical, quat_from_matrix, quat_from_rotvec, quat_mul, quat_to_matrix
 
 _SEAT_GEOMS = ("pelvis", "left_hip", "right_hip")  # what a seated G1 sits on (pelvis sphere, hip capsules)
 _SOLE_CLEARANCE_M = 0.002  # sole bottom this far above the ground (well inside the contact distance)
@@ -39,9 +40,7 @@ class _Kin:
         return q
 
     def run(self, root_pos, root_quat, dof) -> mujoco.MjData:
-        self.d.qpos[:] = self.p.qpos_from(np.asarray(root_pos, float), np.asarray(root_quat, float), dof)
-        mujoco.mj_kinematics(self.m, self.d)
-        return self.d
+        return pose(self.m, self.d, self.p.qpos_from(np.asarray(root_pos, float), np.asarray(root_quat, float), dof))
 
     def body(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         b = self.m.body(name).id
@@ -71,11 +70,8 @@ class _Kin:
         pf, Rf = self.body(foot.body)  # foot in root frame (root at identity)
         # The foot's flat orientation: the one it has in the default standing pose, yawed.
         Rflat = self._flat_foot_rotation(side)
-        cy, sy = math.cos(foot_yaw_rad), math.sin(foot_yaw_rad)
-        Ryaw = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1.0]])
-        R_root = Ryaw @ Rflat @ Rf.T
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, R_root.reshape(-1))
+        R_root = matrix_about("z", foot_yaw_rad) @ Rflat @ Rf.T
+        quat = quat_canonical(quat_from_matrix(R_root))
         pos = np.array([foot_xy[0], foot_xy[1], 0.0]) - R_root @ pf
         self.run(pos, quat, dof)
         pos[2] += _SOLE_CLEARANCE_M - self.geom_lowest_z(foot.sole_geoms)
@@ -254,9 +250,7 @@ def lie_motion(profile, incline_deg: float = 45.0, fps: float = 50.0, *, bed_hei
         pivot = kin.d.geom_xpos[kin.m.geom("pelvis").id] - np.array([0, 0, r_pelvis])
         rq = quat_from_rotvec(np.array([0.0, -gamma, 0.0]))
         quat = quat_mul(rq, seat_quat)
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, rq)
-        pos = pivot + R.reshape(3, 3) @ (seat_pos - pivot)
+        pos = pivot + quat_to_matrix(rq) @ (seat_pos - pivot)
         kin.run(pos, quat, dof)
         torso = kin.m.geom("torso").id
         c = kin.d.geom_xpos[torso]

@@ -1,0 +1,72 @@
+"""Scene inference: fit supporting boxes (seat, inclined back surface, wall) to where a robot motion rests.
+
+Most human motion (AMASS and the like) comes without chair, bed or wall geometry. Supports leave a
+trace in the motion itself: a non-foot body that stays still, above the ground, while the body could
+not hold itself up on its feet, is resting on something. This module turns such rests into boxes:
+
+- **seat** — a horizontal top under a resting pelvis / hips / thighs, at the lowest point of their
+  collision geoms (sphere or capsule surface, not the body origin); the box stands on the ground.
+- **back** — an inclined slab under a resting, reclined trunk: the plane tangent to the torso
+  capsule's back side (orientation from the capsule's axis and the trunk's lateral axis).
+- **wall** — a vertical slab beside a resting shoulder / elbow / hand: the plane tangent to the geom
+  on the side away from the body centre.
+
+Every box carries ``evidence`` {role, body, geoms, start_s, duration_s, residual_m, confidence, ...};
+candidates below ``InferConfig.confidence_threshold`` are returned in the report and not used.
+:func:`infer_scene` is pure (no files); :func:`resolve_scene` maps a ``--scene`` spec to a scene.
+
+Modules, one job each: ``config`` (settings), ``kinematics`` (the clip's geoms over time), ``rest`` (rest
+detection), ``support`` (support need), ``rect`` (planes, footprints, boxes), ``candidate`` (evidence and
+confidence), ``seat`` / ``back`` / ``wall`` (the three fitters), ``scene`` (the inference).
+
+Frames: the robot's world frame (Z-up, metres, ground z = 0), where the robot motion lives; the
+scene it returns has ``frame = "robot"``. Thresholds and their readings: ``docs/scene_inference.md``.
+"""
+
+from __future__ import annotations
+
+from wmlabel.motion import RobotMotion
+from wmlabel.scene.infer.back import fit_back
+from wmlabel.scene.infer.config import INFER_SPEC, InferConfig
+from wmlabel.scene.infer.kinematics import Kinematics, forward_kinematics
+from wmlabel.scene.infer.rest import body_rest_intervals, rest_intervals, smoothed_speed
+from wmlabel.scene.infer.scene import infer_scene
+from wmlabel.scene.infer.seat import fit_seat
+from wmlabel.scene.infer.support import support_need
+from wmlabel.scene.infer.wall import fit_wall
+from wmlabel.scene.model import Scene
+
+
+def resolve_scene(spec, motion: RobotMotion, profile, config: InferConfig | None = None) -> tuple[Scene, list[dict] | None]:
+    """A ``--scene`` spec for one clip: ``"infer"`` → :func:`infer_scene` (scene, report); a
+    :class:`Scene` → itself; anything else → ``wmlabel.scene.io.load_scene(spec)`` (report None)."""
+    if isinstance(spec, Scene):
+        return spec, None
+    if isinstance(spec, str) and spec.strip().lower() == INFER_SPEC:
+        return infer_scene(motion, profile, config)
+    from wmlabel.scene.io import load_scene
+
+    return load_scene(spec), None
+
+
+def is_infer_spec(spec) -> bool:
+    """True when a ``--scene`` / pipeline ``scene`` value asks for inference."""
+    return isinstance(spec, str) and spec.strip().lower() == INFER_SPEC
+
+
+__all__ = [
+    "INFER_SPEC",
+    "InferConfig",
+    "Kinematics",
+    "body_rest_intervals",
+    "fit_back",
+    "fit_seat",
+    "fit_wall",
+    "forward_kinematics",
+    "infer_scene",
+    "is_infer_spec",
+    "resolve_scene",
+    "rest_intervals",
+    "smoothed_speed",
+    "support_need",
+]

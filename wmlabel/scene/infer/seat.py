@@ -1,0 +1,77 @@
+"""The seat fitter: a horizontal box top under a resting pelvis / hips, standing on the ground.
+
+Frames: the robot's world frame (Z-up, metres, ground z = 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmlabel.scene.infer.candidate import Candidate, confidence_score, evidence
+from wmlabel.scene.infer.config import InferConfig
+from wmlabel.scene.infer.kinematics import Kinematics
+from wmlabel.scene.infer.rect import Plane, box_from, fit_rect, horizontal
+from wmlabel.scene.infer.rest import resting_geoms
+from wmlabel.scene.infer.support import support_need
+
+
+def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg: InferConfig) -> Candidate:
+    """A horizontal seat under the seat bodies resting in frames [s, e).
+
+    Top height = the lowest surface point (median over the rest) of the resting seat geoms (sphere
+    or capsule surface, not body origins); seat geoms and resting hands (``seat_contact_bodies``)
+    within ``contact_tolerance_m`` above it are in contact and span the footprint; the box stands
+    on the ground, oriented with the pelvis' heading. When the lowest points cannot carry a seat
+    (another geom passes below them: a thigh's end over the shin hanging in front of the seat),
+    they are dropped and the next lowest set the height (up to three tries)."""
+    anchor = cfg.seat_bodies[0]
+    geoms = resting_geoms(kin, cfg.seat_bodies, s, e, cfg)
+    ev = evidence("seat", kin, anchor, geoms, s, e)
+    if not geoms:
+        return Candidate("seat", {**ev, "confidence": 0.0}, reason="no seat geoms rest")
+    all_smp = np.flatnonzero(np.isin(kin.sample_geom, geoms))
+    all_low = kin.sample_pos_m[s:e, all_smp, 2] - kin.sample_radius_m[all_smp]  # (F, n) lowest point of each sample sphere
+    usable = np.ones(len(all_smp), dtype=bool)
+    hands = [g for g in resting_geoms(kin, cfg.seat_contact_bodies, s, e, cfg) if g not in geoms]
+    need = support_need(kin, np.arange(s, e), extra_support_xy, cfg)
+    if need < cfg.confidence_threshold:  # confidence <= need: no fit can pass (saves the fit's time)
+        return Candidate("seat", {**ev, "need": round(need, 4), "confidence": round(need, 4)}, reason=f"no support needed: the CoM is over the feet in {100 * (1 - need):.0f}% of the rest")
+    heading = horizontal(np.median(kin.body_rot[s:e, kin.body_id(anchor)][:, :, 0], axis=0))
+    best = None
+    for _attempt in range(3):
+        smp, low = all_smp[usable], all_low[:, usable]
+        low_med = np.median(low, axis=0)
+        h = float(low_med.min())
+        if h < cfg.min_height_above_ground_m:
+            return Candidate("seat", {**ev, "height_m": round(h, 4), "confidence": 0.0}, reason=f"rests on the ground (lowest point {h:.3f} m < min_height_above_ground_m)")
+        n_seat = len(smp)
+        if hands:  # hands resting beside the hips at seat level touch the seat too
+            xs = np.flatnonzero(np.isin(kin.sample_geom, hands))
+            xl = np.median(kin.sample_pos_m[s:e, xs, 2] - kin.sample_radius_m[xs], axis=0)
+            near = (xl >= h - cfg.penetration_tolerance_m) & (xl <= h + cfg.contact_tolerance_m)
+            smp = np.concatenate([smp, xs[near]])
+            low_med = np.concatenate([low_med, xl[near]])
+        touching = low_med <= h + cfg.contact_tolerance_m
+        is_seat_body = np.arange(len(smp)) < n_seat
+        plane = Plane(origin=np.array([0.0, 0.0, h]), normal=np.array([0.0, 0.0, 1.0]), a=heading, b=np.cross([0.0, 0.0, 1.0], heading), thickness_m=h)
+        t_smp = smp[touching]
+        core = np.median(kin.sample_pos_m[s:e, t_smp], axis=0)
+        lowest = np.flatnonzero((low_med[touching] <= h + 0.005) & is_seat_body[touching])  # the points that set the height
+        # residual: how far the per-frame support height strays from the fitted (fixed) top
+        residual = float(np.sqrt(np.mean((low.min(axis=1) - h) ** 2)))
+        rect, conflicts, why, kept = fit_rect(plane, plane.local(core)[:, :2], kin, t_smp, cfg.seat_margin_m, cfg.max_seat_size_m, cfg, protect=lowest)
+        best = (h, plane, t_smp, core, residual, rect, conflicts, why, kept)
+        if conflicts <= max(1, int(0.02 * (e - s))):
+            break
+        drop = np.isin(all_smp, t_smp[lowest])
+        if drop.all() or not (usable & ~drop).any():
+            break
+        usable &= ~drop
+    h, plane, t_smp, core, residual, rect, conflicts, why, kept = best
+    score = confidence_score(need, (e - s) / kin.fps, residual, conflicts, e - s, cfg)
+    ev.update(geoms=sorted({kin.geom_names[kin.sample_geom[i]] for i in t_smp[kept]}), height_m=round(h, 4), residual_m=round(residual, 4), conflict_frames=conflicts, **score)
+    if rect is None:
+        ev["confidence"] = 0.0
+        return Candidate("seat", ev, reason=why)
+    box = box_from(plane, rect, "seat", ev)
+    return Candidate("seat", ev, box=box, contact_xy=core[kept, :2])
