@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from wmlabel.demo import _Body, generate, npz_bytes, write_clip, write_demo_inputs
+from wmlabel.demo import generate, npz_bytes, write_clip, write_demo_inputs
+from wmlabel.demo.body import SmplBody
 
 FPS = 30.0
 
@@ -22,7 +23,7 @@ def clips():
 
 
 def _fk(clip):
-    body = _Body()
+    body = SmplBody()
     return body, body.fk(clip.poses, clip.trans)
 
 
