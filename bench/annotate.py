@@ -19,18 +19,25 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=20000)
     ap.add_argument("--robot", default="g1_23dof")
-    ap.add_argument("--repeat", type=int, default=3, help="runs per case; the fastest is reported (the machine may be shared)")
+    ap.add_argument(
+        "--repeat", type=int, default=3, help="runs per case; the fastest is reported (the machine may be shared)"
+    )
     args = ap.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from wmlabel.annotate import AnnotateConfig, annotate
     from wmlabel.annotate.contacts import ContactReplay
-    from wmlabel.testing.scripted import scripted_scene, sit_motion
     from wmlabel.robots import get_profile
+    from wmlabel.testing.scripted import scripted_scene, sit_motion
 
     p = get_profile(args.robot)
     base = sit_motion(p, 0.25)
     reps = int(np.ceil(args.frames / base.num_frames))
-    motion = base.replace(root_pos_m=np.tile(base.root_pos_m, (reps, 1))[: args.frames], root_quat_wxyz=np.tile(base.root_quat_wxyz, (reps, 1))[: args.frames], dof_pos_rad=np.tile(base.dof_pos_rad, (reps, 1))[: args.frames], dof_vel_rad_s=np.tile(base.dof_vel_rad_s, (reps, 1))[: args.frames])
+    motion = base.replace(
+        root_pos_m=np.tile(base.root_pos_m, (reps, 1))[: args.frames],
+        root_quat_wxyz=np.tile(base.root_quat_wxyz, (reps, 1))[: args.frames],
+        dof_pos_rad=np.tile(base.dof_pos_rad, (reps, 1))[: args.frames],
+        dof_vel_rad_s=np.tile(base.dof_vel_rad_s, (reps, 1))[: args.frames],
+    )
     scene = scripted_scene(base)
     T = motion.num_frames
     # the same clip with 0.2 mm of root jitter per frame: no two frames share contact points, so
@@ -38,7 +45,12 @@ def main() -> None:
     rng = np.random.default_rng(0)
     jittered = motion.replace(root_pos_m=motion.root_pos_m + rng.normal(scale=2e-4, size=motion.root_pos_m.shape))
     print(f"robot {p.name} ({p.num_dof} DOF), scene chair 0.25 m, {T} frames, 1 process, best of {args.repeat}")
-    for rule, clip, label in (("load", motion, "scripted"), ("contact", motion, "scripted"), ("load", jittered, "jittered"), ("contact", jittered, "jittered")):
+    for rule, clip, label in (
+        ("load", motion, "scripted"),
+        ("contact", motion, "scripted"),
+        ("load", jittered, "jittered"),
+        ("contact", jittered, "jittered"),
+    ):
         motion_r = clip
         cfg = AnnotateConfig(support_rule=rule)
         replay = ContactReplay(p, scene, cfg.contact_distance_m)
@@ -52,7 +64,10 @@ def main() -> None:
             labels = annotate(motion_r, p, scene, cfg, replay=replay)
             dt = min(dt, time.perf_counter() - t0)
         frac = labels.metadata["summary"]["weightless_fraction"]
-        print(f"{label:9s} {rule:8s} rule: {T / dt:9.0f} frames/s end to end (replay alone {T / t_replay:9.0f} frames/s, {len(raw.frame)} raw contacts); weightless {100 * frac:.0f}% of frames")
+        print(
+            f"{label:9s} {rule:8s} rule: {T / dt:9.0f} frames/s end to end (replay alone {T / t_replay:9.0f} frames/s, "
+            f"{len(raw.frame)} raw contacts); weightless {100 * frac:.0f}% of frames"
+        )
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"peak memory (max RSS): {peak_mib:.0f} MiB")
 

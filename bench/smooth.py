@@ -27,7 +27,11 @@ from wmlabel.smooth import SmoothConfig, smooth  # noqa: E402
 def synthetic_clip(profile, frames: int, fps: float) -> RobotMotion:
     rng = np.random.default_rng(0)
     t = np.arange(frames) / fps
-    dof = profile.default_pose_rad + 0.3 * np.sin(2 * np.pi * 0.5 * t)[:, None] + 0.01 * rng.standard_normal((frames, profile.num_dof))
+    dof = (
+        profile.default_pose_rad
+        + 0.3 * np.sin(2 * np.pi * 0.5 * t)[:, None]
+        + 0.01 * rng.standard_normal((frames, profile.num_dof))
+    )
     root = np.stack([0.2 * t, np.zeros(frames), 0.76 + 0.01 * rng.standard_normal(frames)], axis=1)
     quat = rot.quat_from_rotvec(np.stack([0.05 * rng.standard_normal(frames), np.zeros(frames), 0.3 * t], axis=1))
     return RobotMotion("bench", fps, profile.name, list(profile.joint_names), root, quat, dof)
@@ -44,17 +48,22 @@ def main() -> None:
     clip = synthetic_clip(profile, args.frames, args.fps)
     configs = {
         "default (factor 2, w=3, m=3, mean, compensated)": SmoothConfig(),
-        "paper order, pick, no compensation": SmoothConfig(downsample_method="pick", median_first=False, lag_compensation=False),
+        "paper order, pick, no compensation": SmoothConfig(
+            downsample_method="pick", median_first=False, lag_compensation=False
+        ),
         "w=9, m=5": SmoothConfig(ma_window_samples=9, median_window_samples=5),
     }
     print(f"{args.frames} frames x {profile.num_dof} joints at {args.fps:g} fps, best of {args.repeats}")
     print("  (frames/s by CPU time of this process, i.e. per core; wall-clock figure in brackets)")
     for name, cfg in configs.items():
         smooth(clip, profile, cfg)  # warm-up (imports, caches)
-        runs = [_timed(lambda: smooth(clip, profile, cfg)) for _ in range(args.repeats)]
+        runs = [_timed(lambda c=cfg: smooth(clip, profile, c)) for _ in range(args.repeats)]
         cpu = min(r[0] for r in runs)
         wall = min(r[1] for r in runs)
-        print(f"  {name:50s} {args.frames / cpu:12,.0f} frames/s  ({args.frames / wall:,.0f} wall; {cpu * 1e3:.0f} ms CPU)")
+        print(
+            f"  {name:50s} {args.frames / cpu:12,.0f} frames/s  ({args.frames / wall:,.0f} wall; {cpu * 1e3:.0f} ms "
+            f"CPU)"
+        )
     tracemalloc.start()
     smooth(clip, profile, SmoothConfig())
     _, peak = tracemalloc.get_traced_memory()

@@ -23,7 +23,13 @@ def tile_labels(labels, reps: int):
 
     m = labels.motion
     tile = lambda a: np.concatenate([a] * reps)  # noqa: E731
-    motion = m.replace(root_pos_m=tile(m.root_pos_m), root_quat_wxyz=tile(m.root_quat_wxyz), dof_pos_rad=tile(m.dof_pos_rad), dof_vel_rad_s=tile(m.dof_vel_rad_s), clip_id="sit_tiled")
+    motion = m.replace(
+        root_pos_m=tile(m.root_pos_m),
+        root_quat_wxyz=tile(m.root_quat_wxyz),
+        dof_pos_rad=tile(m.dof_pos_rad),
+        dof_vel_rad_s=tile(m.dof_vel_rad_s),
+        clip_id="sit_tiled",
+    )
     return Labels(
         motion=motion,
         contact_bodies=labels.contact_bodies * reps,
@@ -47,9 +53,9 @@ def main() -> None:
     args = ap.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from wmlabel.annotate import annotate
-    from wmlabel.testing.scripted import scripted_scene, sit_motion
     from wmlabel.motion import save_labels
     from wmlabel.robots import get_profile
+    from wmlabel.testing.scripted import scripted_scene, sit_motion
     from wmlabel.viz.plot import plot_labels
     from wmlabel.viz.poses import robot_poses
     from wmlabel.viz.rerun import record_file
@@ -72,7 +78,10 @@ def main() -> None:
         plot_labels(labels, Path(tmp) / "labels.png")
         t_plot = time.perf_counter() - t0
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(f"clip: {T} frames ({T / labels.motion.fps:.0f} s at {labels.motion.fps:g} fps), 23 DOF, {sum(len(c) for c in labels.contact_points_m)} contact points")
+    print(
+        f"clip: {T} frames ({T / labels.motion.fps:.0f} s at {labels.motion.fps:g} fps), 23 DOF, "
+        f"{sum(len(c) for c in labels.contact_points_m)} contact points"
+    )
     print(f"capsule FK          : {T / t_fk:10.0f} frames/s  ({t_fk:.2f} s)")
     print(f"view --save (.rrd)  : {T / t_rec:10.0f} frames/s  ({t_rec:.2f} s, {size_mb:.1f} MB file)")
     print(f"plot (labels.png)   : {t_plot:10.2f} s for the whole clip")

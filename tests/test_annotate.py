@@ -7,11 +7,15 @@ import pytest
 
 from wmlabel.annotate import AnnotateConfig, annotate, parent_path, summarize
 from wmlabel.annotate.contacts import remove_flickers
-from wmlabel.testing.scripted import lean_motion, lie_motion, scripted_scene, sit_motion, stand_motion, without_scene
 from wmlabel.errors import InputError
 from wmlabel.motion import load_labels, save_labels
+from wmlabel.testing.scripted import lean_motion, lie_motion, scripted_scene, sit_motion, stand_motion, without_scene
 
-LEGS = [f"{s}_{j}" for s in ("left", "right") for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")]
+LEGS = [
+    f"{s}_{j}"
+    for s in ("left", "right")
+    for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")
+]
 ARM = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")
 
 
@@ -135,8 +139,24 @@ def test_lying_back_waist_relaxes_until_the_back_touches(g1):
 
 def test_parent_path_follows_the_reference_reading(g1):
     assert parent_path(g1, "pelvis") == []
-    assert parent_path(g1, "left_ankle_roll_link") == ["left_ankle_roll", "left_ankle_pitch", "left_knee", "left_hip_yaw", "left_hip_roll", "left_hip_pitch", "waist_yaw"]
-    assert parent_path(g1, "left_elbow_link") == ["left_elbow", "left_shoulder_yaw", "left_shoulder_roll", "left_shoulder_pitch", "waist_pitch", "waist_roll", "waist_yaw"]
+    assert parent_path(g1, "left_ankle_roll_link") == [
+        "left_ankle_roll",
+        "left_ankle_pitch",
+        "left_knee",
+        "left_hip_yaw",
+        "left_hip_roll",
+        "left_hip_pitch",
+        "waist_yaw",
+    ]
+    assert parent_path(g1, "left_elbow_link") == [
+        "left_elbow",
+        "left_shoulder_yaw",
+        "left_shoulder_roll",
+        "left_shoulder_pitch",
+        "waist_pitch",
+        "waist_roll",
+        "waist_yaw",
+    ]
     assert parent_path(g1, "torso_link") == ["waist_pitch", "waist_roll", "waist_yaw"]
 
 

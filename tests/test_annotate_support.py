@@ -6,7 +6,15 @@ import numpy as np
 from scipy.optimize import nnls
 from scipy.spatial import ConvexHull
 
-from wmlabel.annotate.support import convex_hull_xy, distance_outside, distances_outside, hulls_by_frame, load_shares, load_shares_batch, ridge_nnls
+from wmlabel.annotate.support import (
+    convex_hull_xy,
+    distance_outside,
+    distances_outside,
+    hulls_by_frame,
+    load_shares,
+    load_shares_batch,
+    ridge_nnls,
+)
 
 
 def _area(h):
@@ -70,11 +78,20 @@ def test_load_shares_follow_the_lever_rule():
     sh = load_shares(pts, up, np.array([0.25, 0, 0.5]), friction=0.0, regularization=1e-6)
     assert np.allclose(sh, [0.75, 0.25], atol=1e-3)
     # a wall alone (horizontal normal, no friction) carries no vertical load
-    wall = load_shares(np.array([[0.0, 0.3, 1.0], [0.0, 0, 0]]), np.array([[0, -1.0, 0], [0, 0, 1.0]]), np.array([0.0, 0.1, 0.8]), friction=0.0)
+    wall = load_shares(
+        np.array([[0.0, 0.3, 1.0], [0.0, 0, 0]]),
+        np.array([[0, -1.0, 0], [0, 0, 1.0]]),
+        np.array([0.0, 0.1, 0.8]),
+        friction=0.0,
+    )
     assert wall[0] < 1e-6 and np.isclose(wall[1], 1.0)
     # the split between bodies does not depend on how many points each reports: three supports in
     # a row (9, 1 and 9 points) under the CoM are indeterminate; the most even split is 1/3 each
-    row = [[0.0, y, 0] for y in np.linspace(-0.05, 0.05, 9)] + [[0.5, 0, 0]] + [[1.0, y, 0] for y in np.linspace(-0.05, 0.05, 9)]
+    row = (
+        [[0.0, y, 0] for y in np.linspace(-0.05, 0.05, 9)]
+        + [[0.5, 0, 0]]
+        + [[1.0, y, 0] for y in np.linspace(-0.05, 0.05, 9)]
+    )
     many, up9 = np.array(row), np.tile([0, 0, 1.0], (19, 1))
     bodies = np.array(["a"] * 9 + ["c"] + ["b"] * 9)
     s_b = load_shares(many, up9, np.array([0.5, 0, 0.5]), friction=0.0, regularization=1e-4, bodies=bodies)

@@ -6,11 +6,18 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-
 from conftest import standing_motion
+
 from wmlabel import dataset as wds
 from wmlabel.errors import SchemaError
-from wmlabel.motion import HumanMotion, RobotMotion, load_human_motion, load_robot_motion, save_human_motion, save_robot_motion
+from wmlabel.motion import (
+    HumanMotion,
+    RobotMotion,
+    load_human_motion,
+    load_robot_motion,
+    save_human_motion,
+    save_robot_motion,
+)
 
 
 def _motion(g1, T=20, clip="c0"):
@@ -28,7 +35,15 @@ def test_schemas_load_and_types(g1):
     assert robot.field("root_quat_wxyz").type == pa.list_(pa.float32(), 4)
     labels = wds.load_schema("labels")
     assert set(wds.load_schema("robot_motion").column_names) < set(labels.column_names)
-    assert {"contact_bodies", "com_xy_m", "support_polygon_xy_m", "com_in_support", "weightless_interval", "joint_active", "wm_target"} <= set(labels.column_names)
+    assert {
+        "contact_bodies",
+        "com_xy_m",
+        "support_polygon_xy_m",
+        "com_in_support",
+        "weightless_interval",
+        "joint_active",
+        "wm_target",
+    } <= set(labels.column_names)
 
 
 def test_robot_motion_roundtrip(g1, tmp_path):
@@ -98,7 +113,11 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path, monkeypatch):
 
     monkeypatch.setattr(pq, "write_table", boom)
     with pytest.raises(RuntimeError):
-        wds.write_table(_motion(__import__("wmlabel.robots", fromlist=["get_profile"]).get_profile()).to_table(), target, "robot_motion")
+        wds.write_table(
+            _motion(__import__("wmlabel.robots", fromlist=["get_profile"]).get_profile()).to_table(),
+            target,
+            "robot_motion",
+        )
     assert target.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["out.parquet"]
 
@@ -108,7 +127,15 @@ def test_human_motion_roundtrip(tmp_path):
     rng = np.random.default_rng(1)
     q = rng.standard_normal((T, J, 4))
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    h = HumanMotion(clip_id="h", fps=30.0, joint_names=["pelvis", "left_hip", "right_hip"], joint_parents=[-1, 0, 0], joint_pos_m=rng.standard_normal((T, J, 3)), joint_quat_wxyz=q, subject_height_m=1.7)
+    h = HumanMotion(
+        clip_id="h",
+        fps=30.0,
+        joint_names=["pelvis", "left_hip", "right_hip"],
+        joint_parents=[-1, 0, 0],
+        joint_pos_m=rng.standard_normal((T, J, 3)),
+        joint_quat_wxyz=q,
+        subject_height_m=1.7,
+    )
     back = load_human_motion(save_human_motion(h, tmp_path / "h.parquet"))
     np.testing.assert_allclose(back.joint_pos_m, h.joint_pos_m, atol=1e-6)
     np.testing.assert_allclose(back.joint_quat_wxyz, h.joint_quat_wxyz, atol=1e-6)
@@ -117,7 +144,15 @@ def test_human_motion_roundtrip(tmp_path):
 
 def test_motion_shape_checks(g1):
     with pytest.raises(SchemaError, match="dof_pos_rad has shape"):
-        RobotMotion(clip_id="x", fps=50, robot=g1.name, joint_names=list(g1.joint_names), root_pos_m=np.zeros((3, 3)), root_quat_wxyz=np.tile([1, 0, 0, 0], (3, 1)), dof_pos_rad=np.zeros((3, 22)))
+        RobotMotion(
+            clip_id="x",
+            fps=50,
+            robot=g1.name,
+            joint_names=list(g1.joint_names),
+            root_pos_m=np.zeros((3, 3)),
+            root_quat_wxyz=np.tile([1, 0, 0, 0], (3, 1)),
+            dof_pos_rad=np.zeros((3, 22)),
+        )
 
 
 def test_docs_document_every_column():
@@ -127,4 +162,6 @@ def test_docs_document_every_column():
     for kind in wds.SCHEMA_KINDS:
         for line in wds.schema_markdown(kind).splitlines():
             if line.startswith("| `"):
-                assert line in text, f"docs/datasets.md is out of date for {kind}: run python docs/regenerate_datasets_doc.py"
+                assert line in text, (
+                    f"docs/datasets.md is out of date for {kind}: run python docs/regenerate_datasets_doc.py"
+                )

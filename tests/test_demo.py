@@ -97,7 +97,7 @@ def test_bad_parameters_are_refused():
 
 def test_write_demo_inputs_returns_scene_and_provenance(tmp_path):
     out = write_demo_inputs([{"task": "sit", "seat_height_m": 0.3, "duration_s": 4.0, "fps": FPS}], tmp_path)
-    (path, scene, prov), = out
+    ((path, scene, prov),) = out
     assert path.is_file() and path.suffix == ".npz"
     assert scene.source["preset"] == "chair" and scene.source["params"]["seat_height_m"] == 0.3
     assert prov["synthetic"] and prov["task"] == "sit"
@@ -112,7 +112,9 @@ def _label(task, **params):
     smoothed, scene = _robot(task, **params)
     lab = annotate(smoothed, prof, scene)
     names = list(prof.joint_names)
-    states = [frozenset(n for n, a in zip(names, lab.joint_active[t]) if a) for t in np.flatnonzero(lab.weightless_interval)]
+    states = [
+        frozenset(n for n, a in zip(names, lab.joint_active[t]) if a) for t in np.flatnonzero(lab.weightless_interval)
+    ]
     return lab, states
 
 
@@ -138,8 +140,10 @@ def test_elbow_lean_contact_comes_before_the_com_leaves_the_foot():
 
 def test_shoulder_lean_keeps_the_elbow_weightless():
     lab, states = _label("lean", contact="shoulder", raise_m=0.2, duration_s=5.0)
-    want = frozenset({"left_shoulder_pitch", "left_shoulder_roll", "left_shoulder_yaw", "waist_yaw", "waist_roll", "waist_pitch"}
-                     | {f"left_{j}" for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")})
+    want = frozenset(
+        {"left_shoulder_pitch", "left_shoulder_roll", "left_shoulder_yaw", "waist_yaw", "waist_roll", "waist_pitch"}
+        | {f"left_{j}" for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")}
+    )
     assert states and sum(s == want for s in states) > 0.9 * len(states)
     last = np.flatnonzero(lab.weightless_interval)[-1]
     assert "left_shoulder_yaw_link" in lab.contact_bodies[last] and "left_elbow_link" not in lab.contact_bodies[last]
@@ -208,7 +212,12 @@ _SCENE_CASES = {
     "lie_45deg": ("lie", {"incline_deg": 45.0, "duration_s": 7.0}, ["torso"], "bed_back"),
     "lie_90deg": ("lie", {"incline_deg": 90.0, "duration_s": 7.0}, ["torso"], "bed_back"),
     "lean_elbow": ("lean", {"contact": "elbow", "raise_m": 0.2, "duration_s": 5.0}, ["left_elbow_yaw"], "wall"),
-    "lean_shoulder": ("lean", {"contact": "shoulder", "raise_m": 0.2, "duration_s": 5.0}, ["left_shoulder_yaw"], "wall"),
+    "lean_shoulder": (
+        "lean",
+        {"contact": "shoulder", "raise_m": 0.2, "duration_s": 5.0},
+        ["left_shoulder_yaw"],
+        "wall",
+    ),
 }
 
 
@@ -221,7 +230,9 @@ def test_retargeted_body_rests_on_its_scene_without_sinking_into_it(case, g1):
     motion, scene = _robot(task, **params)
     dist, geoms, boxes = _box_distances(motion, scene, g1)
     t, i, k = np.unravel_index(np.argmin(dist), dist.shape)
-    assert dist[t, i, k] > -PENETRATION_TOL_M, f"{geoms[i]} is {-dist[t, i, k] * 100:.1f} cm inside {boxes[k]} at frame {t}"
+    assert dist[t, i, k] > -PENETRATION_TOL_M, (
+        f"{geoms[i]} is {-dist[t, i, k] * 100:.1f} cm inside {boxes[k]} at frame {t}"
+    )
     end = dist[-1, [geoms.index(g) for g in resting], boxes.index(box)]
     assert np.all(end < 0.02), f"{resting} end {end} m from {box}: not resting on it"
     if task == "lie":  # the back lies along the back rest: at the bed's incline, not just touching it

@@ -4,19 +4,36 @@ import re
 import textwrap
 
 import mujoco
-import numpy as np
 import pytest
-
 from conftest import SHARED_REFERENCE
+
 from wmlabel.errors import InputError
 from wmlabel.robots import get_profile, register_profile
 
 REFERENCE_23 = [
-    "left_hip_pitch", "left_hip_roll", "left_hip_yaw", "left_knee", "left_ankle_pitch", "left_ankle_roll",
-    "right_hip_pitch", "right_hip_roll", "right_hip_yaw", "right_knee", "right_ankle_pitch", "right_ankle_roll",
-    "waist_yaw", "waist_roll", "waist_pitch",
-    "left_shoulder_pitch", "left_shoulder_roll", "left_shoulder_yaw", "left_elbow",
-    "right_shoulder_pitch", "right_shoulder_roll", "right_shoulder_yaw", "right_elbow",
+    "left_hip_pitch",
+    "left_hip_roll",
+    "left_hip_yaw",
+    "left_knee",
+    "left_ankle_pitch",
+    "left_ankle_roll",
+    "right_hip_pitch",
+    "right_hip_roll",
+    "right_hip_yaw",
+    "right_knee",
+    "right_ankle_pitch",
+    "right_ankle_roll",
+    "waist_yaw",
+    "waist_roll",
+    "waist_pitch",
+    "left_shoulder_pitch",
+    "left_shoulder_roll",
+    "left_shoulder_yaw",
+    "left_elbow",
+    "right_shoulder_pitch",
+    "right_shoulder_roll",
+    "right_shoulder_yaw",
+    "right_elbow",
 ]
 
 
@@ -73,10 +90,22 @@ def test_default_pose_soles_on_ground(g1, g1_29):
 
 def test_tree_paths(g1):
     assert g1.tree_path("left_elbow", "waist_yaw") == [
-        "left_elbow", "left_shoulder_yaw", "left_shoulder_roll", "left_shoulder_pitch", "waist_pitch", "waist_roll", "waist_yaw",
+        "left_elbow",
+        "left_shoulder_yaw",
+        "left_shoulder_roll",
+        "left_shoulder_pitch",
+        "waist_pitch",
+        "waist_roll",
+        "waist_yaw",
     ]
     assert g1.tree_path("left_ankle_roll", "waist_yaw") == [
-        "left_ankle_roll", "left_ankle_pitch", "left_knee", "left_hip_yaw", "left_hip_roll", "left_hip_pitch", "waist_yaw",
+        "left_ankle_roll",
+        "left_ankle_pitch",
+        "left_knee",
+        "left_hip_yaw",
+        "left_hip_roll",
+        "left_hip_pitch",
+        "waist_yaw",
     ]
     assert g1.joint_parent["waist_yaw"] is None and g1.joint_parent["left_hip_pitch"] is None
     assert g1.joint_of_body("pelvis") is None
@@ -103,13 +132,18 @@ def test_feet_and_contact_bodies(g1):
 
 def test_user_profile_registration(tmp_path):
     xml = tmp_path / "arm.xml"
-    xml.write_text(textwrap.dedent("""
+    xml.write_text(
+        textwrap.dedent("""
         <mujoco><worldbody><body name="base" pos="0 0 1"><freejoint/><geom type="sphere" size="0.1"/>
-          <body name="upper"><joint name="shoulder" axis="0 1 0" range="-1 1"/><geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.03"/>
-            <body name="foot" pos="0 0 -0.3"><joint name="ankle" axis="0 1 0" range="-0.5 0.5"/><geom name="sole" type="sphere" size="0.02"/></body>
-          </body></body></worldbody></mujoco>"""))
+          <body name="upper"><joint name="shoulder" axis="0 1 0" range="-1 1"/>
+            <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.03"/>
+            <body name="foot" pos="0 0 -0.3"><joint name="ankle" axis="0 1 0" range="-0.5 0.5"/>
+              <geom name="sole" type="sphere" size="0.02"/></body>
+          </body></body></worldbody></mujoco>""")
+    )
     toml = tmp_path / "arm.toml"
-    toml.write_text(textwrap.dedent("""
+    toml.write_text(
+        textwrap.dedent("""
         name = "toy"
         mjcf = "arm.xml"
         joint_order = ["ankle", "shoulder"]
@@ -118,7 +152,8 @@ def test_user_profile_registration(tmp_path):
         [feet.only]
         body = "foot"
         sole_geoms = ["sole"]
-    """))
+    """)
+    )
     p = register_profile(toml)
     assert get_profile("toy") is p
     assert list(p.joint_names) == ["ankle", "shoulder"]

@@ -54,7 +54,16 @@ def walking(profile, seconds: float = 3.0, fps: float = 50.0):
     dof[:, J.index("left_shoulder_pitch")] -= sw
     dof[:, J.index("right_shoulder_pitch")] += sw
     root = np.stack([0.8 * t, np.zeros(T), np.full(T, profile.default_root_height_m)], axis=1)
-    return RobotMotion("walk", fps, profile.name, J, root, np.tile([1.0, 0, 0, 0], (T, 1)), dof, metadata={"source": {"format": "synthetic"}})
+    return RobotMotion(
+        "walk",
+        fps,
+        profile.name,
+        J,
+        root,
+        np.tile([1.0, 0, 0, 0], (T, 1)),
+        dof,
+        metadata={"source": {"format": "synthetic"}},
+    )
 
 
 def _truth(motion) -> Scene:

@@ -62,7 +62,7 @@ def _infer_and_compare(motion, true_labels, profile):
 
 
 def test_demo_sit_seat_height_and_label_agreement(demo_run, g1):
-    (clip, motion, labels), = [p for p in _pairs(demo_run) if "sit" in p[0]]
+    ((clip, motion, labels),) = [p for p in _pairs(demo_run) if "sit" in p[0]]
     truth, scene, agree = _infer_and_compare(motion, labels, g1)
     seats = [b for b in scene.boxes if b.evidence["role"] == "seat"]
     assert len(scene.boxes) == 1 and len(seats) == 1
@@ -74,7 +74,7 @@ def test_demo_lie_back_incline_and_label_agreement(demo_run, g1):
     """Lying back on the 45° bed: the back rest is found at the bed's incline, the seat at its height."""
     from wmlabel.testing.scenes import box_plane
 
-    (clip, motion, labels), = [p for p in _pairs(demo_run) if "lie" in p[0]]
+    ((clip, motion, labels),) = [p for p in _pairs(demo_run) if "lie" in p[0]]
     truth, scene, agree = _infer_and_compare(motion, labels, g1)
     backs = [b for b in scene.boxes if b.evidence["role"] == "back"]
     seats = [b for b in scene.boxes if b.evidence["role"] == "seat"]
@@ -94,7 +94,7 @@ def test_demo_lean_wall_plane_and_label_agreement(demo_run, g1, contact):
     from wmlabel.scene.infer import forward_kinematics
     from wmlabel.testing.scenes import wall_face
 
-    (clip, motion, labels), = [p for p in _pairs(demo_run) if f"lean_{contact}" in p[0]]
+    ((clip, motion, labels),) = [p for p in _pairs(demo_run) if f"lean_{contact}" in p[0]]
     truth, scene, agree = _infer_and_compare(motion, labels, g1)
     walls = [b for b in scene.boxes if b.evidence["role"] == "wall"]
     assert len(scene.boxes) == 1 and len(walls) == 1

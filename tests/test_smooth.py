@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from conftest import standing_motion
 from typer.testing import CliRunner
 
-from conftest import standing_motion
 from wmlabel import dataset as wds
 from wmlabel import rotations as rot
 from wmlabel.errors import InputError
@@ -44,7 +44,9 @@ def test_jitter_reduced_and_slow_motion_kept(g1):
     A = 0.4
     clean = base.copy()
     clean[:, KNEE] += A * np.sin(2 * np.pi * 0.5 * t)  # the motion to keep
-    noise = 0.01 * rng.standard_normal(base.shape) + 0.01 * np.sin(2 * np.pi * 11.0 * t[:, None] + rng.uniform(0, 6, base.shape[1]))
+    noise = 0.01 * rng.standard_normal(base.shape) + 0.01 * np.sin(
+        2 * np.pi * 11.0 * t[:, None] + rng.uniform(0, 6, base.shape[1])
+    )
     root = np.tile([0.0, 0.0, 0.76], (T, 1)) + 0.005 * rng.standard_normal((T, 3))
 
     noisy = _with_dof(g1, clean + noise, root_pos=root)
@@ -162,7 +164,11 @@ def test_joint_limits_hold(g1):
     dof[:, KNEE] = np.minimum(dof[:, KNEE], hi)  # the input itself respects the limit
     dof[:100, 0] = g1.joint_limits_rad[0, 0]  # a joint sitting on its lower limit, then a jump
     dof[100:, 0] = g1.joint_limits_rad[0, 1]
-    out, rep = smooth(_with_dof(g1, dof), g1, SmoothConfig(ma_window_samples=1, median_window_samples=1, downsample_factor=3, target_fps=None))
+    out, rep = smooth(
+        _with_dof(g1, dof),
+        g1,
+        SmoothConfig(ma_window_samples=1, median_window_samples=1, downsample_factor=3, target_fps=None),
+    )
     limits = g1.joint_limits_rad
     assert np.all(out.dof_pos_rad >= limits[:, 0]) and np.all(out.dof_pos_rad <= limits[:, 1])
     out2, rep2 = smooth(_with_dof(g1, dof), g1)
@@ -206,7 +212,12 @@ def test_metadata_records_the_stage_and_input_is_untouched(g1):
 
 def test_target_fps_picks_the_nearest_integer_factor(g1):
     cfg = SmoothConfig(target_fps=25.0)
-    assert cfg.factor_for(50.0) == 2 and cfg.factor_for(120.0) == 5 and cfg.factor_for(30.0) == 1 and cfg.factor_for(10.0) == 1
+    assert (
+        cfg.factor_for(50.0) == 2
+        and cfg.factor_for(120.0) == 5
+        and cfg.factor_for(30.0) == 1
+        and cfg.factor_for(10.0) == 1
+    )
     _, rep = smooth(standing_motion(g1, 120, 120.0), g1, cfg)
     assert rep["downsample_factor"] == 5 and rep["downsampled_fps"] == pytest.approx(24.0)
 

@@ -15,9 +15,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
-
 from conftest import standing_motion
+from typer.testing import CliRunner
 
 T_FRAMES = 45
 FPS = 30.0
@@ -46,7 +45,16 @@ def sit_motion(profile, clip_id: str = "sit_demo"):
     root[:, 0] = -0.22 * s
     root[:, 2] = profile.default_root_height_m - 0.30 * s
     quat = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
-    return RobotMotion(clip_id=clip_id, fps=FPS, robot=profile.name, joint_names=list(profile.joint_names), root_pos_m=root, root_quat_wxyz=quat, dof_pos_rad=dof, metadata={"source": {"file": None, "format": "synthetic"}})
+    return RobotMotion(
+        clip_id=clip_id,
+        fps=FPS,
+        robot=profile.name,
+        joint_names=list(profile.joint_names),
+        root_pos_m=root,
+        root_quat_wxyz=quat,
+        dof_pos_rad=dof,
+        metadata={"source": {"file": None, "format": "synthetic"}},
+    )
 
 
 def sit_labels(profile, motion=None):
@@ -121,7 +129,16 @@ def human_of(profile, motion, clip_id: str | None = None):
         pos[t] = d.xpos[1:]
     parents = [int(m.body_parentid[b]) - 1 for b in range(1, m.nbody)]
     quat = np.tile([1.0, 0, 0, 0], pos.shape[:2] + (1,))
-    return HumanMotion(clip_id=clip_id or motion.clip_id, fps=motion.fps, joint_names=[m.body(b).name for b in range(1, m.nbody)], joint_parents=parents, joint_pos_m=pos, joint_quat_wxyz=quat, subject_height_m=1.3, metadata={"source": {"file": None, "format": "synthetic"}})
+    return HumanMotion(
+        clip_id=clip_id or motion.clip_id,
+        fps=motion.fps,
+        joint_names=[m.body(b).name for b in range(1, m.nbody)],
+        joint_parents=parents,
+        joint_pos_m=pos,
+        joint_quat_wxyz=quat,
+        subject_height_m=1.3,
+        metadata={"source": {"file": None, "format": "synthetic"}},
+    )
 
 
 @pytest.fixture(scope="module")
@@ -158,7 +175,12 @@ def write_prediction(motion, pred: np.ndarray, path: Path) -> Path:
     md = motion.full_metadata()
     md.update(schema="wm_prediction", schema_version=wds.load_schema("wm_prediction").version)
     T = motion.num_frames
-    cols = {"clip_id": pa.array([motion.clip_id] * T), "frame": pa.array(np.arange(T, dtype=np.int32)), "time_s": pa.array(motion.time_s), "wm_pred": fixed_list_array(pred)}
+    cols = {
+        "clip_id": pa.array([motion.clip_id] * T),
+        "frame": pa.array(np.arange(T, dtype=np.int32)),
+        "time_s": pa.array(motion.time_s),
+        "wm_pred": fixed_list_array(pred),
+    }
     schema = wds.load_schema("wm_prediction").arrow_schema(wds.dims_from_metadata(md), md)
     return wds.write_table(pa.Table.from_arrays([cols[f.name] for f in schema], schema=schema), path, "wm_prediction")
 
@@ -172,12 +194,27 @@ def test_prediction_files_are_checked(dataset, g1, tmp_path):
     pred = np.random.default_rng(0).random((T_FRAMES, K))
     # a bare Parquet file with the columns is read too, rows put in frame order
     order = np.arange(T_FRAMES)[::-1]
-    bare = pa.table({"clip_id": ["sit_demo"] * T_FRAMES, "frame": order.astype(np.int32), "wm_pred": pa.FixedSizeListArray.from_arrays(pa.array(pred[order].reshape(-1).astype(np.float32)), K)})
+    bare = pa.table(
+        {
+            "clip_id": ["sit_demo"] * T_FRAMES,
+            "frame": order.astype(np.int32),
+            "wm_pred": pa.FixedSizeListArray.from_arrays(pa.array(pred[order].reshape(-1).astype(np.float32)), K),
+        }
+    )
     pq.write_table(bare, tmp_path / "bare.parquet")
     np.testing.assert_allclose(load_prediction(tmp_path / "bare.parquet", "sit_demo", T_FRAMES, K), pred, atol=1e-6)
     with pytest.raises(InputError, match="other"):
         load_prediction(tmp_path / "bare.parquet", "other", T_FRAMES, K)
-    short = write_prediction(labels.motion.replace(root_pos_m=labels.motion.root_pos_m[:10], root_quat_wxyz=labels.motion.root_quat_wxyz[:10], dof_pos_rad=labels.motion.dof_pos_rad[:10], dof_vel_rad_s=None), pred[:10], tmp_path / "short.parquet")
+    short = write_prediction(
+        labels.motion.replace(
+            root_pos_m=labels.motion.root_pos_m[:10],
+            root_quat_wxyz=labels.motion.root_quat_wxyz[:10],
+            dof_pos_rad=labels.motion.dof_pos_rad[:10],
+            dof_vel_rad_s=None,
+        ),
+        pred[:10],
+        tmp_path / "short.parquet",
+    )
     with pytest.raises(InputError, match="10 prediction rows"):
         load_prediction(short, "sit_demo", T_FRAMES, K)
 
@@ -275,7 +312,16 @@ def test_labels_recording_has_robot_scene_com_and_per_joint_series(dataset, g1, 
     out = record_file(root / "labels", tmp_path / "sit.rrd", clip="sit_demo")
     ents = read_rrd(out)
     all_frames = set(range(T_FRAMES))
-    for e in ("/world/robot/capsules", "/world/robot/spheres", "/world/com", "/world/com/projection", "/world/contacts/points", "/world/contacts/normals", "/world/support_polygon", "/timeseries/com_height_m"):
+    for e in (
+        "/world/robot/capsules",
+        "/world/robot/spheres",
+        "/world/com",
+        "/world/com/projection",
+        "/world/contacts/points",
+        "/world/contacts/normals",
+        "/world/support_polygon",
+        "/timeseries/com_height_m",
+    ):
         assert ents[e]["frames"] == all_frames, e
     for j in g1.joint_names:
         assert ents[f"/timeseries/wm_target/{j}"]["frames"] == all_frames, j
@@ -284,7 +330,9 @@ def test_labels_recording_has_robot_scene_com_and_per_joint_series(dataset, g1, 
     assert ents["/world/scene/seat"]["static"] and ents["/world/ground"]["static"]
     # the seat is where the chair preset puts it
     seat = labels.metadata["scene"]["boxes"][0]
-    np.testing.assert_allclose(component_at(ents["/world/scene/seat"], "Boxes3D:centers", None)[0], seat["center_m"], atol=1e-6)
+    np.testing.assert_allclose(
+        component_at(ents["/world/scene/seat"], "Boxes3D:centers", None)[0], seat["center_m"], atol=1e-6
+    )
     # the interval lane changes state exactly at its bounds
     lane = ents["/states/weightless_interval"]
     assert {f for f, b in lane["batches"] if f for f in f} == {0, *INTERVAL}
@@ -296,14 +344,18 @@ def test_labels_recording_has_robot_scene_com_and_per_joint_series(dataset, g1, 
     kp = ents["/timeseries/keypoint_error_m/keypoint_error_per_frame_m"]
     assert kp["frames"] == all_frames
     assert component_at(kp, "Scalars:scalars", T_FRAMES - 1) == [pytest.approx(0.03)]
-    assert ents["/timeseries/keypoint_error_m/extra/keypoint_error_per_frame_per_body_m/left_knee"]["frames"] == all_frames
+    assert (
+        ents["/timeseries/keypoint_error_m/extra/keypoint_error_per_frame_per_body_m/left_knee"]["frames"] == all_frames
+    )
     assert not any("per_body_mean" in e for e in ents)  # summaries are not time series
     # the CoM is the labels' CoM
-    np.testing.assert_allclose(component_at(ents["/world/com"], "Points3D:positions", 30)[0], labels.com_pos_m[30], atol=1e-5)
+    np.testing.assert_allclose(
+        component_at(ents["/world/com"], "Points3D:positions", 30)[0], labels.com_pos_m[30], atol=1e-5
+    )
 
 
 def test_capsule_colours_show_label_states(dataset, g1, tmp_path):
-    from wmlabel.viz.poses import STATE_COLORS_RGB, STATE_ACTIVE, STATE_WEIGHTLESS
+    from wmlabel.viz.poses import STATE_ACTIVE, STATE_COLORS_RGB, STATE_WEIGHTLESS
     from wmlabel.viz.rerun import record_file
 
     root, _ = dataset
@@ -321,9 +373,13 @@ def test_capsule_colours_show_label_states(dataset, g1, tmp_path):
     from wmlabel.viz.poses import robot_poses
 
     poses = robot_poses(g1, sit_motion(g1))
-    np.testing.assert_allclose(component_at(caps, "Capsules3D:translations", 30), poses.capsules.capsule_start_m()[30], atol=1e-5)
+    np.testing.assert_allclose(
+        component_at(caps, "Capsules3D:translations", 30), poses.capsules.capsule_start_m()[30], atol=1e-5
+    )
     q_xyzw = np.array(component_at(caps, "Capsules3D:quaternions", 30))
-    np.testing.assert_allclose(np.abs(np.sum(q_xyzw[:, [3, 0, 1, 2]] * poses.capsules.quat_wxyz[30], axis=1)), 1.0, atol=1e-5)
+    np.testing.assert_allclose(
+        np.abs(np.sum(q_xyzw[:, [3, 0, 1, 2]] * poses.capsules.quat_wxyz[30], axis=1)), 1.0, atol=1e-5
+    )
 
 
 def test_unlabelled_motion_is_grey_and_prediction_is_plotted(dataset, g1, tmp_path):
@@ -383,7 +439,9 @@ def test_view_command(dataset, tmp_path):
     root, _ = dataset
     runner = CliRunner()
     out = tmp_path / "v.rrd"
-    r = runner.invoke(app, ["view", str(root / "labels"), "--clip", "sit_demo", "--save", str(out), "--compare", str(root / "human")])
+    r = runner.invoke(
+        app, ["view", str(root / "labels"), "--clip", "sit_demo", "--save", str(out), "--compare", str(root / "human")]
+    )
     assert r.exit_code == 0, r.output
     assert out.stat().st_size > 10_000 and "/world/human/joints" in read_rrd(out)
     r = runner.invoke(app, ["view", str(root / "labels"), "--save", str(tmp_path / "x.rrd")])
@@ -391,9 +449,13 @@ def test_view_command(dataset, tmp_path):
     assert not (tmp_path / "x.rrd").exists()
     r = runner.invoke(app, ["view", str(root / "labels"), "--clip", "nope", "--save", str(tmp_path / "x.rrd")])
     assert r.exit_code == 1 and "nope" in r.output
-    r = runner.invoke(app, ["view", str(root / "labels"), "--clip", "sit_demo"], env={"DISPLAY": "", "WAYLAND_DISPLAY": ""})
+    r = runner.invoke(
+        app, ["view", str(root / "labels"), "--clip", "sit_demo"], env={"DISPLAY": "", "WAYLAND_DISPLAY": ""}
+    )
     assert r.exit_code == 1 and "--save" in r.output  # headless: no viewer to spawn
-    r = runner.invoke(app, ["view", str(root / "human"), "--compare", str(root / "human"), "--save", str(tmp_path / "x.rrd")])
+    r = runner.invoke(
+        app, ["view", str(root / "human"), "--compare", str(root / "human"), "--save", str(tmp_path / "x.rrd")]
+    )
     assert r.exit_code == 1 and "robot clip" in r.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["v.rrd"]  # nothing partial left behind
 

@@ -17,10 +17,11 @@ import json
 import os
 import re
 import tempfile
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -35,6 +36,8 @@ def _umask_mode() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return 0o666 & ~mask
+
+
 SCHEMA_KINDS = ("human_motion", "robot_motion", "labels", "wm_prediction")
 
 
@@ -82,7 +85,7 @@ class SchemaSpec:
         return pa.schema(fields, metadata=md)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load_schema(name: str) -> SchemaSpec:
     path = schemas_dir() / f"{name}.json"
     if not path.is_file():
@@ -91,7 +94,10 @@ def load_schema(name: str) -> SchemaSpec:
     fields: list[FieldSpec] = []
     if "extends" in raw:
         fields.extend(load_schema(raw["extends"]).fields)
-    fields.extend(FieldSpec(name=f["name"], type=f["type"], unit=f.get("unit"), doc=f.get("doc", ""), frame=f.get("frame")) for f in raw["fields"])
+    fields.extend(
+        FieldSpec(name=f["name"], type=f["type"], unit=f.get("unit"), doc=f.get("doc", ""), frame=f.get("frame"))
+        for f in raw["fields"]
+    )
     return SchemaSpec(
         name=raw["name"],
         version=raw["version"],
@@ -171,7 +177,12 @@ def stage_record(stage: str, params: dict) -> dict:
     """One entry of ``stage_history``: which stage ran, with which parameters, when, with which version."""
     from wmlabel import __version__
 
-    return {"stage": stage, "version": __version__, "params": params, "time_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    return {
+        "stage": stage,
+        "version": __version__,
+        "params": params,
+        "time_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
 
 
 def derive_metadata(parent: dict, kind: str, stage: str, params: dict, **updates: Any) -> dict:
@@ -228,7 +239,9 @@ def validate_metadata(md: dict, kind: str, path: str | Path | None = None) -> No
         raise SchemaError(f"metadata lacks {missing}", path)
     major = int(str(md["schema_version"]).split(".")[0])
     if major != spec.major:
-        raise SchemaError(f"schema version {md['schema_version']} is not readable by this version ({spec.version})", path)
+        raise SchemaError(
+            f"schema version {md['schema_version']} is not readable by this version ({spec.version})", path
+        )
     if not md.get("joint_names"):
         raise SchemaError("metadata has no joint_names", path)
     if not (isinstance(md["fps"], (int, float)) and md["fps"] > 0):
@@ -284,7 +297,9 @@ def read_table(path: str | Path, kind: str | None = None) -> tuple[pa.Table, dic
     try:
         table = pq.read_table(path)
     except Exception as exc:  # pyarrow raises ArrowInvalid / OSError for corrupt files
-        raise SchemaError(f"not a readable Parquet file ({type(exc).__name__}: {str(exc).splitlines()[0][:160]})", path) from None
+        raise SchemaError(
+            f"not a readable Parquet file ({type(exc).__name__}: {str(exc).splitlines()[0][:160]})", path
+        ) from None
     if kind is None:
         raw = (table.schema.metadata or {}).get(METADATA_KEY)
         kind = json.loads(raw).get("schema") if raw else None
@@ -311,7 +326,11 @@ def iter_parquet_files(paths: Iterable[str | Path]) -> Iterator[Path]:
     for p in paths:
         p = Path(p)
         if p.is_dir():
-            yield from sorted(f for f in p.rglob("*.parquet") if not any(part.startswith((".", "_")) for part in f.relative_to(p).parts))
+            yield from sorted(
+                f
+                for f in p.rglob("*.parquet")
+                if not any(part.startswith((".", "_")) for part in f.relative_to(p).parts)
+            )
         elif p.exists():
             yield p
         else:

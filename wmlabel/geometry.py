@@ -101,7 +101,11 @@ def hulls_by_frame(points_xy: np.ndarray, frame: np.ndarray, num_frames: int) ->
     # reuses its hull: wrap only the frames that changed
     same = np.zeros(F, dtype=bool)
     if F > 1:
-        same[1:] = (counts[1:] == counts[:-1]) & np.all(Pp[1:] == Pp[:-1], axis=(1, 2)) & (frames_present[1:] == frames_present[:-1] + 1)
+        same[1:] = (
+            (counts[1:] == counts[:-1])
+            & np.all(Pp[1:] == Pp[:-1], axis=(1, 2))
+            & (frames_present[1:] == frames_present[:-1] + 1)
+        )
     new = np.flatnonzero(~same)
     src = np.maximum.accumulate(np.where(same, 0, np.arange(F)))  # frame whose hull each frame reuses
     hn = _jarvis(Pp[new], valid[new], counts[new])

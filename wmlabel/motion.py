@@ -18,11 +18,13 @@ import pyarrow as pa
 from wmlabel import dataset as wds
 from wmlabel.errors import InputError, SchemaError
 
-
 # ------------------------------------------------------------------------- arrow helpers
 
 
-def fixed_list_array(values: np.ndarray, dtype: pa.DataType = pa.float32()) -> pa.FixedSizeListArray:
+_FLOAT32 = pa.float32()
+
+
+def fixed_list_array(values: np.ndarray, dtype: pa.DataType = _FLOAT32) -> pa.FixedSizeListArray:
     """(T, ..., n) array → nested fixed-size lists (one level per trailing axis)."""
     v = np.ascontiguousarray(values)
     flat = pa.array(v.reshape(-1), type=dtype)
@@ -32,7 +34,9 @@ def fixed_list_array(values: np.ndarray, dtype: pa.DataType = pa.float32()) -> p
     return arr
 
 
-def fixed_list_to_numpy(column: pa.ChunkedArray | pa.Array, shape_tail: tuple[int, ...], dtype=np.float64) -> np.ndarray:
+def fixed_list_to_numpy(
+    column: pa.ChunkedArray | pa.Array, shape_tail: tuple[int, ...], dtype=np.float64
+) -> np.ndarray:
     """Inverse of :func:`fixed_list_array`."""
     arr = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
     n = len(arr)
@@ -45,8 +49,16 @@ def list_of_fixed(rows: list[np.ndarray], size: int) -> pa.ListArray:
     """Per-row variable-length lists of fixed-size float vectors."""
     offsets = np.zeros(len(rows) + 1, dtype=np.int32)
     offsets[1:] = np.cumsum([len(r) for r in rows])
-    flat = np.concatenate([np.asarray(r, dtype=np.float32).reshape(-1, size) for r in rows]) if rows else np.zeros((0, size), np.float32)
-    inner = fixed_list_array(flat.reshape(-1, size)) if len(flat) else pa.FixedSizeListArray.from_arrays(pa.array([], pa.float32()), size)
+    flat = (
+        np.concatenate([np.asarray(r, dtype=np.float32).reshape(-1, size) for r in rows])
+        if rows
+        else np.zeros((0, size), np.float32)
+    )
+    inner = (
+        fixed_list_array(flat.reshape(-1, size))
+        if len(flat)
+        else pa.FixedSizeListArray.from_arrays(pa.array([], pa.float32()), size)
+    )
     return pa.ListArray.from_arrays(pa.array(offsets), inner)
 
 
@@ -116,7 +128,7 @@ class RobotMotion:
     def time_s(self) -> np.ndarray:
         return np.arange(self.num_frames, dtype=np.float64) / self.fps
 
-    def replace(self, **changes: Any) -> "RobotMotion":
+    def replace(self, **changes: Any) -> RobotMotion:
         return replace(self, **changes)
 
     def check_for(self, profile, min_frames: int = 1) -> None:
@@ -136,7 +148,14 @@ class RobotMotion:
 
     def full_metadata(self, kind: str = "robot_motion") -> dict:
         md = dict(self.metadata)
-        md.update(schema=kind, schema_version=wds.load_schema(kind).version, robot=self.robot, joint_names=list(self.joint_names), fps=float(self.fps), clip_id=self.clip_id)
+        md.update(
+            schema=kind,
+            schema_version=wds.load_schema(kind).version,
+            robot=self.robot,
+            joint_names=list(self.joint_names),
+            fps=float(self.fps),
+            clip_id=self.clip_id,
+        )
         md.setdefault("source", {})
         md.setdefault("params", {})
         md.setdefault("stage_history", [])
@@ -158,7 +177,7 @@ class RobotMotion:
         return _with_metadata(self.columns(), "robot_motion", self.full_metadata())
 
     @classmethod
-    def from_table(cls, table: pa.Table, metadata: dict) -> "RobotMotion":
+    def from_table(cls, table: pa.Table, metadata: dict) -> RobotMotion:
         K = len(metadata["joint_names"])
         return cls(
             clip_id=metadata["clip_id"],
@@ -193,8 +212,15 @@ class HumanMotion:
         self.joint_pos_m = np.asarray(self.joint_pos_m, dtype=np.float64)
         self.joint_quat_wxyz = np.asarray(self.joint_quat_wxyz, dtype=np.float64)
         T, J = self.joint_pos_m.shape[:2] if self.joint_pos_m.ndim == 3 else (len(self.joint_pos_m), -1)
-        if self.joint_pos_m.shape != (T, len(self.joint_names), 3) or self.joint_quat_wxyz.shape != (T, len(self.joint_names), 4):
-            raise SchemaError(f"clip '{self.clip_id}': joint arrays {self.joint_pos_m.shape} / {self.joint_quat_wxyz.shape} do not match {len(self.joint_names)} joints")
+        if self.joint_pos_m.shape != (T, len(self.joint_names), 3) or self.joint_quat_wxyz.shape != (
+            T,
+            len(self.joint_names),
+            4,
+        ):
+            raise SchemaError(
+                f"clip '{self.clip_id}': joint arrays {self.joint_pos_m.shape} / {self.joint_quat_wxyz.shape} do not "
+                f"match {len(self.joint_names)} joints"
+            )
 
     @property
     def num_frames(self) -> int:
@@ -209,7 +235,15 @@ class HumanMotion:
 
     def full_metadata(self) -> dict:
         md = dict(self.metadata)
-        md.update(schema="human_motion", schema_version=wds.load_schema("human_motion").version, joint_names=list(self.joint_names), joint_parents=list(map(int, self.joint_parents)), fps=float(self.fps), clip_id=self.clip_id, subject_height_m=float(self.subject_height_m))
+        md.update(
+            schema="human_motion",
+            schema_version=wds.load_schema("human_motion").version,
+            joint_names=list(self.joint_names),
+            joint_parents=list(map(int, self.joint_parents)),
+            fps=float(self.fps),
+            clip_id=self.clip_id,
+            subject_height_m=float(self.subject_height_m),
+        )
         md.setdefault("robot", None)
         md.setdefault("source", {})
         md.setdefault("params", {})
@@ -228,7 +262,7 @@ class HumanMotion:
         return _with_metadata(cols, "human_motion", self.full_metadata())
 
     @classmethod
-    def from_table(cls, table: pa.Table, metadata: dict) -> "HumanMotion":
+    def from_table(cls, table: pa.Table, metadata: dict) -> HumanMotion:
         J = len(metadata["joint_names"])
         return cls(
             clip_id=metadata["clip_id"],
@@ -297,7 +331,7 @@ class Labels:
         return _with_metadata(cols, "labels", self.full_metadata())
 
     @classmethod
-    def from_table(cls, table: pa.Table, metadata: dict) -> "Labels":
+    def from_table(cls, table: pa.Table, metadata: dict) -> Labels:
         K = len(metadata["joint_names"])
         motion_md = {k: v for k, v in metadata.items()}
         motion = RobotMotion.from_table(table, motion_md)
@@ -311,7 +345,9 @@ class Labels:
             com_pos_m=fixed_list_to_numpy(table.column("com_pos_m"), (3,)),
             support_polygon_xy_m=list_of_fixed_to_numpy(table.column("support_polygon_xy_m"), 2),
             com_in_support=np.asarray(table.column("com_in_support").to_numpy(zero_copy_only=False), dtype=bool),
-            weightless_interval=np.asarray(table.column("weightless_interval").to_numpy(zero_copy_only=False), dtype=bool),
+            weightless_interval=np.asarray(
+                table.column("weightless_interval").to_numpy(zero_copy_only=False), dtype=bool
+            ),
             joint_active=fixed_list_to_numpy(table.column("joint_active"), (K,), dtype=bool),
             wm_target=fixed_list_to_numpy(table.column("wm_target"), (K,)),
             metadata={k: metadata[k] for k in ("scene", "params", "summary") if k in metadata},
@@ -354,7 +390,11 @@ def load_labels(path: str | Path) -> Labels:
 def check_robot(metadata: dict, profile, path: str | Path | None = None) -> None:
     """Refuse a file written for another robot or another joint layout than ``profile``."""
     if metadata.get("robot") != profile.name or list(metadata.get("joint_names", [])) != list(profile.joint_names):
-        raise SchemaError(f"was written for robot '{metadata.get('robot')}' with {len(metadata.get('joint_names', []))} joints, not '{profile.name}' ({profile.num_dof} joints)", path)
+        raise SchemaError(
+            f"was written for robot '{metadata.get('robot')}' with {len(metadata.get('joint_names', []))} joints, not "
+            f"'{profile.name}' ({profile.num_dof} joints)",
+            path,
+        )
 
 
 def metadata_json(md: dict) -> str:

@@ -92,7 +92,9 @@ class SmoothConfig:
         if f is None:
             if self.target_fps is None:
                 raise InputError("give a downsample factor or a target rate")
-            if not (isinstance(self.target_fps, (int, float)) and math.isfinite(self.target_fps) and self.target_fps > 0):
+            if not (
+                isinstance(self.target_fps, (int, float)) and math.isfinite(self.target_fps) and self.target_fps > 0
+            ):
                 raise InputError(f"target rate must be a positive number of frames per second, got {self.target_fps!r}")
         if self.downsample_method not in DOWNSAMPLE_METHODS:
             raise InputError(f"downsample method must be one of {DOWNSAMPLE_METHODS}, got {self.downsample_method!r}")
@@ -173,7 +175,9 @@ def causal_moving_average(x: np.ndarray, window: int) -> np.ndarray:
     if window <= 1:
         return np.array(x, dtype=np.float64)
     # origin shifts scipy's centred window left so it ends at the current sample (causal).
-    return uniform_filter1d(np.asarray(x, dtype=np.float64), size=window, axis=0, mode="nearest", origin=(window - 1) // 2)
+    return uniform_filter1d(
+        np.asarray(x, dtype=np.float64), size=window, axis=0, mode="nearest", origin=(window - 1) // 2
+    )
 
 
 def median(x: np.ndarray, window: int) -> np.ndarray:
@@ -282,7 +286,10 @@ def smooth(motion: RobotMotion, profile, config: SmoothConfig | None = None) -> 
     T = motion.num_frames
     factor = cfg.check_clip(T, motion.fps, motion.clip_id and f"clip '{motion.clip_id}'")
     if list(motion.joint_names) != list(profile.joint_names):
-        raise InputError(f"clip '{motion.clip_id}' has {len(motion.joint_names)} joints in another layout than profile '{profile.name}'")
+        raise InputError(
+            f"clip '{motion.clip_id}' has {len(motion.joint_names)} joints in another layout than profile "
+            f"'{profile.name}'"
+        )
     q_in = np.asarray(motion.root_quat_wxyz, dtype=np.float64)
     norms = np.linalg.norm(q_in, axis=1)
     if not np.all(np.isfinite(norms)) or np.any(norms < 1e-8):
@@ -338,7 +345,13 @@ def smooth(motion: RobotMotion, profile, config: SmoothConfig | None = None) -> 
     }
     # New metadata (the input's is not touched): the stage and its parameters appended to the history.
     metadata = wds.derive_metadata(motion.full_metadata(), "robot_motion", "smooth", cfg.to_dict(), smooth=report)
-    out = motion.replace(root_pos_m=root_pos, root_quat_wxyz=quat_out, dof_pos_rad=dof, dof_vel_rad_s=finite_difference(dof, motion.fps), metadata=metadata)
+    out = motion.replace(
+        root_pos_m=root_pos,
+        root_quat_wxyz=quat_out,
+        dof_pos_rad=dof,
+        dof_vel_rad_s=finite_difference(dof, motion.fps),
+        metadata=metadata,
+    )
     return out, report
 
 

@@ -69,7 +69,9 @@ class AnnotateConfig:
             raise InputError(f"load_share_margin must be in [0, 1), got {self.load_share_margin}")
         if not (-1.0 <= self.support_normal_min_z <= 1.0):
             raise InputError(f"support_normal_min_z must be in [-1, 1], got {self.support_normal_min_z}")
-        if self.friction_coefficient is not None and not (self.friction_coefficient >= 0 and math.isfinite(self.friction_coefficient)):
+        if self.friction_coefficient is not None and not (
+            self.friction_coefficient >= 0 and math.isfinite(self.friction_coefficient)
+        ):
             raise InputError(f"friction_coefficient must be >= 0, got {self.friction_coefficient}")
 
     def to_dict(self) -> dict:

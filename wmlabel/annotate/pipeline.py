@@ -25,7 +25,14 @@ def prepare_scene(scene: Scene, motion: RobotMotion) -> Scene:
     return human_to_robot(scene, motion.metadata)
 
 
-def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig | None = None, *, replay: ContactReplay | None = None) -> Labels:
+def annotate(
+    motion: RobotMotion,
+    profile,
+    scene: Scene,
+    config: AnnotateConfig | None = None,
+    *,
+    replay: ContactReplay | None = None,
+) -> Labels:
     """Label ``motion`` (a clip of ``profile``) in ``scene`` with the paper's auto-labelling strategy.
 
     Per frame: contacts (robot geoms within ``contact_distance_m`` of the scene), the CoM and its
@@ -36,7 +43,12 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
     cfg = config or AnnotateConfig()
     motion.check_for(profile)
     scene_r = prepare_scene(scene, motion)
-    if replay is None or replay.scene is not scene_r or replay.profile is not profile or replay.contact_distance_m != float(cfg.contact_distance_m):
+    if (
+        replay is None
+        or replay.scene is not scene_r
+        or replay.profile is not profile
+        or replay.contact_distance_m != float(cfg.contact_distance_m)
+    ):
         replay = ContactReplay(profile, scene_r, cfg.contact_distance_m)
     T = motion.num_frames
     qpos = profile.qpos_from(motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad)
@@ -71,7 +83,14 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
 
     supporting = mask.copy()
     com = raw.com_pos_m
-    foot_threshold = np.array([cfg.load_share_threshold if cfg.load_share_threshold is not None else leg_mass_share(profile, b) + cfg.load_share_margin for b in profile.foot_bodies])
+    foot_threshold = np.array(
+        [
+            cfg.load_share_threshold
+            if cfg.load_share_threshold is not None
+            else leg_mass_share(profile, b) + cfg.load_share_margin
+            for b in profile.foot_bodies
+        ]
+    )
     # S(t) and P(t) ∈ S(t), all frames at once
     hulls = hulls_by_frame(pts[support_pt, :2], pframe[support_pt], T)
     in_support = distances_outside(com[:, :2], hulls) <= cfg.support_tolerance_m
@@ -84,7 +103,9 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
         sel = np.flatnonzero(lb[pframe])
         sel = sel[_reduce_points(pts[sel], nrm[sel], pframe[sel], pbody[sel])]
         owner = np.searchsorted(frames_lb, pframe[sel])
-        sh = load_shares_flat(pts[sel], nrm[sel], owner, com[frames_lb], friction, cfg.load_regularization, bodies=pbody[sel])
+        sh = load_shares_flat(
+            pts[sel], nrm[sel], owner, com[frames_lb], friction, cfg.load_regularization, bodies=pbody[sel]
+        )
         # share of each (frame, foot)
         foot_share = np.zeros((len(frames_lb), len(foot_ids)))
         fidx = np.full(nb, -1)

@@ -24,7 +24,14 @@ def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t1, t2
 
 
-def load_shares(points_m: np.ndarray, normals: np.ndarray, com_m: np.ndarray, friction: float, regularization: float = 1e-3, bodies: np.ndarray | None = None) -> np.ndarray:
+def load_shares(
+    points_m: np.ndarray,
+    normals: np.ndarray,
+    com_m: np.ndarray,
+    friction: float,
+    regularization: float = 1e-3,
+    bodies: np.ndarray | None = None,
+) -> np.ndarray:
     """Quasi-static share of the vertical load carried at each contact point, (k,), summing to 1
     (all zeros when the contacts carry no vertical load at all).
 
@@ -125,7 +132,9 @@ def ridge_nnls(A: np.ndarray, b: np.ndarray, regularization: float, max_iter: in
 # ----------------------------------------------------------------------------- batched, over frames
 
 
-def load_shares_batch(groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], friction: float, regularization: float = 1e-3) -> list[np.ndarray]:
+def load_shares_batch(
+    groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], friction: float, regularization: float = 1e-3
+) -> list[np.ndarray]:
     """:func:`load_shares` for many frames at once: ``groups`` = [(points (k,3), normals (k,3), com (3,))]."""
     if not groups:
         return []
@@ -138,7 +147,16 @@ def load_shares_batch(groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], f
     return np.split(sh, np.cumsum(ks)[:-1])
 
 
-def load_shares_flat(points_m: np.ndarray, normals: np.ndarray, owner: np.ndarray, com_m: np.ndarray, friction: float, regularization: float = 1e-3, max_iter: int = 60, bodies: np.ndarray | None = None) -> np.ndarray:
+def load_shares_flat(
+    points_m: np.ndarray,
+    normals: np.ndarray,
+    owner: np.ndarray,
+    com_m: np.ndarray,
+    friction: float,
+    regularization: float = 1e-3,
+    max_iter: int = 60,
+    bodies: np.ndarray | None = None,
+) -> np.ndarray:
     """Per-point vertical load shares for many frames at once (see :func:`load_shares`).
 
     ``owner`` (n,) sorted: the frame (row of ``com_m`` (F, 3)) of each point; ``bodies`` (n,)
@@ -154,7 +172,14 @@ def load_shares_flat(points_m: np.ndarray, normals: np.ndarray, owner: np.ndarra
         out = np.zeros(n_pts)
         for f in range(F):
             sel = owner == f
-            out[sel] = load_shares(points_m[sel], normals[sel], com_m[f], friction, regularization, None if bodies is None else np.asarray(bodies)[sel])
+            out[sel] = load_shares(
+                points_m[sel],
+                normals[sel],
+                com_m[f],
+                friction,
+                regularization,
+                None if bodies is None else np.asarray(bodies)[sel],
+            )
         return out
     counts = np.bincount(owner, minlength=F)
     kmax = int(counts.max())
@@ -175,7 +200,13 @@ def load_shares_flat(points_m: np.ndarray, normals: np.ndarray, owner: np.ndarra
     # consecutive frames with the very same contacts and CoM (a held pose) share one solve
     same = np.zeros(F, dtype=bool)
     if F > 1:
-        same[1:] = (counts[1:] == counts[:-1]) & np.all(P[1:] == P[:-1], axis=(1, 2)) & np.all(N[1:] == N[:-1], axis=(1, 2)) & np.all(C[1:] == C[:-1], axis=1) & np.all(W[1:] == W[:-1], axis=1)
+        same[1:] = (
+            (counts[1:] == counts[:-1])
+            & np.all(P[1:] == P[:-1], axis=(1, 2))
+            & np.all(N[1:] == N[:-1], axis=(1, 2))
+            & np.all(C[1:] == C[:-1], axis=1)
+            & np.all(W[1:] == W[:-1], axis=1)
+        )
     if same.any():
         new = np.flatnonzero(~same)
         src = np.searchsorted(new, np.maximum.accumulate(np.where(same, 0, np.arange(F))))
@@ -184,7 +215,16 @@ def load_shares_flat(points_m: np.ndarray, normals: np.ndarray, owner: np.ndarra
     return _shares_padded(P, N, valid, C, friction, regularization, max_iter, W)[owner, pos]
 
 
-def _shares_padded(P: np.ndarray, N: np.ndarray, valid: np.ndarray, C: np.ndarray, friction: float, regularization: float, max_iter: int, W: np.ndarray | None = None) -> np.ndarray:
+def _shares_padded(
+    P: np.ndarray,
+    N: np.ndarray,
+    valid: np.ndarray,
+    C: np.ndarray,
+    friction: float,
+    regularization: float,
+    max_iter: int,
+    W: np.ndarray | None = None,
+) -> np.ndarray:
     """(F, k) vertical load shares of padded contact sets; see :func:`load_shares_flat`."""
     F, kmax = valid.shape
     t1, t2 = _tangents(N.reshape(-1, 3))

@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -9,7 +8,7 @@ import typer
 def main(
     out: Path = typer.Option(Path("wmlabel-demo"), "--out", help="Output root."),
     executor: str = typer.Option("local", "--executor", help="local (process pool) or ray."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Parallel workers."),
+    workers: int | None = typer.Option(None, "--workers", help="Parallel workers."),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write a labels plot PNG per clip to <out>/plots/."),
 ) -> None:
     """Run the built-in demo (sit, lie, lean → labelled G1 motion), print the summary and plot the labels.

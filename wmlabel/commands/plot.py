@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -9,8 +8,10 @@ import typer
 def main(
     path: Path = typer.Argument(..., help="A labels file (or any motion file) or a dataset directory."),
     out: Path = typer.Option(..., "--out", help="The PNG to write, e.g. labels.png."),
-    clip: Optional[str] = typer.Option(None, "--clip", help="Clip id to plot (needed when the directory holds several clips)."),
-    title: Optional[str] = typer.Option(None, "--title", help="Figure title (default: clip id, interval, frames)."),
+    clip: str | None = typer.Option(
+        None, "--clip", help="Clip id to plot (needed when the directory holds several clips)."
+    ),
+    title: str | None = typer.Option(None, "--title", help="Figure title (default: clip id, interval, frames)."),
 ) -> None:
     """Draw a static PNG of a clip's labels: weightless interval, per-joint states, contacts, CoM.
 

@@ -1,15 +1,22 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
 
 def main(
-    action: str = typer.Argument(..., help="show: print the scene's boxes; write: save it as a TOML/JSON scene file; infer: fit a scene to the robot motion(s) SPEC (--out scene.toml or a directory)."),
-    spec: str = typer.Argument(..., help="Preset spec (chair:seat_height_m=0.3, bed:incline_deg=45, wall:distance_m=0.35,side=left, flat), scene file or mesh file (room.obj:up=y)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="For write: the .toml or .json file to write."),
+    action: str = typer.Argument(
+        ...,
+        help="show: print the scene's boxes; write: save it as a TOML/JSON scene file; infer: fit a scene to the "
+        "robot motion(s) SPEC (--out scene.toml or a directory).",
+    ),
+    spec: str = typer.Argument(
+        ...,
+        help="Preset spec (chair:seat_height_m=0.3, bed:incline_deg=45, wall:distance_m=0.35,side=left, flat), scene "
+        "file or mesh file (room.obj:up=y).",
+    ),
+    out: Path | None = typer.Option(None, "--out", help="For write: the .toml or .json file to write."),
 ) -> None:
     """Show a scene (preset, scene file or mesh approximated by boxes) or write it to a scene file."""
     from wmlabel.cliutil import print_table
@@ -33,8 +40,16 @@ def main(
         save_scene(scene, out)
         typer.echo(f"wrote {out} ({len(scene.boxes)} boxes, frame {scene.frame})")
         return
-    rows = [(b.name, b.kind, _v(b.center_m), _v(b.half_size_m), _v(b.quat_wxyz), f"{b.top_height_m():.3f}") for b in scene.boxes]
-    print_table(f"scene '{scene.name}' (frame {scene.frame}, ground {'yes' if scene.ground else 'no'}, friction {scene.friction:g})", ["box", "kind", "center_m", "half_size_m", "quat_wxyz", "top_m"], rows)
+    rows = [
+        (b.name, b.kind, _v(b.center_m), _v(b.half_size_m), _v(b.quat_wxyz), f"{b.top_height_m():.3f}")
+        for b in scene.boxes
+    ]
+    print_table(
+        f"scene '{scene.name}' (frame {scene.frame}, ground {'yes' if scene.ground else 'no'}, friction "
+        f"{scene.friction:g})",
+        ["box", "kind", "center_m", "half_size_m", "quat_wxyz", "top_m"],
+        rows,
+    )
 
 
 def _v(values) -> str:

@@ -3,7 +3,10 @@ from __future__ import annotations
 import typer
 
 
-def main(kind: str = typer.Argument(..., help="human_motion, robot_motion or labels."), markdown: bool = typer.Option(False, "--markdown", help="Print a Markdown table instead of the Arrow schema.")) -> None:
+def main(
+    kind: str = typer.Argument(..., help="human_motion, robot_motion or labels."),
+    markdown: bool = typer.Option(False, "--markdown", help="Print a Markdown table instead of the Arrow schema."),
+) -> None:
     """Print a dataset schema (Arrow types for K = 23 joints, or Markdown)."""
     from wmlabel import dataset as wds
 

@@ -1,12 +1,11 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List
 
 import typer
 
 
-def main(paths: List[Path] = typer.Argument(..., help="Parquet files or dataset directories.")) -> None:
+def main(paths: list[Path] = typer.Argument(..., help="Parquet files or dataset directories.")) -> None:
     """Check that files match their schema and metadata; print one line per file."""
     from wmlabel import dataset as wds
     from wmlabel.errors import SchemaError
@@ -15,7 +14,10 @@ def main(paths: List[Path] = typer.Argument(..., help="Parquet files or dataset 
     for f in wds.iter_parquet_files(paths):
         try:
             table, md = wds.read_table(f)
-            typer.echo(f"ok  {f}  {md['schema']} {md['schema_version']}  {table.num_rows} frames  robot={md.get('robot')}  fps={md['fps']:g}")
+            typer.echo(
+                f"ok  {f}  {md['schema']} {md['schema_version']}  {table.num_rows} frames  robot={md.get('robot')}  "
+                f"fps={md['fps']:g}"
+            )
         except SchemaError as exc:
             bad += 1
             typer.echo(f"bad {exc}", err=True)

@@ -27,7 +27,8 @@ at rest. After retarget and smoothing the G1 rests *on* its scene and not in it 
 * lie — the G1's pelvis and torso end reclined by 90° − incline (a few degrees more where the back rest
   is otherwise out of reach: 48.75° on the 45° bed), so the back lies *along* the back rest (flat on a
   0° bed, upright against a 90° one), pressed ``BACK_PRESS_M`` into it; the pose is solved on
-  the G1's own collision spheres/capsules (:func:`wmlabel.demo.g1_trunk.lie_pose`), and the human pitches subtract the lean
+  the G1's own collision spheres/capsules (:func:`wmlabel.demo.g1_trunk.lie_pose`), and the human pitches subtract
+  the lean
   of the retarget's keypoint frames in the SMPL rest pose (:func:`wmlabel.demo.lie.rest_recline`: pelvis → spine1 leans
   back ≈ 14°, spine3 → neck ≈ 11°, which the retarget passes on to the G1's pelvis and torso);
 * lean — the body rolls about the support ankle only until the arm is at the wall face (1 cm press), and

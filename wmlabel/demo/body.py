@@ -73,7 +73,15 @@ class SmplBody:
         return pos
 
 
-def pose_clip(body: SmplBody, clip_id: str, fps: float, R: dict[str, np.ndarray], pelvis_target: np.ndarray, anchor: Callable[[np.ndarray], np.ndarray] | None, provenance: dict) -> SmplClip:
+def pose_clip(
+    body: SmplBody,
+    clip_id: str,
+    fps: float,
+    R: dict[str, np.ndarray],
+    pelvis_target: np.ndarray,
+    anchor: Callable[[np.ndarray], np.ndarray] | None,
+    provenance: dict,
+) -> SmplClip:
     """Globals + pelvis target → SmplClip; with ``anchor``, trans is corrected so the anchored joints
     stay where the anchor function says (feet planted exactly)."""
     T = len(pelvis_target)

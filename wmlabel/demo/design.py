@@ -26,7 +26,9 @@ SEAT_FRONT_X_M = -0.15
 SIT_DEPTH_M = 0.08
 
 DEFAULT_FPS = 60.0
-SMPL_WORLD = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # SMPL axes (x left, y up, z fwd) → world (facing +x)
+SMPL_WORLD = np.array(
+    [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+)  # SMPL axes (x left, y up, z fwd) → world (facing +x)
 
 #: lateral position (m) of the standing G1's left sole centre (right: mirrored)
 G1_FOOT_Y_M = 0.12

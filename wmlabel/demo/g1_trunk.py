@@ -11,7 +11,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmlabel import rotations as rot
-from wmlabel.demo.design import BACK_PRESS_M, G1_PELVIS_SPHERE_RADIUS_M, LIE_HINGE_GAP_M, LIE_MIN_HINGE_CLEARANCE_M, SEAT_PRESS_M
+from wmlabel.demo.design import (
+    BACK_PRESS_M,
+    G1_PELVIS_SPHERE_RADIUS_M,
+    LIE_HINGE_GAP_M,
+    LIE_MIN_HINGE_CLEARANCE_M,
+    SEAT_PRESS_M,
+)
 
 
 @dataclass(frozen=True)
@@ -55,7 +61,11 @@ def g1_trunk_geoms() -> dict[str, list[TrunkGeom]]:
                 if m.geom_bodyid[g] != b:
                     continue
                 hl = float(m.geom_size[g][1]) if int(m.geom_type[g]) == capsule else 0.0
-                out.append(TrunkGeom(rep.geom_pos_m[0, i].copy(), rep.geom_rot[0, i, :, 2].copy(), hl, float(m.geom_size[g][0])))
+                out.append(
+                    TrunkGeom(
+                        rep.geom_pos_m[0, i].copy(), rep.geom_rot[0, i, :, 2].copy(), hl, float(m.geom_size[g][0])
+                    )
+                )
             _G1_TRUNK_CACHE[key] = out
     return _G1_TRUNK_CACHE
 
@@ -96,7 +106,9 @@ def lie_pose(theta: float, hinge_x: float, front_x: float, h: float, upright: bo
     root = on_seat(hinge_x + G1_PELVIS_SPHERE_RADIUS_M + LIE_HINGE_GAP_M, recline)
     if theta > math.radians(5.0):
         for _ in range(8):  # slide back (or forward) until the back reaches the back rest
-            root = on_seat(float(np.clip(root[0] - back_gap(root, recline) / math.sin(theta), x_min, front_x - 0.05)), recline)
+            root = on_seat(
+                float(np.clip(root[0] - back_gap(root, recline) / math.sin(theta), x_min, front_x - 0.05)), recline
+            )
         if upright:
             return root, recline
         step = math.radians(0.25)

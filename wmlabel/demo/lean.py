@@ -33,14 +33,27 @@ LEAN_ARM_S = (2.3, 3.3)
 LEAN_WALL_DISTANCE_M = {"elbow": 0.56, "shoulder": 0.425}
 
 
-def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: float | None = None, duration_s: float = 6.5, fps: float = DEFAULT_FPS, clip_id: str | None = None):
+def make_lean(
+    raise_m: float = 0.2,
+    contact: str = "elbow",
+    wall_distance_m: float | None = None,
+    duration_s: float = 6.5,
+    fps: float = DEFAULT_FPS,
+    clip_id: str | None = None,
+):
     """Shift onto the left foot (1–2 s), lift the right foot by ``raise_m`` (robot frame, 2–3 s), lean
     left onto a wall by the elbow or the shoulder (3–4.3 s), hold."""
     from wmlabel.scene import preset
 
     if wall_distance_m is None:
         wall_distance_m = LEAN_WALL_DISTANCE_M[contact]
-    params = {"raise_m": raise_m, "contact": contact, "wall_distance_m": wall_distance_m, "duration_s": duration_s, "fps": fps}
+    params = {
+        "raise_m": raise_m,
+        "contact": contact,
+        "wall_distance_m": wall_distance_m,
+        "duration_s": duration_s,
+        "fps": fps,
+    }
     scene = preset("wall", distance_m=wall_distance_m, side="left")
     body = SmplBody()
     t = time_grid(duration_s, fps)
@@ -97,7 +110,12 @@ def make_lean(raise_m: float = 0.2, contact: str = "elbow", wall_distance_m: flo
             # shoulder (upper-arm capsule), not the elbow, is what reaches the wall
             k = ramp(t, *LEAN_ARM_S)
             # (the last factor turns the upper arm about its own axis: internal rotation, forearm inward)
-            upper = R_trunk @ rot.matrix_about("y", -0.45 * k) @ arm_down("left", 0.12 - 0.55 * k) @ rot.matrix_about("y", 1.0 * k)
+            upper = (
+                R_trunk
+                @ rot.matrix_about("y", -0.45 * k)
+                @ arm_down("left", 0.12 - 0.55 * k)
+                @ rot.matrix_about("y", 1.0 * k)
+            )
             R["left_shoulder"] = upper
             R["left_elbow"] = upper @ elbow_flex("left", 0.3 + 1.3 * k)
             R["left_wrist"] = R["left_elbow"]

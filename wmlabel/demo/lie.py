@@ -57,7 +57,9 @@ def make_lie(incline_deg: float = 45.0, duration_s: float = 8.0, fps: float = DE
     lie = ramp(t, t_lie0, t_lie1)
     # seated upright *for the G1* (its torso follows spine3 → neck, which leans back off_t at rest):
     # a reclined seated torso would already touch an upright back rest before lying back
-    sit_pelvis, p_pitch_sit, t_pitch_sit = sit_down(body, t, 1.0, t_sit, sx, sz + G1_PELVIS_SPHERE_OFFSET_M, seated_pitch=off_t)
+    sit_pelvis, p_pitch_sit, t_pitch_sit = sit_down(
+        body, t, 1.0, t_sit, sx, sz + G1_PELVIS_SPHERE_OFFSET_M, seated_pitch=off_t
+    )
     # human global pitches (about +y, forward positive) blending from the seated pose into the ones
     # the retarget turns into a G1 pelvis and torso reclined by alpha (keypoint-frame offsets removed)
     p_pelvis = (1 - lie) * p_pitch_sit + lie * (off_p - alpha)
@@ -84,12 +86,22 @@ def make_lie(incline_deg: float = 45.0, duration_s: float = 8.0, fps: float = DE
     for side in ("left", "right"):
         a = np.broadcast_to(ankles[side], (T, 3)).copy()
         leg_chain(body, side, pelvis, R_pelvis, a, R)
-    arms_on_belly(R, R["spine3"], ramp(t, t_lie0 - 0.6, t_lie0 + 0.6), 0.25 * ramp(t, 1.0, 2.0), 0.3 + 1.0 * ramp(t, 1.0, 2.5))
+    arms_on_belly(
+        R, R["spine3"], ramp(t, t_lie0 - 0.6, t_lie0 + 0.6), 0.25 * ramp(t, 1.0, 2.0), 0.3 + 1.0 * ramp(t, 1.0, 2.5)
+    )
     for side in ("left", "right"):
         R[f"{side}_collar"] = R["spine3"]
     li, ri = body.idx("left_ankle"), body.idx("right_ankle")
     target = 0.5 * (ankles["left"] + ankles["right"])
-    clip = pose_clip(body, clip_id or f"demo_lie_{int(round(incline_deg)):02d}deg", fps, R, pelvis, lambda pos: target - 0.5 * (pos[:, li] + pos[:, ri]), provenance("lie", params))
+    clip = pose_clip(
+        body,
+        clip_id or f"demo_lie_{int(round(incline_deg)):02d}deg",
+        fps,
+        R,
+        pelvis,
+        lambda pos: target - 0.5 * (pos[:, li] + pos[:, ri]),
+        provenance("lie", params),
+    )
     return clip, scene
 
 

@@ -38,7 +38,9 @@ def arm_down(side: str, abduction_rad=0.0) -> np.ndarray:
     return rot.matrix_about("x", -sgn * (math.pi / 2 - np.asarray(abduction_rad)))
 
 
-def leg_chain(body: SmplBody, side: str, pelvis_pos: np.ndarray, R_pelvis: np.ndarray, ankle_world: np.ndarray, R: dict) -> None:
+def leg_chain(
+    body: SmplBody, side: str, pelvis_pos: np.ndarray, R_pelvis: np.ndarray, ankle_world: np.ndarray, R: dict
+) -> None:
     """Fill thigh / shank / flat-foot globals of a planted leg whose ankle is at ``ankle_world``."""
     hip_rest = body.J[body.idx(f"{side}_hip")] - body.J[0]
     hip = pelvis_pos + np.einsum("tij,j->ti", R_pelvis, hip_rest)
@@ -68,7 +70,15 @@ def standing_pelvis_z(body: SmplBody) -> float:
     return float(body.J[0, 2] - floor)
 
 
-def sit_down(body: SmplBody, t: np.ndarray, t0: float, t1: float, seat_pelvis_x_r: float, seat_pelvis_z_r: float, seated_pitch: np.ndarray | float = 0.0):
+def sit_down(
+    body: SmplBody,
+    t: np.ndarray,
+    t0: float,
+    t1: float,
+    seat_pelvis_x_r: float,
+    seat_pelvis_z_r: float,
+    seated_pitch: np.ndarray | float = 0.0,
+):
     """Shared sit-down: pelvis target (human frame) and trunk/pelvis pitch over time."""
     s = ramp(t, t0, t1)
     stand_z = standing_pelvis_z(body) - 0.01  # knees soft
@@ -91,7 +101,14 @@ def spread_trunk(R: dict, R_pelvis: np.ndarray, trunk_pitch: np.ndarray, trunk_r
     R["head"] = R["spine3"]
 
 
-def arms_relaxed(R: dict, T: int, R_trunk: np.ndarray, forward_rad: np.ndarray | float = 0.15, elbow_rad: np.ndarray | float = 0.3, abduction_rad: float = 0.12) -> None:
+def arms_relaxed(
+    R: dict,
+    T: int,
+    R_trunk: np.ndarray,
+    forward_rad: np.ndarray | float = 0.15,
+    elbow_rad: np.ndarray | float = 0.3,
+    abduction_rad: float = 0.12,
+) -> None:
     fwd = np.asarray(forward_rad) * np.ones(T)
     for side in ("left", "right"):
         upper = R_trunk @ rot.matrix_about("y", -fwd) @ arm_down(side, abduction_rad)
@@ -108,7 +125,12 @@ def arms_on_belly(R: dict, R_trunk: np.ndarray, k: np.ndarray, forward_rad: np.n
     turned in about its own axis, elbow bent more — the hands stay on the body, off the bed."""
     for side in ("left", "right"):
         sgn = 1.0 if side == "left" else -1.0
-        upper = R_trunk @ rot.matrix_about("y", -(forward_rad + 0.15 * k)) @ arm_down(side, 0.12 - 0.05 * k) @ rot.matrix_about("y", sgn * 0.9 * k)
+        upper = (
+            R_trunk
+            @ rot.matrix_about("y", -(forward_rad + 0.15 * k))
+            @ arm_down(side, 0.12 - 0.05 * k)
+            @ rot.matrix_about("y", sgn * 0.9 * k)
+        )
         R[f"{side}_shoulder"] = upper
         R[f"{side}_elbow"] = upper @ elbow_flex(side, elbow_rad + 0.3 * k)
         R[f"{side}_wrist"] = R[f"{side}_elbow"]
@@ -120,7 +142,9 @@ def elbow_flex(side: str, angle) -> np.ndarray:
     return rot.matrix_about("z", -sgn * np.asarray(angle))
 
 
-def leg_chain_3d(body: SmplBody, side: str, pelvis: np.ndarray, R_pelvis: np.ndarray, ankle_world: np.ndarray, R: dict) -> None:
+def leg_chain_3d(
+    body: SmplBody, side: str, pelvis: np.ndarray, R_pelvis: np.ndarray, ankle_world: np.ndarray, R: dict
+) -> None:
     """A planted leg when the body is rolled: sagittal IK in the leg's own (rolled) plane, flat foot."""
     hip_rest = body.J[body.idx(f"{side}_hip")] - body.J[0]
     hip = pelvis + np.einsum("tij,j->ti", R_pelvis, hip_rest)

@@ -7,11 +7,20 @@ import numpy as np
 from wmlabel import rotations as rot
 from wmlabel.demo.body import SmplBody, pose_clip, ramp, time_grid
 from wmlabel.demo.clip import provenance
-from wmlabel.demo.design import DEFAULT_FPS, G1_PELVIS_SPHERE_OFFSET_M, G1_PELVIS_SPHERE_RADIUS_M, SEAT_FRONT_X_M, SEAT_PRESS_M, SIT_DEPTH_M
+from wmlabel.demo.design import (
+    DEFAULT_FPS,
+    G1_PELVIS_SPHERE_OFFSET_M,
+    G1_PELVIS_SPHERE_RADIUS_M,
+    SEAT_FRONT_X_M,
+    SEAT_PRESS_M,
+    SIT_DEPTH_M,
+)
 from wmlabel.demo.limbs import arms_relaxed, leg_chain, rest_ankles, sit_down, spread_trunk
 
 
-def make_sit(seat_height_m: float = 0.25, duration_s: float = 6.0, fps: float = DEFAULT_FPS, clip_id: str | None = None):
+def make_sit(
+    seat_height_m: float = 0.25, duration_s: float = 6.0, fps: float = DEFAULT_FPS, clip_id: str | None = None
+):
     """Stand 1 s, sit down onto a chair of ``seat_height_m`` (robot frame) over 2.2 s, stay seated."""
     from wmlabel.scene import preset
 
@@ -40,5 +49,13 @@ def make_sit(seat_height_m: float = 0.25, duration_s: float = 6.0, fps: float = 
     arms_relaxed(R, T, R["spine3"], forward_rad=0.25 * ramp(t, 1.0, 2.0), elbow_rad=0.3 + 1.0 * ramp(t, 1.0, 2.5))
     li, ri = body.idx("left_ankle"), body.idx("right_ankle")
     target = 0.5 * (ankles["left"] + ankles["right"])
-    clip = pose_clip(body, clip_id or f"demo_sit_{int(round(seat_height_m * 100)):03d}cm", fps, R, pelvis, lambda pos: target - 0.5 * (pos[:, li] + pos[:, ri]), provenance("sit", params))
+    clip = pose_clip(
+        body,
+        clip_id or f"demo_sit_{int(round(seat_height_m * 100)):03d}cm",
+        fps,
+        R,
+        pelvis,
+        lambda pos: target - 0.5 * (pos[:, li] + pos[:, ri]),
+        provenance("sit", params),
+    )
     return clip, scene

@@ -56,7 +56,9 @@ def _check_lean(p):
         raise ValueError(f"lean: raise_m must be in [0, 0.35] m, got {p['raise_m']}")
     if p["duration_s"] < 5.0:
         raise ValueError("lean: duration_s must be at least 5 s")
-    if p["wall_distance_m"] is not None and not (isinstance(p["wall_distance_m"], (int, float)) and 0.2 <= p["wall_distance_m"] <= 1.0):
+    if p["wall_distance_m"] is not None and not (
+        isinstance(p["wall_distance_m"], (int, float)) and 0.2 <= p["wall_distance_m"] <= 1.0
+    ):
         raise ValueError(f"lean: wall_distance_m must be in [0.2, 1.0] m, got {p['wall_distance_m']!r}")
 
 
@@ -64,9 +66,24 @@ _RANGES = {"sit": _check_sit, "lie": _check_lie, "lean": _check_lean}
 
 
 TASKS: dict[str, Task] = {
-    "sit": Task("sit", {"seat_height_m": 0.25, "duration_s": 6.0, "fps": DEFAULT_FPS}, make_sit, lambda p: f"demo_sit_{int(round(p['seat_height_m'] * 100)):03d}cm"),
-    "lie": Task("lie", {"incline_deg": 45.0, "duration_s": 8.0, "fps": DEFAULT_FPS}, make_lie, lambda p: f"demo_lie_{int(round(p['incline_deg'])):02d}deg"),
-    "lean": Task("lean", {"raise_m": 0.2, "contact": "elbow", "wall_distance_m": None, "duration_s": 6.5, "fps": DEFAULT_FPS}, make_lean, lambda p: f"demo_lean_{p['contact']}_{int(round(p['raise_m'] * 100)):02d}cm"),
+    "sit": Task(
+        "sit",
+        {"seat_height_m": 0.25, "duration_s": 6.0, "fps": DEFAULT_FPS},
+        make_sit,
+        lambda p: f"demo_sit_{int(round(p['seat_height_m'] * 100)):03d}cm",
+    ),
+    "lie": Task(
+        "lie",
+        {"incline_deg": 45.0, "duration_s": 8.0, "fps": DEFAULT_FPS},
+        make_lie,
+        lambda p: f"demo_lie_{int(round(p['incline_deg'])):02d}deg",
+    ),
+    "lean": Task(
+        "lean",
+        {"raise_m": 0.2, "contact": "elbow", "wall_distance_m": None, "duration_s": 6.5, "fps": DEFAULT_FPS},
+        make_lean,
+        lambda p: f"demo_lean_{p['contact']}_{int(round(p['raise_m'] * 100)):02d}cm",
+    ),
 }
 
 #: the demo set of ``pipelines/demo.toml``: one clip per task at the paper's middle condition
@@ -92,7 +109,11 @@ def write_demo_inputs(clips: list, out_dir: str | Path) -> list[tuple[Path, Any]
     out_dir = Path(out_dir)
     out = []
     for spec in clips:
-        task, params = (spec.task, dict(spec.params)) if hasattr(spec, "task") else (spec["task"], {k: v for k, v in spec.items() if k != "task"})
+        task, params = (
+            (spec.task, dict(spec.params))
+            if hasattr(spec, "task")
+            else (spec["task"], {k: v for k, v in spec.items() if k != "task"})
+        )
         clip, scene = generate(task, **params)
         scene.source = {**scene.source, "demo": clip.clip_id}
         out.append((write_clip(clip, out_dir / f"{clip.clip_id}.npz"), scene, clip.provenance))

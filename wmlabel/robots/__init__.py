@@ -27,7 +27,7 @@ def register_profile(toml_path: str | Path, mjcf_path: str | Path | None = None)
     return profile
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _builtin(name: str) -> RobotProfile:
     return load_profile(_BUILTIN[name])
 
@@ -48,4 +48,13 @@ def list_profiles() -> list[str]:
     return sorted(set(_BUILTIN) | set(_REGISTERED))
 
 
-__all__ = ["DEFAULT_PROFILE", "FootSpec", "MotorSpec", "RobotProfile", "get_profile", "list_profiles", "load_profile", "register_profile"]
+__all__ = [
+    "DEFAULT_PROFILE",
+    "FootSpec",
+    "MotorSpec",
+    "RobotProfile",
+    "get_profile",
+    "list_profiles",
+    "load_profile",
+    "register_profile",
+]

@@ -170,7 +170,7 @@ def geom_points(model: mujoco.MjModel, rep: Replay, samples_per_capsule: int = 5
 
 
 def sole_geom_ids(profile, model: mujoco.MjModel | None = None) -> dict[str, list[int]]:
-    """Per foot side (``"left"``, ``"right"``): the ids of its sole geoms in ``model`` (``profile.model`` by default)."""
+    """Per foot side (``"left"``, ``"right"``): the ids of its sole geoms in ``model`` (default ``profile.model``)."""
     m = profile.model if model is None else model
     return {side: [m.geom(g).id for g in foot.sole_geoms] for side, foot in profile.feet.items()}
 

@@ -104,7 +104,9 @@ class RobotProfile:
         out = []
         for n in self.joint_names:
             if n not in self.joint_motors:
-                raise InputError(f"profile gives no motor for joint '{n}' (needed for gains and limits)", self.toml_path)
+                raise InputError(
+                    f"profile gives no motor for joint '{n}' (needed for gains and limits)", self.toml_path
+                )
             motor, mult = self.joint_motors[n]
             value = getattr(self.motors[motor], attr)
             # A linkage of two motors doubles armature and effort, not speed.
@@ -265,7 +267,9 @@ def load_profile(toml_path: str | Path, mjcf_path: str | Path | None = None) -> 
         waist_joint=raw["waist_joint"],
         root_body=raw.get("root_body", "pelvis"),
         default_root_height_m=float(raw.get("default_root_height_m", 1.0)),
-        feet={side: FootSpec(body=f["body"], sole_geoms=tuple(f.get("sole_geoms", []))) for side, f in raw["feet"].items()},
+        feet={
+            side: FootSpec(body=f["body"], sole_geoms=tuple(f.get("sole_geoms", []))) for side, f in raw["feet"].items()
+        },
         default_pose={k: float(v) for k, v in raw.get("default_pose_rad", {}).items()},
         motors=motors,
         joint_motors=joint_motors,
@@ -281,11 +285,17 @@ def _validate(p: RobotProfile) -> None:
         m = p.model
     except Exception as exc:  # mujoco raises ValueError with the compiler's message
         raise InputError(f"MJCF does not compile: {exc}", p.mjcf_path) from None
-    hinge = [m.joint(j).name for j in range(m.njnt) if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))]
+    hinge = [
+        m.joint(j).name
+        for j in range(m.njnt)
+        if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    ]
     if sorted(hinge) != sorted(p.joint_names):
         missing = sorted(set(p.joint_names) - set(hinge))
         extra = sorted(set(hinge) - set(p.joint_names))
-        raise InputError(f"joint_order does not match the model's joints (missing {missing}, not listed {extra})", p.toml_path)
+        raise InputError(
+            f"joint_order does not match the model's joints (missing {missing}, not listed {extra})", p.toml_path
+        )
     if len(set(p.joint_names)) != len(p.joint_names):
         raise InputError("joint_order names a joint twice", p.toml_path)
     if p.waist_joint not in p.joint_names:

@@ -11,7 +11,6 @@ and must be mapped with the retarget's scale first (``wmlabel.scene.mapping``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -19,6 +18,7 @@ import mujoco
 import numpy as np
 
 from wmlabel.errors import InputError
+from wmlabel.rotations import quat_about, quat_to_matrix
 
 # Collision filtering shared with the robot MJCF: robot geoms contype=1 conaffinity=2,
 # scene geoms contype=2 conaffinity=1 → robot–scene contacts only.
@@ -54,9 +54,8 @@ class Box:
         self.quat_wxyz = [float(v) for v in q / n]
 
     def rotation_matrix(self) -> np.ndarray:
-        m = np.zeros(9)
-        mujoco.mju_quat2Mat(m, np.asarray(self.quat_wxyz, dtype=np.float64))
-        return m.reshape(3, 3)
+        """(3, 3) box → scene frame rotation."""
+        return quat_to_matrix(np.asarray(self.quat_wxyz, dtype=np.float64))
 
     def corners_m(self) -> np.ndarray:
         """(8, 3) corners in the scene frame."""
@@ -96,12 +95,19 @@ class Scene:
         }
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Scene":
+    def from_dict(cls, d: dict[str, Any]) -> Scene:
         try:
             boxes = [Box(**b) for b in d.get("boxes", [])]
         except TypeError as exc:
             raise InputError(f"scene box has unknown or missing fields ({exc})") from None
-        return cls(name=d.get("name", "scene"), boxes=boxes, frame=d.get("frame", "robot"), ground=bool(d.get("ground", True)), friction=float(d.get("friction", 1.0)), source=dict(d.get("source", {})))
+        return cls(
+            name=d.get("name", "scene"),
+            boxes=boxes,
+            frame=d.get("frame", "robot"),
+            ground=bool(d.get("ground", True)),
+            friction=float(d.get("friction", 1.0)),
+            source=dict(d.get("source", {})),
+        )
 
     def box(self, name: str) -> Box:
         for b in self.boxes:
@@ -116,7 +122,9 @@ def build_spec(profile, scene: Scene | None, *, robot_spec: mujoco.MjSpec | None
     Scene geoms are named ``ground`` and ``scene/<box name>``; they are static (children of the world).
     """
     if scene is not None and scene.frame != "robot":
-        raise InputError(f"scene '{scene.name}' is in the human frame: map it to the robot frame first (wmlabel.scene.mapping)")
+        raise InputError(
+            f"scene '{scene.name}' is in the human frame: map it to the robot frame first (wmlabel.scene.mapping)"
+        )
     spec = robot_spec if robot_spec is not None else profile.make_spec()
     world = spec.worldbody
     friction = scene.friction if scene is not None else 1.0
@@ -163,8 +171,10 @@ def scene_geom_ids(model: mujoco.MjModel) -> dict[int, str]:
 
 
 def quat_about_y(angle_rad: float) -> list[float]:
-    return [math.cos(angle_rad / 2.0), 0.0, math.sin(angle_rad / 2.0), 0.0]
+    """wxyz quaternion of a rotation by ``angle_rad`` about +y, as a box's ``quat_wxyz``."""
+    return quat_about("y", angle_rad).tolist()
 
 
 def quat_about_z(angle_rad: float) -> list[float]:
-    return [math.cos(angle_rad / 2.0), 0.0, 0.0, math.sin(angle_rad / 2.0)]
+    """wxyz quaternion of a rotation by ``angle_rad`` about +z, as a box's ``quat_wxyz``."""
+    return quat_about("z", angle_rad).tolist()

@@ -63,7 +63,9 @@ class _Kin:
     def com(self) -> np.ndarray:
         return (self.m.body_mass @ self.d.xipos) / self.m.body_mass.sum()
 
-    def anchored_root(self, dof: np.ndarray, side: str, foot_xy: tuple[float, float], foot_yaw_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    def anchored_root(
+        self, dof: np.ndarray, side: str, foot_xy: tuple[float, float], foot_yaw_rad: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Root pose that puts foot ``side`` flat (sole level) at ``foot_xy`` with the sole on the ground."""
         foot = self.p.feet[side]
         self.run([0, 0, 0], [1, 0, 0, 0], dof)
@@ -135,7 +137,15 @@ def stand_motion(profile, duration_s: float = 2.0, fps: float = 50.0, clip_id: s
     T = max(int(round(duration_s * fps)), 1)
     dof = profile.default_pose_rad.copy()
     pos, quat = kin.anchored_root(dof, "left", _default_foot_xy(kin, "left"))
-    return _motion(profile, clip_id, fps, np.tile(pos, (T, 1)), np.tile(quat, (T, 1)), np.tile(dof, (T, 1)), {"kind": "stand", "scene": flat().to_dict()})
+    return _motion(
+        profile,
+        clip_id,
+        fps,
+        np.tile(pos, (T, 1)),
+        np.tile(quat, (T, 1)),
+        np.tile(dof, (T, 1)),
+        {"kind": "stand", "scene": flat().to_dict()},
+    )
 
 
 # --------------------------------------------------------------------------- sit
@@ -158,7 +168,9 @@ def _pelvis_bottom(kin: _Kin, dof: np.ndarray, foot_xy) -> tuple[float, np.ndarr
     return z, kin.d.geom_xpos[g].copy(), pos, quat
 
 
-def _solve_seated(kin: _Kin, seat_height_m: float, trunk_back_rad: float, sink_m: float = 0.003) -> tuple[np.ndarray, np.ndarray]:
+def _solve_seated(
+    kin: _Kin, seat_height_m: float, trunk_back_rad: float, sink_m: float = 0.003
+) -> tuple[np.ndarray, np.ndarray]:
     """Knee angle (bisection) at which the pelvis' lowest point is ``sink_m`` below the seat top."""
     foot_xy = _default_foot_xy(kin, "left")
     lo, hi = 0.3, 2.6
@@ -174,7 +186,16 @@ def _solve_seated(kin: _Kin, seat_height_m: float, trunk_back_rad: float, sink_m
     return dof, pelvis_c
 
 
-def sit_motion(profile, seat_height_m: float = 0.25, fps: float = 50.0, *, chair_front_x_m: float = -0.05, pelvis_behind_edge_m: float = 0.10, trunk_back_rad: float = 0.10, clip_id: str = "sit") -> RobotMotion:
+def sit_motion(
+    profile,
+    seat_height_m: float = 0.25,
+    fps: float = 50.0,
+    *,
+    chair_front_x_m: float = -0.05,
+    pelvis_behind_edge_m: float = 0.10,
+    trunk_back_rad: float = 0.10,
+    clip_id: str = "sit",
+) -> RobotMotion:
     """Stand 0.5 s, sit down onto a chair (preset ``chair(seat_height_m, front_x_m=chair_front_x_m)``)
     in 1.5 s with the feet fixed, stay seated 1.0 s.
 
@@ -202,13 +223,29 @@ def sit_motion(profile, seat_height_m: float = 0.25, fps: float = 50.0, *, chair
         if touch is None and kin.geom_lowest_z(_SEAT_GEOMS) < seat_height_m + 0.02:
             touch = float(t[i])
     scene = chair(seat_height_m=seat_height_m, front_x_m=chair_front_x_m)
-    return _motion(profile, clip_id, fps, root_pos, root_quat, dof, {"kind": "sit", "scene": scene.to_dict(), "touch_s": touch, "seated_s": 2.0})
+    return _motion(
+        profile,
+        clip_id,
+        fps,
+        root_pos,
+        root_quat,
+        dof,
+        {"kind": "sit", "scene": scene.to_dict(), "touch_s": touch, "seated_s": 2.0},
+    )
 
 
 # --------------------------------------------------------------------------- lie
 
 
-def lie_motion(profile, incline_deg: float = 45.0, fps: float = 50.0, *, bed_height_m: float = 0.30, bed_front_x_m: float = -0.05, clip_id: str = "lie") -> RobotMotion:
+def lie_motion(
+    profile,
+    incline_deg: float = 45.0,
+    fps: float = 50.0,
+    *,
+    bed_height_m: float = 0.30,
+    bed_front_x_m: float = -0.05,
+    clip_id: str = "lie",
+) -> RobotMotion:
     """Sit down on the seat part of a bed (preset ``bed(incline_deg, height_m=bed_height_m)``) in
     1.5 s, then lie back in 1.5 s until the back rests on the raised back part, stay 0.5 s.
 
@@ -289,7 +326,15 @@ def lie_motion(profile, incline_deg: float = 45.0, fps: float = 50.0, *, bed_hei
             pelvis_touch = float(t[i])
         if back_touch is None and gap < 0.02:
             back_touch = float(t[i])
-    return _motion(profile, clip_id, fps, root_pos, root_quat, dof, {"kind": "lie", "scene": scene.to_dict(), "pelvis_touch_s": pelvis_touch, "back_touch_s": back_touch})
+    return _motion(
+        profile,
+        clip_id,
+        fps,
+        root_pos,
+        root_quat,
+        dof,
+        {"kind": "lie", "scene": scene.to_dict(), "pelvis_touch_s": pelvis_touch, "back_touch_s": back_touch},
+    )
 
 
 # --------------------------------------------------------------------------- lean
@@ -315,7 +360,15 @@ def _lean_dof(kin: _Kin, side: str, frac: float, lean_rad: float, foot_raise: fl
     return q
 
 
-def lean_motion(profile, side: str = "left", foot_raise_m: float = 0.2, fps: float = 50.0, *, lean_rad: float = 0.34, clip_id: str = "lean") -> RobotMotion:
+def lean_motion(
+    profile,
+    side: str = "left",
+    foot_raise_m: float = 0.2,
+    fps: float = 50.0,
+    *,
+    lean_rad: float = 0.34,
+    clip_id: str = "lean",
+) -> RobotMotion:
     """Stand 0.5 s, then in 1.5 s shift onto the ``side`` foot, raise the other foot by about
     ``foot_raise_m``, tilt toward a wall on ``side`` and put the elbow on it; hold 1.0 s.
 
@@ -368,7 +421,15 @@ def lean_motion(profile, side: str = "left", foot_raise_m: float = 0.2, fps: flo
         if touch is None and r > wall_distance - 0.02:
             touch = float(t[i])
     scene = wall(distance_m=wall_distance, side=side)
-    return _motion(profile, clip_id, fps, root_pos, root_quat, dof, {"kind": "lean", "scene": scene.to_dict(), "wall_distance_m": wall_distance, "touch_s": touch, "side": side})
+    return _motion(
+        profile,
+        clip_id,
+        fps,
+        root_pos,
+        root_quat,
+        dof,
+        {"kind": "lean", "scene": scene.to_dict(), "wall_distance_m": wall_distance, "touch_s": touch, "side": side},
+    )
 
 
 def without_scene(motion: RobotMotion) -> RobotMotion:

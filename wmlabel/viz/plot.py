@@ -34,7 +34,13 @@ def _group_of(joint: str) -> str:
     for key in ("waist", "hip", "knee", "ankle", "shoulder", "elbow", "wrist"):
         if key in joint:
             side = "left " if joint.startswith("left") else "right " if joint.startswith("right") else ""
-            limb = "leg" if key in ("hip", "knee", "ankle") else "arm" if key in ("shoulder", "elbow", "wrist") else "waist"
+            limb = (
+                "leg"
+                if key in ("hip", "knee", "ankle")
+                else "arm"
+                if key in ("shoulder", "elbow", "wrist")
+                else "waist"
+            )
             return (side + limb).strip()
     return "other"
 
@@ -59,7 +65,9 @@ def _figure(height_ratios, width_in: float = 11.0, height_in: float | None = Non
 
 
 def _lane_axes(fig, height_ratios) -> list:
-    axes = fig.subplots(len(height_ratios), 1, sharex=True, gridspec_kw={"height_ratios": height_ratios, "hspace": 0.12})
+    axes = fig.subplots(
+        len(height_ratios), 1, sharex=True, gridspec_kw={"height_ratios": height_ratios, "hspace": 0.12}
+    )
     return list(np.atleast_1d(axes))
 
 
@@ -80,7 +88,15 @@ def _rows(ax, codes: np.ndarray, colors: list[str], t_end_s: float, names: list[
     from matplotlib.colors import ListedColormap
 
     R = codes.shape[0]
-    ax.imshow(codes, aspect="auto", interpolation="nearest", cmap=ListedColormap(colors), vmin=-0.5, vmax=len(colors) - 0.5, extent=(0.0, t_end_s, R - 0.5, -0.5))
+    ax.imshow(
+        codes,
+        aspect="auto",
+        interpolation="nearest",
+        cmap=ListedColormap(colors),
+        vmin=-0.5,
+        vmax=len(colors) - 0.5,
+        extent=(0.0, t_end_s, R - 0.5, -0.5),
+    )
     ax.set_yticks(range(R))
     ax.set_yticklabels(names, fontsize=7)
     ax.tick_params(axis="y", length=0)
@@ -91,7 +107,15 @@ def _rows(ax, codes: np.ndarray, colors: list[str], t_end_s: float, names: list[
 def _shade(axes, spans_s, label: bool = False) -> None:
     for ax in axes:
         for i, (a, b) in enumerate(spans_s):
-            ax.axvspan(a, b, color=C_INTERVAL, alpha=0.10, lw=0, label="weightless interval" if (label and i == 0 and ax is axes[-1]) else None, zorder=0)
+            ax.axvspan(
+                a,
+                b,
+                color=C_INTERVAL,
+                alpha=0.10,
+                lw=0,
+                label="weightless interval" if (label and i == 0 and ax is axes[-1]) else None,
+                zorder=0,
+            )
             for x in (a, b):
                 ax.axvline(x, color=C_INTERVAL, lw=0.8, ls="--", alpha=0.8)
 
@@ -110,7 +134,16 @@ def snapshot_frames(labels, count: int = 4) -> list[int]:
     return sorted(set(picks))[:count] if len(set(picks)) >= count else sorted(set(picks))
 
 
-def plot_labels(labels, path: str | Path, title: str | None = None, dpi: int = 150, *, profile=None, poses: bool = True, snapshot_count: int = 4) -> Path:
+def plot_labels(
+    labels,
+    path: str | Path,
+    title: str | None = None,
+    dpi: int = 150,
+    *,
+    profile=None,
+    poses: bool = True,
+    snapshot_count: int = 4,
+) -> Path:
     """A PNG summarising a labels clip: interval, support test, per-joint states, contacts, heights.
 
     With ``poses`` (default), a strip of robot snapshots on top: the collision capsules at a few
@@ -132,14 +165,21 @@ def plot_labels(labels, path: str | Path, title: str | None = None, dpi: int = 1
     # group rows: legs, waist, arms, in profile order within each group, with separators
     groups = [_group_of(n) for n in names]
     order_keys = ["left leg", "right leg", "waist", "left arm", "right arm", "other"]
-    order = sorted(range(len(names)), key=lambda k: (order_keys.index(groups[k]) if groups[k] in order_keys else len(order_keys), k))
+    order = sorted(
+        range(len(names)),
+        key=lambda k: (order_keys.index(groups[k]) if groups[k] in order_keys else len(order_keys), k),
+    )
     code = code[order]
     row_names = [names[k] for k in order]
 
-    contact_bodies = sorted({b for f in labels.contact_bodies for b in f}, key=lambda b: (("ankle" not in b and "foot" not in b), b))
+    contact_bodies = sorted(
+        {b for f in labels.contact_bodies for b in f}, key=lambda b: (("ankle" not in b and "foot" not in b), b)
+    )
     supp = [set(s) for s in labels.supporting_bodies]
     cont = [set(c) for c in labels.contact_bodies]
-    ccode = np.array([[2 if b in supp[t] else 1 if b in cont[t] else 0 for t in range(T)] for b in contact_bodies], dtype=np.int64).reshape(len(contact_bodies), T)
+    ccode = np.array(
+        [[2 if b in supp[t] else 1 if b in cont[t] else 0 for t in range(T)] for b in contact_bodies], dtype=np.int64
+    ).reshape(len(contact_bodies), T)
     state_code = np.stack([wl.astype(np.int64), np.asarray(labels.com_in_support, dtype=np.int64)])
 
     ratios = [2, len(names), max(len(contact_bodies), 1), 5]
@@ -155,7 +195,13 @@ def plot_labels(labels, path: str | Path, title: str | None = None, dpi: int = 1
         lane_fig = fig
     ax_state, ax_joint, ax_contact, ax_h = _lane_axes(lane_fig, ratios)
 
-    _rows(ax_state, np.stack([state_code[0], 2 + state_code[1]]), [C_NONE, C_INTERVAL, C_CONTACT, C_SUPPORT], t_end, ["interval I", "P(t) ∈ S(t)"])
+    _rows(
+        ax_state,
+        np.stack([state_code[0], 2 + state_code[1]]),
+        [C_NONE, C_INTERVAL, C_CONTACT, C_SUPPORT],
+        t_end,
+        ["interval I", "P(t) ∈ S(t)"],
+    )
     _rows(ax_joint, code, [C_ACTIVE, C_WEIGHTLESS, C_ACTIVE_FAINT, C_WEIGHTLESS_FAINT], t_end, row_names)
     for r in range(1, len(order)):
         if groups[order[r]] != groups[order[r - 1]]:
@@ -163,7 +209,9 @@ def plot_labels(labels, path: str | Path, title: str | None = None, dpi: int = 1
     if contact_bodies:
         _rows(ax_contact, ccode, [C_NONE, C_CONTACT, C_SUPPORT], t_end, contact_bodies)
     else:
-        ax_contact.text(0.5, 0.5, "no contacts", transform=ax_contact.transAxes, ha="center", va="center", fontsize=8, color="#777")
+        ax_contact.text(
+            0.5, 0.5, "no contacts", transform=ax_contact.transAxes, ha="center", va="center", fontsize=8, color="#777"
+        )
         ax_contact.set_yticks([])
     ax_contact.set_ylabel("contacts", fontsize=8)
     ax_joint.set_ylabel("joint state", fontsize=8)
@@ -190,7 +238,18 @@ def plot_labels(labels, path: str | Path, title: str | None = None, dpi: int = 1
         for i, f in enumerate(snaps["frames"]):
             x = (f + 0.5) / fps
             ax_h.axvline(x, color="#555", lw=0.6, ls=":")
-            ax_h.annotate(_letter(i), (x, 1.0), xycoords=("data", "axes fraction"), xytext=(0, 2), textcoords="offset points", ha="center", va="bottom", fontsize=8, fontweight="bold", color="#333")
+            ax_h.annotate(
+                _letter(i),
+                (x, 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(0, 2),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=8,
+                fontweight="bold",
+                color="#333",
+            )
 
     top = ax_state.secondary_xaxis("top", functions=(lambda s: s * fps, lambda f: f / fps))
     top.set_xlabel("frame", fontsize=8)
@@ -210,7 +269,8 @@ def plot_labels(labels, path: str | Path, title: str | None = None, dpi: int = 1
     if title is None:
         when = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in spans) or "none"
         scene = (labels.metadata.get("scene") or {}).get("name")
-        title = f"{m.clip_id}{f' ({scene})' if scene else ''}: weightless interval {when}  ·  {len(names)} joints, {T} frames at {fps:g} fps"
+        where = f" ({scene})" if scene else ""
+        title = f"{m.clip_id}{where}: weightless interval {when}  ·  {len(names)} joints, {T} frames at {fps:g} fps"
     fig.suptitle(title, fontsize=10)
     return _save(fig, path, dpi)
 
@@ -235,7 +295,12 @@ def _snapshot_data(labels, profile, count: int) -> dict | None:
     except WeightlessError:
         return None
     frames = snapshot_frames(labels, count)
-    sub = m.replace(root_pos_m=m.root_pos_m[frames], root_quat_wxyz=m.root_quat_wxyz[frames], dof_pos_rad=m.dof_pos_rad[frames], dof_vel_rad_s=m.dof_vel_rad_s[frames])
+    sub = m.replace(
+        root_pos_m=m.root_pos_m[frames],
+        root_quat_wxyz=m.root_quat_wxyz[frames],
+        dof_pos_rad=m.dof_pos_rad[frames],
+        dof_vel_rad_s=m.dof_vel_rad_s[frames],
+    )
     poses = robot_poses(profile, sub)
     states = body_states(profile, labels.wm_target[frames], len(frames))
     rgb = STATE_COLORS_RGB / 255.0
@@ -282,28 +347,61 @@ def _draw_snapshots(fig, snaps: dict, fps: float) -> None:
     # metres -> points at this view: the cube of side 2*half spans about 1.7 side lengths on screen
     pts_per_m = (width_in / len(frames)) * 72.0 / (2.0 * half * 1.7) * ZOOM_3D
     elev, azim = 12.0, -62.0
-    eye = np.array([np.cos(np.radians(elev)) * np.cos(np.radians(azim)), np.cos(np.radians(elev)) * np.sin(np.radians(azim)), np.sin(np.radians(elev))])
+    eye = np.array(
+        [
+            np.cos(np.radians(elev)) * np.cos(np.radians(azim)),
+            np.cos(np.radians(elev)) * np.sin(np.radians(azim)),
+            np.sin(np.radians(elev)),
+        ]
+    )
     faces_idx = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
     for i, (ax, f) in enumerate(zip(axes, frames)):
         center, g = centers[i], half
-        ground = np.array([[center[0] - g, center[1] - g, 0], [center[0] + g, center[1] - g, 0], [center[0] + g, center[1] + g, 0], [center[0] - g, center[1] + g, 0]])
+        ground = np.array(
+            [
+                [center[0] - g, center[1] - g, 0],
+                [center[0] + g, center[1] - g, 0],
+                [center[0] + g, center[1] + g, 0],
+                [center[0] - g, center[1] + g, 0],
+            ]
+        )
         ax.computed_zorder = False  # draw in call order (zorder counter): ground, scene, robot far-to-near
         z = itertools.count(1)
-        ax.add_collection3d(Poly3DCollection([ground], facecolor="#e9e9e4", edgecolor="none", alpha=1.0, zorder=next(z)))
+        ax.add_collection3d(
+            Poly3DCollection([ground], facecolor="#e9e9e4", edgecolor="none", alpha=1.0, zorder=next(z))
+        )
         robot_depth = float(np.mean(np.concatenate([starts[i], ends[i]]) @ eye))
         # boxes behind the robot are drawn first and opaque; boxes between it and the eye (a wall on
         # its right, say) after it as outlines, so they never hide it
         behind = [c for c in boxes if float(c.mean(axis=0) @ eye) <= robot_depth]
         front = [c for c in boxes if float(c.mean(axis=0) @ eye) > robot_depth]
         for c in behind:
-            ax.add_collection3d(Poly3DCollection([c[idx] for idx in faces_idx], facecolor="#c8a070", edgecolor="#8a6a44", lw=0.4, alpha=0.8, zorder=next(z)), axlim_clip=True)
+            ax.add_collection3d(
+                Poly3DCollection(
+                    [c[idx] for idx in faces_idx],
+                    facecolor="#c8a070",
+                    edgecolor="#8a6a44",
+                    lw=0.4,
+                    alpha=0.8,
+                    zorder=next(z),
+                ),
+                axlim_clip=True,
+            )
         poly = np.asarray(snaps["polys"][i], dtype=np.float64).reshape(-1, 2)
         if len(poly):
             ring = np.vstack([poly, poly[:1]])
             ax.plot(ring[:, 0], ring[:, 1], np.full(len(ring), 0.002), color=C_SUPPORT, lw=1.0, zorder=next(z))
         com = snaps["com"][i]
         ax.plot([com[0], com[0]], [com[1], com[1]], [com[2], 0.002], color="#555", lw=0.6, ls=":", zorder=next(z))
-        ax.scatter([com[0]], [com[1]], [0.002], color=C_SUPPORT if len(poly) and not snaps["wl"][i] else C_CONTACT, s=10, depthshade=False, zorder=next(z))
+        ax.scatter(
+            [com[0]],
+            [com[1]],
+            [0.002],
+            color=C_SUPPORT if len(poly) and not snaps["wl"][i] else C_CONTACT,
+            s=10,
+            depthshade=False,
+            zorder=next(z),
+        )
         # painter's order: far capsules first (smaller projection on the eye direction), each with a
         # darker outline so overlapping limbs stay distinguishable
         prims = [("c", gi, float((starts[i, gi] + ends[i, gi]) @ eye / 2)) for gi in range(len(caps.names))]
@@ -319,9 +417,28 @@ def _draw_snapshots(fig, snaps: dict, fps: float) -> None:
             else:
                 p = sph.pos_m[i, gi]
                 d = 2.0 * sph.radius_m[gi] * pts_per_m
-                ax.scatter([p[0]], [p[1]], [p[2]], s=d**2, c=[snaps["sph_rgb"][i, gi]], edgecolors=[snaps["sph_rgb"][i, gi] * 0.55], linewidths=0.6, depthshade=False, zorder=next(z))
+                ax.scatter(
+                    [p[0]],
+                    [p[1]],
+                    [p[2]],
+                    s=d**2,
+                    c=[snaps["sph_rgb"][i, gi]],
+                    edgecolors=[snaps["sph_rgb"][i, gi] * 0.55],
+                    linewidths=0.6,
+                    depthshade=False,
+                    zorder=next(z),
+                )
         for c in front:
-            ax.add_collection3d(Poly3DCollection([c[idx] for idx in faces_idx], facecolor=(0.78, 0.63, 0.44, 0.06), edgecolor=(0.54, 0.42, 0.27, 0.9), lw=0.7, zorder=next(z)), axlim_clip=True)
+            ax.add_collection3d(
+                Poly3DCollection(
+                    [c[idx] for idx in faces_idx],
+                    facecolor=(0.78, 0.63, 0.44, 0.06),
+                    edgecolor=(0.54, 0.42, 0.27, 0.9),
+                    lw=0.7,
+                    zorder=next(z),
+                ),
+                axlim_clip=True,
+            )
         ax.set_xlim(center[0] - half, center[0] + half)
         ax.set_ylim(center[1] - half, center[1] + half)
         ax.set_zlim(0.0, 2.0 * half)
@@ -329,7 +446,12 @@ def _draw_snapshots(fig, snaps: dict, fps: float) -> None:
         ax.view_init(elev=elev, azim=azim)
         ax.set_axis_off()
         state = "weightless interval" if snaps["wl"][i] else "outside I"
-        ax.set_title(f"({_letter(i)}) frame {f} · {f / fps:.2f} s · {state}", fontsize=8, color=C_WEIGHTLESS if snaps["wl"][i] else "#333", pad=-4)
+        ax.set_title(
+            f"({_letter(i)}) frame {f} · {f / fps:.2f} s · {state}",
+            fontsize=8,
+            color=C_WEIGHTLESS if snaps["wl"][i] else "#333",
+            pad=-4,
+        )
 
 
 def _axis_z(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -351,11 +473,24 @@ def plot_motion(motion, path: str | Path, title: str | None = None, dpi: int = 1
         lim = float(np.abs(values).max()) or 1.0
         vmin, vmax = -lim, lim
     else:
-        values, names, label, cmap = motion.joint_pos_m[:, :, 2].T, list(motion.joint_names), "joint height (m)", "viridis"
+        values, names, label, cmap = (
+            motion.joint_pos_m[:, :, 2].T,
+            list(motion.joint_names),
+            "joint height (m)",
+            "viridis",
+        )
         root_z = motion.joint_pos_m[:, 0, 2]
         vmin, vmax = float(values.min()), float(values.max())
     fig, (ax_j, ax_h) = _figure([len(names), 5])
-    im = ax_j.imshow(values, aspect="auto", interpolation="nearest", cmap=cmap, vmin=vmin, vmax=vmax, extent=(0.0, t_end, len(names) - 0.5, -0.5))
+    im = ax_j.imshow(
+        values,
+        aspect="auto",
+        interpolation="nearest",
+        cmap=cmap,
+        vmin=vmin,
+        vmax=vmax,
+        extent=(0.0, t_end, len(names) - 0.5, -0.5),
+    )
     ax_j.set_yticks(range(len(names)))
     ax_j.set_yticklabels(names, fontsize=7)
     fig.colorbar(im, ax=ax_j, label=label, fraction=0.03, pad=0.01)

@@ -96,7 +96,9 @@ def robot_poses(profile, motion) -> RobotPoses:
             names=[model.geom(g).name or f"geom{g}" for g in kind_ids],
             body_ids=np.asarray(model.geom_bodyid[kind_ids], dtype=np.int64) if kind_ids else np.zeros(0, np.int64),
             radius_m=np.asarray(size[:, 0], dtype=np.float64),
-            half_length_m=np.asarray(size[:, 1], dtype=np.float64) if has_length and kind_ids else np.zeros(len(kind_ids)),
+            half_length_m=np.asarray(size[:, 1], dtype=np.float64)
+            if has_length and kind_ids
+            else np.zeros(len(kind_ids)),
             pos_m=pos[:, sel],
             quat_wxyz=quat[:, sel],
         )

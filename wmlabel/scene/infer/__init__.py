@@ -37,7 +37,9 @@ from wmlabel.scene.infer.wall import fit_wall
 from wmlabel.scene.model import Scene
 
 
-def resolve_scene(spec, motion: RobotMotion, profile, config: InferConfig | None = None) -> tuple[Scene, list[dict] | None]:
+def resolve_scene(
+    spec, motion: RobotMotion, profile, config: InferConfig | None = None
+) -> tuple[Scene, list[dict] | None]:
     """A ``--scene`` spec for one clip: ``"infer"`` → :func:`infer_scene` (scene, report); a
     :class:`Scene` → itself; anything else → ``wmlabel.scene.io.load_scene(spec)`` (report None)."""
     if isinstance(spec, Scene):

@@ -16,7 +16,9 @@ from wmlabel.scene.infer.rect import Plane, box_from, fit_rect, unit
 from wmlabel.scene.infer.support import support_need
 
 
-def lower_tangent(xy: np.ndarray, r: np.ndarray, max_turn_deg: float = 45.0, step_deg: float = 0.25) -> tuple[float, float]:
+def lower_tangent(
+    xy: np.ndarray, r: np.ndarray, max_turn_deg: float = 45.0, step_deg: float = 0.25
+) -> tuple[float, float]:
     """The 2-D supporting line under circles (centres ``xy`` (n, 2), radii ``r``) whose normal is
     nearest the +y axis among the lines that touch two circles (an edge of the circles' hull: a
     body lying on a plane rests on at least two points). Returns (turn angle rad of the normal from
@@ -47,7 +49,9 @@ def fit_back(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
     caps = [g for g in geoms if kin.geom_is_capsule[g]]
     ev = evidence("back", kin, anchor, geoms, s, e)
     if not caps:
-        return Candidate("back", {**ev, "confidence": 0.0}, reason=f"body '{anchor}' has no capsule geom to fit a back to")
+        return Candidate(
+            "back", {**ev, "confidence": 0.0}, reason=f"body '{anchor}' has no capsule geom to fit a back to"
+        )
     g0 = caps[0]
     ends = kin.capsule_ends_m[s:e, g0]  # (F, 2, 3)
     u = unit(np.median(ends[:, 1] - ends[:, 0], axis=0))
@@ -80,7 +84,11 @@ def fit_back(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
     contact = med[touching] - n[None] * rad[touching, None]
     ev.update(geoms=sorted({kin.geom_names[kin.sample_geom[i]] for i in smp[touching]}), residual_m=round(residual, 4))
     if recline_deg < cfg.min_back_tilt_deg:
-        return Candidate("back", {**ev, "confidence": 0.0}, reason=f"trunk reclines {recline_deg:.1f}° < min_back_tilt_deg ({cfg.min_back_tilt_deg}°): it holds itself")
+        return Candidate(
+            "back",
+            {**ev, "confidence": 0.0},
+            reason=f"trunk reclines {recline_deg:.1f}° < min_back_tilt_deg ({cfg.min_back_tilt_deg}°): it holds itself",
+        )
     if contact[:, 2].min() < cfg.min_height_above_ground_m:
         return Candidate("back", {**ev, "confidence": 0.0}, reason="the back rests on the ground")
     core_ab = plane.local(contact)[:, :2]
@@ -94,8 +102,21 @@ def fit_back(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
     toward = -nh / np.linalg.norm(nh) if np.linalg.norm(nh) > 0.3 else None
     need = support_need(kin, np.arange(s, e), extra_support_xy, cfg, toward=toward)
     if need < cfg.confidence_threshold:
-        return Candidate("back", {**ev, "need": round(need, 4), "confidence": round(need, 4)}, reason=f"no support needed: the feet and seats hold the CoM in {100 * (1 - need):.0f}% of the rest")
-    rect, conflicts, why, kept = fit_rect(plane, core_ab, kin, smp[touching], cfg.back_margin_m, cfg.max_back_size_m, cfg, protect=np.flatnonzero(on_plane))
+        return Candidate(
+            "back",
+            {**ev, "need": round(need, 4), "confidence": round(need, 4)},
+            reason=f"no support needed: the feet and seats hold the CoM in {100 * (1 - need):.0f}% of the rest",
+        )
+    rect, conflicts, why, kept = fit_rect(
+        plane,
+        core_ab,
+        kin,
+        smp[touching],
+        cfg.back_margin_m,
+        cfg.max_back_size_m,
+        cfg,
+        protect=np.flatnonzero(on_plane),
+    )
     contact = contact[kept[: len(contact)]]
     score = confidence_score(need, (e - s) / kin.fps, residual, conflicts, e - s, cfg)
     ev.update(conflict_frames=conflicts, **score)

@@ -75,12 +75,29 @@ class InferConfig:
     full_confidence_duration_s: float = 1.0
     residual_scale_m: float = 0.02
     confidence_threshold: float = 0.5
-    seat_bodies: tuple[str, ...] = ("pelvis", "left_hip_roll_link", "right_hip_roll_link", "left_hip_yaw_link", "right_hip_yaw_link")
-    seat_contact_bodies: tuple[str, ...] = ("left_wrist_pitch_link", "left_wrist_yaw_link", "right_wrist_pitch_link", "right_wrist_yaw_link")
+    seat_bodies: tuple[str, ...] = (
+        "pelvis",
+        "left_hip_roll_link",
+        "right_hip_roll_link",
+        "left_hip_yaw_link",
+        "right_hip_yaw_link",
+    )
+    seat_contact_bodies: tuple[str, ...] = (
+        "left_wrist_pitch_link",
+        "left_wrist_yaw_link",
+        "right_wrist_pitch_link",
+        "right_wrist_yaw_link",
+    )
     back_bodies: tuple[str, ...] = ("torso_link",)
     wall_bodies: tuple[str, ...] = (
-        "left_shoulder_yaw_link", "left_elbow_link", "left_wrist_pitch_link", "left_wrist_yaw_link",
-        "right_shoulder_yaw_link", "right_elbow_link", "right_wrist_pitch_link", "right_wrist_yaw_link",
+        "left_shoulder_yaw_link",
+        "left_elbow_link",
+        "left_wrist_pitch_link",
+        "left_wrist_yaw_link",
+        "right_shoulder_yaw_link",
+        "right_elbow_link",
+        "right_wrist_pitch_link",
+        "right_wrist_yaw_link",
     )
     centre_body: str = "torso_link"
 
@@ -94,7 +111,9 @@ class InferConfig:
         if self.rest_speed_threshold_m_s <= 0 or self.min_rest_duration_s <= 0:
             raise InputError("scene inference: rest_speed_threshold_m_s and min_rest_duration_s must be positive")
         if not 0.0 <= self.confidence_threshold <= 1.0:
-            raise InputError(f"scene inference: confidence_threshold must be in [0, 1], got {self.confidence_threshold}")
+            raise InputError(
+                f"scene inference: confidence_threshold must be in [0, 1], got {self.confidence_threshold}"
+            )
         if not 0.0 <= self.min_back_tilt_deg < 90.0:
             raise InputError(f"scene inference: min_back_tilt_deg must be in [0, 90), got {self.min_back_tilt_deg}")
 

@@ -32,7 +32,17 @@ class Plane:
         return np.stack([q @ self.a, q @ self.b, q @ self.normal], axis=-1)
 
 
-def fit_rect(plane: Plane, core_ab: np.ndarray, kin: Kinematics, exclude_samples: np.ndarray, margin_m: float, max_size_m: float, cfg: InferConfig, reach_a0: float | None = None, protect: np.ndarray | None = None) -> tuple[np.ndarray | None, int, str, np.ndarray]:
+def fit_rect(
+    plane: Plane,
+    core_ab: np.ndarray,
+    kin: Kinematics,
+    exclude_samples: np.ndarray,
+    margin_m: float,
+    max_size_m: float,
+    cfg: InferConfig,
+    reach_a0: float | None = None,
+    protect: np.ndarray | None = None,
+) -> tuple[np.ndarray | None, int, str, np.ndarray]:
     """Footprint [a0, a1, b0, b1] of a box under ``plane``: the contact points ``core_ab`` plus
     ``margin_m``, trimmed so that no robot geom of any frame sinks more than the penetration
     tolerance into the box.
@@ -63,7 +73,14 @@ def fit_rect(plane: Plane, core_ab: np.ndarray, kin: Kinematics, exclude_samples
     hi = core.max(axis=0)
     centre = 0.5 * (lo + hi)
     half_cap = 0.5 * max_size_m
-    rect = np.array([max(lo[0] - margin_m, centre[0] - half_cap), min(hi[0] + margin_m, centre[0] + half_cap), max(lo[1] - margin_m, centre[1] - half_cap), min(hi[1] + margin_m, centre[1] + half_cap)])
+    rect = np.array(
+        [
+            max(lo[0] - margin_m, centre[0] - half_cap),
+            min(hi[0] + margin_m, centre[0] + half_cap),
+            max(lo[1] - margin_m, centre[1] - half_cap),
+            min(hi[1] + margin_m, centre[1] + half_cap),
+        ]
+    )
     if reach_a0 is not None:
         rect[0] = min(rect[0], reach_a0)
     # conflicts that overlap the kept contact points cannot be trimmed away
@@ -91,7 +108,12 @@ def fit_rect(plane: Plane, core_ab: np.ndarray, kin: Kinematics, exclude_samples
         _, edge, value = min(options)
         rect[edge] = value
     if min(rect[1] - rect[0], rect[3] - rect[2]) < cfg.min_box_size_m:
-        return None, core_conflict_frames, f"footprint narrower than min_box_size_m ({cfg.min_box_size_m} m) after clearing the body", keep
+        return (
+            None,
+            core_conflict_frames,
+            f"footprint narrower than min_box_size_m ({cfg.min_box_size_m} m) after clearing the body",
+            keep,
+        )
     return rect, core_conflict_frames, "", keep
 
 
@@ -101,7 +123,9 @@ def box_from(plane: Plane, rect: np.ndarray, name: str, evidence: dict) -> Box:
     R = np.stack([plane.a, plane.b, plane.normal], axis=1)
     q = quat_canonical(quat_from_matrix(R))
     half = [(a1 - a0) / 2, (b1 - b0) / 2, plane.thickness_m / 2]
-    return Box(name=name, center_m=centre.tolist(), half_size_m=half, quat_wxyz=q.tolist(), kind="inferred", evidence=evidence)
+    return Box(
+        name=name, center_m=centre.tolist(), half_size_m=half, quat_wxyz=q.tolist(), kind="inferred", evidence=evidence
+    )
 
 
 def horizontal(v: np.ndarray) -> np.ndarray:

@@ -37,7 +37,9 @@ def same_box(x: Box, y: Box, tol_m: float) -> bool:
     top_y = np.asarray(y.center_m) + Ry[:, 2] * y.half_size_m[2]
     if abs((top_y - top_x) @ Rx[:, 2]) > tol_m:
         return False
-    return float(np.linalg.norm((top_y - top_x) - ((top_y - top_x) @ Rx[:, 2]) * Rx[:, 2])) < max(x.half_size_m[:2]) + max(y.half_size_m[:2])
+    return float(np.linalg.norm((top_y - top_x) - ((top_y - top_x) @ Rx[:, 2]) * Rx[:, 2])) < max(
+        x.half_size_m[:2]
+    ) + max(y.half_size_m[:2])
 
 
 def infer_scene(motion: RobotMotion, profile, config: InferConfig | None = None) -> tuple[Scene, list[dict]]:
@@ -49,9 +51,14 @@ def infer_scene(motion: RobotMotion, profile, config: InferConfig | None = None)
     sitting robot's resting hand does not make a wall."""
     cfg = config or InferConfig()
     motion.check_for(profile, min_frames=2)
-    missing = [b for b in (cfg.seat_bodies[:1] + cfg.back_bodies[:1] + (cfg.centre_body,)) if b not in profile.body_names]
+    missing = [
+        b for b in (cfg.seat_bodies[:1] + cfg.back_bodies[:1] + (cfg.centre_body,)) if b not in profile.body_names
+    ]
     if missing:
-        raise InputError(f"scene inference: robot '{profile.name}' has no bodies {missing} (set seat_bodies / back_bodies / centre_body)")
+        raise InputError(
+            f"scene inference: robot '{profile.name}' has no bodies {missing} (set seat_bodies / back_bodies / "
+            f"centre_body)"
+        )
     kin = forward_kinematics(motion, profile)
     accepted: list[Candidate] = []
     report: list[dict] = []
@@ -102,7 +109,12 @@ def infer_scene(motion: RobotMotion, profile, config: InferConfig | None = None)
         name=f"inferred:{motion.clip_id}",
         boxes=boxes,
         frame="robot",
-        source={"method": INFER_SPEC, "clip_id": motion.clip_id, "params": cfg.to_dict(), "rejected": [brief(r) for r in rejected]},
+        source={
+            "method": INFER_SPEC,
+            "clip_id": motion.clip_id,
+            "params": cfg.to_dict(),
+            "rejected": [brief(r) for r in rejected],
+        },
     )
     return scene, report
 

@@ -30,12 +30,18 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
     if not geoms:
         return Candidate("seat", {**ev, "confidence": 0.0}, reason="no seat geoms rest")
     all_smp = np.flatnonzero(np.isin(kin.sample_geom, geoms))
-    all_low = kin.sample_pos_m[s:e, all_smp, 2] - kin.sample_radius_m[all_smp]  # (F, n) lowest point of each sample sphere
+    all_low = (
+        kin.sample_pos_m[s:e, all_smp, 2] - kin.sample_radius_m[all_smp]
+    )  # (F, n) lowest point of each sample sphere
     usable = np.ones(len(all_smp), dtype=bool)
     hands = [g for g in resting_geoms(kin, cfg.seat_contact_bodies, s, e, cfg) if g not in geoms]
     need = support_need(kin, np.arange(s, e), extra_support_xy, cfg)
     if need < cfg.confidence_threshold:  # confidence <= need: no fit can pass (saves the fit's time)
-        return Candidate("seat", {**ev, "need": round(need, 4), "confidence": round(need, 4)}, reason=f"no support needed: the CoM is over the feet in {100 * (1 - need):.0f}% of the rest")
+        return Candidate(
+            "seat",
+            {**ev, "need": round(need, 4), "confidence": round(need, 4)},
+            reason=f"no support needed: the CoM is over the feet in {100 * (1 - need):.0f}% of the rest",
+        )
     heading = horizontal(np.median(kin.body_rot[s:e, kin.body_id(anchor)][:, :, 0], axis=0))
     best = None
     for _attempt in range(3):
@@ -43,7 +49,11 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
         low_med = np.median(low, axis=0)
         h = float(low_med.min())
         if h < cfg.min_height_above_ground_m:
-            return Candidate("seat", {**ev, "height_m": round(h, 4), "confidence": 0.0}, reason=f"rests on the ground (lowest point {h:.3f} m < min_height_above_ground_m)")
+            return Candidate(
+                "seat",
+                {**ev, "height_m": round(h, 4), "confidence": 0.0},
+                reason=f"rests on the ground (lowest point {h:.3f} m < min_height_above_ground_m)",
+            )
         n_seat = len(smp)
         if hands:  # hands resting beside the hips at seat level touch the seat too
             xs = np.flatnonzero(np.isin(kin.sample_geom, hands))
@@ -53,13 +63,23 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
             low_med = np.concatenate([low_med, xl[near]])
         touching = low_med <= h + cfg.contact_tolerance_m
         is_seat_body = np.arange(len(smp)) < n_seat
-        plane = Plane(origin=np.array([0.0, 0.0, h]), normal=np.array([0.0, 0.0, 1.0]), a=heading, b=np.cross([0.0, 0.0, 1.0], heading), thickness_m=h)
+        plane = Plane(
+            origin=np.array([0.0, 0.0, h]),
+            normal=np.array([0.0, 0.0, 1.0]),
+            a=heading,
+            b=np.cross([0.0, 0.0, 1.0], heading),
+            thickness_m=h,
+        )
         t_smp = smp[touching]
         core = np.median(kin.sample_pos_m[s:e, t_smp], axis=0)
-        lowest = np.flatnonzero((low_med[touching] <= h + 0.005) & is_seat_body[touching])  # the points that set the height
+        lowest = np.flatnonzero(
+            (low_med[touching] <= h + 0.005) & is_seat_body[touching]
+        )  # the points that set the height
         # residual: how far the per-frame support height strays from the fitted (fixed) top
         residual = float(np.sqrt(np.mean((low.min(axis=1) - h) ** 2)))
-        rect, conflicts, why, kept = fit_rect(plane, plane.local(core)[:, :2], kin, t_smp, cfg.seat_margin_m, cfg.max_seat_size_m, cfg, protect=lowest)
+        rect, conflicts, why, kept = fit_rect(
+            plane, plane.local(core)[:, :2], kin, t_smp, cfg.seat_margin_m, cfg.max_seat_size_m, cfg, protect=lowest
+        )
         best = (h, plane, t_smp, core, residual, rect, conflicts, why, kept)
         if conflicts <= max(1, int(0.02 * (e - s))):
             break
@@ -69,7 +89,13 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
         usable &= ~drop
     h, plane, t_smp, core, residual, rect, conflicts, why, kept = best
     score = confidence_score(need, (e - s) / kin.fps, residual, conflicts, e - s, cfg)
-    ev.update(geoms=sorted({kin.geom_names[kin.sample_geom[i]] for i in t_smp[kept]}), height_m=round(h, 4), residual_m=round(residual, 4), conflict_frames=conflicts, **score)
+    ev.update(
+        geoms=sorted({kin.geom_names[kin.sample_geom[i]] for i in t_smp[kept]}),
+        height_m=round(h, 4),
+        residual_m=round(residual, 4),
+        conflict_frames=conflicts,
+        **score,
+    )
     if rect is None:
         ev["confidence"] = 0.0
         return Candidate("seat", ev, reason=why)

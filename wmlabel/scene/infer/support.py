@@ -24,7 +24,13 @@ def feet_hull(kin: Kinematics, t: int, tol_m: float) -> np.ndarray:
     return cache[key]
 
 
-def support_need(kin: Kinematics, frames: np.ndarray, extra_support_xy: np.ndarray, cfg: InferConfig, toward: np.ndarray | None = None) -> float:
+def support_need(
+    kin: Kinematics,
+    frames: np.ndarray,
+    extra_support_xy: np.ndarray,
+    cfg: InferConfig,
+    toward: np.ndarray | None = None,
+) -> float:
     """Fraction of ``frames`` in which the CoM's ground projection is more than ``support_margin_m``
     outside the convex hull of the soles on the ground plus ``extra_support_xy`` (contact points of
     supports already accepted): the body could not stand there unaided.

@@ -62,7 +62,9 @@ def fit_wall(kin: Kinematics, body: str, s: int, e: int, extra_support_xy: np.nd
     n = -v
     z = np.array([0.0, 0.0, 1.0])
     plane = Plane(origin=v * d, normal=n, a=z, b=np.cross(n, z), thickness_m=cfg.wall_thickness_m)
-    contact = np.median(kin.sample_pos_m[s:e, smp[touching]], axis=0) + v[None] * kin.sample_radius_m[smp[touching], None]
+    contact = (
+        np.median(kin.sample_pos_m[s:e, smp[touching]], axis=0) + v[None] * kin.sample_radius_m[smp[touching], None]
+    )
     height = float(contact[:, 2].min())
     ev.update(normal=[round(x, 4) for x in n.tolist()], distance_m=round(d, 4))
     if height < cfg.min_height_above_ground_m:
@@ -71,12 +73,23 @@ def fit_wall(kin: Kinematics, body: str, s: int, e: int, extra_support_xy: np.nd
     # a wall stands on the ground (local a = height above it) unless the body is in the way
     need = support_need(kin, np.arange(s, e), extra_support_xy, cfg, toward=v)
     if need < cfg.confidence_threshold:
-        return Candidate("wall", {**ev, "need": round(need, 4), "confidence": round(need, 4)}, reason=f"no support needed: the body does not fall toward this side in {100 * (1 - need):.0f}% of the rest")
+        return Candidate(
+            "wall",
+            {**ev, "need": round(need, 4), "confidence": round(need, 4)},
+            reason=f"no support needed: the body does not fall toward this side in {100 * (1 - need):.0f}% of the rest",
+        )
     on_plane = np.flatnonzero(np.median(reach[:, touching], axis=0) >= d - 0.005)
-    rect, conflicts, why, kept = fit_rect(plane, core_ab, kin, smp[touching], cfg.wall_margin_m, cfg.max_wall_size_m, cfg, reach_a0=0.0, protect=on_plane)
+    rect, conflicts, why, kept = fit_rect(
+        plane, core_ab, kin, smp[touching], cfg.wall_margin_m, cfg.max_wall_size_m, cfg, reach_a0=0.0, protect=on_plane
+    )
     contact = contact[kept]
     score = confidence_score(need, (e - s) / kin.fps, residual, conflicts, e - s, cfg)
-    ev.update(geoms=sorted({kin.geom_names[kin.sample_geom[i]] for i in smp[touching]}), residual_m=round(residual, 4), conflict_frames=conflicts, **score)
+    ev.update(
+        geoms=sorted({kin.geom_names[kin.sample_geom[i]] for i in smp[touching]}),
+        residual_m=round(residual, 4),
+        conflict_frames=conflicts,
+        **score,
+    )
     if rect is None:
         ev["confidence"] = 0.0
         return Candidate("wall", ev, reason=why)
