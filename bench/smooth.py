@@ -1,7 +1,7 @@
 """Throughput of wmlabel.smooth on one core: frames/s and peak memory.
 
 Run: /work/venv/bin/python bench/smooth.py [--frames N] [--repeats R]
-Target (issue 4): over 100,000 frames/s per core for the default configuration.
+Target: over 100,000 frames/s per core for the default configuration.
 """
 
 from __future__ import annotations

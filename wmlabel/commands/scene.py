@@ -23,7 +23,7 @@ def main(
     from wmlabel.errors import InputError
     from wmlabel.scene.io import load_scene, save_scene
 
-    if action == "infer":  # [scene-infer hook, wmlabel/commands/scene_infer.py] SPEC = robot_motion file(s)/dir
+    if action == "infer":  # SPEC = robot_motion file(s) or a directory; the fitting is `wmlabel scene-infer`'s
         from wmlabel.commands.scene_infer import infer_files
 
         if out is None:
