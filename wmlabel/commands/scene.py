@@ -23,7 +23,7 @@ def main(
     from wmlabel.errors import InputError
     from wmlabel.scene.io import load_scene, save_scene
 
-    if action == "infer":  # SPEC = robot_motion file(s) or a directory; the fitting is `wmlabel scene-infer`'s
+    if action == "infer":  # SPEC = robot_motion file(s) or a directory, fitted by commands/scene_infer.py
         from wmlabel.commands.scene_infer import infer_files
 
         if out is None:

@@ -53,25 +53,7 @@ def fit_back(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
             "back", {**ev, "confidence": 0.0}, reason=f"body '{anchor}' has no capsule geom to fit a back to"
         )
     g0 = caps[0]
-    ends = kin.capsule_ends_m[s:e, g0]  # (F, 2, 3)
-    u = unit(np.median(ends[:, 1] - ends[:, 0], axis=0))
-    if u[2] < 0:
-        u = -u
-    R = np.median(kin.body_rot[s:e, b], axis=0)
-    chest = R[:, 0]
-    n0 = unit(chest - (chest @ u) * u)
-    lateral = unit(np.cross(n0, u))
-    # circles of the trunk geoms in the sagittal plane, in (along u, along n0) coordinates
-    smp = np.flatnonzero(np.isin(kin.sample_geom, geoms))
-    med = np.median(kin.sample_pos_m[s:e, smp], axis=0)  # (n, 3)
-    rad = kin.sample_radius_m[smp]
-    xy = np.stack([med @ u, med @ n0], axis=1)
-    phi, _ = lower_tangent(xy, rad)
-    n = unit(math.cos(phi) * n0 + math.sin(phi) * u)
-    a = unit(np.cross(lateral, n))  # in-plane, up the slope (≈ u)
-    if a @ u < 0:
-        a = -a
-    lateral = np.cross(n, a)
+    n, a, lateral, smp, med, rad = _back_plane_axes(kin, s, e, geoms, g0, b)
     incline_deg = math.degrees(math.acos(float(np.clip(n[2], -1, 1))))
     recline_deg = 90.0 - incline_deg
     ev.update(incline_deg=round(incline_deg, 2), recline_deg=round(recline_deg, 2))
@@ -107,15 +89,9 @@ def fit_back(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
             {**ev, "need": round(need, 4), "confidence": round(need, 4)},
             reason=f"no support needed: the feet and seats hold the CoM in {100 * (1 - need):.0f}% of the rest",
         )
+    protect = np.flatnonzero(on_plane)
     rect, conflicts, why, kept = fit_rect(
-        plane,
-        core_ab,
-        kin,
-        smp[touching],
-        cfg.back_margin_m,
-        cfg.max_back_size_m,
-        cfg,
-        protect=np.flatnonzero(on_plane),
+        plane, core_ab, kin, smp[touching], cfg.back_margin_m, cfg.max_back_size_m, cfg, protect=protect
     )
     contact = contact[kept[: len(contact)]]
     score = confidence_score(need, (e - s) / kin.fps, residual, conflicts, e - s, cfg)
@@ -125,3 +101,29 @@ def fit_back(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
         return Candidate("back", ev, reason=why)
     box = box_from(plane, rect, "back", ev)
     return Candidate("back", ev, box=box, contact_xy=contact[:, :2])
+
+
+def _back_plane_axes(kin: Kinematics, s: int, e: int, geoms: list[int], g0: int, b: int):
+    """The back plane's normal ``n`` (out of the support, into the trunk), its up-slope axis ``a`` and lateral axis
+    from the trunk geoms ``geoms`` resting in [s, e) (``g0`` the torso capsule, ``b`` the trunk body); also the
+    trunk's sample indices, their median centres (n, 3) and radii."""
+    ends = kin.capsule_ends_m[s:e, g0]  # (F, 2, 3)
+    u = unit(np.median(ends[:, 1] - ends[:, 0], axis=0))
+    if u[2] < 0:
+        u = -u
+    R = np.median(kin.body_rot[s:e, b], axis=0)
+    chest = R[:, 0]
+    n0 = unit(chest - (chest @ u) * u)
+    lateral = unit(np.cross(n0, u))
+    # circles of the trunk geoms in the sagittal plane, in (along u, along n0) coordinates
+    smp = np.flatnonzero(np.isin(kin.sample_geom, geoms))
+    med = np.median(kin.sample_pos_m[s:e, smp], axis=0)  # (n, 3)
+    rad = kin.sample_radius_m[smp]
+    xy = np.stack([med @ u, med @ n0], axis=1)
+    phi, _ = lower_tangent(xy, rad)
+    n = unit(math.cos(phi) * n0 + math.sin(phi) * u)
+    a = unit(np.cross(lateral, n))  # in-plane, up the slope (≈ u)
+    if a @ u < 0:
+        a = -a
+    lateral = np.cross(n, a)
+    return n, a, lateral, smp, med, rad

@@ -83,7 +83,24 @@ def fit_rect(
     )
     if reach_a0 is not None:
         rect[0] = min(rect[0], reach_a0)
-    # conflicts that overlap the kept contact points cannot be trimmed away
+    rect = _trim(rect, lo, hi, pa, pb, pr)
+    if min(rect[1] - rect[0], rect[3] - rect[2]) < cfg.min_box_size_m:
+        return (
+            None,
+            core_conflict_frames,
+            f"footprint narrower than min_box_size_m ({cfg.min_box_size_m} m) after clearing the body",
+            keep,
+        )
+    return rect, core_conflict_frames, "", keep
+
+
+def _trim(
+    rect: np.ndarray, lo: np.ndarray, hi: np.ndarray, pa: np.ndarray, pb: np.ndarray, pr: np.ndarray
+) -> np.ndarray:
+    """Shrink ``rect`` [a0, a1, b0, b1] until no sinking sample (centre ``pa``, ``pb``, reach ``pr``) overlaps it,
+    one edge per offender, the edge that clears it at the least loss of area. Offenders over the contact points'
+    bounding box [``lo``, ``hi``] cannot be trimmed away and are left alone."""
+    rect = rect.copy()
     in_core = (pa + pr > lo[0]) & (pa - pr < hi[0]) & (pb + pr > lo[1]) & (pb - pr < hi[1])
     pa, pb, pr = pa[~in_core], pb[~in_core], pr[~in_core]
     for _ in range(64):
@@ -107,14 +124,7 @@ def fit_rect(
             continue
         _, edge, value = min(options)
         rect[edge] = value
-    if min(rect[1] - rect[0], rect[3] - rect[2]) < cfg.min_box_size_m:
-        return (
-            None,
-            core_conflict_frames,
-            f"footprint narrower than min_box_size_m ({cfg.min_box_size_m} m) after clearing the body",
-            keep,
-        )
-    return rect, core_conflict_frames, "", keep
+    return rect
 
 
 def box_from(plane: Plane, rect: np.ndarray, name: str, evidence: dict) -> Box:

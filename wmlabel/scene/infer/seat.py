@@ -30,9 +30,8 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
     if not geoms:
         return Candidate("seat", {**ev, "confidence": 0.0}, reason="no seat geoms rest")
     all_smp = np.flatnonzero(np.isin(kin.sample_geom, geoms))
-    all_low = (
-        kin.sample_pos_m[s:e, all_smp, 2] - kin.sample_radius_m[all_smp]
-    )  # (F, n) lowest point of each sample sphere
+    # (F, n) lowest point of each sample sphere
+    all_low = kin.sample_pos_m[s:e, all_smp, 2] - kin.sample_radius_m[all_smp]
     usable = np.ones(len(all_smp), dtype=bool)
     hands = [g for g in resting_geoms(kin, cfg.seat_contact_bodies, s, e, cfg) if g not in geoms]
     need = support_need(kin, np.arange(s, e), extra_support_xy, cfg)
@@ -55,26 +54,15 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
                 reason=f"rests on the ground (lowest point {h:.3f} m < min_height_above_ground_m)",
             )
         n_seat = len(smp)
-        if hands:  # hands resting beside the hips at seat level touch the seat too
-            xs = np.flatnonzero(np.isin(kin.sample_geom, hands))
-            xl = np.median(kin.sample_pos_m[s:e, xs, 2] - kin.sample_radius_m[xs], axis=0)
-            near = (xl >= h - cfg.penetration_tolerance_m) & (xl <= h + cfg.contact_tolerance_m)
-            smp = np.concatenate([smp, xs[near]])
-            low_med = np.concatenate([low_med, xl[near]])
+        smp, low_med = _with_hands(kin, s, e, smp, low_med, hands, h, cfg)
         touching = low_med <= h + cfg.contact_tolerance_m
         is_seat_body = np.arange(len(smp)) < n_seat
-        plane = Plane(
-            origin=np.array([0.0, 0.0, h]),
-            normal=np.array([0.0, 0.0, 1.0]),
-            a=heading,
-            b=np.cross([0.0, 0.0, 1.0], heading),
-            thickness_m=h,
-        )
+        up = np.array([0.0, 0.0, 1.0])
+        plane = Plane(origin=h * up, normal=up, a=heading, b=np.cross(up, heading), thickness_m=h)
         t_smp = smp[touching]
         core = np.median(kin.sample_pos_m[s:e, t_smp], axis=0)
-        lowest = np.flatnonzero(
-            (low_med[touching] <= h + 0.005) & is_seat_body[touching]
-        )  # the points that set the height
+        # the points that set the height
+        lowest = np.flatnonzero((low_med[touching] <= h + 0.005) & is_seat_body[touching])
         # residual: how far the per-frame support height strays from the fitted (fixed) top
         residual = float(np.sqrt(np.mean((low.min(axis=1) - h) ** 2)))
         rect, conflicts, why, kept = fit_rect(
@@ -101,3 +89,16 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
         return Candidate("seat", ev, reason=why)
     box = box_from(plane, rect, "seat", ev)
     return Candidate("seat", ev, box=box, contact_xy=core[kept, :2])
+
+
+def _with_hands(
+    kin: Kinematics, s: int, e: int, smp: np.ndarray, low_med: np.ndarray, hands: list[int], h: float, cfg: InferConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Hands resting beside the hips at seat height ``h`` touch the seat too: the seat samples ``smp`` and their
+    median lowest points ``low_med`` with those of the hand samples at that height appended."""
+    if not hands:
+        return smp, low_med
+    xs = np.flatnonzero(np.isin(kin.sample_geom, hands))
+    xl = np.median(kin.sample_pos_m[s:e, xs, 2] - kin.sample_radius_m[xs], axis=0)
+    near = (xl >= h - cfg.penetration_tolerance_m) & (xl <= h + cfg.contact_tolerance_m)
+    return np.concatenate([smp, xs[near]]), np.concatenate([low_med, xl[near]])
