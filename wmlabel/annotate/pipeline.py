@@ -96,54 +96,26 @@ def annotate(
     in_support = distances_outside(com[:, :2], hulls) <= cfg.support_tolerance_m
     # load rule: quasi-static balance in the frames with a non-foot contact and a foot contact
     if cfg.support_rule == "load":
-        foot_in = mask[:, foot_ids]
-        frames_lb = np.flatnonzero(nonfoot & foot_in.any(axis=1))
-        lb = np.zeros(T, dtype=bool)
-        lb[frames_lb] = True
-        sel = np.flatnonzero(lb[pframe])
-        sel = sel[_reduce_points(pts[sel], nrm[sel], pframe[sel], pbody[sel])]
-        owner = np.searchsorted(frames_lb, pframe[sel])
-        sh = load_shares_flat(
-            pts[sel], nrm[sel], owner, com[frames_lb], friction, cfg.load_regularization, bodies=pbody[sel]
-        )
-        # share of each (frame, foot)
-        foot_share = np.zeros((len(frames_lb), len(foot_ids)))
-        fidx = np.full(nb, -1)
-        fidx[foot_ids] = np.arange(len(foot_ids))
-        on_foot = fidx[pbody[sel]] >= 0
-        np.add.at(foot_share, (owner[on_foot], fidx[pbody[sel]][on_foot]), sh[on_foot])
-        low = foot_share <= foot_threshold[None, :]
-        sub = supporting[frames_lb][:, foot_ids] & ~low
-        rows = supporting[frames_lb]
-        rows[:, foot_ids] = sub
-        supporting[frames_lb] = rows
+        frames_lb = np.flatnonzero(nonfoot & mask[:, foot_ids].any(axis=1))
+        contacts = (pts, nrm, pframe, pbody)
+        _apply_load_rule(supporting, frames_lb, contacts, com, foot_ids, foot_threshold, friction, cfg)
 
     interval = weightless_interval(in_support, nonfoot)
     masks = body_joint_masks(profile, body_names, rooted)
     active = active_joints(supporting, masks, profile.joint_names.index(profile.waist_joint))
     target = wm_target(interval, active)
 
-    contact_bodies = _names_per_row(mask, body_names)
-    supporting_bodies = _names_per_row(supporting, body_names)
-    point_names = np.array(body_names, dtype=object)[pbody].tolist()
-    point_bodies = [point_names[off[t] : off[t + 1]] for t in range(T)]
-    points_by_frame = np.split(pts, off[1:-1])
-    normals_by_frame = np.split(nrm, off[1:-1])
     params = cfg.to_dict()
     params["root_contact_bodies_used"] = list(rooted)
     params["friction_coefficient_used"] = float(friction)
     params["load_share_threshold_used"] = {b: float(v) for b, v in zip(profile.foot_bodies, foot_threshold)}
-    md = wds.derive_metadata(motion.full_metadata(), "labels", "annotate", params)
-    md.pop("summary", None)
-    md["scene"] = scene_r.to_dict()
-    out_motion = motion.replace(metadata=md)
     labels = Labels(
-        motion=out_motion,
-        contact_bodies=contact_bodies,
-        contact_points_m=points_by_frame,
-        contact_normals=normals_by_frame,
-        contact_point_bodies=point_bodies,
-        supporting_bodies=supporting_bodies,
+        motion=_labelled_motion(motion, params, scene_r),
+        contact_bodies=_names_per_row(mask, body_names),
+        contact_points_m=np.split(pts, off[1:-1]),
+        contact_normals=np.split(nrm, off[1:-1]),
+        contact_point_bodies=_names_per_point(pbody, off, body_names),
+        supporting_bodies=_names_per_row(supporting, body_names),
         com_pos_m=com,
         support_polygon_xy_m=hulls,
         com_in_support=in_support,
@@ -154,6 +126,46 @@ def annotate(
     )
     labels.metadata["summary"] = summarize(labels)
     return labels
+
+
+def _apply_load_rule(supporting, frames_lb, contacts, com, foot_ids, foot_threshold, friction, cfg) -> None:
+    """The load rule, in place on the (T, nbody) ``supporting`` mask: in the frames ``frames_lb`` (a non-foot and a
+    foot contact), a foot stays in C(t) only when its quasi-static load share exceeds its threshold.
+    ``contacts`` = (points, normals, frame, body) of the contact points, sorted by frame."""
+    pts, nrm, pframe, pbody = contacts
+    T, nb = supporting.shape
+    lb = np.zeros(T, dtype=bool)
+    lb[frames_lb] = True
+    sel = np.flatnonzero(lb[pframe])
+    sel = sel[_reduce_points(pts[sel], nrm[sel], pframe[sel], pbody[sel])]
+    owner = np.searchsorted(frames_lb, pframe[sel])
+    sh = load_shares_flat(
+        pts[sel], nrm[sel], owner, com[frames_lb], friction, cfg.load_regularization, bodies=pbody[sel]
+    )
+    # share of each (frame, foot)
+    foot_share = np.zeros((len(frames_lb), len(foot_ids)))
+    fidx = np.full(nb, -1)
+    fidx[foot_ids] = np.arange(len(foot_ids))
+    on_foot = fidx[pbody[sel]] >= 0
+    np.add.at(foot_share, (owner[on_foot], fidx[pbody[sel]][on_foot]), sh[on_foot])
+    low = foot_share <= foot_threshold[None, :]
+    rows = supporting[frames_lb]
+    rows[:, foot_ids] = rows[:, foot_ids] & ~low
+    supporting[frames_lb] = rows
+
+
+def _labelled_motion(motion: RobotMotion, params: dict, scene: Scene) -> RobotMotion:
+    """The motion with the labels' metadata: the annotate stage recorded with ``params``, the scene used."""
+    md = wds.derive_metadata(motion.full_metadata(), "labels", "annotate", params)
+    md.pop("summary", None)
+    md["scene"] = scene.to_dict()
+    return motion.replace(metadata=md)
+
+
+def _names_per_point(pbody: np.ndarray, off: np.ndarray, body_names: list[str]) -> list[list[str]]:
+    """Per frame (contact points of frame t are ``[off[t], off[t + 1])``): the body name of each contact point."""
+    point_names = np.array(body_names, dtype=object)[pbody].tolist()
+    return [point_names[off[t] : off[t + 1]] for t in range(len(off) - 1)]
 
 
 def leg_mass_share(profile, foot_body: str) -> float:
