@@ -266,6 +266,61 @@ def _filter_track(x: np.ndarray, cfg: SmoothConfig, factor: int, lag_samples: fl
     return tf - lag_samples * factor, y
 
 
+def _checked_root_quat(motion: RobotMotion, profile) -> np.ndarray:
+    """The clip's root orientations, normalised and continuous (wxyz), after refusing a clip in another joint layout
+    than ``profile`` or with non-finite values (:class:`InputError`)."""
+    if list(motion.joint_names) != list(profile.joint_names):
+        raise InputError(
+            f"clip '{motion.clip_id}' has {len(motion.joint_names)} joints in another layout than profile "
+            f"'{profile.name}'"
+        )
+    q_in = np.asarray(motion.root_quat_wxyz, dtype=np.float64)
+    norms = np.linalg.norm(q_in, axis=1)
+    if not np.all(np.isfinite(norms)) or np.any(norms < 1e-8):
+        raise InputError(f"clip '{motion.clip_id}': root_quat_wxyz has zero-norm or non-finite quaternions")
+    for name, arr in (("root_pos_m", motion.root_pos_m), ("dof_pos_rad", motion.dof_pos_rad)):
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"clip '{motion.clip_id}': {name} has non-finite values")
+    q_in = rot.quat_continuous(q_in / norms[:, None])
+
+    return q_in
+
+
+def _report(
+    motion: RobotMotion,
+    cfg: SmoothConfig,
+    factor: int,
+    lag_samples: float,
+    dof: np.ndarray,
+    dof_raw: np.ndarray,
+    root_pos: np.ndarray,
+    rot_dev: np.ndarray,
+) -> dict:
+    """The smoothing report of one clip (keys listed in :func:`smooth`)."""
+    T = motion.num_frames
+    j_before, j_after = jitter(motion.dof_pos_rad), jitter(dof)
+    return {
+        "clip_id": motion.clip_id,
+        "frames": T,
+        "fps": float(motion.fps),
+        "downsample_factor": factor,
+        "downsampled_fps": float(motion.fps / factor),
+        "ma_window_samples": int(cfg.ma_window_samples),
+        "median_window_samples": int(cfg.median_window_samples),
+        "lag_frames": float(lag_samples * factor),
+        "lag_s": float(lag_samples * factor / motion.fps),
+        "lag_compensated": bool(cfg.lag_compensation),
+        "residual_lag_frames": 0.0 if cfg.lag_compensation else float(lag_samples * factor),
+        "jitter_before_rad_per_frame2": j_before,
+        "jitter_after_rad_per_frame2": j_after,
+        "jitter_ratio": float(j_before / j_after) if j_after > 0 else None,
+        "max_dev_joint_rad": float(np.max(np.abs(dof - motion.dof_pos_rad))) if T else 0.0,
+        "max_dev_root_pos_m": float(np.max(np.linalg.norm(root_pos - motion.root_pos_m, axis=1))) if T else 0.0,
+        "max_dev_root_rot_rad": float(np.max(rot_dev)) if T else 0.0,
+        "clipped_values": int(np.count_nonzero(dof != dof_raw)),
+    }
+
+
 def smooth(motion: RobotMotion, profile, config: SmoothConfig | None = None) -> tuple[RobotMotion, dict]:
     """Smooth one clip; return the smoothed motion and a report. Pure: nothing is read or written.
 
@@ -285,19 +340,7 @@ def smooth(motion: RobotMotion, profile, config: SmoothConfig | None = None) -> 
     cfg = config or SmoothConfig()
     T = motion.num_frames
     factor = cfg.check_clip(T, motion.fps, motion.clip_id and f"clip '{motion.clip_id}'")
-    if list(motion.joint_names) != list(profile.joint_names):
-        raise InputError(
-            f"clip '{motion.clip_id}' has {len(motion.joint_names)} joints in another layout than profile "
-            f"'{profile.name}'"
-        )
-    q_in = np.asarray(motion.root_quat_wxyz, dtype=np.float64)
-    norms = np.linalg.norm(q_in, axis=1)
-    if not np.all(np.isfinite(norms)) or np.any(norms < 1e-8):
-        raise InputError(f"clip '{motion.clip_id}': root_quat_wxyz has zero-norm or non-finite quaternions")
-    for name, arr in (("root_pos_m", motion.root_pos_m), ("dof_pos_rad", motion.dof_pos_rad)):
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"clip '{motion.clip_id}': {name} has non-finite values")
-    q_in = rot.quat_continuous(q_in / norms[:, None])
+    q_in = _checked_root_quat(motion, profile)
 
     lag_samples = (cfg.ma_window_samples - 1) / 2.0
     pad = int(math.ceil(lag_samples)) if cfg.lag_compensation else 0
@@ -322,27 +365,7 @@ def smooth(motion: RobotMotion, profile, config: SmoothConfig | None = None) -> 
     rel = rot.quat_mul(rot.quat_conj(q_in), quat_out)
     rot_dev = 2.0 * np.arctan2(np.linalg.norm(rel[:, 1:], axis=1), np.abs(rel[:, 0]))
 
-    j_before, j_after = jitter(motion.dof_pos_rad), jitter(dof)
-    report = {
-        "clip_id": motion.clip_id,
-        "frames": T,
-        "fps": float(motion.fps),
-        "downsample_factor": factor,
-        "downsampled_fps": float(motion.fps / factor),
-        "ma_window_samples": int(cfg.ma_window_samples),
-        "median_window_samples": int(cfg.median_window_samples),
-        "lag_frames": float(lag_samples * factor),
-        "lag_s": float(lag_samples * factor / motion.fps),
-        "lag_compensated": bool(cfg.lag_compensation),
-        "residual_lag_frames": 0.0 if cfg.lag_compensation else float(lag_samples * factor),
-        "jitter_before_rad_per_frame2": j_before,
-        "jitter_after_rad_per_frame2": j_after,
-        "jitter_ratio": float(j_before / j_after) if j_after > 0 else None,
-        "max_dev_joint_rad": float(np.max(np.abs(dof - motion.dof_pos_rad))) if T else 0.0,
-        "max_dev_root_pos_m": float(np.max(np.linalg.norm(root_pos - motion.root_pos_m, axis=1))) if T else 0.0,
-        "max_dev_root_rot_rad": float(np.max(rot_dev)) if T else 0.0,
-        "clipped_values": int(np.count_nonzero(dof != dof_raw)),
-    }
+    report = _report(motion, cfg, factor, lag_samples, dof, dof_raw, root_pos, rot_dev)
     # New metadata (the input's is not touched): the stage and its parameters appended to the history.
     metadata = wds.derive_metadata(motion.full_metadata(), "robot_motion", "smooth", cfg.to_dict(), smooth=report)
     out = motion.replace(
