@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from wmlabel import dataset as wds
-from wmlabel.annotate.config import AnnotateConfig
+from wmlabel.annotate.config import DERIVED_SUFFIX, AnnotateConfig
 from wmlabel.annotate.contacts import ContactReplay, remove_flickers
 from wmlabel.annotate.hierarchy import active_joints, body_joint_masks, default_root_contact_bodies
 from wmlabel.annotate.labels import summarize, weightless_interval, wm_target
@@ -43,13 +43,7 @@ def annotate(
     cfg = config or AnnotateConfig()
     motion.check_for(profile)
     scene_r = prepare_scene(scene, motion)
-    if (
-        replay is None
-        or replay.scene is not scene_r
-        or replay.profile is not profile
-        or replay.contact_distance_m != float(cfg.contact_distance_m)
-    ):
-        replay = ContactReplay(profile, scene_r, cfg.contact_distance_m)
+    replay = _replay_for(replay, profile, scene_r, cfg.contact_distance_m)
     T = motion.num_frames
     qpos = profile.qpos_from(motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad)
     raw = replay.run(qpos)
@@ -67,15 +61,8 @@ def annotate(
     foot_ids = np.array([replay.model.body(b).id for b in profile.foot_bodies], dtype=np.int64)
     is_foot = np.zeros(nb, dtype=bool)
     is_foot[foot_ids] = True
-    rooted = cfg.root_contact_bodies if cfg.root_contact_bodies is not None else default_root_contact_bodies(profile)
-    unknown = [b for b in rooted if _body_id(replay.model, b) < 0]
-    if unknown:
-        raise InputError(f"root_contact_bodies names bodies that {profile.name} lacks: {unknown}")
-    sole = np.zeros(replay.model.ngeom, dtype=bool)
-    for g in profile.sole_geoms:
-        sole[replay.model.geom(g).id] = True
-    upward = nrm[:, 2] >= cfg.support_normal_min_z if len(nrm) else np.zeros(0, dtype=bool)
-    support_pt = sole[pgeom] & upward & is_foot[pbody]
+    rooted = _root_contact_bodies(cfg, profile, replay.model)
+    support_pt = _sole_support_points(replay.model, profile, nrm, pgeom, pbody, is_foot, cfg.support_normal_min_z)
 
     nonfoot = np.any(mask & ~is_foot[None, :], axis=1)
     nonfoot[:] = nonfoot & np.any(mask[:, 1:], axis=1)  # world body (0) never in contact
@@ -83,14 +70,7 @@ def annotate(
 
     supporting = mask.copy()
     com = raw.com_pos_m
-    foot_threshold = np.array(
-        [
-            cfg.load_share_threshold
-            if cfg.load_share_threshold is not None
-            else leg_mass_share(profile, b) + cfg.load_share_margin
-            for b in profile.foot_bodies
-        ]
-    )
+    foot_threshold = _foot_thresholds(cfg, profile)
     # S(t) and P(t) ∈ S(t), all frames at once
     hulls = hulls_by_frame(pts[support_pt, :2], pframe[support_pt], T)
     in_support = distances_outside(com[:, :2], hulls) <= cfg.support_tolerance_m
@@ -105,10 +85,9 @@ def annotate(
     active = active_joints(supporting, masks, profile.joint_names.index(profile.waist_joint))
     target = wm_target(interval, active)
 
-    params = cfg.to_dict()
-    params["root_contact_bodies_used"] = list(rooted)
-    params["friction_coefficient_used"] = float(friction)
-    params["load_share_threshold_used"] = {b: float(v) for b, v in zip(profile.foot_bodies, foot_threshold)}
+    used = {"root_contact_bodies": list(rooted), "friction_coefficient": float(friction)}
+    used["load_share_threshold"] = {b: float(v) for b, v in zip(profile.foot_bodies, foot_threshold)}
+    params = {**cfg.to_dict(), **{f"{k}{DERIVED_SUFFIX}": v for k, v in used.items()}}
     labels = Labels(
         motion=_labelled_motion(motion, params, scene_r),
         contact_bodies=_names_per_row(mask, body_names),
@@ -126,6 +105,48 @@ def annotate(
     )
     labels.metadata["summary"] = summarize(labels)
     return labels
+
+
+def _replay_for(replay: ContactReplay | None, profile, scene: Scene, contact_distance_m: float) -> ContactReplay:
+    """``replay`` when it was built for this profile, scene and contact distance, else a new one."""
+    if (
+        replay is None
+        or replay.scene is not scene
+        or replay.profile is not profile
+        or replay.contact_distance_m != float(contact_distance_m)
+    ):
+        replay = ContactReplay(profile, scene, contact_distance_m)
+    return replay
+
+
+def _root_contact_bodies(cfg: AnnotateConfig, profile, model) -> tuple[str, ...]:
+    """The bodies whose contacts count as the root's (configured, or the profile's hip and thigh links)."""
+    rooted = cfg.root_contact_bodies if cfg.root_contact_bodies is not None else default_root_contact_bodies(profile)
+    unknown = [b for b in rooted if _body_id(model, b) < 0]
+    if unknown:
+        raise InputError(f"root_contact_bodies names bodies that {profile.name} lacks: {unknown}")
+    return tuple(rooted)
+
+
+def _foot_thresholds(cfg: AnnotateConfig, profile) -> np.ndarray:
+    """Per foot body: the load share above which it supports (configured, or its leg's mass share plus margin)."""
+    return np.array(
+        [
+            cfg.load_share_threshold
+            if cfg.load_share_threshold is not None
+            else leg_mass_share(profile, b) + cfg.load_share_margin
+            for b in profile.foot_bodies
+        ]
+    )
+
+
+def _sole_support_points(model, profile, normals, geoms, bodies, is_foot, normal_min_z: float) -> np.ndarray:
+    """(n,) bool: contact points that add to S(t): on a sole geom of a foot, on a surface facing up."""
+    sole = np.zeros(model.ngeom, dtype=bool)
+    for g in profile.sole_geoms:
+        sole[model.geom(g).id] = True
+    upward = normals[:, 2] >= normal_min_z if len(normals) else np.zeros(0, dtype=bool)
+    return sole[geoms] & upward & is_foot[bodies]
 
 
 def _apply_load_rule(supporting, frames_lb, contacts, com, foot_ids, foot_threshold, friction, cfg) -> None:
