@@ -89,36 +89,12 @@ def make_lean(
 
     def build(a_lift: float) -> SmplClip:
         R = dict(R_base)
-        # right (free) leg: follows the body, then hip and knee flex to lift the foot by raise_m
-        R["right_hip"] = Rg @ rot.matrix_about("x", -0.5 * hip_roll) @ rot.matrix_about("y", -a_lift * lift)
-        R["right_knee"] = R["right_hip"] @ rot.matrix_about("y", 1.6 * a_lift * lift)
-        R["right_ankle"] = R["right_knee"] @ rot.matrix_about("y", -0.6 * a_lift * lift)
+        _free_leg(R, Rg, hip_roll, a_lift * lift)
         # arms: the right one relaxed; the left one abducted toward the wall, elbow bent (elbow lean) or
         # kept hanging with the shoulder against the wall (shoulder lean)
         R_trunk = R["spine3"]
         arms_relaxed(R, T, R_trunk, forward_rad=0.1, elbow_rad=0.3, abduction_rad=0.12)
-        if elbow:
-            k = ramp(t, *LEAN_ARM_S)
-            ab = 0.12 + 0.75 * k
-            flex = 0.3 + 1.5 * k
-            upper = R_trunk @ rot.matrix_about("y", -0.35 * k) @ arm_down("left", ab)
-            R["left_shoulder"] = upper
-            R["left_elbow"] = upper @ elbow_flex("left", flex)
-            R["left_wrist"] = R["left_elbow"]
-        else:
-            # upper arm brought in front of the body and the forearm across the belly, so that the
-            # shoulder (upper-arm capsule), not the elbow, is what reaches the wall
-            k = ramp(t, *LEAN_ARM_S)
-            # (the last factor turns the upper arm about its own axis: internal rotation, forearm inward)
-            upper = (
-                R_trunk
-                @ rot.matrix_about("y", -0.45 * k)
-                @ arm_down("left", 0.12 - 0.55 * k)
-                @ rot.matrix_about("y", 1.0 * k)
-            )
-            R["left_shoulder"] = upper
-            R["left_elbow"] = upper @ elbow_flex("left", 0.3 + 1.3 * k)
-            R["left_wrist"] = R["left_elbow"]
+        _leaning_arm(R, R_trunk, ramp(t, *LEAN_ARM_S), elbow)
         name = clip_id or f"demo_lean_{contact}_{int(round(raise_m * 100)):02d}cm"
         return pose_clip(body, name, fps, R, pelvis, lambda pos: left_a - pos[:, la], provenance("lean", params))
 
@@ -134,3 +110,36 @@ def make_lean(
             break
         aim -= got - want
     return clip, scene
+
+
+def _leaning_arm(R: dict, R_trunk: np.ndarray, k: np.ndarray, elbow: bool) -> None:
+    """The left arm brought out to the wall as ``k`` goes 0 → 1: abducted with the elbow bent (elbow lean), or
+    in front of the body with the forearm across the belly (shoulder lean)."""
+    if elbow:
+        ab = 0.12 + 0.75 * k
+        flex = 0.3 + 1.5 * k
+        upper = R_trunk @ rot.matrix_about("y", -0.35 * k) @ arm_down("left", ab)
+        R["left_shoulder"] = upper
+        R["left_elbow"] = upper @ elbow_flex("left", flex)
+        R["left_wrist"] = R["left_elbow"]
+    else:
+        # upper arm brought in front of the body and the forearm across the belly, so that the
+        # shoulder (upper-arm capsule), not the elbow, is what reaches the wall
+        # (the last factor turns the upper arm about its own axis: internal rotation, forearm inward)
+        upper = (
+            R_trunk
+            @ rot.matrix_about("y", -0.45 * k)
+            @ arm_down("left", 0.12 - 0.55 * k)
+            @ rot.matrix_about("y", 1.0 * k)
+        )
+        R["left_shoulder"] = upper
+        R["left_elbow"] = upper @ elbow_flex("left", 0.3 + 1.3 * k)
+        R["left_wrist"] = R["left_elbow"]
+
+
+def _free_leg(R: dict, R_roll: np.ndarray, hip_roll: np.ndarray, flex: np.ndarray) -> None:
+    """The right (free) leg: follows the body's roll ``R_roll``, then hip and knee flex by ``flex`` (rad) to lift
+    the foot."""
+    R["right_hip"] = R_roll @ rot.matrix_about("x", -0.5 * hip_roll) @ rot.matrix_about("y", -flex)
+    R["right_knee"] = R["right_hip"] @ rot.matrix_about("y", 1.6 * flex)
+    R["right_ankle"] = R["right_knee"] @ rot.matrix_about("y", -0.6 * flex)
