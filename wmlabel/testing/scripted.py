@@ -60,6 +60,13 @@ class _Kin:
                 zs.append(c[2] - r)
         return float(min(zs))
 
+    def capsule_gap(self, name: str, normal: np.ndarray, point: np.ndarray) -> float:
+        """Signed distance (m) of capsule geom ``name``'s surface from the plane through ``point`` with ``normal``."""
+        g = self.m.geom(name).id
+        c = self.d.geom_xpos[g]
+        ax = self.d.geom_xmat[g].reshape(3, 3)[:, 2] * self.m.geom_size[g, 1]
+        return min(float(normal @ (c + s * ax - point)) for s in (-1, 1)) - self.m.geom_size[g, 0]
+
     def com(self) -> np.ndarray:
         return (self.m.body_mass @ self.d.xipos) / self.m.body_mass.sum()
 
@@ -289,24 +296,9 @@ def lie_motion(
         quat = quat_mul(rq, seat_quat)
         pos = pivot + quat_to_matrix(rq) @ (seat_pos - pivot)
         kin.run(pos, quat, dof)
-        torso = kin.m.geom("torso").id
-        c = kin.d.geom_xpos[torso]
-        ax = kin.d.geom_xmat[torso].reshape(3, 3)[:, 2] * kin.m.geom_size[torso, 1]
-        gap = min(float(n_back @ (c + s * ax - top_point)) for s in (-1, 1)) - kin.m.geom_size[torso, 0]
-        return pos, quat, dof, gap
+        return pos, quat, dof, kin.capsule_gap("torso", n_back, top_point)
 
-    # lie back until the torso sinks 3 mm into the back part
-    lo, hi = 0.0, 1.0
-    if recline(1.0)[3] > -0.003:
-        hi_frac = 1.0
-    else:
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            if recline(mid)[3] > -0.003:
-                lo = mid
-            else:
-                hi = mid
-        hi_frac = 0.5 * (lo + hi)
+    hi_frac = _deepest_fraction(lambda frac: recline(frac)[3])  # the torso sinks 3 mm into the back part
     T = int(round(4.0 * fps))
     t = np.arange(T) / fps
     w_sit, w_lie = _phase_weights(t, [(0.5, 2.0), (2.0, 3.5)])
@@ -326,15 +318,23 @@ def lie_motion(
             pelvis_touch = float(t[i])
         if back_touch is None and gap < 0.02:
             back_touch = float(t[i])
-    return _motion(
-        profile,
-        clip_id,
-        fps,
-        root_pos,
-        root_quat,
-        dof,
-        {"kind": "lie", "scene": scene.to_dict(), "pelvis_touch_s": pelvis_touch, "back_touch_s": back_touch},
-    )
+    meta = {"kind": "lie", "scene": scene.to_dict(), "pelvis_touch_s": pelvis_touch, "back_touch_s": back_touch}
+    return _motion(profile, clip_id, fps, root_pos, root_quat, dof, meta)
+
+
+def _deepest_fraction(gap_of, press_m: float = 0.003) -> float:
+    """The largest fraction in [0, 1] at which ``gap_of(fraction)`` (m, decreasing) is still above ``-press_m``,
+    by bisection (1 when it is above at 1)."""
+    if gap_of(1.0) > -press_m:
+        return 1.0
+    lo, hi = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if gap_of(mid) > -press_m:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 # --------------------------------------------------------------------------- lean
