@@ -153,7 +153,9 @@ def test_size_check_finds_a_long_function_and_honours_the_reason(tmp_path, monke
     body = "\n".join(f"    x{i} = {i}" for i in range(MAX_FUNCTION_LINES))
     (tmp_path / "long.py").write_text(f"def f():\n{body}\n")
     (tmp_path / "ok.py").write_text(f'def f():\n    """{LONG_MARKER} one table of constants."""\n{body}\n')
-    assert size_offenders([tmp_path / "long.py", tmp_path / "ok.py"]) == [f"long.py:1 f(): {MAX_FUNCTION_LINES + 1} lines"]
+    assert size_offenders([tmp_path / "long.py", tmp_path / "ok.py"]) == [
+        f"long.py:1 f(): {MAX_FUNCTION_LINES + 1} lines"
+    ]
 
 
 def test_modules_and_functions_are_small():
@@ -203,5 +205,7 @@ def test_ruff_clean():
     """``ruff check`` (settings: ruff.toml) passes on the whole tree."""
     ruff = pytest.importorskip("ruff", reason="ruff is not installed (pip install -e '.[test]')")
     exe = ruff.find_ruff_bin()
-    res = subprocess.run([exe, "check", "--no-cache", "--output-format", "concise", "."], cwd=REPO, capture_output=True, text=True)
+    res = subprocess.run(
+        [exe, "check", "--no-cache", "--output-format", "concise", "."], cwd=REPO, capture_output=True, text=True
+    )
     assert res.returncode == 0, res.stdout[-6000:] + res.stderr[-2000:]
