@@ -1,74 +1,55 @@
-"""Support polygon, CoM-in-support and the quasi-static load shares."""
+"""The quasi-static load shares, with scipy.optimize.nnls as the reference (hulls: tests/test_geometry.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import nnls
-from scipy.spatial import ConvexHull
 
-from wmlabel.annotate.support import (
-    convex_hull_xy,
-    distance_outside,
-    distances_outside,
-    hulls_by_frame,
-    load_shares,
-    load_shares_batch,
-    ridge_nnls,
-)
+from wmlabel.annotate.support import load_shares, load_shares_batch, load_shares_flat, ridge_nnls, ridge_nnls_scipy
 
 
-def _area(h):
-    return 0.5 * float(np.sum(h[:, 0] * np.roll(h[:, 1], -1) - np.roll(h[:, 0], -1) * h[:, 1])) if len(h) > 2 else 0.0
-
-
-def test_hull_is_ccw_and_matches_qhull():
-    rng = np.random.default_rng(0)
-    for _ in range(50):
-        pts = rng.normal(size=(rng.integers(3, 40), 2))
-        h = convex_hull_xy(pts)
-        ref = ConvexHull(pts)
-        assert len(h) == len(ref.vertices)
-        assert np.isclose(_area(h), ref.volume, rtol=1e-6)
-        assert _area(h) > 0  # counter-clockwise
-
-
-def test_batched_hulls_equal_single_hulls_including_degenerate_frames():
-    rng = np.random.default_rng(1)
-    T = 60
-    frame = np.sort(rng.integers(0, T, size=T * 12))
-    pts = np.round(rng.normal(size=(len(frame), 2)) * 3) / 3  # many duplicates and collinear points
-    hb = hulls_by_frame(pts, frame, T + 2)
-    for t in range(T + 2):
-        hs = convex_hull_xy(pts[frame == t])
-        assert len(hs) == len(hb[t]) and np.allclose(np.sort(hs, axis=0), np.sort(hb[t], axis=0))
-    f = np.array([0, 1, 1, 2, 2, 2])
-    p = np.array([[0, 0], [0, 0], [1, 0], [0, 0], [1, 0], [2, 0]], dtype=float)
-    h = hulls_by_frame(p, f, 3)
-    assert [len(x) for x in h] == [1, 2, 2]  # a point, a segment, a collinear triple → its ends
-
-
-def test_distance_outside_polygon_segment_point_and_empty():
-    sq = convex_hull_xy(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]))
-    assert distance_outside((0.5, 0.5), sq) == 0.0
-    assert np.isclose(distance_outside((1.3, 0.5), sq), 0.3)
-    assert np.isclose(distance_outside((2.0, 2.0), sq), np.sqrt(2))
-    seg = np.array([[0, 0], [1, 0.0]])
-    assert np.isclose(distance_outside((0.5, 0.2), seg), 0.2)  # a 2-point hull is a segment, no inside
-    assert np.isclose(distance_outside((3, 0), np.array([[0, 0.0]])), 3.0)
-    assert distance_outside((0, 0), np.zeros((0, 2))) == np.inf
-    hulls = [sq, seg, np.zeros((0, 2)), np.array([[0, 0.0]])]
-    q = np.array([[1.3, 0.5], [0.5, 0.2], [0, 0], [3, 0]])
-    assert np.allclose(distances_outside(q, hulls), [0.3, 0.2, np.inf, 3.0])
-
-
-def test_ridge_nnls_matches_scipy_on_the_augmented_system():
+def test_ridge_nnls_matches_scipy_on_the_stacked_system():
     rng = np.random.default_rng(2)
-    for _ in range(10):
-        A = rng.normal(size=(6, 80))
-        b = rng.normal(size=6)
-        x = ridge_nnls(A, b, 1e-3)
-        ref = nnls(np.vstack([A, np.sqrt(1e-3) * np.eye(80)]), np.r_[b, np.zeros(80)], maxiter=10000)[0]
-        assert np.all(x >= 0) and np.allclose(x, ref, atol=1e-9)
+    for r in (1e-3, 1e-5, 0.0):
+        for _ in range(10):
+            A = rng.normal(size=(6, 80))
+            b = rng.normal(size=6)
+            x = ridge_nnls(A, b, r)
+            n = A.shape[1]
+            ref = nnls(np.vstack([A, np.sqrt(r) * np.eye(n)]), np.r_[b, np.zeros(n)], maxiter=10000)[0]
+            assert np.all(x >= 0) and np.allclose(x, ref, atol=1e-8), r
+            assert np.allclose(ridge_nnls_scipy(A, b, r), ref, atol=1e-12)
+
+
+def test_batched_load_shares_match_scipy_frame_by_frame():
+    """The batched dual-Newton path (all frames side by side, warm started) gives scipy's shares in every frame."""
+    rng = np.random.default_rng(3)
+    F, per = 40, 9
+    owner = np.repeat(np.arange(F), per)
+    pts = np.column_stack([rng.uniform(-0.2, 0.2, F * per), rng.uniform(-0.15, 0.15, F * per), np.zeros(F * per)])
+    pts[::per, 2] = 0.45  # one raised contact per frame (a seat)
+    nrm = np.tile([0.0, 0.0, 1.0], (F * per, 1)) + rng.normal(scale=0.05, size=(F * per, 3))
+    com = np.column_stack([rng.uniform(-0.1, 0.1, F), rng.uniform(-0.05, 0.05, F), np.full(F, 0.7)])
+    fast = load_shares_flat(pts, nrm, owner, com, friction=0.6, regularization=1e-3)
+    for f in range(F):
+        sel = owner == f
+        ref = _shares_by_scipy(pts[sel], nrm[sel], com[f], 0.6, 1e-3)
+        assert np.allclose(fast[sel], ref, atol=1e-6), f
+
+
+def _shares_by_scipy(P, N, com, mu, r):
+    """load_shares' force balance, solved by scipy.optimize.nnls on the stacked system."""
+    N = N / np.linalg.norm(N, axis=1, keepdims=True)
+    helper = np.where(np.abs(N[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    t1 = np.cross(N, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(N, t1)
+    gens = np.stack([N + mu * t1, N - mu * t1, N + mu * t2, N - mu * t2], axis=1).reshape(-1, 3)
+    moments = np.cross(np.repeat(P - com, 4, axis=0), gens) / 0.1
+    A = np.concatenate([gens.T, moments.T])
+    lam = ridge_nnls_scipy(A, np.array([0.0, 0, 1, 0, 0, 0]), r)
+    fz = np.maximum((lam * gens[:, 2]).reshape(-1, 4).sum(axis=1), 0.0)
+    return fz / fz.sum()
 
 
 def test_load_shares_follow_the_lever_rule():

@@ -188,7 +188,7 @@ def sole_points(profile, rep: Replay, model: mujoco.MjModel | None = None) -> di
             raise KeyError(f"sole geoms {missing} were not replayed (pass them in geoms=)")
         cols = [where[g] for g in ids]
         half = m.geom_size[ids, 1]
-        axis = rep.geom_rot[:, cols, :, 2] * half[None, :, None]
+        axis = rep.geom_rot[:, cols][..., 2] * half[None, :, None]
         centre = rep.geom_pos_m[:, cols]
         pts = np.concatenate([centre + axis, centre - axis], axis=1)
         out[side] = (pts, np.tile(m.geom_size[ids, 0], 2))
