@@ -13,7 +13,7 @@ import numpy as np
 
 
 def main() -> None:
-    from wmlabel.annotate import scripted
+    from wmlabel.testing import scripted
     from wmlabel.robots import get_profile
     from wmlabel.scene.infer import forward_kinematics, infer_scene
 

@@ -3,22 +3,19 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import nnls
 
-from wmlabel.annotate.support import load_shares, load_shares_batch, load_shares_flat, ridge_nnls, ridge_nnls_scipy
+from wmlabel.annotate.support import load_shares, load_shares_batch, load_shares_flat, ridge_nnls
 
 
-def test_ridge_nnls_matches_scipy_on_the_stacked_system():
+def test_ridge_nnls_solves_the_stacked_system():
+    """ridge_nnls is scipy's nnls on [A; √r I] x ≈ [b; 0]: x ≥ 0 and the KKT conditions of the ridge problem hold."""
     rng = np.random.default_rng(2)
-    for r in (1e-3, 1e-5, 0.0):
-        for _ in range(10):
-            A = rng.normal(size=(6, 80))
-            b = rng.normal(size=6)
-            x = ridge_nnls(A, b, r)
-            n = A.shape[1]
-            ref = nnls(np.vstack([A, np.sqrt(r) * np.eye(n)]), np.r_[b, np.zeros(n)], maxiter=10000)[0]
-            assert np.all(x >= 0) and np.allclose(x, ref, atol=1e-8), r
-            assert np.allclose(ridge_nnls_scipy(A, b, r), ref, atol=1e-12)
+    for r in (1e-3, 1e-5):
+        A = rng.normal(size=(6, 80))
+        b = rng.normal(size=6)
+        x = ridge_nnls(A, b, r)
+        grad = A.T @ (A @ x - b) + r * x  # ½ the gradient of the objective
+        assert np.all(x >= 0) and np.all(grad >= -1e-9) and np.allclose(grad[x > 1e-12], 0.0, atol=1e-9)
 
 
 def test_batched_load_shares_match_scipy_frame_by_frame():
@@ -30,26 +27,13 @@ def test_batched_load_shares_match_scipy_frame_by_frame():
     pts[::per, 2] = 0.45  # one raised contact per frame (a seat)
     nrm = np.tile([0.0, 0.0, 1.0], (F * per, 1)) + rng.normal(scale=0.05, size=(F * per, 3))
     com = np.column_stack([rng.uniform(-0.1, 0.1, F), rng.uniform(-0.05, 0.05, F), np.full(F, 0.7)])
-    fast = load_shares_flat(pts, nrm, owner, com, friction=0.6, regularization=1e-3)
-    for f in range(F):
-        sel = owner == f
-        ref = _shares_by_scipy(pts[sel], nrm[sel], com[f], 0.6, 1e-3)
-        assert np.allclose(fast[sel], ref, atol=1e-6), f
-
-
-def _shares_by_scipy(P, N, com, mu, r):
-    """load_shares' force balance, solved by scipy.optimize.nnls on the stacked system."""
-    N = N / np.linalg.norm(N, axis=1, keepdims=True)
-    helper = np.where(np.abs(N[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    t1 = np.cross(N, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(N, t1)
-    gens = np.stack([N + mu * t1, N - mu * t1, N + mu * t2, N - mu * t2], axis=1).reshape(-1, 3)
-    moments = np.cross(np.repeat(P - com, 4, axis=0), gens) / 0.1
-    A = np.concatenate([gens.T, moments.T])
-    lam = ridge_nnls_scipy(A, np.array([0.0, 0, 1, 0, 0, 0]), r)
-    fz = np.maximum((lam * gens[:, 2]).reshape(-1, 4).sum(axis=1), 0.0)
-    return fz / fz.sum()
+    bodies = np.tile([0, 1, 1, 1, 1, 2, 2, 2, 2], F)
+    for b in (None, bodies):
+        fast = load_shares_flat(pts, nrm, owner, com, friction=0.6, regularization=1e-3, bodies=b)
+        for f in range(F):
+            sel = owner == f
+            ref = load_shares(pts[sel], nrm[sel], com[f], 0.6, 1e-3, None if b is None else b[sel])  # scipy nnls
+            assert np.allclose(fast[sel], ref, atol=1e-6), f
 
 
 def test_load_shares_follow_the_lever_rule():

@@ -74,10 +74,11 @@ def _body_point_scale(owner: np.ndarray, bodies: np.ndarray) -> np.ndarray:
     return 1.0 / np.sqrt(cnt[inv.reshape(-1)])
 
 
-def ridge_nnls_scipy(A: np.ndarray, b: np.ndarray, regularization: float) -> np.ndarray:
-    """argmin_{x ≥ 0} ‖A x − b‖² + r ‖x‖² by ``scipy.optimize.nnls`` on the stacked system
-    [A; √r I] x ≈ [b; 0] — the reference that :func:`ridge_nnls` reproduces (``bench/annotate.py``
-    times both)."""
+def ridge_nnls(A: np.ndarray, b: np.ndarray, regularization: float) -> np.ndarray:
+    """argmin_{x ≥ 0} ‖A x − b‖² + r ‖x‖² by ``scipy.optimize.nnls`` on the stacked system [A; √r I] x ≈ [b; 0].
+
+    The reference for the batched dual Newton solver of :func:`load_shares_flat` (``bench/annotate.py`` times
+    both; one frame at a time scipy is the faster of the two)."""
     A = np.asarray(A, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     n = A.shape[1]
@@ -85,48 +86,6 @@ def ridge_nnls_scipy(A: np.ndarray, b: np.ndarray, regularization: float) -> np.
         return nnls(A, b, maxiter=50 * n)[0]
     stacked = np.vstack([A, np.sqrt(float(regularization)) * np.eye(n)])
     return nnls(stacked, np.r_[b, np.zeros(n)], maxiter=50 * n)[0]
-
-
-def ridge_nnls(A: np.ndarray, b: np.ndarray, regularization: float, max_iter: int = 100) -> np.ndarray:
-    """argmin_{x ≥ 0} ‖A x − b‖² + r ‖x‖² for a wide A (m × n, m small: here 6).
-
-    Solved in the m-dimensional dual: with y = b − A x the optimality conditions give
-    x = max(0, Aᵀy) / r and F(y) = y + A max(0, Aᵀy) / r − b = 0, the gradient of the convex
-    piecewise-quadratic φ(y) = ½‖y‖² + ‖max(0, Aᵀy)‖² / (2r) − bᵀy. Damped semi-smooth Newton on φ
-    converges in a few 6 × 6 solves, far cheaper than an active-set NNLS over the n columns.
-    With r = 0 it is :func:`ridge_nnls_scipy`; ``tests/test_annotate_support.py`` checks the two agree."""
-    A = np.asarray(A, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    if regularization <= 0:
-        return ridge_nnls_scipy(A, b, 0.0)
-    r = float(regularization)
-    m = A.shape[0]
-    eye = np.eye(m)
-
-    def phi(y):
-        z = np.maximum(A.T @ y, 0.0)
-        return 0.5 * y @ y + 0.5 * (z @ z) / r - b @ y
-
-    y = b.copy()
-    f = phi(y)
-    for _ in range(max_iter):
-        z = A.T @ y
-        act = z > 0.0
-        Aa = A[:, act]
-        g = y + Aa @ z[act] / r - b
-        if float(g @ g) < 1e-24:
-            break
-        d = -np.linalg.solve(eye + Aa @ Aa.T / r, g)
-        gd = float(g @ d)
-        t = 1.0
-        while True:
-            yn = y + t * d
-            fn = phi(yn)
-            if fn <= f + 1e-4 * t * gd or t < 1e-8:
-                break
-            t *= 0.5
-        y, f = yn, fn
-    return np.maximum(A.T @ y, 0.0) / r
 
 
 # ----------------------------------------------------------------------------- batched, over frames
@@ -161,8 +120,9 @@ def load_shares_flat(
 
     ``owner`` (n,) sorted: the frame (row of ``com_m`` (F, 3)) of each point; ``bodies`` (n,)
     optional, the body of each point (see :func:`load_shares`). The frames' dual
-    Newton iterations (see :func:`ridge_nnls`) run side by side on zero-padded (F, 6, 4k) arrays;
-    a padded column never becomes active, so each frame's answer is its own."""
+    Newton iterations (:func:`_dual_newton`) run side by side on zero-padded (F, 6, 4k) arrays;
+    a padded column never becomes active, so each frame's answer is its own: :func:`ridge_nnls` (scipy)
+    frame by frame, which ``tests/test_annotate_support.py`` checks and ``bench/annotate.py`` times."""
     owner = np.asarray(owner, dtype=np.int64)
     n_pts = len(owner)
     F = len(com_m)
@@ -254,7 +214,11 @@ def _shares_padded(
 
 
 def _dual_newton(A: np.ndarray, y0: np.ndarray, b: np.ndarray, r: float, max_iter: int) -> np.ndarray:
-    """Damped semi-smooth Newton on the dual φ(y) of :func:`ridge_nnls`, batched: A (F, m, n), y0 (F, m).
+    """The ridge NNLS min_{x ≥ 0} ‖A x − b‖² + r ‖x‖² of many frames at once, in its m-dimensional dual
+    (A (F, m, n) wide, m = 6; y0 (F, m) the start): with y = b − A x the optimality conditions give
+    x = max(0, Aᵀy) / r and F(y) = y + A max(0, Aᵀy) / r − b = 0, the gradient of the convex
+    piecewise-quadratic φ(y) = ½‖y‖² + ‖max(0, Aᵀy)‖² / (2r) − bᵀy. Damped semi-smooth Newton on φ
+    converges in a few 6 × 6 solves per frame. Returns the dual solutions y (F, m).
 
     Stops per frame when ‖∇φ‖² < 1e-20 (shares then exact to ~1e-9); batched matmuls throughout."""
     F, m, _ = A.shape
@@ -304,5 +268,4 @@ __all__ = [
     "load_shares_batch",
     "load_shares_flat",
     "ridge_nnls",
-    "ridge_nnls_scipy",
 ]
