@@ -79,3 +79,15 @@ def test_progress_yields_everything_and_counts(capsys):
             advance()
     assert done == [0, 1, 2]
     assert capsys.readouterr().out == ""  # never on stdout
+
+
+def test_scene_dicts_refuse_unknown_keys_and_round_trip():
+    from wmlabel.scene import Scene, preset
+
+    scene = preset("bed", incline_deg=30.0)
+    assert Scene.from_dict(scene.to_dict()).to_dict() == scene.to_dict()
+    with pytest.raises(InputError, match="unknown key 'frction' in \\[scene\\]"):
+        Scene.from_dict({**scene.to_dict(), "frction": 0.5})
+    bad_box = {**scene.to_dict()["boxes"][0], "colour": "red"}
+    with pytest.raises(InputError, match="unknown key 'colour' in \\[boxes.0\\]"):
+        Scene.from_dict({"boxes": [bad_box]})

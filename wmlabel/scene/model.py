@@ -17,6 +17,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from wmlabel.configio import config_from_dict
 from wmlabel.errors import InputError
 from wmlabel.rotations import quat_about, quat_to_matrix
 
@@ -25,6 +26,7 @@ from wmlabel.rotations import quat_about, quat_to_matrix
 SCENE_CONTYPE = 2
 SCENE_CONAFFINITY = 1
 GROUND_NAME = "ground"
+_SCENE_KEYS = {"name", "frame", "ground", "friction", "source", "boxes"}
 
 
 @dataclass
@@ -96,10 +98,12 @@ class Scene:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scene:
-        try:
-            boxes = [Box(**b) for b in d.get("boxes", [])]
-        except TypeError as exc:
-            raise InputError(f"scene box has unknown or missing fields ({exc})") from None
+        """A scene from plain data (``to_dict``'s layout, a scene file); an unknown key, in the scene or in a box,
+        is an :class:`InputError` naming it."""
+        unknown = sorted(set(d) - _SCENE_KEYS)
+        if unknown:
+            raise InputError(f"unknown key '{unknown[0]}' in [scene] (known: {', '.join(sorted(_SCENE_KEYS))})")
+        boxes = [config_from_dict(Box, b, where=f"boxes.{i}") for i, b in enumerate(d.get("boxes", []))]
         return cls(
             name=d.get("name", "scene"),
             boxes=boxes,
