@@ -13,9 +13,9 @@ import numpy as np
 
 
 def main() -> None:
-    from wmlabel.testing import scripted
     from wmlabel.robots import get_profile
     from wmlabel.scene.infer import forward_kinematics, infer_scene
+    from wmlabel.testing import scripted
 
     profile = get_profile("g1_23dof")
     base = scripted.sit_motion(profile, seat_height_m=0.25)

@@ -43,6 +43,7 @@ def main(
     Use --save out.rrd on a machine without a display.
     """
     from wmlabel.errors import InputError
+    from wmlabel.log import warn
     from wmlabel.viz.inputs import load_clip
     from wmlabel.viz.rerun import spawn_viewer, write_rrd
 
@@ -60,7 +61,7 @@ def main(
         raise InputError("the recording must be written to a .rrd file", save)
     inputs = load_clip(path, clip=clip, compare=compare, prediction=prediction)
     for note in inputs.notes:
-        typer.echo(f"note: {note}", err=True)
+        warn(note)
     if save is not None:
         out = write_rrd(inputs, save)
         typer.echo(
