@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from wmlabel import dataset as wds
-from wmlabel.annotate.config import AnnotateConfig
+from wmlabel.annotate.config import DERIVED_SUFFIX, AnnotateConfig
 from wmlabel.annotate.contacts import ContactReplay, remove_flickers
 from wmlabel.annotate.hierarchy import active_joints, body_joint_masks, default_root_contact_bodies
 from wmlabel.annotate.labels import summarize, weightless_interval, wm_target
@@ -25,7 +25,14 @@ def prepare_scene(scene: Scene, motion: RobotMotion) -> Scene:
     return human_to_robot(scene, motion.metadata)
 
 
-def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig | None = None, *, replay: ContactReplay | None = None) -> Labels:
+def annotate(
+    motion: RobotMotion,
+    profile,
+    scene: Scene,
+    config: AnnotateConfig | None = None,
+    *,
+    replay: ContactReplay | None = None,
+) -> Labels:
     """Label ``motion`` (a clip of ``profile``) in ``scene`` with the paper's auto-labelling strategy.
 
     Per frame: contacts (robot geoms within ``contact_distance_m`` of the scene), the CoM and its
@@ -34,16 +41,9 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
     ``replay`` may pass a prebuilt :class:`ContactReplay` for the same profile, scene and distance
     (a batch over one scene builds it once)."""
     cfg = config or AnnotateConfig()
-    if motion.robot != profile.name or list(motion.joint_names) != list(profile.joint_names):
-        raise InputError(f"clip '{motion.clip_id}' is for robot '{motion.robot}' ({len(motion.joint_names)} joints), not '{profile.name}' ({profile.num_dof} joints)")
-    if motion.num_frames == 0:
-        raise InputError(f"clip '{motion.clip_id}' has no frames")
-    for name, arr in (("root_pos_m", motion.root_pos_m), ("root_quat_wxyz", motion.root_quat_wxyz), ("dof_pos_rad", motion.dof_pos_rad)):
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"clip '{motion.clip_id}': {name} has non-finite values")
+    motion.check_for(profile)
     scene_r = prepare_scene(scene, motion)
-    if replay is None or replay.scene is not scene_r or replay.profile is not profile or replay.contact_distance_m != float(cfg.contact_distance_m):
-        replay = ContactReplay(profile, scene_r, cfg.contact_distance_m)
+    replay = _replay_for(replay, profile, scene_r, cfg.contact_distance_m)
     T = motion.num_frames
     qpos = profile.qpos_from(motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad)
     raw = replay.run(qpos)
@@ -61,15 +61,8 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
     foot_ids = np.array([replay.model.body(b).id for b in profile.foot_bodies], dtype=np.int64)
     is_foot = np.zeros(nb, dtype=bool)
     is_foot[foot_ids] = True
-    rooted = cfg.root_contact_bodies if cfg.root_contact_bodies is not None else default_root_contact_bodies(profile)
-    unknown = [b for b in rooted if _body_id(replay.model, b) < 0]
-    if unknown:
-        raise InputError(f"root_contact_bodies names bodies that {profile.name} lacks: {unknown}")
-    sole = np.zeros(replay.model.ngeom, dtype=bool)
-    for g in profile.sole_geoms:
-        sole[replay.model.geom(g).id] = True
-    upward = nrm[:, 2] >= cfg.support_normal_min_z if len(nrm) else np.zeros(0, dtype=bool)
-    support_pt = sole[pgeom] & upward & is_foot[pbody]
+    rooted = _root_contact_bodies(cfg, profile, replay.model)
+    support_pt = _sole_support_points(replay.model, profile, nrm, pgeom, pbody, is_foot, cfg.support_normal_min_z)
 
     nonfoot = np.any(mask & ~is_foot[None, :], axis=1)
     nonfoot[:] = nonfoot & np.any(mask[:, 1:], axis=1)  # world body (0) never in contact
@@ -77,58 +70,31 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
 
     supporting = mask.copy()
     com = raw.com_pos_m
-    foot_threshold = np.array([cfg.load_share_threshold if cfg.load_share_threshold is not None else leg_mass_share(profile, b) + cfg.load_share_margin for b in profile.foot_bodies])
+    foot_threshold = _foot_thresholds(cfg, profile)
     # S(t) and P(t) ∈ S(t), all frames at once
     hulls = hulls_by_frame(pts[support_pt, :2], pframe[support_pt], T)
     in_support = distances_outside(com[:, :2], hulls) <= cfg.support_tolerance_m
     # load rule: quasi-static balance in the frames with a non-foot contact and a foot contact
     if cfg.support_rule == "load":
-        foot_in = mask[:, foot_ids]
-        frames_lb = np.flatnonzero(nonfoot & foot_in.any(axis=1))
-        lb = np.zeros(T, dtype=bool)
-        lb[frames_lb] = True
-        sel = np.flatnonzero(lb[pframe])
-        sel = sel[_reduce_points(pts[sel], nrm[sel], pframe[sel], pbody[sel])]
-        owner = np.searchsorted(frames_lb, pframe[sel])
-        sh = load_shares_flat(pts[sel], nrm[sel], owner, com[frames_lb], friction, cfg.load_regularization, bodies=pbody[sel])
-        # share of each (frame, foot)
-        foot_share = np.zeros((len(frames_lb), len(foot_ids)))
-        fidx = np.full(nb, -1)
-        fidx[foot_ids] = np.arange(len(foot_ids))
-        on_foot = fidx[pbody[sel]] >= 0
-        np.add.at(foot_share, (owner[on_foot], fidx[pbody[sel]][on_foot]), sh[on_foot])
-        low = foot_share <= foot_threshold[None, :]
-        sub = supporting[frames_lb][:, foot_ids] & ~low
-        rows = supporting[frames_lb]
-        rows[:, foot_ids] = sub
-        supporting[frames_lb] = rows
+        frames_lb = np.flatnonzero(nonfoot & mask[:, foot_ids].any(axis=1))
+        contacts = (pts, nrm, pframe, pbody)
+        _apply_load_rule(supporting, frames_lb, contacts, com, foot_ids, foot_threshold, friction, cfg)
 
     interval = weightless_interval(in_support, nonfoot)
     masks = body_joint_masks(profile, body_names, rooted)
     active = active_joints(supporting, masks, profile.joint_names.index(profile.waist_joint))
     target = wm_target(interval, active)
 
-    contact_bodies = _names_per_row(mask, body_names)
-    supporting_bodies = _names_per_row(supporting, body_names)
-    point_names = np.array(body_names, dtype=object)[pbody].tolist()
-    point_bodies = [point_names[off[t] : off[t + 1]] for t in range(T)]
-    points_by_frame = np.split(pts, off[1:-1])
-    normals_by_frame = np.split(nrm, off[1:-1])
-    params = cfg.to_dict()
-    params["root_contact_bodies_used"] = list(rooted)
-    params["friction_coefficient_used"] = float(friction)
-    params["load_share_threshold_used"] = {b: float(v) for b, v in zip(profile.foot_bodies, foot_threshold)}
-    md = wds.derive_metadata(motion.full_metadata(), "labels", "annotate", params)
-    md.pop("summary", None)
-    md["scene"] = scene_r.to_dict()
-    out_motion = motion.replace(metadata=md)
+    used = {"root_contact_bodies": list(rooted), "friction_coefficient": float(friction)}
+    used["load_share_threshold"] = {b: float(v) for b, v in zip(profile.foot_bodies, foot_threshold)}
+    params = {**cfg.to_dict(), **{f"{k}{DERIVED_SUFFIX}": v for k, v in used.items()}}
     labels = Labels(
-        motion=out_motion,
-        contact_bodies=contact_bodies,
-        contact_points_m=points_by_frame,
-        contact_normals=normals_by_frame,
-        contact_point_bodies=point_bodies,
-        supporting_bodies=supporting_bodies,
+        motion=_labelled_motion(motion, params, scene_r),
+        contact_bodies=_names_per_row(mask, body_names),
+        contact_points_m=np.split(pts, off[1:-1]),
+        contact_normals=np.split(nrm, off[1:-1]),
+        contact_point_bodies=_names_per_point(pbody, off, body_names),
+        supporting_bodies=_names_per_row(supporting, body_names),
         com_pos_m=com,
         support_polygon_xy_m=hulls,
         com_in_support=in_support,
@@ -139,6 +105,88 @@ def annotate(motion: RobotMotion, profile, scene: Scene, config: AnnotateConfig 
     )
     labels.metadata["summary"] = summarize(labels)
     return labels
+
+
+def _replay_for(replay: ContactReplay | None, profile, scene: Scene, contact_distance_m: float) -> ContactReplay:
+    """``replay`` when it was built for this profile, scene and contact distance, else a new one."""
+    if (
+        replay is None
+        or replay.scene is not scene
+        or replay.profile is not profile
+        or replay.contact_distance_m != float(contact_distance_m)
+    ):
+        replay = ContactReplay(profile, scene, contact_distance_m)
+    return replay
+
+
+def _root_contact_bodies(cfg: AnnotateConfig, profile, model) -> tuple[str, ...]:
+    """The bodies whose contacts count as the root's (configured, or the profile's hip and thigh links)."""
+    rooted = cfg.root_contact_bodies if cfg.root_contact_bodies is not None else default_root_contact_bodies(profile)
+    unknown = [b for b in rooted if _body_id(model, b) < 0]
+    if unknown:
+        raise InputError(f"root_contact_bodies names bodies that {profile.name} lacks: {unknown}")
+    return tuple(rooted)
+
+
+def _foot_thresholds(cfg: AnnotateConfig, profile) -> np.ndarray:
+    """Per foot body: the load share above which it supports (configured, or its leg's mass share plus margin)."""
+    return np.array(
+        [
+            cfg.load_share_threshold
+            if cfg.load_share_threshold is not None
+            else leg_mass_share(profile, b) + cfg.load_share_margin
+            for b in profile.foot_bodies
+        ]
+    )
+
+
+def _sole_support_points(model, profile, normals, geoms, bodies, is_foot, normal_min_z: float) -> np.ndarray:
+    """(n,) bool: contact points that add to S(t): on a sole geom of a foot, on a surface facing up."""
+    sole = np.zeros(model.ngeom, dtype=bool)
+    for g in profile.sole_geoms:
+        sole[model.geom(g).id] = True
+    upward = normals[:, 2] >= normal_min_z if len(normals) else np.zeros(0, dtype=bool)
+    return sole[geoms] & upward & is_foot[bodies]
+
+
+def _apply_load_rule(supporting, frames_lb, contacts, com, foot_ids, foot_threshold, friction, cfg) -> None:
+    """The load rule, in place on the (T, nbody) ``supporting`` mask: in the frames ``frames_lb`` (a non-foot and a
+    foot contact), a foot stays in C(t) only when its quasi-static load share exceeds its threshold.
+    ``contacts`` = (points, normals, frame, body) of the contact points, sorted by frame."""
+    pts, nrm, pframe, pbody = contacts
+    T, nb = supporting.shape
+    lb = np.zeros(T, dtype=bool)
+    lb[frames_lb] = True
+    sel = np.flatnonzero(lb[pframe])
+    sel = sel[_reduce_points(pts[sel], nrm[sel], pframe[sel], pbody[sel])]
+    owner = np.searchsorted(frames_lb, pframe[sel])
+    sh = load_shares_flat(
+        pts[sel], nrm[sel], owner, com[frames_lb], friction, cfg.load_regularization, bodies=pbody[sel]
+    )
+    # share of each (frame, foot)
+    foot_share = np.zeros((len(frames_lb), len(foot_ids)))
+    fidx = np.full(nb, -1)
+    fidx[foot_ids] = np.arange(len(foot_ids))
+    on_foot = fidx[pbody[sel]] >= 0
+    np.add.at(foot_share, (owner[on_foot], fidx[pbody[sel]][on_foot]), sh[on_foot])
+    low = foot_share <= foot_threshold[None, :]
+    rows = supporting[frames_lb]
+    rows[:, foot_ids] = rows[:, foot_ids] & ~low
+    supporting[frames_lb] = rows
+
+
+def _labelled_motion(motion: RobotMotion, params: dict, scene: Scene) -> RobotMotion:
+    """The motion with the labels' metadata: the annotate stage recorded with ``params``, the scene used."""
+    md = wds.derive_metadata(motion.full_metadata(), "labels", "annotate", params)
+    md.pop("summary", None)
+    md["scene"] = scene.to_dict()
+    return motion.replace(metadata=md)
+
+
+def _names_per_point(pbody: np.ndarray, off: np.ndarray, body_names: list[str]) -> list[list[str]]:
+    """Per frame (contact points of frame t are ``[off[t], off[t + 1])``): the body name of each contact point."""
+    point_names = np.array(body_names, dtype=object)[pbody].tolist()
+    return [point_names[off[t] : off[t + 1]] for t in range(len(off) - 1)]
 
 
 def leg_mass_share(profile, foot_body: str) -> float:

@@ -1,4 +1,4 @@
-"""Scripted robot motions for tests and demos: stand, sit onto a chair, lie back onto a bed, lean on a wall.
+"""Scripted robot motions for tests and benchmarks: stand, sit onto a chair, lie back onto a bed, lean on a wall.
 
 Built from joint-angle keyframes (no human data). Poses that stand on a foot are *foot-anchored*:
 per frame the root pose is solved so that the stance foot is flat on the ground at a fixed place,
@@ -17,7 +17,8 @@ import mujoco
 import numpy as np
 
 from wmlabel.motion import RobotMotion
-from wmlabel.rotations import quat_from_rotvec, quat_mul
+from wmlabel.robots.kinematics import pose
+from wmlabel.rotations import matrix_about, quat_canonical, quat_from_matrix, quat_from_rotvec, quat_mul, quat_to_matrix
 
 _SEAT_GEOMS = ("pelvis", "left_hip", "right_hip")  # what a seated G1 sits on (pelvis sphere, hip capsules)
 _SOLE_CLEARANCE_M = 0.002  # sole bottom this far above the ground (well inside the contact distance)
@@ -39,9 +40,7 @@ class _Kin:
         return q
 
     def run(self, root_pos, root_quat, dof) -> mujoco.MjData:
-        self.d.qpos[:] = self.p.qpos_from(np.asarray(root_pos, float), np.asarray(root_quat, float), dof)
-        mujoco.mj_kinematics(self.m, self.d)
-        return self.d
+        return pose(self.m, self.d, self.p.qpos_from(np.asarray(root_pos, float), np.asarray(root_quat, float), dof))
 
     def body(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         b = self.m.body(name).id
@@ -61,21 +60,27 @@ class _Kin:
                 zs.append(c[2] - r)
         return float(min(zs))
 
+    def capsule_gap(self, name: str, normal: np.ndarray, point: np.ndarray) -> float:
+        """Signed distance (m) of capsule geom ``name``'s surface from the plane through ``point`` with ``normal``."""
+        g = self.m.geom(name).id
+        c = self.d.geom_xpos[g]
+        ax = self.d.geom_xmat[g].reshape(3, 3)[:, 2] * self.m.geom_size[g, 1]
+        return min(float(normal @ (c + s * ax - point)) for s in (-1, 1)) - self.m.geom_size[g, 0]
+
     def com(self) -> np.ndarray:
         return (self.m.body_mass @ self.d.xipos) / self.m.body_mass.sum()
 
-    def anchored_root(self, dof: np.ndarray, side: str, foot_xy: tuple[float, float], foot_yaw_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    def anchored_root(
+        self, dof: np.ndarray, side: str, foot_xy: tuple[float, float], foot_yaw_rad: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Root pose that puts foot ``side`` flat (sole level) at ``foot_xy`` with the sole on the ground."""
         foot = self.p.feet[side]
         self.run([0, 0, 0], [1, 0, 0, 0], dof)
         pf, Rf = self.body(foot.body)  # foot in root frame (root at identity)
         # The foot's flat orientation: the one it has in the default standing pose, yawed.
         Rflat = self._flat_foot_rotation(side)
-        cy, sy = math.cos(foot_yaw_rad), math.sin(foot_yaw_rad)
-        Ryaw = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1.0]])
-        R_root = Ryaw @ Rflat @ Rf.T
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, R_root.reshape(-1))
+        R_root = matrix_about("z", foot_yaw_rad) @ Rflat @ Rf.T
+        quat = quat_canonical(quat_from_matrix(R_root))
         pos = np.array([foot_xy[0], foot_xy[1], 0.0]) - R_root @ pf
         self.run(pos, quat, dof)
         pos[2] += _SOLE_CLEARANCE_M - self.geom_lowest_z(foot.sole_geoms)
@@ -139,7 +144,15 @@ def stand_motion(profile, duration_s: float = 2.0, fps: float = 50.0, clip_id: s
     T = max(int(round(duration_s * fps)), 1)
     dof = profile.default_pose_rad.copy()
     pos, quat = kin.anchored_root(dof, "left", _default_foot_xy(kin, "left"))
-    return _motion(profile, clip_id, fps, np.tile(pos, (T, 1)), np.tile(quat, (T, 1)), np.tile(dof, (T, 1)), {"kind": "stand", "scene": flat().to_dict()})
+    return _motion(
+        profile,
+        clip_id,
+        fps,
+        np.tile(pos, (T, 1)),
+        np.tile(quat, (T, 1)),
+        np.tile(dof, (T, 1)),
+        {"kind": "stand", "scene": flat().to_dict()},
+    )
 
 
 # --------------------------------------------------------------------------- sit
@@ -162,7 +175,9 @@ def _pelvis_bottom(kin: _Kin, dof: np.ndarray, foot_xy) -> tuple[float, np.ndarr
     return z, kin.d.geom_xpos[g].copy(), pos, quat
 
 
-def _solve_seated(kin: _Kin, seat_height_m: float, trunk_back_rad: float, sink_m: float = 0.003) -> tuple[np.ndarray, np.ndarray]:
+def _solve_seated(
+    kin: _Kin, seat_height_m: float, trunk_back_rad: float, sink_m: float = 0.003
+) -> tuple[np.ndarray, np.ndarray]:
     """Knee angle (bisection) at which the pelvis' lowest point is ``sink_m`` below the seat top."""
     foot_xy = _default_foot_xy(kin, "left")
     lo, hi = 0.3, 2.6
@@ -178,7 +193,16 @@ def _solve_seated(kin: _Kin, seat_height_m: float, trunk_back_rad: float, sink_m
     return dof, pelvis_c
 
 
-def sit_motion(profile, seat_height_m: float = 0.25, fps: float = 50.0, *, chair_front_x_m: float = -0.05, pelvis_behind_edge_m: float = 0.10, trunk_back_rad: float = 0.10, clip_id: str = "sit") -> RobotMotion:
+def sit_motion(
+    profile,
+    seat_height_m: float = 0.25,
+    fps: float = 50.0,
+    *,
+    chair_front_x_m: float = -0.05,
+    pelvis_behind_edge_m: float = 0.10,
+    trunk_back_rad: float = 0.10,
+    clip_id: str = "sit",
+) -> RobotMotion:
     """Stand 0.5 s, sit down onto a chair (preset ``chair(seat_height_m, front_x_m=chair_front_x_m)``)
     in 1.5 s with the feet fixed, stay seated 1.0 s.
 
@@ -206,13 +230,29 @@ def sit_motion(profile, seat_height_m: float = 0.25, fps: float = 50.0, *, chair
         if touch is None and kin.geom_lowest_z(_SEAT_GEOMS) < seat_height_m + 0.02:
             touch = float(t[i])
     scene = chair(seat_height_m=seat_height_m, front_x_m=chair_front_x_m)
-    return _motion(profile, clip_id, fps, root_pos, root_quat, dof, {"kind": "sit", "scene": scene.to_dict(), "touch_s": touch, "seated_s": 2.0})
+    return _motion(
+        profile,
+        clip_id,
+        fps,
+        root_pos,
+        root_quat,
+        dof,
+        {"kind": "sit", "scene": scene.to_dict(), "touch_s": touch, "seated_s": 2.0},
+    )
 
 
 # --------------------------------------------------------------------------- lie
 
 
-def lie_motion(profile, incline_deg: float = 45.0, fps: float = 50.0, *, bed_height_m: float = 0.30, bed_front_x_m: float = -0.05, clip_id: str = "lie") -> RobotMotion:
+def lie_motion(
+    profile,
+    incline_deg: float = 45.0,
+    fps: float = 50.0,
+    *,
+    bed_height_m: float = 0.30,
+    bed_front_x_m: float = -0.05,
+    clip_id: str = "lie",
+) -> RobotMotion:
     """Sit down on the seat part of a bed (preset ``bed(incline_deg, height_m=bed_height_m)``) in
     1.5 s, then lie back in 1.5 s until the back rests on the raised back part, stay 0.5 s.
 
@@ -254,28 +294,11 @@ def lie_motion(profile, incline_deg: float = 45.0, fps: float = 50.0, *, bed_hei
         pivot = kin.d.geom_xpos[kin.m.geom("pelvis").id] - np.array([0, 0, r_pelvis])
         rq = quat_from_rotvec(np.array([0.0, -gamma, 0.0]))
         quat = quat_mul(rq, seat_quat)
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, rq)
-        pos = pivot + R.reshape(3, 3) @ (seat_pos - pivot)
+        pos = pivot + quat_to_matrix(rq) @ (seat_pos - pivot)
         kin.run(pos, quat, dof)
-        torso = kin.m.geom("torso").id
-        c = kin.d.geom_xpos[torso]
-        ax = kin.d.geom_xmat[torso].reshape(3, 3)[:, 2] * kin.m.geom_size[torso, 1]
-        gap = min(float(n_back @ (c + s * ax - top_point)) for s in (-1, 1)) - kin.m.geom_size[torso, 0]
-        return pos, quat, dof, gap
+        return pos, quat, dof, kin.capsule_gap("torso", n_back, top_point)
 
-    # lie back until the torso sinks 3 mm into the back part
-    lo, hi = 0.0, 1.0
-    if recline(1.0)[3] > -0.003:
-        hi_frac = 1.0
-    else:
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            if recline(mid)[3] > -0.003:
-                lo = mid
-            else:
-                hi = mid
-        hi_frac = 0.5 * (lo + hi)
+    hi_frac = _deepest_fraction(lambda frac: recline(frac)[3])  # the torso sinks 3 mm into the back part
     T = int(round(4.0 * fps))
     t = np.arange(T) / fps
     w_sit, w_lie = _phase_weights(t, [(0.5, 2.0), (2.0, 3.5)])
@@ -295,7 +318,23 @@ def lie_motion(profile, incline_deg: float = 45.0, fps: float = 50.0, *, bed_hei
             pelvis_touch = float(t[i])
         if back_touch is None and gap < 0.02:
             back_touch = float(t[i])
-    return _motion(profile, clip_id, fps, root_pos, root_quat, dof, {"kind": "lie", "scene": scene.to_dict(), "pelvis_touch_s": pelvis_touch, "back_touch_s": back_touch})
+    meta = {"kind": "lie", "scene": scene.to_dict(), "pelvis_touch_s": pelvis_touch, "back_touch_s": back_touch}
+    return _motion(profile, clip_id, fps, root_pos, root_quat, dof, meta)
+
+
+def _deepest_fraction(gap_of, press_m: float = 0.003) -> float:
+    """The largest fraction in [0, 1] at which ``gap_of(fraction)`` (m, decreasing) is still above ``-press_m``,
+    by bisection (1 when it is above at 1)."""
+    if gap_of(1.0) > -press_m:
+        return 1.0
+    lo, hi = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if gap_of(mid) > -press_m:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 # --------------------------------------------------------------------------- lean
@@ -321,7 +360,15 @@ def _lean_dof(kin: _Kin, side: str, frac: float, lean_rad: float, foot_raise: fl
     return q
 
 
-def lean_motion(profile, side: str = "left", foot_raise_m: float = 0.2, fps: float = 50.0, *, lean_rad: float = 0.34, clip_id: str = "lean") -> RobotMotion:
+def lean_motion(
+    profile,
+    side: str = "left",
+    foot_raise_m: float = 0.2,
+    fps: float = 50.0,
+    *,
+    lean_rad: float = 0.34,
+    clip_id: str = "lean",
+) -> RobotMotion:
     """Stand 0.5 s, then in 1.5 s shift onto the ``side`` foot, raise the other foot by about
     ``foot_raise_m``, tilt toward a wall on ``side`` and put the elbow on it; hold 1.0 s.
 
@@ -374,7 +421,15 @@ def lean_motion(profile, side: str = "left", foot_raise_m: float = 0.2, fps: flo
         if touch is None and r > wall_distance - 0.02:
             touch = float(t[i])
     scene = wall(distance_m=wall_distance, side=side)
-    return _motion(profile, clip_id, fps, root_pos, root_quat, dof, {"kind": "lean", "scene": scene.to_dict(), "wall_distance_m": wall_distance, "touch_s": touch, "side": side})
+    return _motion(
+        profile,
+        clip_id,
+        fps,
+        root_pos,
+        root_quat,
+        dof,
+        {"kind": "lean", "scene": scene.to_dict(), "wall_distance_m": wall_distance, "touch_s": touch, "side": side},
+    )
 
 
 def without_scene(motion: RobotMotion) -> RobotMotion:
