@@ -35,8 +35,10 @@ def test_annotate_writes_labels_and_prints_the_summary(tmp_path, inputs):
     assert lab.weightless_interval.any()
     assert lab.metadata["scene"]["source"]["params"]["seat_height_m"] == 0.25
     assert "sit025" in res.output and "weightless %" in res.output
-    report = json.loads((out / "_reports" / "annotate.summary.json").read_text())
-    assert {c["clip_id"] for c in report["clips"]} == {"sit025", "stand"}
+    for clip in ("sit025", "stand"):  # one summary report per clip, as the pipeline writes it
+        report = json.loads((out / "_reports" / f"{clip}.annotate.json").read_text())
+        assert report["clip_id"] == clip and report["file"] == str(out / f"{clip}.parquet")
+        assert report["weightless_fraction"] == load_labels(out / f"{clip}.parquet").metadata["summary"]["weightless_fraction"]
     # contact rule: the legs stay active
     out2 = tmp_path / "labels_contact"
     res = runner.invoke(app, ["annotate", str(inputs / "sit025.parquet"), "--scene", "chair:seat_height_m=0.25", "--out", str(out2), "--support-rule", "contact"])

@@ -11,7 +11,7 @@ import pytest
 from wmlabel.errors import InputError
 from wmlabel.motion import load_labels
 from wmlabel.pipeline import load_pipeline, run_pipeline
-from wmlabel.pipeline.runner import ERRORS_NAME, load_manifest
+from wmlabel.pipeline.manifest import ERRORS_NAME, load_manifest
 
 # short clips (the phases of each task at their shortest) generated at 30 fps, labelled at 50 fps
 PIPELINE = """

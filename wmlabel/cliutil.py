@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import errno
 import functools
 import importlib
 import sys
+from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 import typer
@@ -12,8 +14,13 @@ import typer
 from wmlabel.errors import WeightlessError
 
 
+#: errno values of an output that cannot be written: read-only, no permission, disk or quota full
+_WRITE_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT}
+
+
 def one_line_errors(fn: Callable) -> Callable:
-    """Turn a WeightlessError (bad input) into ``error: <file>: <problem>`` on stderr and exit code 1."""
+    """Turn a WeightlessError (bad input) into ``error: <file>: <problem>`` on stderr and exit code 1;
+    likewise an OSError of a folder that cannot be written: ``error: <folder>: cannot write (<reason>)``."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -21,6 +28,13 @@ def one_line_errors(fn: Callable) -> Callable:
             return fn(*args, **kwargs)
         except WeightlessError as exc:
             typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(1) from None
+        except OSError as exc:
+            if exc.errno not in _WRITE_ERRNOS or not exc.filename:
+                raise
+            where = Path(exc.filename)
+            folder = where if where.is_dir() else where.parent
+            typer.echo(f"error: {folder}: cannot write ({exc.strerror})", err=True)
             raise typer.Exit(1) from None
         except KeyboardInterrupt:
             typer.echo("interrupted: finished outputs are kept, no partial file was written", err=True)

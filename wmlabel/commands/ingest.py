@@ -13,27 +13,26 @@ def main(
     height_m: Optional[float] = typer.Option(None, "--height-m", help="Subject stature in metres (overrides the estimate)."),
 ) -> None:
     """Read motion sources into human_motion Parquet (Z-up, metres, SMPL joint names, floor at z = 0)."""
-    from wmlabel import dataset as wds
-    from wmlabel.cliutil import print_table, progress
-    from wmlabel.errors import InputError, WeightlessError
-    from wmlabel.ingest import iter_source_files, read_source
-    from wmlabel.motion import save_human_motion
+    from wmlabel.cliutil import print_table
+    from wmlabel.errors import InputError
+    from wmlabel.ingest import iter_source_files
+    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, run_each, source_clip_ids
+    from wmlabel.stages.ingest import ingest_file
+    from wmlabel.stages.output import ensure_writable
 
+    if height_m is not None and not height_m > 0:
+        raise InputError(f"--height-m must be positive, got {height_m}")
     files = [f for f in iter_source_files(inputs) if f.suffix.lower() != ".parquet"]
     if not files:
         raise InputError("no motion files found in the inputs")
-    rows, failed = [], 0
-    params = {"body_model_dir": None if body_model_dir is None else str(body_model_dir), "height_m": height_m}
-    for f in progress(files, total=len(files), description="ingest"):
-        try:
-            for hm in read_source(f, body_model_dir=body_model_dir, height_m=height_m):
-                hm.metadata = wds.derive_metadata(hm.full_metadata(), "human_motion", "ingest", params)
-                path = save_human_motion(hm, wds.clip_path(out, hm.clip_id))
-                rows.append((hm.clip_id, hm.num_frames, f"{hm.fps:g}", len(hm.joint_names), f"{hm.subject_height_m:.2f}", hm.metadata["source"]["format"], path.name))
-        except WeightlessError as exc:
-            failed += 1
-            typer.echo(f"error: {exc} (skipped)", err=True)
+    check_out_not_in_inputs(out, inputs)
+    check_unique_clip_ids(source_clip_ids(files))
+    ensure_writable(out)
+    claimed: dict[str, str] = {}
+    batch = run_each(files, lambda f: ingest_file(f, out, body_model_dir=body_model_dir, height_m=height_m, claimed=claimed), description="ingest")
+    rows = [(c.clip_id, c.num_frames, f"{c.fps:g}", c.num_joints, f"{c.subject_height_m:.2f}", c.format, c.path.name) for clips in batch.results for c in clips]
     if rows:
         print_table(f"ingest -> {out}", ["clip", "frames", "fps", "joints", "height m", "format", "file"], rows)
-    if failed:
+    typer.echo(f"{len(rows)} clip(s) written to {out}, {len(batch.failures)} file(s) failed")
+    if batch.failures:
         raise typer.Exit(1)

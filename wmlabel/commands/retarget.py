@@ -17,51 +17,33 @@ def main(
     method: Optional[str] = typer.Option(None, "--method", help="IK solver: dls (fast, default) or mink (reference)."),
 ) -> None:
     """Retarget human motion onto the robot: keypoint IK, ground alignment, quality report per clip."""
-    import json
-
-    from wmlabel import dataset as wds
-    from wmlabel.cliutil import print_table, progress
-    from wmlabel.errors import InputError, WeightlessError
-    from wmlabel.ingest import iter_source_files, read_source
-    from wmlabel.motion import save_robot_motion
-    from wmlabel.retarget import default_config, retarget
+    from wmlabel.cliutil import print_table
+    from wmlabel.errors import InputError
+    from wmlabel.ingest import iter_source_files
+    from wmlabel.retarget import default_config
     from wmlabel.robots import get_profile
+    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, run_each, source_clip_ids
+    from wmlabel.stages.output import ensure_writable
+    from wmlabel.stages.retarget import RetargetStage, retarget_file
 
     profile = get_profile(robot)
     cfg = default_config(profile, config)
     if method is not None:
-        if method not in ("dls", "mink"):
-            raise InputError(f"--method must be dls or mink, not '{method}'")
         cfg.method = method
-    if fps is not None and not fps > 0:
-        raise InputError(f"--fps must be positive, got {fps}")
+    stage = RetargetStage(profile, cfg, fps=fps, body_model_dir=body_model_dir, height_m=height_m, config_path=config)
     files = iter_source_files(inputs)
     if not files:
         raise InputError("no motion files found in the inputs")
-    reports_dir = out / "_reports"
-    rows, failed = [], 0
-    params = {"robot": robot, "fps": fps, "config": None if config is None else str(config), "body_model_dir": None if body_model_dir is None else str(body_model_dir), "height_m": height_m, "method": cfg.method}
-    for f in progress(files, total=len(files), description="retarget"):
-        try:
-            for human in read_source(f, body_model_dir=body_model_dir, height_m=height_m):
-                motion, report = retarget(human, profile, cfg, fps=fps)
-                md = wds.derive_metadata(human.full_metadata(), "robot_motion", "retarget", params,
-                                         robot=profile.name, joint_names=list(profile.joint_names), fps=float(motion.fps),
-                                         retarget=motion.metadata["retarget"])
-                motion.metadata = md
-                path = save_robot_motion(motion, wds.clip_path(out, motion.clip_id))
-                report["output"] = str(path)
-                reports_dir.mkdir(parents=True, exist_ok=True)
-                wds.atomic_write_text(reports_dir / f"{motion.clip_id}.retarget.json", json.dumps(report, indent=1))
-                rows.append((motion.clip_id, motion.num_frames, f"{motion.fps:g}", report["keypoint_error_mean_m"], report["keypoint_error_max_m"],
-                             report["foot_skate_mean_m_s"], report["ground_penetration_max_m"], report["joint_limit_violations"],
-                             report["velocity_limit_violations"], report["mean_jerk_rad_s3"]))
-        except (WeightlessError, ValueError) as exc:
-            failed += 1
-            msg = str(exc) if isinstance(exc, WeightlessError) else f"{f}: {exc}"
-            typer.echo(f"error: {msg} (skipped)", err=True)
+    check_out_not_in_inputs(out, inputs)
+    check_unique_clip_ids(source_clip_ids(files))
+    ensure_writable(out)
+    claimed: dict[str, str] = {}
+    batch = run_each(files, lambda f: retarget_file(f, out, stage, claimed=claimed), description="retarget")
+    rows = [(c.clip_id, c.num_frames, f"{c.fps:g}", r["keypoint_error_mean_m"], r["keypoint_error_max_m"], r["foot_skate_mean_m_s"],
+             r["ground_penetration_max_m"], r["joint_limit_violations"], r["velocity_limit_violations"], r["mean_jerk_rad_s3"])
+            for clips in batch.results for c in clips for r in (c.report,)]
     if rows:
         print_table(f"retarget -> {out} ({profile.name})", ["clip", "frames", "fps", "kp err mean m", "kp err max m", "skate m/s", "penetration m", "limit viol", "vel viol", "jerk rad/s3"], rows)
-    typer.echo(f"{len(rows)} clip(s) written to {out}, {failed} file(s) failed")
-    if failed:
+    typer.echo(f"{len(rows)} clip(s) written to {out}, {len(batch.failures)} file(s) failed")
+    if batch.failures:
         raise typer.Exit(1)

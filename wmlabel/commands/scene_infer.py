@@ -22,15 +22,13 @@ def infer_files(paths: list[Path], out: Path, *, robot: str = "g1_23dof", config
     ``<clip_id>.scene.toml`` per clip. Each scene gets a report ``<out dir>/_reports/<clip_id>.scene_infer.json``
     (every candidate with its evidence, accepted or not). Returns the number of files that failed
     (reported and skipped; nothing partial is written for them)."""
-    import json
-
     from wmlabel import dataset as wds
-    from wmlabel.cliutil import print_table, progress
-    from wmlabel.errors import InputError, WeightlessError
-    from wmlabel.motion import check_robot, load_robot_motion
+    from wmlabel.cliutil import print_table
+    from wmlabel.errors import InputError
     from wmlabel.robots import get_profile
-    from wmlabel.scene.infer import infer_scene
-    from wmlabel.scene.io import save_scene
+    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, parquet_clip_ids, run_each
+    from wmlabel.stages.output import ensure_writable
+    from wmlabel.stages.scene_infer import infer_scene_file
 
     profile = get_profile(robot)
     files = list(wds.iter_parquet_files(paths))
@@ -40,40 +38,29 @@ def infer_files(paths: list[Path], out: Path, *, robot: str = "g1_23dof", config
     if single_file and len(files) > 1:
         raise InputError(f"{len(files)} clips but --out names one scene file; give a directory", out)
     out_dir = out.parent if single_file else out
-    bad = 0
+    if not single_file:
+        check_out_not_in_inputs(out_dir, paths)
+    check_unique_clip_ids(parquet_clip_ids(files))
+
+    def one(f: Path):
+        clip_id = wds.read_metadata(f).get("clip_id", f.stem)
+        target = out if single_file else wds.clip_path(out_dir, f"{clip_id}").with_suffix(".scene.toml")
+        ensure_writable(out_dir)
+        return infer_scene_file(f, target, profile, config)
+
+    batch = run_each(files, one, description="scene infer")
     rows = []
-    for f in progress(files, total=len(files), description="scene infer"):
-        try:
-            motion = load_robot_motion(f)
-            check_robot(motion.metadata, profile, f)
-            scene, report = infer_scene(motion, profile, config)
-            target = out if single_file else out_dir / f"{motion.clip_id}.scene.toml"
-            scene.source = {**scene.source, "input": str(f)}
-            save_scene(scene, target)
-            wds.atomic_write_text(out_dir / "_reports" / f"{motion.clip_id}.scene_infer.json", json.dumps({"input": str(f), "scene_file": str(target), "candidates": report}, indent=2, default=_json) + "\n")
-            for r in report:
-                rows.append((motion.clip_id, r["role"], r.get("name", "-") if r["accepted"] else "-", r["body"], f"{r['start_s']:.2f}", f"{r['duration_s']:.2f}", _num(r.get("residual_m")), f"{r.get('confidence', 0.0):.2f}", "yes" if r["accepted"] else r.get("reason", "")))
-            typer.echo(f"wrote {target} ({len(scene.boxes)} inferred boxes)")
-        except WeightlessError as exc:
-            bad += 1
-            typer.echo(f"error: {exc}", err=True)
+    for res in batch.results:
+        for r in res.candidates:
+            rows.append((res.clip_id, r["role"], r.get("name", "-") if r["accepted"] else "-", r["body"], f"{r['start_s']:.2f}", f"{r['duration_s']:.2f}", _num(r.get("residual_m")), f"{r.get('confidence', 0.0):.2f}", "yes" if r["accepted"] else r.get("reason", "")))
+        typer.echo(f"wrote {res.scene_file} ({len(res.scene.boxes)} inferred boxes)")
     if rows:
         print_table("scene inference candidates", ["clip", "role", "box", "body", "start s", "duration s", "residual m", "confidence", "used"], rows)
-    return bad
+    return len(batch.failures)
 
 
 def _num(v) -> str:
     return "-" if v is None else f"{v:.3f}"
-
-
-def _json(o):
-    import numpy as np
-
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
 
 
 def main(

@@ -23,16 +23,13 @@ def main(
 
     Writes one robot_motion file per clip to --out, the report to --out/_reports/<clip>.smooth.json, and prints a table. A labels file is refused: smoothing comes before annotation.
     """
-    import json
-
-    import pyarrow.parquet as pq
-
     from wmlabel import dataset as wds
-    from wmlabel.cliutil import print_table, progress
-    from wmlabel.errors import InputError, WeightlessError
-    from wmlabel.motion import RobotMotion, check_robot, save_robot_motion
-    from wmlabel.robots import get_profile
-    from wmlabel.smooth import SmoothConfig, smooth
+    from wmlabel.cliutil import print_table
+    from wmlabel.errors import InputError
+    from wmlabel.smooth import SmoothConfig
+    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, run_each
+    from wmlabel.stages.output import ensure_writable
+    from wmlabel.stages.smooth import check_smooth_input, smooth_file
 
     if factor is not None and target_fps is not None:
         raise InputError("give either --factor or --target-fps, not both")
@@ -49,70 +46,28 @@ def main(
     files = list(wds.iter_parquet_files(paths))
     if not files:
         raise InputError("no Parquet files found", paths[0] if len(paths) == 1 else None)
+    check_out_not_in_inputs(out, paths)
     out_dir = out.resolve()
 
     # Pre-pass (metadata and row counts only): refuse what cannot work before writing anything.
-    failures: list[str] = []
-    todo: list[tuple[Path, Path]] = []
-    seen: dict[Path, Path] = {}
-    for f in files:
-        try:
-            md = wds.read_metadata(f)
-            kind = md.get("schema")
-            if kind == "labels":
-                raise InputError("is a labels file: smoothing comes before annotation; smooth its robot_motion and annotate again", f)
-            if kind != "robot_motion":
-                raise InputError(f"is a '{kind}' file, expected robot_motion", f)
-            cfg.check_clip(pq.ParquetFile(f).metadata.num_rows, float(md["fps"]), f)
-            target = wds.clip_path(out_dir, str(md["clip_id"]))
-            if target.resolve() == f.resolve():
-                raise InputError(f"output {target} would overwrite the input; choose another --out", f)
-            if target in seen:
-                raise InputError(f"clip_id '{md['clip_id']}' also comes from {seen[target]}; outputs would collide", f)
-            seen[target] = f
-            todo.append((f, target))
-        except WeightlessError as exc:
-            failures.append(str(exc))
-            typer.echo(f"error: {exc}", err=True)
-
-    rows = []
-    for f, target in progress(todo, total=len(todo), description="smooth"):
-        try:
-            table, md = wds.read_table(f, "robot_motion")
-            profile = get_profile(md["robot"])
-            check_robot(md, profile, f)
-            motion = RobotMotion.from_table(table, md)
-            smoothed, report = smooth(motion, profile, cfg)
-            report["input"] = {"file": str(f), "sha256": wds.file_sha256(f)}
-            smoothed.metadata["smooth"] = report
-            save_robot_motion(smoothed, target)
-            wds.atomic_write_text(out_dir / "_reports" / f"{target.stem}.smooth.json", json.dumps(report, indent=2, sort_keys=True) + "\n")
-        except WeightlessError as exc:
-            failures.append(str(exc))
-            typer.echo(f"error: {exc}", err=True)
-            continue
-        rows.append(
-            (
-                report["clip_id"],
-                report["frames"],
-                report["fps"],
-                report["downsample_factor"],
-                report["lag_frames"],
-                report["lag_s"],
-                "yes" if report["lag_compensated"] else "no",
-                report["jitter_before_rad_per_frame2"],
-                report["jitter_after_rad_per_frame2"],
-                report["max_dev_joint_rad"],
-                report["max_dev_root_pos_m"],
-                report["max_dev_root_rot_rad"],
-            )
-        )
+    checked = run_each(files, lambda f: (f, check_smooth_input(f, cfg)), description="check")
+    check_unique_clip_ids(checked.results)
+    todo = [f for f, _ in checked.results]
+    if todo:
+        ensure_writable(out_dir)
+    batch = run_each(todo, lambda f: smooth_file(f, out_dir, cfg), description="smooth")
+    rows = [
+        (r["clip_id"], r["frames"], r["fps"], r["downsample_factor"], r["lag_frames"], r["lag_s"], "yes" if r["lag_compensated"] else "no",
+         r["jitter_before_rad_per_frame2"], r["jitter_after_rad_per_frame2"], r["max_dev_joint_rad"], r["max_dev_root_pos_m"], r["max_dev_root_rot_rad"])
+        for r in (c.report for c in batch.results)
+    ]
     if rows:
         print_table(
             f"smooth → {out_dir}",
             ["clip", "frames", "fps", "factor", "lag frames", "lag s", "compensated", "jitter before rad/f²", "jitter after rad/f²", "max dev rad", "max dev root m", "max dev root rad"],
             rows,
         )
+    failures = checked.failures + batch.failures
     if failures:
         typer.echo(f"{len(failures)} of {len(files)} file(s) failed; {len(rows)} written", err=True)
         raise typer.Exit(1)

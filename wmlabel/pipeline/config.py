@@ -24,7 +24,7 @@ clip is labelled, for which robot, and where the results go. Layout (every key b
     default = "flat"
     [[scenes.rules]]                   # first matching rule wins
     match = "sit_*"                    # glob on the clip id or the input file's name
-    scene = "chair:seat_height_m=0.25" # preset spec, scene file (TOML/JSON/mesh) or "infer"
+    scene = "chair:seat_height_m=0.25" # preset spec, scene file (TOML/JSON/mesh) or "infer" (wmlabel.scene.resolve)
 
 Paths: relative paths are resolved against the current directory; ``{out}`` expands to the output
 root and ``{pipeline_dir}`` to the directory holding the TOML file. Stage parameters are checked
@@ -46,8 +46,6 @@ from wmlabel.tomlfile import read_toml
 
 #: the stages, in the order they run; each consumes the previous one's output
 STAGES: tuple[str, ...] = ("retarget", "smooth", "annotate")
-#: reserved scene value: infer the scene from the motion (a later feature)
-INFER_SCENE = "infer"
 #: input file suffixes the ingest readers understand (for directory inputs)
 INPUT_SUFFIXES: tuple[str, ...] = (".npz", ".pt", ".pth", ".bvh", ".pkl")
 
@@ -102,13 +100,6 @@ class PipelineConfig:
             if rule.matches(clip_id, input_path):
                 return rule.scene
         return self.scene_default
-
-    def with_output(self, out: str | Path | None) -> "PipelineConfig":
-        return self if out is None else dataclasses.replace(self, output_root=Path(out))
-
-    def stage_dir(self, stage: str) -> Path:
-        """Each stage's output is a dataset directory of its own under the output root."""
-        return self.output_root / STAGE_DIRS[stage]
 
 
 #: dataset directory of each stage's output, under the output root

@@ -1,4 +1,4 @@
-"""Executors: where the stage code runs. The same function (``runner.process_input``) runs in each.
+"""Executors: where the stage code runs. The same function (``process.process_input``) runs in each.
 
 * ``local`` (default): a process pool of ``workers`` processes on this machine (``workers = 1`` runs
   in this process, which is what a debugger or a notebook wants), with a progress bar.
@@ -8,18 +8,59 @@
   on the nodes (or shipped with a Ray runtime environment).
 
 Results arrive as they finish (not in submission order); the runner records each one at once, so
-an interrupted run keeps everything that finished.
+an interrupted run keeps everything that finished. Pool workers watch their parent: when it dies
+(even by SIGKILL) they exit within :data:`PARENT_POLL_S`, so no orphan keeps running and writing.
+SIGTERM to the parent is handled like Ctrl-C (:func:`sigterm_as_interrupt`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import sys
-from typing import Any, Callable, Sequence
+import threading
+import time
+from typing import Any, Callable, Iterator, Sequence
 
 from wmlabel.errors import InputError
 
 EXECUTORS = ("local", "ray")
+#: how often a pool worker checks that its parent is alive (seconds)
+PARENT_POLL_S = 0.5
+RAY_INSTALL_HINT = "--executor ray needs the 'ray' package: pip install 'weightless[cluster]'"
+
+
+def _exit_when_orphaned(parent_pid: int) -> None:
+    """Pool worker initializer: a daemon thread that ends the worker once its parent is gone (the
+    worker is then re-parented, so ``os.getppid()`` changes). Outputs are written atomically, so an
+    exit mid-write leaves at most a hidden temp file, which the next run removes."""
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """While active (main thread only), SIGTERM raises KeyboardInterrupt, so a terminated run stops its
+    workers and keeps its finished outputs exactly as after Ctrl-C."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _progress(show: bool, total: int, description: str):
@@ -51,7 +92,8 @@ class LocalExecutor:
             import multiprocessing as mp
             from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-            pool = ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), mp_context=mp.get_context("spawn"))
+            pool = ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), mp_context=mp.get_context("spawn"),
+                                       initializer=_exit_when_orphaned, initargs=(os.getpid(),))
             try:
                 futures = {pool.submit(fn, t) for t in tasks}
                 while futures:
@@ -79,10 +121,7 @@ class RayExecutor:
         self.address = address
 
     def map(self, fn: Callable, tasks: Sequence, on_result: Callable[[Any], None], *, show_progress: bool = True, description: str = "") -> None:
-        try:
-            import ray
-        except ImportError:  # pragma: no cover
-            raise InputError("--executor ray needs the 'ray' package (pip install 'ray[data]')") from None
+        import ray
         started = False
         if not ray.is_initialized():
             os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
@@ -118,5 +157,9 @@ def get_executor(name: str, *, workers: int = 1, address: str | None = None):
             raise InputError("--address is for --executor ray")
         return LocalExecutor(workers)
     if name == "ray":
+        try:
+            import ray  # noqa: F401  (checked before any work starts)
+        except ImportError:
+            raise InputError(RAY_INSTALL_HINT) from None
         return RayExecutor(workers, address)
     raise InputError(f"unknown executor '{name}' (known: {', '.join(EXECUTORS)})")

@@ -1,0 +1,89 @@
+"""Where a stage writes: the output folder's checks, report files, and write failures as one line.
+
+Every stage writes one Parquet file per clip into its output folder (``dataset.clip_path``) and its
+per-clip reports to ``<out>/_reports/<clip>.<report>.json`` (``report`` is the stage's name:
+``retarget``, ``smooth``, ``annotate``, ``scene_infer``). The ``_`` prefix keeps the reports out of
+dataset readers.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import errno
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Iterator
+
+from wmlabel.errors import WeightlessError
+
+REPORTS_DIR = "_reports"
+#: errno values that mean "this output folder cannot take the file": the whole batch stops
+OUTPUT_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
+
+
+class OutputError(WeightlessError):
+    """The output folder cannot be written (read-only, no permission, disk full). Message: ``OUT: cannot write (...)``."""
+
+    def __init__(self, out_dir: str | Path, reason: str):
+        self.out_dir = Path(out_dir)
+        self.reason = reason
+        super().__init__(f"{self.out_dir}: cannot write ({reason})")
+
+
+def is_output_oserror(exc: BaseException) -> bool:
+    return isinstance(exc, OSError) and exc.errno in OUTPUT_ERRNOS
+
+
+@contextlib.contextmanager
+def writing(out_dir: str | Path) -> Iterator[None]:
+    """Turn an ``OSError`` of a full, read-only or forbidden output folder into :class:`OutputError`."""
+    try:
+        yield
+    except OSError as exc:
+        if is_output_oserror(exc):
+            raise OutputError(out_dir, exc.strerror or os.strerror(exc.errno)) from None
+        raise
+
+
+def ensure_writable(out_dir: str | Path) -> Path:
+    """Create ``out_dir`` and check that a file can be created in it (before any clip is processed)."""
+    out_dir = Path(out_dir)
+    with writing(out_dir):
+        out_dir.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-check.", suffix=".tmp", dir=out_dir)
+        os.close(fd)
+        os.unlink(probe)
+    return out_dir
+
+
+def report_path(out_dir: str | Path, clip_id: str, report: str) -> Path:
+    """``<out>/_reports/<clip>.<report>.json`` (the clip id made file-safe as for its Parquet file)."""
+    from wmlabel.dataset import clip_path
+
+    return Path(out_dir) / REPORTS_DIR / f"{clip_path(out_dir, clip_id).stem}.{report}.json"
+
+
+def write_report(out_dir: str | Path, clip_id: str, report: str, content: dict) -> Path:
+    """Write one report atomically (sorted keys, numpy values as plain numbers)."""
+    from wmlabel.dataset import atomic_write_text
+
+    path = report_path(out_dir, clip_id, report)
+    with writing(out_dir):
+        atomic_write_text(path, json.dumps(content, indent=2, sort_keys=True, default=json_default) + "\n")
+    return path
+
+
+def json_default(o):
+    """JSON for numpy arrays and scalars and dataclasses; anything else as its ``str``."""
+    import numpy as np
+
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    if dataclasses.is_dataclass(o) and not isinstance(o, type):
+        return dataclasses.asdict(o)
+    return str(o)
