@@ -151,15 +151,20 @@ class RayExecutor:
                 ray.shutdown()
 
 
-def get_executor(name: str, *, workers: int = 1, address: str | None = None):
-    if name == "local":
-        if address:
-            raise InputError("--address is for --executor ray")
-        return LocalExecutor(workers)
+def check_executor(name: str, address: str | None = None) -> None:
+    """Refuse an unknown executor, ``--address`` without Ray, and Ray when it is not installed —
+    before any work is done."""
+    if name not in EXECUTORS:
+        raise InputError(f"unknown executor '{name}' (known: {', '.join(EXECUTORS)})")
+    if name == "local" and address:
+        raise InputError("--address is for --executor ray")
     if name == "ray":
         try:
-            import ray  # noqa: F401  (checked before any work starts)
+            import ray  # noqa: F401
         except ImportError:
             raise InputError(RAY_INSTALL_HINT) from None
-        return RayExecutor(workers, address)
-    raise InputError(f"unknown executor '{name}' (known: {', '.join(EXECUTORS)})")
+
+
+def get_executor(name: str, *, workers: int = 1, address: str | None = None):
+    check_executor(name, address)
+    return LocalExecutor(workers) if name == "local" else RayExecutor(workers, address)

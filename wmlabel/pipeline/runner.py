@@ -94,11 +94,12 @@ def run_pipeline(
     root cannot be written at all.
     """
     from wmlabel.dataset import atomic_write_text
-    from wmlabel.pipeline.executors import get_executor, sigterm_as_interrupt
+    from wmlabel.pipeline.executors import check_executor, get_executor, sigterm_as_interrupt
     from wmlabel.pipeline.inputs import prepare_tasks
     from wmlabel.stages.output import ensure_writable
 
     t_start = time.perf_counter()
+    check_executor(executor, address)
     root = ensure_writable(Path(config.output_root))
     clean_temp_files(root)
     records = _Records(root)
