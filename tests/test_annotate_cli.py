@@ -38,10 +38,25 @@ def test_annotate_writes_labels_and_prints_the_summary(tmp_path, inputs):
     for clip in ("sit025", "stand"):  # one summary report per clip, as the pipeline writes it
         report = json.loads((out / "_reports" / f"{clip}.annotate.json").read_text())
         assert report["clip_id"] == clip and report["file"] == str(out / f"{clip}.parquet")
-        assert report["weightless_fraction"] == load_labels(out / f"{clip}.parquet").metadata["summary"]["weightless_fraction"]
+        assert (
+            report["weightless_fraction"]
+            == load_labels(out / f"{clip}.parquet").metadata["summary"]["weightless_fraction"]
+        )
     # contact rule: the legs stay active
     out2 = tmp_path / "labels_contact"
-    res = runner.invoke(app, ["annotate", str(inputs / "sit025.parquet"), "--scene", "chair:seat_height_m=0.25", "--out", str(out2), "--support-rule", "contact"])
+    res = runner.invoke(
+        app,
+        [
+            "annotate",
+            str(inputs / "sit025.parquet"),
+            "--scene",
+            "chair:seat_height_m=0.25",
+            "--out",
+            str(out2),
+            "--support-rule",
+            "contact",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert "left_knee" not in load_labels(out2 / "sit025.parquet").metadata["summary"]["joints_ever_weightless"]
     assert "left_knee" in lab.metadata["summary"]["joints_ever_weightless"]
@@ -49,11 +64,20 @@ def test_annotate_writes_labels_and_prints_the_summary(tmp_path, inputs):
 
 def test_annotate_reuses_the_scene_stored_in_a_labels_file(tmp_path, inputs):
     first = tmp_path / "a"
-    assert runner.invoke(app, ["annotate", str(inputs / "sit025.parquet"), "--scene", "chair:seat_height_m=0.25", "--out", str(first)]).exit_code == 0
+    assert (
+        runner.invoke(
+            app,
+            ["annotate", str(inputs / "sit025.parquet"), "--scene", "chair:seat_height_m=0.25", "--out", str(first)],
+        ).exit_code
+        == 0
+    )
     second = tmp_path / "b"
     res = runner.invoke(app, ["annotate", str(first / "sit025.parquet"), "--out", str(second)])
     assert res.exit_code == 0, res.output
-    assert load_labels(second / "sit025.parquet").metadata["summary"]["segments"] == load_labels(first / "sit025.parquet").metadata["summary"]["segments"]
+    assert (
+        load_labels(second / "sit025.parquet").metadata["summary"]["segments"]
+        == load_labels(first / "sit025.parquet").metadata["summary"]["segments"]
+    )
     res = runner.invoke(app, ["annotate", str(inputs / "stand.parquet"), "--out", str(tmp_path / "c")])
     assert res.exit_code == 1 and "pass --scene" in res.output
 

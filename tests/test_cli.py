@@ -24,7 +24,7 @@ def test_help_lists_every_command_with_one_line():
         res = runner.invoke(app, ["--help"], terminal_width=200)
         assert res.exit_code == 0
         for name in _present(commands):
-            line = next((l for l in res.output.splitlines() if l.strip("│ ").startswith(name + " ")), None)
+            line = next((ln for ln in res.output.splitlines() if ln.strip("│ ").startswith(name + " ")), None)
             assert line is not None, f"{name} missing from --help"
             assert len(line.strip("│ ")) > len(name) + 3, f"{name} has no help text"
 
@@ -41,7 +41,7 @@ def test_validate_reports_bad_files_in_one_line(g1, tmp_path):
     res = runner.invoke(label_app, ["validate", str(tmp_path)])
     assert res.exit_code == 1
     assert "ok  " in res.output and "good.parquet" in res.output
-    bad_lines = [l for l in res.output.splitlines() if "bad.parquet" in l]
+    bad_lines = [ln for ln in res.output.splitlines() if "bad.parquet" in ln]
     assert len(bad_lines) == 1 and "not a readable Parquet file" in bad_lines[0]
 
 

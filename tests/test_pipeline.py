@@ -53,18 +53,27 @@ def _labels(out: Path, clip: str):
 def _state(lab, joint_names):
     """Per interval frame: frozenset of active joints."""
     idx = np.flatnonzero(lab.weightless_interval)
-    return [frozenset(n for n, a in zip(joint_names, lab.joint_active[t]) if a) for t in idx]
+    return [frozenset(n for n, a in zip(joint_names, lab.joint_active[t], strict=True) if a) for t in idx]
 
 
-LEGS = {f"{s}_{j}" for s in ("left", "right") for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")}
+LEGS = {
+    f"{s}_{j}"
+    for s in ("left", "right")
+    for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")
+}
 
 
 def test_demo_labels_have_the_papers_joint_sets(demo_run, g1):
     _, out, _, summary = demo_run
     assert not summary.failed, summary.errors
     names = list(g1.joint_names)
-    arm = lambda side: {f"{side}_shoulder_pitch", f"{side}_shoulder_roll", f"{side}_shoulder_yaw", f"{side}_elbow"}
-    leg = lambda side: {j for j in LEGS if j.startswith(side)}
+
+    def arm(side):
+        return {f"{side}_shoulder_pitch", f"{side}_shoulder_roll", f"{side}_shoulder_yaw", f"{side}_elbow"}
+
+    def leg(side):
+        return {j for j in LEGS if j.startswith(side)}
+
     waist = {"waist_yaw", "waist_roll", "waist_pitch"}
 
     sit = _labels(out, "demo_sit_025cm")
@@ -82,9 +91,10 @@ def test_demo_labels_have_the_papers_joint_sets(demo_run, g1):
     back = [t for t in w if "torso_link" in lie.contact_bodies[t]]
     assert pelvis_only and back, "lie: needs a pelvis-only phase, then the back on the bed"
     for t in pelvis_only:  # while only the pelvis touches: waist roll/pitch weightless
-        act = {n for n, a in zip(names, lie.joint_active[t]) if a}
+        act = {n for n, a in zip(names, lie.joint_active[t], strict=True) if a}
         assert not ({"waist_roll", "waist_pitch"} & act)
-    assert all({"waist_roll", "waist_pitch"} <= {n for n, a in zip(names, lie.joint_active[t]) if a} for t in back)
+    active_on_back = [{n for n, a in zip(names, lie.joint_active[t], strict=True) if a} for t in back]
+    assert all({"waist_roll", "waist_pitch"} <= act for act in active_on_back)
     assert max(pelvis_only) < min(back)
 
     lean = _labels(out, "demo_lean_elbow_20cm")
@@ -160,7 +170,10 @@ def test_cli_exit_code_and_summary(demo_run, tmp_path):
     ok = CliRunner().invoke(app, ["run", str(tmp / "p.toml")])
     assert ok.exit_code == 0, ok.output
     assert "up to date" in ok.output and "demo_lie_45deg" in ok.output
-    bad = _write(tmp_path, PIPELINE.replace("{out}", str(tmp_path / "o")).replace("[stages.smooth]", "[stages.smooth]\nwindow = 3"))
+    bad = _write(
+        tmp_path,
+        PIPELINE.replace("{out}", str(tmp_path / "o")).replace("[stages.smooth]", "[stages.smooth]\nwindow = 3"),
+    )
     res = CliRunner().invoke(app, ["run", str(bad)])
     assert res.exit_code == 1 and "unknown parameter" in res.output
 
@@ -172,7 +185,13 @@ def test_config_errors_name_the_file(tmp_path):
         load_pipeline(_write(tmp_path, '[inputs]\npaths = ["a"]\nfoo = 1\n'))
     with pytest.raises(InputError, match="p.toml"):
         load_pipeline(_write(tmp_path, "[inputs\n"))
-    cfg = load_pipeline(_write(tmp_path, '[inputs]\npaths = ["a"]\n[scenes]\ndefault = "flat"\n[[scenes.rules]]\nmatch = "*sit*"\nscene = "chair:seat_height_m=0.3"\n'))
+    cfg = load_pipeline(
+        _write(
+            tmp_path,
+            '[inputs]\npaths = ["a"]\n[scenes]\ndefault = "flat"\n'
+            '[[scenes.rules]]\nmatch = "*sit*"\nscene = "chair:seat_height_m=0.3"\n',
+        )
+    )
     assert cfg.scene_for("cmu_sit_01") == "chair:seat_height_m=0.3" and cfg.scene_for("walk") == "flat"
 
 
@@ -204,7 +223,12 @@ def test_ray_executor_gives_the_same_labels(demo_run, tmp_path):
 def test_process_pool_gives_the_same_labels(demo_run, tmp_path):
     tmp, out, _, _ = demo_run
     out_pool = tmp_path / "pool"
-    summary = run_pipeline(load_pipeline(_write(tmp_path, PIPELINE.replace("{out}", str(out_pool)))), executor="local", workers=2, show_progress=False)
+    summary = run_pipeline(
+        load_pipeline(_write(tmp_path, PIPELINE.replace("{out}", str(out_pool)))),
+        executor="local",
+        workers=2,
+        show_progress=False,
+    )
     assert not summary.failed, summary.errors and summary.workers == 2
     for clip in ("demo_sit_025cm", "demo_lean_elbow_20cm"):
         a, b = _labels(out, clip), _labels(out_pool, clip)

@@ -20,7 +20,7 @@ from wmlabel.pipeline import load_pipeline, run_pipeline
 from wmlabel.scene.io import load_scene, save_scene
 
 CLIP = "demo_sit_025cm"
-FIXED = _dt.datetime(2026, 1, 2, 3, 4, 5, tzinfo=_dt.timezone.utc)
+FIXED = _dt.datetime(2026, 1, 2, 3, 4, 5, tzinfo=_dt.UTC)
 
 
 class _FrozenClock(_dt.datetime):
@@ -31,8 +31,10 @@ class _FrozenClock(_dt.datetime):
 
 def _pipeline(tmp: Path, out: Path, src: Path, scene: str) -> Path:
     p = tmp / f"{out.name}.toml"
-    p.write_text(f'name = "eq"\noutput = "{out}"\n[inputs]\npaths = ["{src}"]\n[stages.retarget]\nfps = 50\n'
-                 f'[scenes]\ndefault = "{scene}"\n')
+    p.write_text(
+        f'name = "eq"\noutput = "{out}"\n[inputs]\npaths = ["{src}"]\n[stages.retarget]\nfps = 50\n'
+        f'[scenes]\ndefault = "{scene}"\n'
+    )
     return p
 
 
@@ -47,7 +49,9 @@ def runs(tmp_path_factory):
     each single-stage command on the same inputs, with the same parameters."""
     tmp = tmp_path_factory.mktemp("eq")
     src = tmp / "src"
-    ((npz, scene, _),) = write_demo_inputs([{"task": "sit", "seat_height_m": 0.25, "duration_s": 4.0, "fps": 30.0}], src)
+    ((npz, scene, _),) = write_demo_inputs(
+        [{"task": "sit", "seat_height_m": 0.25, "duration_s": 4.0, "fps": 30.0}], src
+    )
     chair = save_scene(scene, tmp / "chair.toml")
     pipe, pipe_infer, cmd = tmp / "pipe", tmp / "pipe_infer", tmp / "cmd"
     with pytest.MonkeyPatch.context() as mp:
@@ -100,8 +104,10 @@ def test_annotate_is_the_same_with_the_same_summary(runs):
 def test_inferred_scene_is_the_same_in_annotate_run_and_scene_infer(runs):
     _, pipe_infer, cmd = runs
     _same_files(pipe_infer / "labels", cmd / "labels_infer")
-    assert sorted(p.name for p in (pipe_infer / "labels" / "_reports").iterdir()) == [f"{CLIP}.annotate.json",
-                                                                                       f"{CLIP}.scene_infer.json"]
+    assert sorted(p.name for p in (pipe_infer / "labels" / "_reports").iterdir()) == [
+        f"{CLIP}.annotate.json",
+        f"{CLIP}.scene_infer.json",
+    ]
     from_run = json.loads((pipe_infer / "labels" / "_reports" / f"{CLIP}.scene_infer.json").read_text())
     from_cmd = json.loads((cmd / "scene" / "_reports" / f"{CLIP}.scene_infer.json").read_text())
     assert from_cmd.pop("scene_file").endswith(f"{CLIP}.toml")

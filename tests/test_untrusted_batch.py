@@ -69,14 +69,19 @@ def test_sources_with_the_same_clip_id_are_refused_before_any_work(tmp_path, com
         out = tmp_path / f"out_{clip}"
         res = _cli(command, tmp_path / a, tmp_path / b, "--out", out)
         assert res.exit_code == 1
-        assert f"error: two inputs would write the same clip '{clip}' ({tmp_path / a} and {tmp_path / b}); " \
-               "rename one or split the run" in res.output
+        assert (
+            f"error: two inputs would write the same clip '{clip}' ({tmp_path / a} and {tmp_path / b}); "
+            "rename one or split the run" in res.output
+        )
         assert not out.exists()
 
 
 @pytest.mark.parametrize("command", ["smooth", "annotate"])
 def test_motions_with_the_same_clip_id_are_refused(g1, tmp_path, command):
-    a, b = _motion_file(g1, tmp_path / "a" / "walk.parquet", "walk"), _motion_file(g1, tmp_path / "b" / "w.parquet", "walk")
+    a, b = (
+        _motion_file(g1, tmp_path / "a" / "walk.parquet", "walk"),
+        _motion_file(g1, tmp_path / "b" / "w.parquet", "walk"),
+    )
     out = tmp_path / "out"
     res = _cli(command, a, b, "--out", out, *(["--scene", "flat"] if command == "annotate" else []))
     assert res.exit_code == 1
@@ -109,8 +114,10 @@ def test_out_in_an_input_folder_is_refused_by_every_stage(g1, tmp_path, good_npz
         args = ["scene", "infer", src, "--out", out] if command == "scene" else [command, src, "--out", out]
         res = _cli(*args, *(["--scene", "flat"] if command == "annotate" else []))
         assert res.exit_code == 1, res.output
-        assert res.output.strip() == (f"error: {out}: --out {how} the input folder {src}: outputs would overwrite the "
-                                      "input or be read back as input; choose another --out")
+        assert res.output.strip() == (
+            f"error: {out}: --out {how} the input folder {src}: outputs would overwrite the "
+            "input or be read back as input; choose another --out"
+        )
     assert sorted(p.relative_to(src) for p in src.rglob("*")) == before
 
 
@@ -118,8 +125,10 @@ def test_out_equal_to_the_folder_of_an_input_file_is_refused(tmp_path, good_npz)
     f = _copy(good_npz, tmp_path / "walk.npz")
     res = _cli("retarget", f, "--out", tmp_path)
     assert res.exit_code == 1
-    assert res.output.strip() == (f"error: {tmp_path}: --out is the folder of the input {f}: outputs would "
-                                  "overwrite the input or mix with the inputs; choose another --out")
+    assert res.output.strip() == (
+        f"error: {tmp_path}: --out is the folder of the input {f}: outputs would "
+        "overwrite the input or mix with the inputs; choose another --out"
+    )
 
 
 # ---------------------------------------------------------------------------- odd files in a batch
@@ -134,8 +143,10 @@ def _odd_sources(d: Path) -> dict[str, Path]:
         np.save(fh, np.zeros((4, 3)))
     (d / "array.npy").rename(d / "renamed_npy.npz")
     (d / "pickled.npz").write_bytes(pickle.dumps({"poses": "not an array", "trans": 3}))
-    torch.save({"smpl_params_global": {"body_pose": "x", "global_orient": 1, "transl": [1.0], "betas": None}},
-               d / "wrong_types.pt")
+    torch.save(
+        {"smpl_params_global": {"body_pose": "x", "global_orient": 1, "transl": [1.0], "betas": None}},
+        d / "wrong_types.pt",
+    )
     return {p.stem: p for p in d.iterdir()}
 
 
@@ -161,8 +172,10 @@ def test_odd_files_are_skipped_and_the_rest_processed(tmp_path, good_npz, monkey
     for path in odd.values():
         lines = [line for line in res.output.splitlines() if line.startswith(f"error: {path}: ")]
         assert len(lines) == 1 and lines[0].endswith(" (skipped)"), (path, res.output)
-    assert re.search(r"error: .*unexpected\.npz: ZeroDivisionError: division by zero at test_untrusted_batch\.py:\d+ \(skipped\)",
-                     res.output)
+    assert re.search(
+        r"error: .*unexpected\.npz: ZeroDivisionError: division by zero at test_untrusted_batch\.py:\d+ \(skipped\)",
+        res.output,
+    )
     assert _parquets(out) == ["good.parquet"]
     assert f"1 clip(s) written to {out}, 4 file(s) failed" in res.output
 
@@ -174,7 +187,9 @@ def test_unexpected_failure_in_smooth_is_skipped(g1, tmp_path, monkeypatch):
     for c in ("a", "b"):
         _motion_file(g1, src / f"{c}.parquet", c)
     real = smooth_mod.smooth
-    monkeypatch.setattr(smooth_mod, "smooth", lambda m, *a: (_ for _ in ()).throw(KeyError("boom")) if m.clip_id == "a" else real(m, *a))
+    monkeypatch.setattr(
+        smooth_mod, "smooth", lambda m, *a: (_ for _ in ()).throw(KeyError("boom")) if m.clip_id == "a" else real(m, *a)
+    )
     res = _cli("smooth", src, "--out", tmp_path / "out")
     assert res.exit_code == 1
     assert re.search(rf"error: {re.escape(str(src / 'a.parquet'))}: KeyError: 'boom' at .+ \(skipped\)", res.output)
@@ -257,7 +272,9 @@ def test_run_on_a_full_disk_prints_its_summary_and_exits_1(tmp_path, good_npz, m
     assert res.exit_code == 1
     assert "Traceback" not in res.output and "stages" in res.output and "failed" in res.output
     assert "1 input(s) not run: the run stopped at an output that cannot be written" in res.output
-    assert re.search(rf"^error: {re.escape(str(out))}(/retarget)?: cannot write \(No space left on device\)$", res.output, re.M)
+    assert re.search(
+        rf"^error: {re.escape(str(out))}(/retarget)?: cannot write \(No space left on device\)$", res.output, re.M
+    )
 
 
 # ---------------------------------------------------------------------------- run: no inputs, ray
@@ -268,8 +285,10 @@ def test_run_whose_inputs_match_nothing_fails(tmp_path):
     toml.write_text(f'output = "{tmp_path / "out"}"\n[inputs]\npaths = ["{tmp_path}/nothing/**/*.npz"]\n')
     res = _cli("run", toml)
     assert res.exit_code == 1
-    assert res.output.strip() == (f"error: {toml}: the inputs match no motion file (paths: {tmp_path}/nothing/**/*.npz; "
-                                  "excluded: none; files under the output root are never inputs)")
+    assert res.output.strip() == (
+        f"error: {toml}: the inputs match no motion file (paths: {tmp_path}/nothing/**/*.npz; "
+        "excluded: none; files under the output root are never inputs)"
+    )
 
 
 def test_executor_ray_without_ray_says_how_to_install_it(tmp_path, good_npz, monkeypatch):
@@ -323,8 +342,12 @@ def test_killing_run_leaves_no_live_workers(tmp_path, sig):
     toml.write_text(f'output = "{tmp_path / "out"}"\n[inputs]\npaths = ["{src}"]\n')
     env = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"}
     log = open(tmp_path / "run.log", "wb")  # a file, not a pipe: a surviving worker must not block the wait
-    proc = subprocess.Popen([sys.executable, "-m", "wmlabel.cli", "run", str(toml), "--workers", "2"], env=env,
-                            stdout=log, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "wmlabel.cli", "run", str(toml), "--workers", "2"],
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
     try:
         deadline, workers = time.monotonic() + 120, []
         while time.monotonic() < deadline and len(workers) < 2 and proc.poll() is None:

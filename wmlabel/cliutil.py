@@ -13,7 +13,6 @@ import typer
 
 from wmlabel.errors import WeightlessError
 
-
 #: errno values of an output that cannot be written: read-only, no permission, disk or quota full
 _WRITE_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT}
 
@@ -53,15 +52,23 @@ def register_commands(app: typer.Typer, commands: Sequence[tuple[str, str]]) -> 
                 continue
             raise
         doc = (module.main.__doc__ or "").strip().splitlines()
-        app.command(name, help=(module.main.__doc__ or "").strip() or None, short_help=doc[0] if doc else None)(one_line_errors(module.main))
+        app.command(name, help=(module.main.__doc__ or "").strip() or None, short_help=doc[0] if doc else None)(
+            one_line_errors(module.main)
+        )
 
 
 def make_app(name: str, help_text: str, commands: Sequence[tuple[str, str]]) -> typer.Typer:
     """A typer app with ``--version`` and the given (name, module) commands."""
-    app = typer.Typer(name=name, help=help_text, no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
+    app = typer.Typer(
+        name=name, help=help_text, no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False
+    )
 
     @app.callback()
-    def _root(version: bool = typer.Option(False, "--version", callback=version_callback, is_eager=True, help="Print the version and exit.")) -> None:
+    def _root(
+        version: bool = typer.Option(
+            False, "--version", callback=version_callback, is_eager=True, help="Print the version and exit."
+        ),
+    ) -> None:
         pass
 
     _root.__doc__ = help_text

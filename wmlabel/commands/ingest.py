@@ -7,10 +7,16 @@ import typer
 
 
 def main(
-    inputs: List[Path] = typer.Argument(..., help="Motion files (AMASS .npz, GVHMR .pt, BVH) or directories (recursive)."),
+    inputs: List[Path] = typer.Argument(
+        ..., help="Motion files (AMASS .npz, GVHMR .pt, BVH) or directories (recursive)."
+    ),
     out: Path = typer.Option(..., "--out", help="Output dataset directory (human_motion Parquet, one file per clip)."),
-    body_model_dir: Optional[Path] = typer.Option(None, "--body-model-dir", help="Folder with SMPL/SMPL-H/SMPL-X model files (else the neutral skeleton)."),
-    height_m: Optional[float] = typer.Option(None, "--height-m", help="Subject stature in metres (overrides the estimate)."),
+    body_model_dir: Optional[Path] = typer.Option(
+        None, "--body-model-dir", help="Folder with SMPL/SMPL-H/SMPL-X model files (else the neutral skeleton)."
+    ),
+    height_m: Optional[float] = typer.Option(
+        None, "--height-m", help="Subject stature in metres (overrides the estimate)."
+    ),
 ) -> None:
     """Read motion sources into human_motion Parquet (Z-up, metres, SMPL joint names, floor at z = 0)."""
     from wmlabel.cliutil import print_table
@@ -29,8 +35,16 @@ def main(
     check_unique_clip_ids(source_clip_ids(files))
     ensure_writable(out)
     claimed: dict[str, str] = {}
-    batch = run_each(files, lambda f: ingest_file(f, out, body_model_dir=body_model_dir, height_m=height_m, claimed=claimed), description="ingest")
-    rows = [(c.clip_id, c.num_frames, f"{c.fps:g}", c.num_joints, f"{c.subject_height_m:.2f}", c.format, c.path.name) for clips in batch.results for c in clips]
+    batch = run_each(
+        files,
+        lambda f: ingest_file(f, out, body_model_dir=body_model_dir, height_m=height_m, claimed=claimed),
+        description="ingest",
+    )
+    rows = [
+        (c.clip_id, c.num_frames, f"{c.fps:g}", c.num_joints, f"{c.subject_height_m:.2f}", c.format, c.path.name)
+        for clips in batch.results
+        for c in clips
+    ]
     if rows:
         print_table(f"ingest -> {out}", ["clip", "frames", "fps", "joints", "height m", "format", "file"], rows)
     typer.echo(f"{len(rows)} clip(s) written to {out}, {len(batch.failures)} file(s) failed")

@@ -10,8 +10,14 @@ def main(
     pipeline: Path = typer.Argument(..., help="Pipeline TOML (see pipelines/amass-template.toml)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output root (overrides the file's 'output')."),
     executor: str = typer.Option("local", "--executor", help="local (process pool) or ray."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Parallel workers (default: CPU cores, at most one per input)."),
-    address: Optional[str] = typer.Option(None, "--address", help="Ray cluster to join (e.g. 'auto' or 'ray://head:10001'); default: a local Ray instance."),
+    workers: Optional[int] = typer.Option(
+        None, "--workers", help="Parallel workers (default: CPU cores, at most one per input)."
+    ),
+    address: Optional[str] = typer.Option(
+        None,
+        "--address",
+        help="Ray cluster to join (e.g. 'auto' or 'ray://head:10001'); default: a local Ray instance.",
+    ),
 ) -> None:
     """Run a pipeline (ingest/retarget → smooth → annotate) over every clip; skip what is up to date.
 

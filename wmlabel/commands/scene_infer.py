@@ -52,10 +52,26 @@ def infer_files(paths: list[Path], out: Path, *, robot: str = "g1_23dof", config
     rows = []
     for res in batch.results:
         for r in res.candidates:
-            rows.append((res.clip_id, r["role"], r.get("name", "-") if r["accepted"] else "-", r["body"], f"{r['start_s']:.2f}", f"{r['duration_s']:.2f}", _num(r.get("residual_m")), f"{r.get('confidence', 0.0):.2f}", "yes" if r["accepted"] else r.get("reason", "")))
+            rows.append(
+                (
+                    res.clip_id,
+                    r["role"],
+                    r.get("name", "-") if r["accepted"] else "-",
+                    r["body"],
+                    f"{r['start_s']:.2f}",
+                    f"{r['duration_s']:.2f}",
+                    _num(r.get("residual_m")),
+                    f"{r.get('confidence', 0.0):.2f}",
+                    "yes" if r["accepted"] else r.get("reason", ""),
+                )
+            )
         typer.echo(f"wrote {res.scene_file} ({len(res.scene.boxes)} inferred boxes)")
     if rows:
-        print_table("scene inference candidates", ["clip", "role", "box", "body", "start s", "duration s", "residual m", "confidence", "used"], rows)
+        print_table(
+            "scene inference candidates",
+            ["clip", "role", "box", "body", "start s", "duration s", "residual m", "confidence", "used"],
+            rows,
+        )
     return len(batch.failures)
 
 
@@ -65,16 +81,32 @@ def _num(v) -> str:
 
 def main(
     paths: List[Path] = typer.Argument(..., help="robot_motion (or labels) Parquet files or dataset directories."),
-    out: Path = typer.Option(..., "--out", help="Scene file (.toml/.json) for one clip, else a directory (<clip_id>.scene.toml each)."),
-    confidence_threshold: Optional[float] = typer.Option(None, "--confidence-threshold", help="Boxes below this confidence are reported, not used (default 0.5)."),
-    rest_speed_threshold_m_s: Optional[float] = typer.Option(None, "--rest-speed-threshold-m-s", help="A body rests below this speed (m/s, default 0.05)."),
-    min_rest_duration_s: Optional[float] = typer.Option(None, "--min-rest-duration-s", help="Shortest rest that counts (s, default 0.4)."),
+    out: Path = typer.Option(
+        ..., "--out", help="Scene file (.toml/.json) for one clip, else a directory (<clip_id>.scene.toml each)."
+    ),
+    confidence_threshold: Optional[float] = typer.Option(
+        None, "--confidence-threshold", help="Boxes below this confidence are reported, not used (default 0.5)."
+    ),
+    rest_speed_threshold_m_s: Optional[float] = typer.Option(
+        None, "--rest-speed-threshold-m-s", help="A body rests below this speed (m/s, default 0.05)."
+    ),
+    min_rest_duration_s: Optional[float] = typer.Option(
+        None, "--min-rest-duration-s", help="Shortest rest that counts (s, default 0.4)."
+    ),
     robot: str = typer.Option("g1_23dof", "--robot", help="Robot profile the inputs must be for."),
 ) -> None:
     """Infer supporting boxes (seat, back, wall) from where robot motions rest; write scene files."""
     from wmlabel.scene.infer import InferConfig
 
-    overrides = {k: v for k, v in (("confidence_threshold", confidence_threshold), ("rest_speed_threshold_m_s", rest_speed_threshold_m_s), ("min_rest_duration_s", min_rest_duration_s)) if v is not None}
+    overrides = {
+        k: v
+        for k, v in (
+            ("confidence_threshold", confidence_threshold),
+            ("rest_speed_threshold_m_s", rest_speed_threshold_m_s),
+            ("min_rest_duration_s", min_rest_duration_s),
+        )
+        if v is not None
+    }
     bad = infer_files(list(paths), out, robot=robot, config=InferConfig(**overrides))
     if bad:
         typer.echo(f"{bad} file(s) failed", err=True)

@@ -8,20 +8,39 @@ import typer
 
 def main(
     paths: List[Path] = typer.Argument(..., help="robot_motion Parquet files or dataset directories."),
-    out: Path = typer.Option(..., "--out", help="Output dataset directory (one robot_motion file per clip; reports in _reports/)."),
-    factor: Optional[int] = typer.Option(None, "--factor", help="Downsample by this integer factor (>= 1). Default: from --target-fps."),
-    target_fps: Optional[float] = typer.Option(None, "--target-fps", help="Downsample to about this rate (Hz): factor = round(fps / F). Default 25 Hz."),
-    window: int = typer.Option(3, "--window", help="Causal moving-average window, in samples of the downsampled signal."),
+    out: Path = typer.Option(
+        ..., "--out", help="Output dataset directory (one robot_motion file per clip; reports in _reports/)."
+    ),
+    factor: Optional[int] = typer.Option(
+        None, "--factor", help="Downsample by this integer factor (>= 1). Default: from --target-fps."
+    ),
+    target_fps: Optional[float] = typer.Option(
+        None, "--target-fps", help="Downsample to about this rate (Hz): factor = round(fps / F). Default 25 Hz."
+    ),
+    window: int = typer.Option(
+        3, "--window", help="Causal moving-average window, in samples of the downsampled signal."
+    ),
     median: int = typer.Option(3, "--median", help="Median window (odd), in samples of the downsampled signal."),
-    no_lag_compensation: bool = typer.Option(False, "--no-lag-compensation", help="Leave the moving average's delay in (the paper, literally)."),
-    downsample: str = typer.Option("mean", "--downsample", help="'mean' (block average, anti-aliasing) or 'pick' (every f-th frame)."),
-    paper_order: bool = typer.Option(False, "--paper-order", help="Moving average before the median, as the paper writes it (spikes survive as plateaus)."),
+    no_lag_compensation: bool = typer.Option(
+        False, "--no-lag-compensation", help="Leave the moving average's delay in (the paper, literally)."
+    ),
+    downsample: str = typer.Option(
+        "mean", "--downsample", help="'mean' (block average, anti-aliasing) or 'pick' (every f-th frame)."
+    ),
+    paper_order: bool = typer.Option(
+        False,
+        "--paper-order",
+        help="Moving average before the median, as the paper writes it (spikes survive as plateaus).",
+    ),
 ) -> None:
     """Smooth robot motion: downsample, median filter, causal moving average, interpolate back.
 
-    Joint angles and the root position are filtered per channel, the root orientation in rotation-vector space with slerp; joint angles are clipped to the robot's limits and velocities recomputed. The moving average's delay is compensated unless --no-lag-compensation.
+    Joint angles and the root position are filtered per channel, the root orientation in rotation-vector
+    space with slerp; joint angles are clipped to the robot's limits and velocities recomputed. The moving
+    average's delay is compensated unless --no-lag-compensation.
 
-    Writes one robot_motion file per clip to --out, the report to --out/_reports/<clip>.smooth.json, and prints a table. A labels file is refused: smoothing comes before annotation.
+    Writes one robot_motion file per clip to --out, the report to --out/_reports/<clip>.smooth.json, and
+    prints a table. A labels file is refused: smoothing comes before annotation.
     """
     from wmlabel import dataset as wds
     from wmlabel.cliutil import print_table
@@ -57,14 +76,39 @@ def main(
         ensure_writable(out_dir)
     batch = run_each(todo, lambda f: smooth_file(f, out_dir, cfg), description="smooth")
     rows = [
-        (r["clip_id"], r["frames"], r["fps"], r["downsample_factor"], r["lag_frames"], r["lag_s"], "yes" if r["lag_compensated"] else "no",
-         r["jitter_before_rad_per_frame2"], r["jitter_after_rad_per_frame2"], r["max_dev_joint_rad"], r["max_dev_root_pos_m"], r["max_dev_root_rot_rad"])
+        (
+            r["clip_id"],
+            r["frames"],
+            r["fps"],
+            r["downsample_factor"],
+            r["lag_frames"],
+            r["lag_s"],
+            "yes" if r["lag_compensated"] else "no",
+            r["jitter_before_rad_per_frame2"],
+            r["jitter_after_rad_per_frame2"],
+            r["max_dev_joint_rad"],
+            r["max_dev_root_pos_m"],
+            r["max_dev_root_rot_rad"],
+        )
         for r in (c.report for c in batch.results)
     ]
     if rows:
         print_table(
             f"smooth → {out_dir}",
-            ["clip", "frames", "fps", "factor", "lag frames", "lag s", "compensated", "jitter before rad/f²", "jitter after rad/f²", "max dev rad", "max dev root m", "max dev root rad"],
+            [
+                "clip",
+                "frames",
+                "fps",
+                "factor",
+                "lag frames",
+                "lag s",
+                "compensated",
+                "jitter before rad/f²",
+                "jitter after rad/f²",
+                "max dev rad",
+                "max dev root m",
+                "max dev root rad",
+            ],
             rows,
         )
     failures = checked.failures + batch.failures

@@ -19,4 +19,16 @@ from wmlabel.pipeline.runner import run_pipeline
 from wmlabel.pipeline.summary import RunSummary, print_summary
 from wmlabel.pipeline.tasks import InputResult
 
-__all__ = ["InputResult", "PipelineConfig", "RunSummary", "STAGES", "STAGE_DIRS", "SceneRule", "load_pipeline", "pipelines_dir", "print_summary", "process_input", "run_pipeline"]
+__all__ = [
+    "InputResult",
+    "PipelineConfig",
+    "RunSummary",
+    "STAGES",
+    "STAGE_DIRS",
+    "SceneRule",
+    "load_pipeline",
+    "pipelines_dir",
+    "print_summary",
+    "process_input",
+    "run_pipeline",
+]

@@ -143,7 +143,11 @@ def pipeline_from_dict(raw: dict, path: str | Path, *, out: str | Path | None = 
     path = Path(path)
     pipeline_dir = path.resolve().parent
     _check_keys(raw, {"name", "robot", "output", "inputs", "demo", "stages", "scenes"}, "top level", path)
-    output_root = Path(out) if out is not None else Path(_expand(str(raw.get("output", f"wmlabel-{path.stem}")), Path("."), pipeline_dir))
+    output_root = (
+        Path(out)
+        if out is not None
+        else Path(_expand(str(raw.get("output", f"wmlabel-{path.stem}")), Path("."), pipeline_dir))
+    )
 
     inp = raw.get("inputs", {})
     if not isinstance(inp, dict):
@@ -152,7 +156,9 @@ def pipeline_from_dict(raw: dict, path: str | Path, *, out: str | Path | None = 
     paths = [_expand(p, output_root, pipeline_dir) for p in _str_list(inp.get("paths", []), "inputs.paths", path)]
     exclude = _str_list(inp.get("exclude", []), "inputs.exclude", path)
     bmd = inp.get("body_model_dir") or None
-    inputs = InputSpec(paths=paths, exclude=exclude, body_model_dir=_expand(bmd, output_root, pipeline_dir) if bmd else None)
+    inputs = InputSpec(
+        paths=paths, exclude=exclude, body_model_dir=_expand(bmd, output_root, pipeline_dir) if bmd else None
+    )
 
     demo: list[DemoClipSpec] = []
     if "demo" in raw:

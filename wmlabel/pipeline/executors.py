@@ -64,9 +64,24 @@ def sigterm_as_interrupt() -> Iterator[None]:
 
 
 def _progress(show: bool, total: int, description: str):
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
-    prog = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn(), transient=True, disable=not (show and sys.stderr.isatty()))
+    prog = Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        transient=True,
+        disable=not (show and sys.stderr.isatty()),
+    )
     return prog, total, description
 
 
@@ -80,7 +95,15 @@ class LocalExecutor:
             raise InputError(f"--workers must be at least 1, got {workers}")
         self.workers = workers
 
-    def map(self, fn: Callable, tasks: Sequence, on_result: Callable[[Any], None], *, show_progress: bool = True, description: str = "") -> None:
+    def map(
+        self,
+        fn: Callable,
+        tasks: Sequence,
+        on_result: Callable[[Any], None],
+        *,
+        show_progress: bool = True,
+        description: str = "",
+    ) -> None:
         prog, total, desc = _progress(show_progress, len(tasks), description)
         with prog:
             bar = prog.add_task(desc, total=total)
@@ -92,8 +115,12 @@ class LocalExecutor:
             import multiprocessing as mp
             from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-            pool = ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), mp_context=mp.get_context("spawn"),
-                                       initializer=_exit_when_orphaned, initargs=(os.getpid(),))
+            pool = ProcessPoolExecutor(
+                max_workers=min(self.workers, len(tasks)),
+                mp_context=mp.get_context("spawn"),
+                initializer=_exit_when_orphaned,
+                initargs=(os.getpid(),),
+            )
             try:
                 futures = {pool.submit(fn, t) for t in tasks}
                 while futures:
@@ -120,8 +147,17 @@ class RayExecutor:
         self.workers = max(1, workers)
         self.address = address
 
-    def map(self, fn: Callable, tasks: Sequence, on_result: Callable[[Any], None], *, show_progress: bool = True, description: str = "") -> None:
+    def map(
+        self,
+        fn: Callable,
+        tasks: Sequence,
+        on_result: Callable[[Any], None],
+        *,
+        show_progress: bool = True,
+        description: str = "",
+    ) -> None:
         import ray
+
         started = False
         if not ray.is_initialized():
             os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")

@@ -26,8 +26,14 @@ def _expand(pattern: str, out_root: Path) -> list[Path]:
         matches = sorted(Path(m) for m in glob.glob(pattern, recursive=True))
         return [m for m in matches if m.is_file() and not _inside(m, out_root)]
     if p.is_dir():
-        return sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in INPUT_SUFFIXES
-                      and not any(part.startswith((".", "_")) for part in f.relative_to(p).parts) and not _inside(f, out_root))
+        return sorted(
+            f
+            for f in p.rglob("*")
+            if f.is_file()
+            and f.suffix.lower() in INPUT_SUFFIXES
+            and not any(part.startswith((".", "_")) for part in f.relative_to(p).parts)
+            and not _inside(f, out_root)
+        )
     if p.is_file():
         return [p]
     raise InputError("input path not found (no file, directory or glob match)", p)
@@ -71,20 +77,32 @@ def prepare_tasks(config: PipelineConfig) -> list[InputTask]:
         inputs += find_inputs(config)
     if not inputs:
         where = config.source_path or config.name
-        raise InputError(f"the inputs match no motion file (paths: {', '.join(config.inputs.paths)}; excluded: "
-                         f"{', '.join(config.inputs.exclude) or 'none'}; files under the output root are never inputs)", where)
+        raise InputError(
+            f"the inputs match no motion file (paths: {', '.join(config.inputs.paths)}; excluded: "
+            f"{', '.join(config.inputs.exclude) or 'none'}; files under the output root are never inputs)",
+            where,
+        )
     check_unique_clip_ids(source_clip_ids(inputs))
     manifest = load_manifest(root)
     tasks = []
     for p in inputs:
         key, mkey = str(p), manifest_key(p, root)
-        tasks.append(InputTask(
-            input_path=key, input_sha256=_sha256_or_blank(p, file_sha256), robot=config.robot, output_root=str(root),
-            stages=config.stages, body_model_dir=config.inputs.body_model_dir,
-            scene_rules=[(r.match, r.scene) for r in config.scene_rules], scene_default=config.scene_default,
-            scene_override=overrides.get(key), prior=manifest.get(mkey), manifest_key=mkey,
-            provenance=provenance.get(key),
-        ))
+        tasks.append(
+            InputTask(
+                input_path=key,
+                input_sha256=_sha256_or_blank(p, file_sha256),
+                robot=config.robot,
+                output_root=str(root),
+                stages=config.stages,
+                body_model_dir=config.inputs.body_model_dir,
+                scene_rules=[(r.match, r.scene) for r in config.scene_rules],
+                scene_default=config.scene_default,
+                scene_override=overrides.get(key),
+                prior=manifest.get(mkey),
+                manifest_key=mkey,
+                provenance=provenance.get(key),
+            )
+        )
     return tasks
 
 

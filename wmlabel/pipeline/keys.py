@@ -26,16 +26,28 @@ _SHOWN_PARAMS = {"seat_height_m", "incline_deg", "distance_m", "side"}
 
 
 def retarget_key(task: InputTask) -> str:
-    return params_hash({"v": KEY_VERSION, "stage": "retarget", "input": task.input_sha256, "robot": task.robot,
-                        "params": task.stages["retarget"], "body_model_dir": task.body_model_dir})
+    return params_hash(
+        {
+            "v": KEY_VERSION,
+            "stage": "retarget",
+            "input": task.input_sha256,
+            "robot": task.robot,
+            "params": task.stages["retarget"],
+            "body_model_dir": task.body_model_dir,
+        }
+    )
 
 
 def smooth_key(rkey: str, clip_id: str, task: InputTask) -> str:
-    return params_hash({"v": KEY_VERSION, "stage": "smooth", "after": rkey, "clip": clip_id, "params": task.stages["smooth"]})
+    return params_hash(
+        {"v": KEY_VERSION, "stage": "smooth", "after": rkey, "clip": clip_id, "params": task.stages["smooth"]}
+    )
 
 
 def annotate_key(skey: str, scene_id: str, task: InputTask) -> str:
-    return params_hash({"v": KEY_VERSION, "stage": "annotate", "after": skey, "params": task.stages["annotate"], "scene": scene_id})
+    return params_hash(
+        {"v": KEY_VERSION, "stage": "annotate", "after": skey, "params": task.stages["annotate"], "scene": scene_id}
+    )
 
 
 def scene_spec_for(task: InputTask, clip_id: str) -> str | dict:
@@ -65,8 +77,11 @@ def scene_label(spec: str | dict) -> str:
     if isinstance(spec, dict):
         src = spec.get("source") or {}
         if src.get("preset"):
-            params = ",".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                              for k, v in sorted((src.get("params") or {}).items()) if k in _SHOWN_PARAMS)
+            params = ",".join(
+                f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                for k, v in sorted((src.get("params") or {}).items())
+                if k in _SHOWN_PARAMS
+            )
             return f"{src['preset']}:{params}" if params else src["preset"]
         return spec.get("name", "scene")
     return str(spec)

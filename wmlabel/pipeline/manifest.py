@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import os
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from wmlabel.pipeline.config import STAGE_DIRS, STAGES
@@ -23,7 +23,7 @@ SUMMARY_NAME = "_summary.json"
 
 
 def now_utc() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+    return datetime.now(UTC).isoformat(timespec="seconds")
 
 
 def manifest_key(input_path: str | Path, root: str | Path) -> str:
@@ -77,8 +77,14 @@ def manifest_entry(res: InputResult) -> dict:
             "interval_s": c.interval_s,
             "interval_count": c.interval_count,
         }
-    return {"input": res.manifest_key or res.input_path, "file": res.input_path, "sha256": res.input_sha256,
-            "retarget_key": res.retarget_key, "clips": clips, "time_utc": now_utc()}
+    return {
+        "input": res.manifest_key or res.input_path,
+        "file": res.input_path,
+        "sha256": res.input_sha256,
+        "retarget_key": res.retarget_key,
+        "clips": clips,
+        "time_utc": now_utc(),
+    }
 
 
 def compact_manifest(path: Path) -> None:

@@ -34,7 +34,7 @@ _REPORTS = {"retarget": ("retarget",), "smooth": ("smooth",), "annotate": ("anno
 
 def remove_outputs(task: InputTask, clip_id: str, from_stage: str) -> None:
     """Delete a clip's outputs from ``from_stage`` on (they no longer match their inputs)."""
-    for s in STAGES[STAGES.index(from_stage):]:
+    for s in STAGES[STAGES.index(from_stage) :]:
         out_path(task, s, clip_id).unlink(missing_ok=True)
         for r in _REPORTS[s]:
             report_path(stage_dir(task, s), clip_id, r).unlink(missing_ok=True)
@@ -89,19 +89,30 @@ def _retarget(task: InputTask, profile, res: InputResult) -> tuple[list[str], st
 
     rkey = res.retarget_key
     prior_clips = list(((task.prior or {}).get("clips") or {}).keys())
-    if (task.prior and task.prior.get("sha256") == task.input_sha256 and prior_clips
-            and all(up_to_date(task, c, "retarget", rkey) for c in prior_clips)):
+    if (
+        task.prior
+        and task.prior.get("sha256") == task.input_sha256
+        and prior_clips
+        and all(up_to_date(task, c, "retarget", rkey) for c in prior_clips)
+    ):
         return prior_clips, "skipped"
     t0 = time.perf_counter()
     stage_name = "retarget"
     try:
         params = task.stages["retarget"]
-        stage = RetargetStage(profile, make_stage_config("retarget", params, profile), fps=params.get("fps"),
-                              body_model_dir=task.body_model_dir, config_path=params.get("config") or None)
+        stage = RetargetStage(
+            profile,
+            make_stage_config("retarget", params, profile),
+            fps=params.get("fps"),
+            body_model_dir=task.body_model_dir,
+            config_path=params.get("config") or None,
+        )
         stage_name = "ingest"
         humans = read_humans(task.input_path, stage)
         stage_name = "retarget"
-        written = retarget_humans(humans, task.input_path, stage_dir(task, "retarget"), stage, provenance=task.provenance)
+        written = retarget_humans(
+            humans, task.input_path, stage_dir(task, "retarget"), stage, provenance=task.provenance
+        )
     except Exception as exc:
         res.errors.append(stage_error(task, None, stage_name, exc))
         for c in prior_clips:
@@ -143,8 +154,12 @@ def _smooth(task: InputTask, profile, clip_id: str, out: ClipOutcome, res: Input
         return True
     t0 = time.perf_counter()
     try:
-        smooth_file(out_path(task, "retarget", clip_id), stage_dir(task, "smooth"),
-                    make_stage_config("smooth", task.stages["smooth"]), profile)
+        smooth_file(
+            out_path(task, "retarget", clip_id),
+            stage_dir(task, "smooth"),
+            make_stage_config("smooth", task.stages["smooth"]),
+            profile,
+        )
         out.status["smooth"] = "done"
         return True
     except Exception as exc:
@@ -170,8 +185,13 @@ def _annotate(task: InputTask, profile, clip_id: str, spec, out: ClipOutcome, re
         return
     t0 = time.perf_counter()
     try:
-        done = annotate_file(out_path(task, "smooth", clip_id), stage_dir(task, "annotate"), profile,
-                             make_stage_config("annotate", task.stages["annotate"]), spec)
+        done = annotate_file(
+            out_path(task, "smooth", clip_id),
+            stage_dir(task, "annotate"),
+            profile,
+            make_stage_config("annotate", task.stages["annotate"]),
+            spec,
+        )
         out.status["annotate"] = "done"
         out.frames = int(len(done.weightless))
         out.weightless_fraction, out.interval_s, out.interval_count = interval_facts(done.weightless, done.fps)

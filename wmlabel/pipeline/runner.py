@@ -20,8 +20,16 @@ from typing import Callable
 
 from wmlabel.pipeline.config import STAGES, PipelineConfig
 from wmlabel.pipeline.keys import annotate_key, retarget_key, scene_identity, scene_label, scene_spec_for, smooth_key
-from wmlabel.pipeline.manifest import (ERRORS_NAME, MANIFEST_NAME, SUMMARY_NAME, append_line, clean_temp_files,
-                                       compact_manifest, manifest_entry, now_utc)
+from wmlabel.pipeline.manifest import (
+    ERRORS_NAME,
+    MANIFEST_NAME,
+    SUMMARY_NAME,
+    append_line,
+    clean_temp_files,
+    compact_manifest,
+    manifest_entry,
+    now_utc,
+)
 from wmlabel.pipeline.process import process_input, up_to_date
 from wmlabel.pipeline.summary import RunSummary
 from wmlabel.pipeline.tasks import ClipOutcome, InputResult, InputTask
@@ -38,7 +46,9 @@ def fully_up_to_date(task: InputTask) -> InputResult | None:
     if not prior or prior.get("sha256") != task.input_sha256 or not prior.get("clips"):
         return None
     rkey = retarget_key(task)
-    res = InputResult(input_path=task.input_path, input_sha256=task.input_sha256, retarget_key=rkey, manifest_key=task.manifest_key)
+    res = InputResult(
+        input_path=task.input_path, input_sha256=task.input_sha256, retarget_key=rkey, manifest_key=task.manifest_key
+    )
     for clip_id, rec in prior["clips"].items():
         skey = smooth_key(rkey, clip_id, task)
         spec = scene_spec_for(task, clip_id)
@@ -49,10 +59,19 @@ def fully_up_to_date(task: InputTask) -> InputResult | None:
         keys = {"retarget": rkey, "smooth": skey, "annotate": akey}
         if not all(up_to_date(task, clip_id, s, keys[s]) for s in STAGES):
             return None
-        res.clips.append(ClipOutcome(
-            clip_id=clip_id, status={s: "skipped" for s in STAGES}, keys=keys, outputs={s: rec[s]["output"] for s in STAGES},
-            frames=int(rec.get("frames", 0)), weightless_fraction=rec.get("weightless_fraction"), interval_s=rec.get("interval_s"),
-            interval_count=int(rec.get("interval_count", 1 if rec.get("interval_s") else 0)), scene=scene_label(spec)))
+        res.clips.append(
+            ClipOutcome(
+                clip_id=clip_id,
+                status={s: "skipped" for s in STAGES},
+                keys=keys,
+                outputs={s: rec[s]["output"] for s in STAGES},
+                frames=int(rec.get("frames", 0)),
+                weightless_fraction=rec.get("weightless_fraction"),
+                interval_s=rec.get("interval_s"),
+                interval_count=int(rec.get("interval_count", 1 if rec.get("interval_s") else 0)),
+                scene=scene_label(spec),
+            )
+        )
     return res
 
 
@@ -114,7 +133,9 @@ def run_pipeline(
             records.write(append_line, errors_path, {**e, "time_utc": now_utc()})
         if from_worker:  # an input that was fully up to date keeps its manifest entry as it is
             entry = manifest_entry(res)
-            records.write(append_line, manifest_path, entry if entry["clips"] else {"input": entry["input"], "removed": True})
+            records.write(
+                append_line, manifest_path, entry if entry["clips"] else {"input": entry["input"], "removed": True}
+            )
         if on_result is not None:
             on_result(res)
         if records.write_error is None:
@@ -134,14 +155,27 @@ def run_pipeline(
     if pending:
         try:
             with sigterm_as_interrupt():
-                ex.map(process_input, pending, record, show_progress=show_progress, description=f"{config.name}: {len(pending)} input(s)")
+                ex.map(
+                    process_input,
+                    pending,
+                    record,
+                    show_progress=show_progress,
+                    description=f"{config.name}: {len(pending)} input(s)",
+                )
         except _StopRun:
             pass
     records.write(compact_manifest, manifest_path)
     order = {t.input_path: i for i, t in enumerate(tasks)}
     results.sort(key=lambda r: order.get(r.input_path, 0))
-    summary = RunSummary(output_root=root, results=results, wall_s=time.perf_counter() - t_start, executor=executor,
-                         workers=n_workers, not_run=len(tasks) - len(results), write_error=records.write_error)
+    summary = RunSummary(
+        output_root=root,
+        results=results,
+        wall_s=time.perf_counter() - t_start,
+        executor=executor,
+        workers=n_workers,
+        not_run=len(tasks) - len(results),
+        write_error=records.write_error,
+    )
     records.write(atomic_write_text, root / SUMMARY_NAME, json.dumps(summary.to_dict(), indent=2, default=json_default))
     summary.write_error = records.write_error
     return summary

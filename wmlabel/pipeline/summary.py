@@ -90,8 +90,24 @@ def clip_rows(summary: RunSummary) -> tuple[list[str], list[list]]:
     rows = []
     for c in summary.clips:
         wf = "-" if c.weightless_fraction is None else f"{100 * c.weightless_fraction:.1f}%"
-        iv = "-" if not c.interval_s else f"{c.interval_s[0]:.2f}–{c.interval_s[1]:.2f}" + (f" (+{c.interval_count - 1} more)" if c.interval_count > 1 else "")
-        rows.append([c.clip_id, c.scene or "-", c.status.get("retarget", "-"), c.status.get("smooth", "-"), c.status.get("annotate", "-"), c.frames, wf, iv])
+        iv = (
+            "-"
+            if not c.interval_s
+            else f"{c.interval_s[0]:.2f}–{c.interval_s[1]:.2f}"
+            + (f" (+{c.interval_count - 1} more)" if c.interval_count > 1 else "")
+        )
+        rows.append(
+            [
+                c.clip_id,
+                c.scene or "-",
+                c.status.get("retarget", "-"),
+                c.status.get("smooth", "-"),
+                c.status.get("annotate", "-"),
+                c.frames,
+                wf,
+                iv,
+            ]
+        )
     return cols, rows
 
 
@@ -107,13 +123,20 @@ def print_summary(summary: RunSummary, file=None, max_clip_rows: int = 60) -> No
     n_failed = len({(e["file"], e.get("clip_id")) for e in summary.errors})
     n_done = sum(1 for c in summary.clips if c.status.get("annotate") == "done")
     n_skipped = sum(1 for c in summary.clips if all(c.status.get(s) == "skipped" for s in STAGES))
-    line = (f"{n_clips} clip(s): {n_done} labelled now, {n_skipped} up to date (skipped), {n_failed} failed; "
-            f"{summary.frames} frames, weightless {'-' if wf is None else f'{100 * wf:.1f}%'}; "
-            f"{summary.wall_s:.1f} s wall ({summary.executor}, {summary.workers} worker(s)); output: {summary.output_root}")
+    line = (
+        f"{n_clips} clip(s): {n_done} labelled now, {n_skipped} up to date (skipped), {n_failed} failed; "
+        f"{summary.frames} frames, weightless {'-' if wf is None else f'{100 * wf:.1f}%'}; "
+        f"{summary.wall_s:.1f} s wall ({summary.executor}, {summary.workers} worker(s)); output: {summary.output_root}"
+    )
     print(line, file=file)
     if summary.not_run:
         print(f"{summary.not_run} input(s) not run: the run stopped at an output that cannot be written", file=file)
     if summary.errors:
-        print_table(f"errors (also in {summary.output_root / ERRORS_NAME})", ["file", "clip", "stage", "error"], [[e["file"], e.get("clip_id") or "-", e["stage"], e["error"]] for e in summary.errors], file=file)
+        print_table(
+            f"errors (also in {summary.output_root / ERRORS_NAME})",
+            ["file", "clip", "stage", "error"],
+            [[e["file"], e.get("clip_id") or "-", e["stage"], e["error"]] for e in summary.errors],
+            file=file,
+        )
     if summary.write_error:
         print(f"error: {summary.write_error}", file=file or sys.stderr)

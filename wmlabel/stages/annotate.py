@@ -45,8 +45,17 @@ def check_annotate_input(path: str | Path, profile, scene_spec: Any) -> str:
     return str(md["clip_id"])
 
 
-def annotate_file(path: str | Path, out_dir: str | Path, profile, cfg, scene_spec: Any = None, *,
-                  given_scene=None, infer_config=None, replays: dict | None = None) -> AnnotatedClip:
+def annotate_file(
+    path: str | Path,
+    out_dir: str | Path,
+    profile,
+    cfg,
+    scene_spec: Any = None,
+    *,
+    given_scene=None,
+    infer_config=None,
+    replays: dict | None = None,
+) -> AnnotatedClip:
     """Label one file. ``scene_spec``: see ``wmlabel.scene.resolve``; ``given_scene``: that spec's
     scene loaded once for a batch (see ``resolve.load_given_scene``); ``replays``: a cache of contact
     replays per scene, shared by the files of a batch (the same labels, built once)."""
@@ -62,16 +71,21 @@ def annotate_file(path: str | Path, out_dir: str | Path, profile, cfg, scene_spe
     else:
         scene, infer_report = resolve_scene(scene_spec, motion, profile, infer_config, path)
     if infer_report is not None:
-        write_report(out_dir, motion.clip_id, "scene_infer",
-                     {"input": str(path), "scene": scene.to_dict(), "candidates": infer_report})
+        write_report(
+            out_dir,
+            motion.clip_id,
+            "scene_infer",
+            {"input": str(path), "scene": scene.to_dict(), "candidates": infer_report},
+        )
     labels = annotate(motion, profile, scene, cfg, replay=_replay(replays, scene, profile, cfg))
     target = clip_path(out_dir, motion.clip_id)
     with writing(out_dir):
         save_labels(labels, target)
     summary = labels.metadata["summary"]
     write_report(out_dir, motion.clip_id, "annotate", {**summary, "file": str(target), "input": str(path)})
-    return AnnotatedClip(motion.clip_id, target, summary, scene, infer_report is not None, labels.weightless_interval,
-                         float(motion.fps))
+    return AnnotatedClip(
+        motion.clip_id, target, summary, scene, infer_report is not None, labels.weightless_interval, float(motion.fps)
+    )
 
 
 def _replay(replays: dict | None, scene, profile, cfg):

@@ -40,11 +40,17 @@ def check_out_not_in_inputs(out: str | Path, inputs: Iterable[str | Path]) -> No
         p_r = _resolved(p)
         if p_r.is_dir() and _is_within(out_r, p_r):
             where = "is" if out_r == p_r else "is inside"
-            raise InputError(f"--out {where} the input folder {p}: outputs would overwrite the input or be read "
-                             "back as input; choose another --out", out)
+            raise InputError(
+                f"--out {where} the input folder {p}: outputs would overwrite the input or be read "
+                "back as input; choose another --out",
+                out,
+            )
         if p_r.is_file() and out_r == p_r.parent:
-            raise InputError(f"--out is the folder of the input {p}: outputs would overwrite the input or mix with "
-                             "the inputs; choose another --out", out)
+            raise InputError(
+                f"--out is the folder of the input {p}: outputs would overwrite the input or mix with "
+                "the inputs; choose another --out",
+                out,
+            )
 
 
 def check_unique_clip_ids(pairs: Iterable[tuple[str | Path, str]]) -> None:
@@ -57,8 +63,9 @@ def check_unique_clip_ids(pairs: Iterable[tuple[str | Path, str]]) -> None:
         if name in seen:
             other, other_id = seen[name]
             same = f"'{clip_id}'" if clip_id == other_id else f"'{other_id}' / '{clip_id}' (file {name})"
-            raise InputError(f"two inputs would write the same clip {same} ({other} and {f}); rename one or "
-                             "split the run")
+            raise InputError(
+                f"two inputs would write the same clip {same} ({other} and {f}); rename one or split the run"
+            )
         seen[name] = (f, clip_id)
 
 
@@ -122,8 +129,14 @@ class BatchOutcome:
     failures: list[str] = field(default_factory=list)
 
 
-def run_each(items: Sequence, fn: Callable[[Any], Any], *, description: str, path_of: Callable[[Any], Any] = lambda x: x,
-             show: Callable[[str], None] | None = None) -> BatchOutcome:
+def run_each(
+    items: Sequence,
+    fn: Callable[[Any], Any],
+    *,
+    description: str,
+    path_of: Callable[[Any], Any] = lambda x: x,
+    show: Callable[[str], None] | None = None,
+) -> BatchOutcome:
     """Call ``fn`` on every item; a failing item prints ``error: FILE: problem (skipped)`` and the loop goes on.
 
     An output-folder failure (:class:`OutputError`: the stages wrap their writes in

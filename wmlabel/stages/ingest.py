@@ -29,8 +29,14 @@ def ingest_params(body_model_dir: str | Path | None, height_m: float | None) -> 
     return {"body_model_dir": None if body_model_dir is None else str(body_model_dir), "height_m": height_m}
 
 
-def ingest_file(path: str | Path, out_dir: str | Path, *, body_model_dir=None, height_m: float | None = None,
-                claimed: dict[str, str] | None = None) -> list[IngestedClip]:
+def ingest_file(
+    path: str | Path,
+    out_dir: str | Path,
+    *,
+    body_model_dir=None,
+    height_m: float | None = None,
+    claimed: dict[str, str] | None = None,
+) -> list[IngestedClip]:
     """Read one source file and write its clips to ``out_dir``. ``claimed`` (clip file name → input,
     shared across a batch) refuses a clip another input already wrote instead of overwriting it."""
     from wmlabel import dataset as wds
@@ -48,6 +54,15 @@ def ingest_file(path: str | Path, out_dir: str | Path, *, body_model_dir=None, h
         hm.metadata = wds.derive_metadata(hm.full_metadata(), "human_motion", "ingest", params)
         with writing(out_dir):
             save_human_motion(hm, target)
-        done.append(IngestedClip(hm.clip_id, target, hm.num_frames, float(hm.fps), len(hm.joint_names),
-                                 float(hm.subject_height_m), str(hm.metadata["source"].get("format", "-"))))
+        done.append(
+            IngestedClip(
+                hm.clip_id,
+                target,
+                hm.num_frames,
+                float(hm.fps),
+                len(hm.joint_names),
+                float(hm.subject_height_m),
+                str(hm.metadata["source"].get("format", "-")),
+            )
+        )
     return done

@@ -25,7 +25,9 @@ OUTPUT_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQ
 
 
 class OutputError(WeightlessError):
-    """The output folder cannot be written (read-only, no permission, disk full). Message: ``OUT: cannot write (...)``."""
+    """The output folder cannot be written (read-only, no permission, disk full).
+
+    Message: ``OUT: cannot write (<reason>)``."""
 
     def __init__(self, out_dir: str | Path, reason: str):
         self.out_dir = Path(out_dir)

@@ -46,8 +46,14 @@ class RetargetStage:
     def params(self) -> dict:
         """The parameters recorded in the output's metadata: the effective config, not how it was given."""
         cfg = {k: v for k, v in self.config.to_dict().items() if k not in _NOT_PARAMS}
-        return {"robot": self.profile.name, "fps": None if self.fps is None else float(self.fps),
-                "config": self.config_path, "body_model_dir": self.body_model_dir, "height_m": self.height_m, **cfg}
+        return {
+            "robot": self.profile.name,
+            "fps": None if self.fps is None else float(self.fps),
+            "config": self.config_path,
+            "body_model_dir": self.body_model_dir,
+            "height_m": self.height_m,
+            **cfg,
+        }
 
 
 @dataclass
@@ -69,8 +75,15 @@ def read_humans(path: str | Path, stage: RetargetStage) -> list:
     return humans
 
 
-def retarget_humans(humans: list, source: str | Path, out_dir: str | Path, stage: RetargetStage, *,
-                    provenance: dict | None = None, claimed: dict[str, str] | None = None) -> list[RetargetedClip]:
+def retarget_humans(
+    humans: list,
+    source: str | Path,
+    out_dir: str | Path,
+    stage: RetargetStage,
+    *,
+    provenance: dict | None = None,
+    claimed: dict[str, str] | None = None,
+) -> list[RetargetedClip]:
     """The retarget half: each clip onto the robot, written to ``out_dir`` with its report.
 
     ``provenance`` is merged into the clips' ``metadata["source"]`` (the demo: synthetic). ``claimed``
@@ -88,9 +101,16 @@ def retarget_humans(humans: list, source: str | Path, out_dir: str | Path, stage
         if provenance:
             human.metadata.setdefault("source", {}).update(provenance)
         motion, report = retarget(human, profile, stage.config, fps=stage.fps)
-        motion.metadata = wds.derive_metadata(human.full_metadata(), "robot_motion", "retarget", params,
-                                              robot=profile.name, joint_names=list(profile.joint_names),
-                                              fps=float(motion.fps), retarget=motion.metadata["retarget"])
+        motion.metadata = wds.derive_metadata(
+            human.full_metadata(),
+            "robot_motion",
+            "retarget",
+            params,
+            robot=profile.name,
+            joint_names=list(profile.joint_names),
+            fps=float(motion.fps),
+            retarget=motion.metadata["retarget"],
+        )
         with writing(out_dir):
             save_robot_motion(motion, target)
         report["output"] = str(target)

@@ -36,6 +36,10 @@ def infer_scene_file(path: str | Path, target: Path, profile, config=None) -> In
     out_dir = target.parent
     with writing(out_dir):
         save_scene(scene, target)
-    write_report(out_dir, motion.clip_id, "scene_infer",
-                 {"input": str(path), "scene": scene.to_dict(), "scene_file": str(target), "candidates": report})
+    write_report(
+        out_dir,
+        motion.clip_id,
+        "scene_infer",
+        {"input": str(path), "scene": scene.to_dict(), "scene_file": str(target), "candidates": report},
+    )
     return InferredScene(motion.clip_id, target, scene, report)

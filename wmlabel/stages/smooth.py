@@ -31,8 +31,9 @@ def check_smooth_input(path: str | Path, cfg) -> str:
     md = wds.read_metadata(path)
     kind = md.get("schema")
     if kind == "labels":
-        raise InputError("is a labels file: smoothing comes before annotation; smooth its robot_motion and "
-                         "annotate again", path)
+        raise InputError(
+            "is a labels file: smoothing comes before annotation; smooth its robot_motion and annotate again", path
+        )
     if kind != "robot_motion":
         raise InputError(f"is a '{kind}' file, expected robot_motion", path)
     cfg.check_clip(pq.ParquetFile(path).metadata.num_rows, float(md["fps"]), path)
