@@ -1,20 +1,19 @@
-"""Shared pieces of the command-line tools: command registration, one-line errors, tables, progress."""
+"""Shared pieces of the command-line tools: command registration, one-line errors, tables, progress, the
+per-file batch loop."""
 
 from __future__ import annotations
 
-import errno
 import functools
 import importlib
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import typer
 
 from wmlabel.errors import WeightlessError
-
-#: errno values of an output that cannot be written: read-only, no permission, disk or quota full
-_WRITE_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT}
+from wmlabel.stages.output import is_output_oserror
 
 
 def one_line_errors(fn: Callable) -> Callable:
@@ -29,7 +28,7 @@ def one_line_errors(fn: Callable) -> Callable:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(1) from None
         except OSError as exc:
-            if exc.errno not in _WRITE_ERRNOS or not exc.filename:
+            if not is_output_oserror(exc) or not exc.filename:
                 raise
             where = Path(exc.filename)
             folder = where if where.is_dir() else where.parent
@@ -108,3 +107,41 @@ def progress(iterable, total: int | None = None, description: str = ""):
     from rich.progress import track
 
     return track(iterable, total=total, description=description, transient=True, disable=not sys.stderr.isatty())
+
+
+@dataclass
+class BatchOutcome:
+    """What a batch did: one result per file that succeeded, one message per file that failed."""
+
+    results: list[Any] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+
+
+def run_each(
+    items: Sequence,
+    fn: Callable[[Any], Any],
+    *,
+    description: str,
+    path_of: Callable[[Any], Any] = lambda x: x,
+    show: Callable[[str], None] | None = None,
+) -> BatchOutcome:
+    """Call ``fn`` on every item; a failing item prints ``error: FILE: problem (skipped)`` and the loop goes on.
+
+    An output-folder failure (:class:`OutputError`: the stages wrap their writes in
+    ``output.writing``) ends the batch; Ctrl-C ends it too. An input that cannot be read is the
+    input's failure, not the output's."""
+    from wmlabel.stages.batch import file_error_line
+    from wmlabel.stages.output import OutputError
+
+    show = show or (lambda line: typer.echo(line, err=True))
+    outcome = BatchOutcome()
+    for item in progress(items, total=len(items), description=description):
+        try:
+            outcome.results.append(fn(item))
+        except OutputError:
+            raise
+        except Exception as exc:
+            line = file_error_line(exc, path_of(item))
+            outcome.failures.append(line)
+            show(f"error: {line} (skipped)")
+    return outcome

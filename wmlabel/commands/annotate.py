@@ -41,12 +41,12 @@ def main(
     """Label weightless intervals and weightless joints (the paper's auto-labelling) in robot motions."""
     from wmlabel import dataset as wds
     from wmlabel.annotate import AnnotateConfig
-    from wmlabel.cliutil import print_table
+    from wmlabel.cliutil import print_table, run_each
     from wmlabel.errors import InputError
     from wmlabel.robots import get_profile
     from wmlabel.scene.resolve import load_given_scene
     from wmlabel.stages.annotate import annotate_file, check_annotate_input
-    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, run_each
+    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids
     from wmlabel.stages.output import ensure_writable
 
     profile = get_profile(robot)

@@ -19,10 +19,10 @@ def main(
     ),
 ) -> None:
     """Read motion sources into human_motion Parquet (Z-up, metres, SMPL joint names, floor at z = 0)."""
-    from wmlabel.cliutil import print_table
+    from wmlabel.cliutil import print_table, run_each
     from wmlabel.errors import InputError
     from wmlabel.ingest import iter_source_files
-    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, run_each, source_clip_ids
+    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, source_clip_ids
     from wmlabel.stages.ingest import ingest_file
     from wmlabel.stages.output import ensure_writable
 

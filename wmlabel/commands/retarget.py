@@ -30,12 +30,12 @@ def main(
     method: Optional[str] = typer.Option(None, "--method", help="IK solver: dls (fast, default) or mink (reference)."),
 ) -> None:
     """Retarget human motion onto the robot: keypoint IK, ground alignment, quality report per clip."""
-    from wmlabel.cliutil import print_table
+    from wmlabel.cliutil import print_table, run_each
     from wmlabel.errors import InputError
     from wmlabel.ingest import iter_source_files
     from wmlabel.retarget import default_config
     from wmlabel.robots import get_profile
-    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, run_each, source_clip_ids
+    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, source_clip_ids
     from wmlabel.stages.output import ensure_writable
     from wmlabel.stages.retarget import RetargetStage, retarget_file
 

@@ -23,10 +23,10 @@ def infer_files(paths: list[Path], out: Path, *, robot: str = "g1_23dof", config
     (every candidate with its evidence, accepted or not). Returns the number of files that failed
     (reported and skipped; nothing partial is written for them)."""
     from wmlabel import dataset as wds
-    from wmlabel.cliutil import print_table
+    from wmlabel.cliutil import print_table, run_each
     from wmlabel.errors import InputError
     from wmlabel.robots import get_profile
-    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, parquet_clip_ids, run_each
+    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, parquet_clip_ids
     from wmlabel.stages.output import ensure_writable
     from wmlabel.stages.scene_infer import infer_scene_file
 

@@ -43,10 +43,10 @@ def main(
     prints a table. A labels file is refused: smoothing comes before annotation.
     """
     from wmlabel import dataset as wds
-    from wmlabel.cliutil import print_table
+    from wmlabel.cliutil import print_table, run_each
     from wmlabel.errors import InputError
     from wmlabel.smooth import SmoothConfig
-    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, run_each
+    from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids
     from wmlabel.stages.output import ensure_writable
     from wmlabel.stages.smooth import check_smooth_input, smooth_file
 

@@ -8,21 +8,18 @@ Before any file is processed a batch is refused (:class:`InputError`, nothing wr
   ``b/walk.npz``, or names that clean up to the same clip id.
 
 While it runs, one file that fails — with an :class:`InputError` from a reader or with any other
-exception — is reported as ``error: FILE: problem (skipped)`` and the rest is processed
-(:func:`run_each`); an :class:`~wmlabel.stages.output.OutputError` (read-only or full output
-folder) stops the batch, since every later file would fail the same way.
+exception — is reported in one line (:func:`file_error_line`) and the rest is processed (the
+commands' loop is ``wmlabel.cliutil.run_each``); an :class:`~wmlabel.stages.output.OutputError`
+(read-only or full output folder) stops the batch, since every later file would fail the same way.
 """
 
 from __future__ import annotations
 
-import sys
 import traceback
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Iterable, Sequence
 
 from wmlabel.errors import InputError, WeightlessError
-from wmlabel.stages.output import OutputError
 
 
 def _resolved(p: str | Path) -> Path:
@@ -119,40 +116,3 @@ def file_error_line(exc: BaseException, path: str | Path) -> str:
     """``FILE: problem`` — the file is prefixed unless the message already starts with it."""
     msg = error_text(exc)
     return msg if msg.startswith(str(path)) else f"{path}: {msg}"
-
-
-@dataclass
-class BatchOutcome:
-    """What a batch did: one result per file that succeeded, one message per file that failed."""
-
-    results: list[Any] = field(default_factory=list)
-    failures: list[str] = field(default_factory=list)
-
-
-def run_each(
-    items: Sequence,
-    fn: Callable[[Any], Any],
-    *,
-    description: str,
-    path_of: Callable[[Any], Any] = lambda x: x,
-    show: Callable[[str], None] | None = None,
-) -> BatchOutcome:
-    """Call ``fn`` on every item; a failing item prints ``error: FILE: problem (skipped)`` and the loop goes on.
-
-    An output-folder failure (:class:`OutputError`: the stages wrap their writes in
-    ``output.writing``) ends the batch; Ctrl-C ends it too. An input that cannot be read is the
-    input's failure, not the output's."""
-    from wmlabel.cliutil import progress
-
-    show = show or (lambda line: print(line, file=sys.stderr))
-    outcome = BatchOutcome()
-    for item in progress(items, total=len(items), description=description):
-        try:
-            outcome.results.append(fn(item))
-        except OutputError:
-            raise
-        except Exception as exc:
-            line = file_error_line(exc, path_of(item))
-            outcome.failures.append(line)
-            show(f"error: {line} (skipped)")
-    return outcome
