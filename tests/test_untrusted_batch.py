@@ -215,13 +215,17 @@ def test_run_reports_odd_files_and_labels_the_rest(tmp_path, good_npz):
 def _stage_args(command: str, src: Path, out: Path) -> list:
     if command == "scene":
         return ["scene", "infer", src, "--out", out]
+    if command == "run":
+        toml = src.parent / "p.toml"
+        toml.write_text(f'output = "{out}"\n[inputs]\npaths = ["{src}"]\n')
+        return ["run", toml, "--workers", 1]
     return [command, src, "--out", out, *(["--scene", "flat"] if command == "annotate" else [])]
 
 
-@pytest.mark.parametrize("command", ["retarget", "ingest", "smooth", "annotate", "scene"])
+@pytest.mark.parametrize("command", ["retarget", "ingest", "smooth", "annotate", "scene", "run"])
 def test_read_only_output_is_one_line_naming_the_folder(g1, tmp_path, good_npz, monkeypatch, command):
     src = tmp_path / "src"
-    if command in ("retarget", "ingest"):
+    if command in ("retarget", "ingest", "run"):
         _copy(good_npz, src / "walk.npz")
     else:
         _motion_file(g1, src / "walk.parquet", "walk")
