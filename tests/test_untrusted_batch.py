@@ -240,6 +240,14 @@ def test_read_only_output_is_one_line_naming_the_folder(g1, tmp_path, good_npz, 
     assert res.output.strip().splitlines() == [f"error: {out}: cannot write (Read-only file system)"]
 
 
+def test_out_that_is_a_file_is_one_line(g1, tmp_path):
+    _motion_file(g1, tmp_path / "src" / "a.parquet", "a")
+    (tmp_path / "out").write_text("a file, not a folder")
+    res = _cli("smooth", tmp_path / "src", "--out", tmp_path / "out")
+    assert res.exit_code == 1
+    assert res.output.strip() == f"error: {tmp_path / 'out'}: cannot write (a file is in the way: not a folder)"
+
+
 def _disk_full(monkeypatch) -> None:
     """Every Parquet, report and record write fails with ENOSPC (the folder probe still succeeds)."""
     import wmlabel.pipeline.runner as runner

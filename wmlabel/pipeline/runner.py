@@ -115,7 +115,7 @@ def run_pipeline(
     from wmlabel.dataset import atomic_write_text
     from wmlabel.pipeline.executors import check_executor, get_executor, sigterm_as_interrupt
     from wmlabel.pipeline.inputs import prepare_tasks
-    from wmlabel.stages.output import ensure_writable
+    from wmlabel.stages.output import ensure_writable, writing
 
     t_start = time.perf_counter()
     check_executor(executor, address)
@@ -124,7 +124,8 @@ def run_pipeline(
     records = _Records(root)
     errors_path, manifest_path = root / ERRORS_NAME, root / MANIFEST_NAME
     records.write(atomic_write_text, errors_path, "")
-    tasks = prepare_tasks(config)
+    with writing(root):  # the demo's inputs are generated under the output root
+        tasks = prepare_tasks(config)
     results: list[InputResult] = []
 
     def record(res: InputResult, from_worker: bool = True) -> None:

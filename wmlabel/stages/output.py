@@ -54,7 +54,10 @@ def ensure_writable(out_dir: str | Path) -> Path:
     """Create ``out_dir`` and check that a file can be created in it (before any clip is processed)."""
     out_dir = Path(out_dir)
     with writing(out_dir):
-        out_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except (FileExistsError, NotADirectoryError):
+            raise OutputError(out_dir, "a file is in the way: not a folder") from None
         fd, probe = tempfile.mkstemp(prefix=".write-check.", suffix=".tmp", dir=out_dir)
         os.close(fd)
         os.unlink(probe)
