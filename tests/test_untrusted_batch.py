@@ -209,6 +209,28 @@ def test_run_reports_odd_files_and_labels_the_rest(tmp_path, good_npz):
     assert all(str(p) in errors for p in odd.values()) and "Traceback" not in res.output
 
 
+def test_run_survives_a_failure_outside_the_stages(tmp_path, good_npz, monkeypatch):
+    import wmlabel.pipeline.process as process
+
+    src = tmp_path / "src"
+    for c in ("a", "b"):
+        _copy(good_npz, src / f"{c}.npz")
+    real = process._clip_stages
+
+    def flaky(task, profile, clip_id, out, res):
+        if clip_id == "a":
+            raise RuntimeError("bookkeeping broke")
+        return real(task, profile, clip_id, out, res)
+
+    monkeypatch.setattr(process, "_clip_stages", flaky)
+    toml = tmp_path / "p.toml"
+    toml.write_text(f'output = "{tmp_path / "out"}"\n[inputs]\npaths = ["{src}"]\n[stages.retarget]\nfps = 30\n')
+    res = _cli("run", toml, "--workers", 1)
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert re.search(r"RuntimeError: bookkeeping broke at test_untrusted_batch\.py:\d+", res.output)
+    assert _parquets(tmp_path / "out" / "labels") == ["b.parquet"]
+
+
 # ---------------------------------------------------------------------------- output folder cannot be written
 
 

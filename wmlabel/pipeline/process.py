@@ -59,19 +59,32 @@ def up_to_date(task: InputTask, clip_id: str, stage: str, key: str) -> bool:
 
 
 def process_input(task: InputTask) -> InputResult:
-    """Run every stage that is not up to date for one input file; never raises for a bad clip."""
+    """Run every stage that is not up to date for one input file; never raises for a bad input or clip
+    (a failure outside the stages, e.g. removing stale outputs, fails the input's unfinished clips)."""
+    res = InputResult(input_path=task.input_path, input_sha256=task.input_sha256, manifest_key=task.manifest_key)
+    try:
+        _process(task, res)
+    except Exception as exc:
+        unfinished = [c for c in res.clips if c.status.get("annotate") not in ("done", "skipped")]
+        for c in unfinished:
+            c.status = {s: c.status.get(s, "not run") for s in STAGES}
+        stage = "retarget" if not res.clips else "annotate"
+        res.errors.append(stage_error(task, unfinished[0].clip_id if unfinished else None, stage, exc))
+    return res
+
+
+def _process(task: InputTask, res: InputResult) -> None:
     from wmlabel.robots import get_profile
 
-    res = InputResult(input_path=task.input_path, input_sha256=task.input_sha256, manifest_key=task.manifest_key)
     try:
         profile = get_profile(task.robot)
     except Exception as exc:
         res.errors.append(stage_error(task, None, "retarget", exc))
-        return res
+        return
     res.retarget_key = retarget_key(task)
     done = _retarget(task, profile, res)
     if done is None:
-        return res
+        return
     clip_ids, status = done
     for clip_id in clip_ids:
         out = ClipOutcome(clip_id=clip_id)
@@ -80,7 +93,6 @@ def process_input(task: InputTask) -> InputResult:
         out.keys["retarget"] = res.retarget_key
         out.outputs["retarget"] = str(out_path(task, "retarget", clip_id))
         _clip_stages(task, profile, clip_id, out, res)
-    return res
 
 
 def _retarget(task: InputTask, profile, res: InputResult) -> tuple[list[str], str] | None:
