@@ -1,19 +1,24 @@
-"""Shared pieces of the command-line tools: command registration, one-line errors, tables, progress."""
+"""Shared pieces of the command-line tools: command registration, one-line errors, tables, progress, the
+per-file batch loop."""
 
 from __future__ import annotations
 
 import functools
 import importlib
 import sys
-from typing import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
 
 import typer
 
 from wmlabel.errors import WeightlessError
+from wmlabel.stages.output import is_output_oserror
 
 
 def one_line_errors(fn: Callable) -> Callable:
-    """Turn a WeightlessError (bad input) into ``error: <file>: <problem>`` on stderr and exit code 1."""
+    """Turn a WeightlessError (bad input) into ``error: <file>: <problem>`` on stderr and exit code 1;
+    likewise an OSError of a folder that cannot be written: ``error: <folder>: cannot write (<reason>)``."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -21,6 +26,13 @@ def one_line_errors(fn: Callable) -> Callable:
             return fn(*args, **kwargs)
         except WeightlessError as exc:
             typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(1) from None
+        except OSError as exc:
+            if not is_output_oserror(exc) or not exc.filename:
+                raise
+            where = Path(exc.filename)
+            folder = where if where.is_dir() else where.parent
+            typer.echo(f"error: {folder}: cannot write ({exc.strerror})", err=True)
             raise typer.Exit(1) from None
         except KeyboardInterrupt:
             typer.echo("interrupted: finished outputs are kept, no partial file was written", err=True)
@@ -39,15 +51,23 @@ def register_commands(app: typer.Typer, commands: Sequence[tuple[str, str]]) -> 
                 continue
             raise
         doc = (module.main.__doc__ or "").strip().splitlines()
-        app.command(name, help=(module.main.__doc__ or "").strip() or None, short_help=doc[0] if doc else None)(one_line_errors(module.main))
+        app.command(name, help=(module.main.__doc__ or "").strip() or None, short_help=doc[0] if doc else None)(
+            one_line_errors(module.main)
+        )
 
 
 def make_app(name: str, help_text: str, commands: Sequence[tuple[str, str]]) -> typer.Typer:
     """A typer app with ``--version`` and the given (name, module) commands."""
-    app = typer.Typer(name=name, help=help_text, no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
+    app = typer.Typer(
+        name=name, help=help_text, no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False
+    )
 
     @app.callback()
-    def _root(version: bool = typer.Option(False, "--version", callback=version_callback, is_eager=True, help="Print the version and exit.")) -> None:
+    def _root(
+        version: bool = typer.Option(
+            False, "--version", callback=version_callback, is_eager=True, help="Print the version and exit."
+        ),
+    ) -> None:
         pass
 
     _root.__doc__ = help_text
@@ -87,3 +107,41 @@ def progress(iterable, total: int | None = None, description: str = ""):
     from rich.progress import track
 
     return track(iterable, total=total, description=description, transient=True, disable=not sys.stderr.isatty())
+
+
+@dataclass
+class BatchOutcome:
+    """What a batch did: one result per file that succeeded, one message per file that failed."""
+
+    results: list[Any] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+
+
+def run_each(
+    items: Sequence,
+    fn: Callable[[Any], Any],
+    *,
+    description: str,
+    path_of: Callable[[Any], Any] = lambda x: x,
+    show: Callable[[str], None] | None = None,
+) -> BatchOutcome:
+    """Call ``fn`` on every item; a failing item prints ``error: FILE: problem (skipped)`` and the loop goes on.
+
+    An output-folder failure (:class:`OutputError`: the stages wrap their writes in
+    ``output.writing``) ends the batch; Ctrl-C ends it too. An input that cannot be read is the
+    input's failure, not the output's."""
+    from wmlabel.stages.batch import file_error_line
+    from wmlabel.stages.output import OutputError
+
+    show = show or (lambda line: typer.echo(line, err=True))
+    outcome = BatchOutcome()
+    for item in progress(items, total=len(items), description=description):
+        try:
+            outcome.results.append(fn(item))
+        except OutputError:
+            raise
+        except Exception as exc:
+            line = file_error_line(exc, path_of(item))
+            outcome.failures.append(line)
+            show(f"error: {line} (skipped)")
+    return outcome
