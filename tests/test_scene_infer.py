@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from wmlabel.errors import InputError
-from wmlabel.scene.infer import InferConfig, forward_kinematics, infer_scene, resolve_scene, rest_intervals
+from wmlabel.scene.infer import InferConfig, forward_kinematics, infer_scene, rest_intervals
+from wmlabel.scene.resolve import resolve_scene
 from wmlabel.scene.model import Scene
 from wmlabel.testing import scripted as S
 from wmlabel.testing.scenes import box_plane, label_agreement, wall_face

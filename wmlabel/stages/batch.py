@@ -113,6 +113,9 @@ def error_text(exc: BaseException) -> str:
 
 
 def file_error_line(exc: BaseException, path: str | Path) -> str:
-    """``FILE: problem`` — the file is prefixed unless the message already starts with it."""
+    """``FILE: problem`` — the file is prefixed unless the message already starts with it. When the bad file is
+    another one than the input (a body model the input needs, say), that file leads and the input follows."""
     msg = error_text(exc)
+    if isinstance(exc, InputError) and exc.path is not None and exc.path != Path(path):
+        return f"{msg} (input {path})"
     return msg if msg.startswith(str(path)) else f"{path}: {msg}"

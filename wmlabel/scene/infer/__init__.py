@@ -13,7 +13,7 @@ not hold itself up on its feet, is resting on something. This module turns such 
 
 Every box carries ``evidence`` {role, body, geoms, start_s, duration_s, residual_m, confidence, ...};
 candidates below ``InferConfig.confidence_threshold`` are returned in the report and not used.
-:func:`infer_scene` is pure (no files); :func:`resolve_scene` maps a ``--scene`` spec to a scene.
+:func:`infer_scene` is pure (no files); ``wmlabel.scene.resolve.resolve_scene`` maps a ``--scene`` spec to a scene.
 
 Modules, one job each: ``config`` (settings), ``kinematics`` (the clip's geoms over time), ``rest`` (rest
 detection), ``support`` (support need), ``rect`` (planes, footprints, boxes), ``candidate`` (evidence and
@@ -25,7 +25,6 @@ scene it returns has ``frame = "robot"``. Thresholds and their readings: ``docs/
 
 from __future__ import annotations
 
-from wmlabel.motion import RobotMotion
 from wmlabel.scene.infer.back import fit_back
 from wmlabel.scene.infer.config import INFER_SPEC, InferConfig
 from wmlabel.scene.infer.kinematics import Kinematics, forward_kinematics
@@ -34,26 +33,6 @@ from wmlabel.scene.infer.scene import infer_scene
 from wmlabel.scene.infer.seat import fit_seat
 from wmlabel.scene.infer.support import support_need
 from wmlabel.scene.infer.wall import fit_wall
-from wmlabel.scene.model import Scene
-
-
-def resolve_scene(
-    spec, motion: RobotMotion, profile, config: InferConfig | None = None
-) -> tuple[Scene, list[dict] | None]:
-    """A ``--scene`` spec for one clip: ``"infer"`` → :func:`infer_scene` (scene, report); a
-    :class:`Scene` → itself; anything else → ``wmlabel.scene.io.load_scene(spec)`` (report None)."""
-    if isinstance(spec, Scene):
-        return spec, None
-    if isinstance(spec, str) and spec.strip().lower() == INFER_SPEC:
-        return infer_scene(motion, profile, config)
-    from wmlabel.scene.io import load_scene
-
-    return load_scene(spec), None
-
-
-def is_infer_spec(spec) -> bool:
-    """True when a ``--scene`` / pipeline ``scene`` value asks for inference."""
-    return isinstance(spec, str) and spec.strip().lower() == INFER_SPEC
 
 
 __all__ = [
@@ -66,8 +45,6 @@ __all__ = [
     "fit_wall",
     "forward_kinematics",
     "infer_scene",
-    "is_infer_spec",
-    "resolve_scene",
     "rest_intervals",
     "smoothed_speed",
     "support_need",
