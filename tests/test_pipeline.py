@@ -175,7 +175,7 @@ def test_cli_exit_code_and_summary(demo_run, tmp_path):
         PIPELINE.replace("{out}", str(tmp_path / "o")).replace("[stages.smooth]", "[stages.smooth]\nwindow = 3"),
     )
     res = CliRunner().invoke(app, ["run", str(bad)])
-    assert res.exit_code == 1 and "unknown parameter" in res.output
+    assert res.exit_code == 1 and "unknown key 'window' in [stages.smooth]" in res.output
 
 
 def test_config_errors_name_the_file(tmp_path):

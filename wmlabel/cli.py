@@ -22,7 +22,9 @@ COMMANDS = [
     ("robots", "wmlabel.commands.robots"),
 ]
 
-app = make_app("wmlabel", "Human motion → labelled Unitree G1 motion for non-self-stabilizing motions (sit, lie, lean).", COMMANDS)
+app = make_app(
+    "wmlabel", "Human motion → labelled Unitree G1 motion for non-self-stabilizing motions (sit, lie, lean).", COMMANDS
+)
 
 
 def main() -> None:

@@ -1,14 +1,15 @@
-"""Shared pieces of the command-line tools: command registration, one-line errors, tables, progress, the
-per-file batch loop."""
+"""Shared pieces of the command-line tools: command registration, one-line errors, tables, the per-file batch
+loop (with the progress bar of :mod:`wmlabel.progress`)."""
 
 from __future__ import annotations
 
 import functools
 import importlib
 import sys
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import typer
 
@@ -102,13 +103,6 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def progress(iterable, total: int | None = None, description: str = ""):
-    """A progress bar over ``iterable`` (rich), silent when stderr is not a terminal."""
-    from rich.progress import track
-
-    return track(iterable, total=total, description=description, transient=True, disable=not sys.stderr.isatty())
-
-
 @dataclass
 class BatchOutcome:
     """What a batch did: one result per file that succeeded, one message per file that failed."""
@@ -130,12 +124,13 @@ def run_each(
     An output-folder failure (:class:`OutputError`: the stages wrap their writes in
     ``output.writing``) ends the batch; Ctrl-C ends it too. An input that cannot be read is the
     input's failure, not the output's."""
+    from wmlabel.progress import track
     from wmlabel.stages.batch import file_error_line
     from wmlabel.stages.output import OutputError
 
     show = show or (lambda line: typer.echo(line, err=True))
     outcome = BatchOutcome()
-    for item in progress(items, total=len(items), description=description):
+    for item in track(items, description=description):
         try:
             outcome.results.append(fn(item))
         except OutputError:

@@ -1,14 +1,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
 
 def main(
-    paths: List[Path] = typer.Argument(..., help="robot_motion (or labels) Parquet files or dataset directories."),
-    scene: Optional[str] = typer.Option(
+    paths: list[Path] = typer.Argument(..., help="robot_motion (or labels) Parquet files or dataset directories."),
+    scene: str | None = typer.Option(
         None,
         "--scene",
         help="Preset spec (chair:seat_height_m=0.3, bed:incline_deg=45, wall:distance_m=0.35,side=left, flat) "
@@ -27,7 +26,7 @@ def main(
     min_contact_duration_s: float = typer.Option(
         0.1, "--min-contact-duration-s", help="Contact runs and gaps shorter than this are removed (s)."
     ),
-    load_share_threshold: Optional[float] = typer.Option(
+    load_share_threshold: float | None = typer.Option(
         None,
         "--load-share-threshold",
         help="Load rule: a foot supports above this share of the vertical load. "

@@ -32,10 +32,12 @@ def main(
     import warnings
 
     from wmlabel import dataset as wds
-    from wmlabel.cliutil import print_table, progress
+    from wmlabel.cliutil import print_table
     from wmlabel.errors import InputError, WeightlessError
     from wmlabel.interop import EXTENSIONS, FORMATS, export_motion
+    from wmlabel.log import warn
     from wmlabel.motion import check_robot, load_robot_motion
+    from wmlabel.progress import track
     from wmlabel.robots import get_profile
 
     if fmt not in FORMATS:
@@ -52,7 +54,7 @@ def main(
         raise InputError(f"--out ends in '{out.suffix}' but the format {fmt} writes '{ext}' files", out)
 
     failures, rows, written = [], [], set()
-    for f in progress(files, total=len(files), description=f"export {fmt}"):
+    for f in track(files, description=f"export {fmt}"):
         try:
             md = wds.read_metadata(f)
             if md.get("schema") not in ("robot_motion", "labels"):
@@ -70,7 +72,7 @@ def main(
                 warnings.simplefilter("always")
                 export_motion(motion, profile, fmt, target)
             for w in caught:
-                typer.echo(f"warning: {w.message}", err=True)
+                warn(str(w.message))
             written.add(target)
             rows.append((motion.clip_id, motion.num_frames, motion.fps, profile.name, profile.num_dof, str(target)))
         except WeightlessError as exc:

@@ -36,10 +36,12 @@ def main(
     import warnings
 
     from wmlabel import dataset as wds
-    from wmlabel.cliutil import print_table, progress
+    from wmlabel.cliutil import print_table
     from wmlabel.errors import InputError, WeightlessError
     from wmlabel.interop import EXTENSIONS, FORMATS, import_motion
+    from wmlabel.log import warn
     from wmlabel.motion import save_robot_motion
+    from wmlabel.progress import track
     from wmlabel.robots import get_profile
 
     if fmt not in FORMATS:
@@ -49,7 +51,7 @@ def main(
     files = _input_files(path, EXTENSIONS[fmt])
 
     failures, rows, seen = [], [], {}
-    for f in progress(files, total=len(files), description=f"import {fmt}"):
+    for f in track(files, description=f"import {fmt}"):
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
@@ -58,7 +60,7 @@ def main(
             if target in seen:
                 raise InputError(f"clip_id '{motion.clip_id}' also comes from {seen[target]}; outputs would collide", f)
             for w in caught:
-                typer.echo(f"warning: {w.message}", err=True)
+                warn(str(w.message))
             save_robot_motion(motion, target)
             seen[target] = f
             facts = motion.metadata["import"]

@@ -1,20 +1,19 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
 
 def main(
-    inputs: List[Path] = typer.Argument(
+    inputs: list[Path] = typer.Argument(
         ..., help="Motion files (AMASS .npz, GVHMR .pt, BVH) or directories (recursive)."
     ),
     out: Path = typer.Option(..., "--out", help="Output dataset directory (human_motion Parquet, one file per clip)."),
-    body_model_dir: Optional[Path] = typer.Option(
+    body_model_dir: Path | None = typer.Option(
         None, "--body-model-dir", help="Folder with SMPL/SMPL-H/SMPL-X model files (else the neutral skeleton)."
     ),
-    height_m: Optional[float] = typer.Option(
+    height_m: float | None = typer.Option(
         None, "--height-m", help="Subject stature in metres (overrides the estimate)."
     ),
 ) -> None:

@@ -1,13 +1,12 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
 
 def main(
-    inputs: List[Path] = typer.Argument(
+    inputs: list[Path] = typer.Argument(
         ...,
         help="Motion files (AMASS .npz, GVHMR .pt, BVH, human_motion .parquet) or directories (searched recursively).",
     ),
@@ -17,17 +16,17 @@ def main(
         help="Output dataset directory (robot_motion Parquet, one file per clip; reports under _reports/).",
     ),
     robot: str = typer.Option("g1_23dof", "--robot", help="Robot profile."),
-    fps: Optional[float] = typer.Option(None, "--fps", help="Output frame rate (default: the source's)."),
-    config: Optional[Path] = typer.Option(
+    fps: float | None = typer.Option(None, "--fps", help="Output frame rate (default: the source's)."),
+    config: Path | None = typer.Option(
         None, "--config", help="TOML merged over the robot's retarget config (body map, weights, scales, solver)."
     ),
-    body_model_dir: Optional[Path] = typer.Option(
+    body_model_dir: Path | None = typer.Option(
         None, "--body-model-dir", help="Folder with SMPL/SMPL-H/SMPL-X model files (else the neutral skeleton)."
     ),
-    height_m: Optional[float] = typer.Option(
+    height_m: float | None = typer.Option(
         None, "--height-m", help="Subject stature in metres (overrides the estimate)."
     ),
-    method: Optional[str] = typer.Option(None, "--method", help="IK solver: dls (fast, default) or mink (reference)."),
+    method: str | None = typer.Option(None, "--method", help="IK solver: dls (fast, default) or mink (reference)."),
 ) -> None:
     """Retarget human motion onto the robot: keypoint IK, ground alignment, quality report per clip."""
     from wmlabel.cliutil import print_table, run_each

@@ -1,19 +1,18 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
 
 def main(
     pipeline: Path = typer.Argument(..., help="Pipeline TOML (see pipelines/amass-template.toml)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output root (overrides the file's 'output')."),
+    out: Path | None = typer.Option(None, "--out", help="Output root (overrides the file's 'output')."),
     executor: str = typer.Option("local", "--executor", help="local (process pool) or ray."),
-    workers: Optional[int] = typer.Option(
+    workers: int | None = typer.Option(
         None, "--workers", help="Parallel workers (default: CPU cores, at most one per input)."
     ),
-    address: Optional[str] = typer.Option(
+    address: str | None = typer.Option(
         None,
         "--address",
         help="Ray cluster to join (e.g. 'auto' or 'ray://head:10001'); default: a local Ray instance.",

@@ -8,7 +8,6 @@ a direct call.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -80,17 +79,17 @@ def _num(v) -> str:
 
 
 def main(
-    paths: List[Path] = typer.Argument(..., help="robot_motion (or labels) Parquet files or dataset directories."),
+    paths: list[Path] = typer.Argument(..., help="robot_motion (or labels) Parquet files or dataset directories."),
     out: Path = typer.Option(
         ..., "--out", help="Scene file (.toml/.json) for one clip, else a directory (<clip_id>.scene.toml each)."
     ),
-    confidence_threshold: Optional[float] = typer.Option(
+    confidence_threshold: float | None = typer.Option(
         None, "--confidence-threshold", help="Boxes below this confidence are reported, not used (default 0.5)."
     ),
-    rest_speed_threshold_m_s: Optional[float] = typer.Option(
+    rest_speed_threshold_m_s: float | None = typer.Option(
         None, "--rest-speed-threshold-m-s", help="A body rests below this speed (m/s, default 0.05)."
     ),
-    min_rest_duration_s: Optional[float] = typer.Option(
+    min_rest_duration_s: float | None = typer.Option(
         None, "--min-rest-duration-s", help="Shortest rest that counts (s, default 0.4)."
     ),
     robot: str = typer.Option("g1_23dof", "--robot", help="Robot profile the inputs must be for."),

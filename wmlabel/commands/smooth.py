@@ -1,20 +1,19 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
 
 def main(
-    paths: List[Path] = typer.Argument(..., help="robot_motion Parquet files or dataset directories."),
+    paths: list[Path] = typer.Argument(..., help="robot_motion Parquet files or dataset directories."),
     out: Path = typer.Option(
         ..., "--out", help="Output dataset directory (one robot_motion file per clip; reports in _reports/)."
     ),
-    factor: Optional[int] = typer.Option(
+    factor: int | None = typer.Option(
         None, "--factor", help="Downsample by this integer factor (>= 1). Default: from --target-fps."
     ),
-    target_fps: Optional[float] = typer.Option(
+    target_fps: float | None = typer.Option(
         None, "--target-fps", help="Downsample to about this rate (Hz): factor = round(fps / F). Default 25 Hz."
     ),
     window: int = typer.Option(

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from wmlabel.configio import config_from_dict
 from wmlabel.errors import InputError
 from wmlabel.tomlfile import read_toml
 
@@ -119,16 +120,48 @@ def _expand(text: str, out: Path, pipeline_dir: Path) -> str:
     return text.replace("{out}", str(out)).replace("{pipeline_dir}", str(pipeline_dir))
 
 
-def _check_keys(table: dict, allowed: set[str], where: str, path: Path) -> None:
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise InputError(f"[{where}] has unknown key(s) {unknown} (known: {sorted(allowed)})", path)
+@dataclass
+class _FileTables:
+    """The top level of a pipeline file (each table checked by its own dataclass below)."""
+
+    name: str | None = None
+    robot: str = "g1_23dof"
+    output: str | None = None
+    inputs: dict = field(default_factory=dict)
+    demo: dict | None = None
+    stages: dict = field(default_factory=dict)
+    scenes: dict = field(default_factory=dict)
+
+
+@dataclass
+class _InputsTable:
+    paths: str | list[str] = field(default_factory=list)
+    exclude: str | list[str] = field(default_factory=list)
+    body_model_dir: str | None = None
+
+
+@dataclass
+class _DemoTable:
+    clips: list = field(default_factory=list)
+
+
+@dataclass
+class _StagesTable:
+    retarget: dict = field(default_factory=dict)
+    smooth: dict = field(default_factory=dict)
+    annotate: dict = field(default_factory=dict)
+
+
+@dataclass
+class _ScenesTable:
+    default: str = "flat"
+    rules: list = field(default_factory=list)
 
 
 def _str_list(value: Any, where: str, path: Path) -> list[str]:
     if isinstance(value, str):
         return [value]
-    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
         raise InputError(f"{where} must be a string or a list of strings", path)
     return list(value)
 
@@ -140,77 +173,78 @@ def load_pipeline(path: str | Path, *, out: str | Path | None = None) -> Pipelin
 
 
 def pipeline_from_dict(raw: dict, path: str | Path, *, out: str | Path | None = None) -> PipelineConfig:
+    """A :class:`PipelineConfig` from the parsed TOML ``raw`` of the file ``path``; every table is checked
+    (an unknown key is refused in one line naming ``path`` and the key)."""
     path = Path(path)
     pipeline_dir = path.resolve().parent
-    _check_keys(raw, {"name", "robot", "output", "inputs", "demo", "stages", "scenes"}, "top level", path)
+    top = config_from_dict(_FileTables, raw, path=path, where="top level")
     output_root = (
         Path(out)
         if out is not None
-        else Path(_expand(str(raw.get("output", f"wmlabel-{path.stem}")), Path("."), pipeline_dir))
+        else Path(_expand(str(top.output or f"wmlabel-{path.stem}"), Path("."), pipeline_dir))
     )
-
-    inp = raw.get("inputs", {})
-    if not isinstance(inp, dict):
-        raise InputError("[inputs] must be a table", path)
-    _check_keys(inp, {"paths", "exclude", "body_model_dir"}, "inputs", path)
-    paths = [_expand(p, output_root, pipeline_dir) for p in _str_list(inp.get("paths", []), "inputs.paths", path)]
-    exclude = _str_list(inp.get("exclude", []), "inputs.exclude", path)
-    bmd = inp.get("body_model_dir") or None
-    inputs = InputSpec(
-        paths=paths, exclude=exclude, body_model_dir=_expand(bmd, output_root, pipeline_dir) if bmd else None
-    )
-
-    demo: list[DemoClipSpec] = []
-    if "demo" in raw:
-        d = raw["demo"]
-        if not isinstance(d, dict):
-            raise InputError("[demo] must be a table", path)
-        _check_keys(d, {"clips"}, "demo", path)
-        from wmlabel.demo import TASKS
-
-        for i, c in enumerate(d.get("clips", [])):
-            if not isinstance(c, dict) or c.get("task") not in TASKS:
-                raise InputError(f"demo.clips[{i}] needs task = one of {sorted(TASKS)}", path)
-            params = {k: v for k, v in c.items() if k != "task"}
-            try:
-                TASKS[c["task"]].check_params(params)
-            except (TypeError, ValueError) as exc:
-                raise InputError(f"demo.clips[{i}]: {exc}", path) from None
-            demo.append(DemoClipSpec(task=c["task"], params=params))
+    inputs = _inputs(config_from_dict(_InputsTable, top.inputs, path=path, where="inputs"), output_root, path)
+    demo = _demo_clips(top.demo, path) if top.demo is not None else []
     if not inputs.paths and not demo:
         raise InputError("no inputs: give [inputs] paths or [demo] clips", path)
-
-    stages_raw = raw.get("stages", {})
-    if not isinstance(stages_raw, dict):
-        raise InputError("[stages] must be a table", path)
-    _check_keys(stages_raw, set(STAGES), "stages", path)
-    stages = {s: dict(stages_raw.get(s, {}) or {}) for s in STAGES}
+    stage_tables = config_from_dict(_StagesTable, top.stages, path=path, where="stages")
+    stages = {}
     for s in STAGES:
-        check_stage_params(s, stages[s], path, robot=str(raw.get("robot", "g1_23dof")))
-
-    scenes = raw.get("scenes", {})
-    if not isinstance(scenes, dict):
-        raise InputError("[scenes] must be a table", path)
-    _check_keys(scenes, {"default", "rules"}, "scenes", path)
-    rules = []
-    for i, r in enumerate(scenes.get("rules", [])):
-        if not isinstance(r, dict) or not isinstance(r.get("match"), str) or not isinstance(r.get("scene"), str):
-            raise InputError(f"scenes.rules[{i}] needs string keys 'match' and 'scene'", path)
-        _check_keys(r, {"match", "scene"}, f"scenes.rules[{i}]", path)
-        rules.append(SceneRule(match=r["match"], scene=_expand(r["scene"], output_root, pipeline_dir)))
-    default = _expand(str(scenes.get("default", "flat")), output_root, pipeline_dir)
-
+        table = getattr(stage_tables, s)
+        if not isinstance(table, dict):
+            raise InputError(f"[stages.{s}] must be a table, got {type(table).__name__}", path)
+        stages[s] = dict(table)
+    for s in STAGES:
+        check_stage_params(s, stages[s], path, robot=str(top.robot))
+    scenes = config_from_dict(_ScenesTable, top.scenes, path=path, where="scenes")
     return PipelineConfig(
-        name=str(raw.get("name", path.stem)),
-        robot=str(raw.get("robot", "g1_23dof")),
+        name=str(top.name or path.stem),
+        robot=str(top.robot),
         output_root=output_root,
         inputs=inputs,
         stages=stages,
-        scene_default=default,
-        scene_rules=rules,
+        scene_default=_expand(str(scenes.default), output_root, pipeline_dir),
+        scene_rules=_scene_rules(scenes.rules, output_root, path),
         demo=demo,
         source_path=path,
     )
+
+
+def _inputs(table: _InputsTable, output_root: Path, path: Path) -> InputSpec:
+    pipeline_dir = path.resolve().parent
+    paths = [_expand(p, output_root, pipeline_dir) for p in _str_list(table.paths, "inputs.paths", path)]
+    exclude = _str_list(table.exclude, "inputs.exclude", path)
+    bmd = table.body_model_dir or None
+    return InputSpec(
+        paths=paths, exclude=exclude, body_model_dir=_expand(bmd, output_root, pipeline_dir) if bmd else None
+    )
+
+
+def _demo_clips(table: dict, path: Path) -> list[DemoClipSpec]:
+    from wmlabel.demo import TASKS
+
+    demo = []
+    for i, c in enumerate(config_from_dict(_DemoTable, table, path=path, where="demo").clips):
+        if not isinstance(c, dict) or c.get("task") not in TASKS:
+            raise InputError(f"demo.clips[{i}] needs task = one of {sorted(TASKS)}", path)
+        params = {k: v for k, v in c.items() if k != "task"}
+        try:
+            TASKS[c["task"]].check_params(params)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"demo.clips[{i}]: {exc}", path) from None
+        demo.append(DemoClipSpec(task=c["task"], params=params))
+    return demo
+
+
+def _scene_rules(rules: list, output_root: Path, path: Path) -> list[SceneRule]:
+    pipeline_dir = path.resolve().parent
+    out = []
+    for i, r in enumerate(rules):
+        if not isinstance(r, dict) or not isinstance(r.get("match"), str) or not isinstance(r.get("scene"), str):
+            raise InputError(f"scenes.rules[{i}] needs string keys 'match' and 'scene'", path)
+        rule = config_from_dict(SceneRule, r, path=path, where=f"scenes.rules[{i}]")
+        out.append(SceneRule(match=rule.match, scene=_expand(rule.scene, output_root, pipeline_dir)))
+    return out
 
 
 # ---------------------------------------------------------------------------- stage parameters
@@ -240,36 +274,52 @@ def stage_config_class(stage: str):
 
 def check_stage_params(stage: str, params: dict, path: str | Path | None = None, robot: str = "g1_23dof") -> None:
     """Refuse parameters the stage does not know, and values its config rejects, before any work."""
-    extra = PIPELINE_STAGE_KEYS[stage]
-    cls = stage_config_class(stage)
-    names = {f.name for f in dataclasses.fields(cls)} - _NOT_PARAMS[stage]
-    unknown = sorted(set(params) - names - extra)
-    if unknown:
-        raise InputError(f"[stages.{stage}] has unknown parameter(s) {unknown} (known: {sorted(names | extra)})", path)
+    from wmlabel.robots import get_profile
+
     if stage == "retarget" and "fps" in params and not (isinstance(params["fps"], (int, float)) and params["fps"] > 0):
         raise InputError(f"[stages.retarget] fps must be a positive number, got {params['fps']!r}", path)
     try:
-        from wmlabel.robots import get_profile
-
-        make_stage_config(stage, params, get_profile(robot))
+        profile = get_profile(robot)
     except InputError as exc:
-        raise InputError(f"[stages.{stage}]: {exc}", path) from None
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"[stages.{stage}]: {exc}", path) from None
+        raise InputError(exc.problem, exc.path or path) from None
+    make_stage_config(stage, params, profile, path=path)
 
 
-def make_stage_config(stage: str, params: dict, profile=None):
-    """The stage's config object from the pipeline's parameters (pipeline-only keys left out).
+def make_stage_config(stage: str, params: dict, profile=None, *, path: str | Path | None = None):
+    """The stage's config object from the pipeline's parameters (pipeline-only keys left out), built by
+    :func:`wmlabel.configio.config_from_dict`: an unknown key or a refused value is an :class:`InputError`
+    naming ``path`` (the pipeline file) and ``[stages.<stage>]``.
 
     retarget: the profile's default config (or the ``config`` TOML merged over it), then the
     parameters given; smooth / annotate: their dataclass with the parameters given."""
+    where = f"stages.{stage}"
     kwargs = {k: v for k, v in params.items() if k not in PIPELINE_STAGE_KEYS[stage]}
-    if stage == "retarget":
-        from wmlabel.retarget import default_config
+    cls = stage_config_class(stage)
+    if stage != "retarget":
+        return _build(cls, kwargs, path, where)
+    known = {f.name for f in dataclasses.fields(cls)} - _NOT_PARAMS[stage]
+    unknown = sorted(set(kwargs) - known)
+    if unknown:
+        names = ", ".join(sorted(known | PIPELINE_STAGE_KEYS[stage]))
+        raise InputError(f"unknown key '{unknown[0]}' in [{where}] (known: {names})", path)
+    from wmlabel.retarget import default_config
 
+    try:
         base = default_config(profile, params.get("config") or None)
-        return dataclasses.replace(base, **kwargs) if kwargs else base
-    return stage_config_class(stage)(**kwargs)
+    except InputError as exc:  # the retarget TOML named by ``config`` is the bad file; the pipeline follows
+        raise InputError(f"{exc.problem} ([{where}] config of {path})" if path else exc.problem, exc.path) from None
+    current = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
+    return _build(cls, {**current, **kwargs}, path, where)
+
+
+def _build(cls, values: dict, path: str | Path | None, where: str):
+    """``config_from_dict`` whose every refusal names the table (a config's own checks do not know it)."""
+    try:
+        return config_from_dict(cls, values, path=path, where=where)
+    except InputError as exc:
+        if f"[{where}" in exc.problem:
+            raise
+        raise InputError(f"[{where}]: {exc.problem}", exc.path) from None
 
 
 def pipelines_dir() -> Path:

@@ -1,7 +1,8 @@
 """Executors: where the stage code runs. The same function (``process.process_input``) runs in each.
 
 * ``local`` (default): a process pool of ``workers`` processes on this machine (``workers = 1`` runs
-  in this process, which is what a debugger or a notebook wants), with a progress bar.
+  in this process, which is what a debugger or a notebook wants), with a progress bar
+  (``wmlabel.progress``: stderr, only on a terminal).
 * ``ray``: one Ray task per input file, on a local Ray instance started for the run (``num_cpus =
   workers``) or on an existing cluster (``address``, e.g. ``ray://head:10001`` or ``auto``). On a
   cluster, the output root must be a filesystem every node sees, and ``wmlabel`` must be installed
@@ -18,12 +19,13 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
-import sys
 import threading
 import time
-from typing import Any, Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
 
 from wmlabel.errors import InputError
+from wmlabel.progress import progress_bar
 
 EXECUTORS = ("local", "ray")
 #: how often a pool worker checks that its parent is alive (seconds)
@@ -63,28 +65,6 @@ def sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _progress(show: bool, total: int, description: str):
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    prog = Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        transient=True,
-        disable=not (show and sys.stderr.isatty()),
-    )
-    return prog, total, description
-
-
 class LocalExecutor:
     """A process pool (``spawn`` start method: no state leaks from the parent into workers)."""
 
@@ -104,13 +84,11 @@ class LocalExecutor:
         show_progress: bool = True,
         description: str = "",
     ) -> None:
-        prog, total, desc = _progress(show_progress, len(tasks), description)
-        with prog:
-            bar = prog.add_task(desc, total=total)
+        with progress_bar(len(tasks), description, show=show_progress) as advance:
             if self.workers == 1 or len(tasks) == 1:
                 for t in tasks:
                     on_result(fn(t))
-                    prog.advance(bar)
+                    advance()
                 return
             import multiprocessing as mp
             from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -127,7 +105,7 @@ class LocalExecutor:
                     done, futures = wait(futures, return_when=FIRST_COMPLETED)
                     for f in done:
                         on_result(f.result())
-                        prog.advance(bar)
+                        advance()
             except BaseException:
                 # Ctrl-C or a crashed worker: stop the workers now; their outputs are atomic, so at
                 # worst a hidden temp file is left, which the next run removes.
@@ -169,15 +147,13 @@ class RayExecutor:
             ray.init(**kwargs)
             started = True
         remote = ray.remote(num_cpus=1, max_retries=0)(fn)
-        prog, total, desc = _progress(show_progress, len(tasks), description)
         try:
-            with prog:
-                bar = prog.add_task(desc, total=total)
+            with progress_bar(len(tasks), description, show=show_progress) as advance:
                 refs = [remote.remote(t) for t in tasks]
                 while refs:
                     done, refs = ray.wait(refs, num_returns=1)
                     on_result(ray.get(done[0]))
-                    prog.advance(bar)
+                    advance()
         except BaseException:
             for r in locals().get("refs", []):
                 ray.cancel(r, force=True)

@@ -37,7 +37,10 @@ def retarget_scale(metadata: dict) -> tuple[float, float]:
         if isinstance(v, (list, tuple)) and len(v) == 3:
             return _positive(v[0]), _positive(v[2])
         return _positive(v), _positive(v)
-    raise InputError(f"clip '{metadata.get('clip_id')}': the scene is in the human frame but the motion's metadata records no retarget scale (metadata.retarget.scale.root_xy/root_z); give a robot-frame scene")
+    raise InputError(
+        f"clip '{metadata.get('clip_id')}': the scene is in the human frame but the motion's metadata records "
+        "no retarget scale (metadata.retarget.scale.root_xy/root_z); give a robot-frame scene"
+    )
 
 
 def _positive(v) -> float:
@@ -59,10 +62,21 @@ def scale_scene(scene: Scene, root_xy: float, root_z: float) -> Scene:
         Q = Q * np.sign(np.einsum("ij,ij->j", Q, axes))[None, :]  # keep each axis' direction
         if np.linalg.det(Q) < 0:
             Q[:, 2] *= -1
-        boxes.append(Box(name=b.name, center_m=(S @ np.asarray(b.center_m)).tolist(), half_size_m=(np.asarray(b.half_size_m) * stretch).tolist(), quat_wxyz=quat_from_matrix(Q).tolist(), kind=b.kind, evidence=b.evidence))
+        boxes.append(
+            Box(
+                name=b.name,
+                center_m=(S @ np.asarray(b.center_m)).tolist(),
+                half_size_m=(np.asarray(b.half_size_m) * stretch).tolist(),
+                quat_wxyz=quat_from_matrix(Q).tolist(),
+                kind=b.kind,
+                evidence=b.evidence,
+            )
+        )
     source = dict(scene.source)
     source["mapped_from_human"] = {"root_xy": root_xy, "root_z": root_z}
-    return Scene(name=scene.name, boxes=boxes, frame="robot", ground=scene.ground, friction=scene.friction, source=source)
+    return Scene(
+        name=scene.name, boxes=boxes, frame="robot", ground=scene.ground, friction=scene.friction, source=source
+    )
 
 
 def human_to_robot(scene: Scene, motion_metadata: dict) -> Scene:

@@ -17,7 +17,14 @@ from wmlabel.scene.model import Box, Scene
 _Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
-def scene_from_mesh(path: str | Path, up: str = "z", frame: str = "robot", min_size_m: float = 0.01, scale: float = 1.0, name: str | None = None) -> Scene:
+def scene_from_mesh(
+    path: str | Path,
+    up: str = "z",
+    frame: str = "robot",
+    min_size_m: float = 0.01,
+    scale: float = 1.0,
+    name: str | None = None,
+) -> Scene:
     """Boxes of the connected components of the mesh at ``path``; components whose box is smaller
     than ``min_size_m`` along every axis are dropped (reconstruction crumbs). ``scale`` multiplies
     the mesh's units (e.g. 0.01 for centimetres)."""
@@ -32,7 +39,9 @@ def scene_from_mesh(path: str | Path, up: str = "z", frame: str = "robot", min_s
     try:
         mesh = trimesh.load(str(path), force="mesh")
     except Exception as exc:  # trimesh raises many types for unreadable files
-        raise InputError(f"not a readable mesh ({type(exc).__name__}: {str(exc).splitlines()[0][:120] if str(exc) else ''})", path) from None
+        raise InputError(
+            f"not a readable mesh ({type(exc).__name__}: {str(exc).splitlines()[0][:120] if str(exc) else ''})", path
+        ) from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise InputError("mesh has no faces", path)
     verts = np.asarray(mesh.vertices, dtype=np.float64) * float(scale)
@@ -56,7 +65,20 @@ def scene_from_mesh(path: str | Path, up: str = "z", frame: str = "robot", min_s
             R = R.copy()
             R[:, 2] *= -1
         half = np.maximum(extents / 2.0, min_size_m / 2.0)  # a flat component still gets thickness
-        boxes.append(Box(name=f"part{i}", center_m=T[:3, 3].tolist(), half_size_m=half.tolist(), quat_wxyz=quat_from_matrix(R).tolist(), kind="box"))
+        boxes.append(
+            Box(
+                name=f"part{i}",
+                center_m=T[:3, 3].tolist(),
+                half_size_m=half.tolist(),
+                quat_wxyz=quat_from_matrix(R).tolist(),
+                kind="box",
+            )
+        )
     if not boxes:
         raise InputError(f"no component of the mesh is larger than {min_size_m} m", path)
-    return Scene(name=name or path.stem, boxes=boxes, frame=frame, source={"mesh": str(path), "up": up, "scale": float(scale), "min_size_m": float(min_size_m)})
+    return Scene(
+        name=name or path.stem,
+        boxes=boxes,
+        frame=frame,
+        source={"mesh": str(path), "up": up, "scale": float(scale), "min_size_m": float(min_size_m)},
+    )

@@ -16,8 +16,8 @@ commands' loop is ``wmlabel.cliutil.run_each``); an :class:`~wmlabel.stages.outp
 from __future__ import annotations
 
 import traceback
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Iterable, Sequence
 
 from wmlabel.errors import InputError, WeightlessError
 

@@ -14,8 +14,8 @@ import errno
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 from wmlabel.errors import WeightlessError
 

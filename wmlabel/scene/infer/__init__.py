@@ -34,7 +34,6 @@ from wmlabel.scene.infer.seat import fit_seat
 from wmlabel.scene.infer.support import support_need
 from wmlabel.scene.infer.wall import fit_wall
 
-
 __all__ = [
     "INFER_SPEC",
     "InferConfig",
