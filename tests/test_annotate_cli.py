@@ -7,9 +7,9 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from wmlabel.testing.scripted import sit_motion, stand_motion
 from wmlabel.cli import app
 from wmlabel.motion import load_labels, save_robot_motion
+from wmlabel.testing.scripted import sit_motion, stand_motion
 
 runner = CliRunner()
 

@@ -2,9 +2,9 @@ from __future__ import annotations
 
 import importlib.util
 
+from conftest import standing_motion
 from typer.testing import CliRunner
 
-from conftest import standing_motion
 from wmlabel import __version__
 from wmlabel.cli import COMMANDS as LABEL_COMMANDS
 from wmlabel.cli import app as label_app

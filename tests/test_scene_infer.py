@@ -12,8 +12,8 @@ import pytest
 
 from wmlabel.errors import InputError
 from wmlabel.scene.infer import InferConfig, forward_kinematics, infer_scene, rest_intervals
-from wmlabel.scene.resolve import resolve_scene
 from wmlabel.scene.model import Scene
+from wmlabel.scene.resolve import resolve_scene
 from wmlabel.testing import scripted as S
 from wmlabel.testing.scenes import box_plane, label_agreement, wall_face
 

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from conftest import REPO, standing_motion
 from typer.testing import CliRunner
 
 import wmlabel.dataset as wds
-from conftest import REPO, standing_motion
 from wmlabel.cli import app
 from wmlabel.demo import write_demo_inputs
 from wmlabel.errors import InputError

@@ -40,7 +40,7 @@ def main(
     """Label weightless intervals and weightless joints (the paper's auto-labelling) in robot motions."""
     from wmlabel import dataset as wds
     from wmlabel.annotate import AnnotateConfig
-    from wmlabel.cliutil import print_table, run_each
+    from wmlabel.cliutil import run_each
     from wmlabel.errors import InputError
     from wmlabel.robots import get_profile
     from wmlabel.scene.resolve import load_given_scene
@@ -73,40 +73,45 @@ def main(
         lambda f: annotate_file(f, out, profile, cfg, scene, given_scene=given_scene, replays=replays),
         description="annotate",
     )
-    rows = []
-    for c in batch.results:
-        s = c.summary
-        rows.append(
-            (
-                s["clip_id"],
-                s["num_frames"],
-                _fmt(s["interval_start_frame"], s["interval_start_s"]),
-                _fmt(s["interval_end_frame"], s["interval_end_s"]),
-                len(s["segments"]),
-                f"{100 * s['weightless_fraction']:.1f}",
-                ", ".join(s["contact_bodies"]) or "-",
-                ", ".join(s["joints_ever_weightless"]) or "-",
-            )
-        )
-    if rows:
-        print_table(
-            f"annotate ({cfg.support_rule} rule, {cfg.contact_distance_m:g} m) → {out}",
-            [
-                "clip",
-                "frames",
-                "start frame (s)",
-                "end frame (s)",
-                "segments",
-                "weightless %",
-                "contact bodies",
-                "joints ever weightless",
-            ],
-            rows,
-        )
+    rows = _print_summaries([c.summary for c in batch.results], cfg, out)
     failures = checked.failures + batch.failures
     if failures:
         typer.echo(f"{len(failures)} of {len(files)} file(s) failed; {len(rows)} written", err=True)
         raise typer.Exit(1)
+
+
+_COLUMNS = (
+    "clip",
+    "frames",
+    "start frame (s)",
+    "end frame (s)",
+    "segments",
+    "weightless %",
+    "contact bodies",
+    "joints ever weightless",
+)
+
+
+def _print_summaries(summaries: list[dict], cfg, out: Path) -> list[tuple]:
+    """One table row per labelled clip (printed when there is one); returns the rows."""
+    from wmlabel.cliutil import print_table
+
+    rows = [
+        (
+            s["clip_id"],
+            s["num_frames"],
+            _fmt(s["interval_start_frame"], s["interval_start_s"]),
+            _fmt(s["interval_end_frame"], s["interval_end_s"]),
+            len(s["segments"]),
+            f"{100 * s['weightless_fraction']:.1f}",
+            ", ".join(s["contact_bodies"]) or "-",
+            ", ".join(s["joints_ever_weightless"]) or "-",
+        )
+        for s in summaries
+    ]
+    if rows:
+        print_table(f"annotate ({cfg.support_rule} rule, {cfg.contact_distance_m:g} m) → {out}", _COLUMNS, rows)
+    return rows
 
 
 def _fmt(frame, seconds) -> str:

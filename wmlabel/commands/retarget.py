@@ -29,7 +29,7 @@ def main(
     method: str | None = typer.Option(None, "--method", help="IK solver: dls (fast, default) or mink (reference)."),
 ) -> None:
     """Retarget human motion onto the robot: keypoint IK, ground alignment, quality report per clip."""
-    from wmlabel.cliutil import print_table, run_each
+    from wmlabel.cliutil import run_each
     from wmlabel.errors import InputError
     from wmlabel.ingest import iter_source_files
     from wmlabel.retarget import default_config
@@ -51,40 +51,29 @@ def main(
     ensure_writable(out)
     claimed: dict[str, str] = {}
     batch = run_each(files, lambda f: retarget_file(f, out, stage, claimed=claimed), description="retarget")
-    rows = [
-        (
-            c.clip_id,
-            c.num_frames,
-            f"{c.fps:g}",
-            r["keypoint_error_mean_m"],
-            r["keypoint_error_max_m"],
-            r["foot_skate_mean_m_s"],
-            r["ground_penetration_max_m"],
-            r["joint_limit_violations"],
-            r["velocity_limit_violations"],
-            r["mean_jerk_rad_s3"],
-        )
-        for clips in batch.results
-        for c in clips
-        for r in (c.report,)
-    ]
-    if rows:
-        print_table(
-            f"retarget -> {out} ({profile.name})",
-            [
-                "clip",
-                "frames",
-                "fps",
-                "kp err mean m",
-                "kp err max m",
-                "skate m/s",
-                "penetration m",
-                "limit viol",
-                "vel viol",
-                "jerk rad/s3",
-            ],
-            rows,
-        )
+    rows = _print_reports([c for clips in batch.results for c in clips], out, profile.name)
     typer.echo(f"{len(rows)} clip(s) written to {out}, {len(batch.failures)} file(s) failed")
     if batch.failures:
         raise typer.Exit(1)
+
+
+#: the printed table: (column header, key of the retarget report)
+_COLUMNS = (
+    ("kp err mean m", "keypoint_error_mean_m"),
+    ("kp err max m", "keypoint_error_max_m"),
+    ("skate m/s", "foot_skate_mean_m_s"),
+    ("penetration m", "ground_penetration_max_m"),
+    ("limit viol", "joint_limit_violations"),
+    ("vel viol", "velocity_limit_violations"),
+    ("jerk rad/s3", "mean_jerk_rad_s3"),
+)
+
+
+def _print_reports(clips: list, out: Path, robot: str) -> list[tuple]:
+    """One table row per retargeted clip (printed when there is one); returns the rows."""
+    from wmlabel.cliutil import print_table
+
+    rows = [(c.clip_id, c.num_frames, f"{c.fps:g}", *(c.report[key] for _, key in _COLUMNS)) for c in clips]
+    if rows:
+        print_table(f"retarget -> {out} ({robot})", ["clip", "frames", "fps", *(n for n, _ in _COLUMNS)], rows)
+    return rows

@@ -42,7 +42,7 @@ def main(
     prints a table. A labels file is refused: smoothing comes before annotation.
     """
     from wmlabel import dataset as wds
-    from wmlabel.cliutil import print_table, run_each
+    from wmlabel.cliutil import run_each
     from wmlabel.errors import InputError
     from wmlabel.smooth import SmoothConfig
     from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids
@@ -74,43 +74,38 @@ def main(
     if todo:
         ensure_writable(out_dir)
     batch = run_each(todo, lambda f: smooth_file(f, out_dir, cfg), description="smooth")
-    rows = [
-        (
-            r["clip_id"],
-            r["frames"],
-            r["fps"],
-            r["downsample_factor"],
-            r["lag_frames"],
-            r["lag_s"],
-            "yes" if r["lag_compensated"] else "no",
-            r["jitter_before_rad_per_frame2"],
-            r["jitter_after_rad_per_frame2"],
-            r["max_dev_joint_rad"],
-            r["max_dev_root_pos_m"],
-            r["max_dev_root_rot_rad"],
-        )
-        for r in (c.report for c in batch.results)
-    ]
-    if rows:
-        print_table(
-            f"smooth → {out_dir}",
-            [
-                "clip",
-                "frames",
-                "fps",
-                "factor",
-                "lag frames",
-                "lag s",
-                "compensated",
-                "jitter before rad/f²",
-                "jitter after rad/f²",
-                "max dev rad",
-                "max dev root m",
-                "max dev root rad",
-            ],
-            rows,
-        )
+    rows = _print_reports([c.report for c in batch.results], out_dir)
     failures = checked.failures + batch.failures
     if failures:
         typer.echo(f"{len(failures)} of {len(files)} file(s) failed; {len(rows)} written", err=True)
         raise typer.Exit(1)
+
+
+#: the printed table: (column header, key of the smooth report)
+_COLUMNS = (
+    ("clip", "clip_id"),
+    ("frames", "frames"),
+    ("fps", "fps"),
+    ("factor", "downsample_factor"),
+    ("lag frames", "lag_frames"),
+    ("lag s", "lag_s"),
+    ("compensated", "lag_compensated"),
+    ("jitter before rad/f²", "jitter_before_rad_per_frame2"),
+    ("jitter after rad/f²", "jitter_after_rad_per_frame2"),
+    ("max dev rad", "max_dev_joint_rad"),
+    ("max dev root m", "max_dev_root_pos_m"),
+    ("max dev root rad", "max_dev_root_rot_rad"),
+)
+
+
+def _print_reports(reports: list[dict], out_dir: Path) -> list[tuple]:
+    """One table row per smoothed clip (printed when there is one); returns the rows."""
+    from wmlabel.cliutil import print_table
+
+    def cell(r: dict, key: str):
+        return ("yes" if r[key] else "no") if key == "lag_compensated" else r[key]
+
+    rows = [tuple(cell(r, key) for _, key in _COLUMNS) for r in reports]
+    if rows:
+        print_table(f"smooth → {out_dir}", [name for name, _ in _COLUMNS], rows)
+    return rows

@@ -113,7 +113,7 @@ def run_pipeline(
     root cannot be written at all.
     """
     from wmlabel.dataset import atomic_write_text
-    from wmlabel.pipeline.executors import check_executor, get_executor, sigterm_as_interrupt
+    from wmlabel.pipeline.executors import check_executor, get_executor
     from wmlabel.pipeline.inputs import prepare_tasks
     from wmlabel.stages.output import ensure_writable, writing
 
@@ -154,17 +154,7 @@ def run_pipeline(
     n_workers = workers or max(1, min(len(pending), os.cpu_count() or 1))
     ex = get_executor(executor, workers=n_workers, address=address)
     if pending:
-        try:
-            with sigterm_as_interrupt():
-                ex.map(
-                    process_input,
-                    pending,
-                    record,
-                    show_progress=show_progress,
-                    description=f"{config.name}: {len(pending)} input(s)",
-                )
-        except _StopRun:
-            pass
+        _run_pending(ex, pending, record, show_progress, f"{config.name}: {len(pending)} input(s)")
     records.write(compact_manifest, manifest_path)
     order = {t.input_path: i for i, t in enumerate(tasks)}
     results.sort(key=lambda r: order.get(r.input_path, 0))
@@ -180,3 +170,15 @@ def run_pipeline(
     records.write(atomic_write_text, root / SUMMARY_NAME, json.dumps(summary.to_dict(), indent=2, default=json_default))
     summary.write_error = records.write_error
     return summary
+
+
+def _run_pending(ex, pending: list[InputTask], record: Callable, show_progress: bool, description: str) -> None:
+    """``process_input`` on every pending input through the executor ``ex``, each result recorded as it arrives;
+    SIGTERM is handled like Ctrl-C, and a record that finds the output folder unwritable ends the map."""
+    from wmlabel.pipeline.executors import sigterm_as_interrupt
+
+    try:
+        with sigterm_as_interrupt():
+            ex.map(process_input, pending, record, show_progress=show_progress, description=description)
+    except _StopRun:
+        pass
