@@ -55,3 +55,17 @@ def test_robot_table():
     res = runner.invoke(label_app, ["robots", "g1_23dof"], terminal_width=200)
     assert res.exit_code == 0
     assert "left_elbow" in res.output and "left_shoulder_yaw" in res.output
+
+
+def test_only_the_cli_layer_uses_the_cli_helpers():
+    """``wmlabel.cliutil`` (typer, command registration) is the CLI layer's: the library below it (pipeline,
+    stages, ...) prints its tables with ``wmlabel.tables`` and never imports it."""
+    from test_architecture import import_graph
+
+    graph = import_graph()
+    assert "wmlabel.cliutil" in graph["wmlabel.commands.smooth"]  # the graph sees function-level imports
+    cli_layer = ("wmlabel.cli", "wmlabel.cliutil", "wmlabel.commands", "wmtrain.cli", "wmtrain.commands")
+    bad = sorted(
+        m for m, deps in graph.items() if "wmlabel.cliutil" in deps and not m.startswith(cli_layer)
+    )
+    assert not bad, f"library modules import wmlabel.cliutil: {bad}"

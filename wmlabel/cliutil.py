@@ -1,12 +1,11 @@
-"""Shared pieces of the command-line tools: command registration, one-line errors, tables, the per-file batch
-loop (with the progress bar of :mod:`wmlabel.progress`)."""
+"""Shared pieces of the command-line tools: command registration, one-line errors, the per-file batch loop (with
+the progress bar of :mod:`wmlabel.progress`); ``print_table`` is :func:`wmlabel.tables.print_table`."""
 
 from __future__ import annotations
 
 import functools
 import importlib
-import sys
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,7 @@ import typer
 
 from wmlabel.errors import WeightlessError
 from wmlabel.stages.output import is_output_oserror
+from wmlabel.tables import print_table
 
 
 def one_line_errors(fn: Callable) -> Callable:
@@ -84,25 +84,6 @@ def version_callback(value: bool) -> None:
         raise typer.Exit()
 
 
-def print_table(title: str, columns: Sequence[str], rows: Iterable[Sequence], file=None) -> None:
-    """A rich table on stdout (plain text when not a terminal)."""
-    from rich.console import Console
-    from rich.table import Table
-
-    table = Table(title=title)
-    for c in columns:
-        table.add_column(str(c))
-    for r in rows:
-        table.add_row(*[_fmt(v) for v in r])
-    Console(file=file or sys.stdout, width=200).print(table)
-
-
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
-
-
 @dataclass
 class BatchOutcome:
     """What a batch did: one result per file that succeeded, one message per file that failed."""
@@ -140,3 +121,6 @@ def run_each(
             outcome.failures.append(line)
             show(f"error: {line} (skipped)")
     return outcome
+
+
+__all__ = ["BatchOutcome", "make_app", "one_line_errors", "print_table", "register_commands", "run_each"]

@@ -94,7 +94,7 @@ _COLUMNS = (
 
 def _print_summaries(summaries: list[dict], cfg, out: Path) -> list[tuple]:
     """One table row per labelled clip (printed when there is one); returns the rows."""
-    from wmlabel.cliutil import print_table
+    from wmlabel.tables import print_table
 
     rows = [
         (

@@ -36,13 +36,13 @@ def main(
     import warnings
 
     from wmlabel import dataset as wds
-    from wmlabel.cliutil import print_table
     from wmlabel.errors import InputError, WeightlessError
     from wmlabel.interop import EXTENSIONS, FORMATS, import_motion
     from wmlabel.log import warn
     from wmlabel.motion import save_robot_motion
     from wmlabel.progress import track
     from wmlabel.robots import get_profile
+    from wmlabel.tables import print_table
 
     if fmt not in FORMATS:
         raise InputError(f"unknown --format '{fmt}' (known: {', '.join(FORMATS)})")

@@ -18,12 +18,13 @@ def main(
     ),
 ) -> None:
     """Read motion sources into human_motion Parquet (Z-up, metres, SMPL joint names, floor at z = 0)."""
-    from wmlabel.cliutil import print_table, run_each
+    from wmlabel.cliutil import run_each
     from wmlabel.errors import InputError
     from wmlabel.ingest import iter_source_files
     from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, source_clip_ids
     from wmlabel.stages.ingest import ingest_file
     from wmlabel.stages.output import ensure_writable
+    from wmlabel.tables import print_table
 
     if height_m is not None and not height_m > 0:
         raise InputError(f"--height-m must be positive, got {height_m}")

@@ -71,7 +71,7 @@ _COLUMNS = (
 
 def _print_reports(clips: list, out: Path, robot: str) -> list[tuple]:
     """One table row per retargeted clip (printed when there is one); returns the rows."""
-    from wmlabel.cliutil import print_table
+    from wmlabel.tables import print_table
 
     rows = [(c.clip_id, c.num_frames, f"{c.fps:g}", *(c.report[key] for _, key in _COLUMNS)) for c in clips]
     if rows:

@@ -7,8 +7,8 @@ def main(
     name: str | None = typer.Argument(None, help="Profile name or profile .toml; omit to list profiles."),
 ) -> None:
     """List robot profiles, or show one profile's joints, limits and gains."""
-    from wmlabel.cliutil import print_table
     from wmlabel.robots import get_profile, list_profiles
+    from wmlabel.tables import print_table
 
     if name is None:
         rows = [

@@ -19,9 +19,9 @@ def main(
     out: Path | None = typer.Option(None, "--out", help="For write: the .toml or .json file to write."),
 ) -> None:
     """Show a scene (preset, scene file or mesh approximated by boxes) or write it to a scene file."""
-    from wmlabel.cliutil import print_table
     from wmlabel.errors import InputError
     from wmlabel.scene.io import load_scene, save_scene
+    from wmlabel.tables import print_table
 
     if action == "infer":  # SPEC = robot_motion file(s) or a directory, fitted by commands/scene_infer.py
         from wmlabel.commands.scene_infer import infer_files

@@ -22,12 +22,13 @@ def infer_files(paths: list[Path], out: Path, *, robot: str = "g1_23dof", config
     (every candidate with its evidence, accepted or not). Returns the number of files that failed
     (reported and skipped; nothing partial is written for them)."""
     from wmlabel import dataset as wds
-    from wmlabel.cliutil import print_table, run_each
+    from wmlabel.cliutil import run_each
     from wmlabel.errors import InputError
     from wmlabel.robots import get_profile
     from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, parquet_clip_ids
     from wmlabel.stages.output import ensure_writable
     from wmlabel.stages.scene_infer import infer_scene_file
+    from wmlabel.tables import print_table
 
     profile = get_profile(robot)
     files = list(wds.iter_parquet_files(paths))

@@ -100,7 +100,7 @@ _COLUMNS = (
 
 def _print_reports(reports: list[dict], out_dir: Path) -> list[tuple]:
     """One table row per smoothed clip (printed when there is one); returns the rows."""
-    from wmlabel.cliutil import print_table
+    from wmlabel.tables import print_table
 
     def cell(r: dict, key: str):
         return ("yes" if r[key] else "no") if key == "lag_compensated" else r[key]

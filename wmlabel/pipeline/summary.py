@@ -112,7 +112,7 @@ def clip_rows(summary: RunSummary) -> tuple[list[str], list[list]]:
 
 
 def print_summary(summary: RunSummary, file=None, max_clip_rows: int = 60) -> None:
-    from wmlabel.cliutil import print_table
+    from wmlabel.tables import print_table
 
     if summary.clips and len(summary.clips) <= max_clip_rows:
         print_table("clips", *clip_rows(summary), file=file)
