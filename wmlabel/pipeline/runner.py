@@ -54,7 +54,7 @@ def fully_up_to_date(task: InputTask) -> InputResult | None:
         spec = scene_spec_for(task, clip_id)
         try:
             akey = annotate_key(skey, scene_identity(spec), task)
-        except Exception:
+        except OSError:  # a scene file that cannot be read: the worker runs the clip and records the failure
             return None
         keys = {"retarget": rkey, "smooth": skey, "annotate": akey}
         if not all(up_to_date(task, clip_id, s, keys[s]) for s in STAGES):
