@@ -195,6 +195,46 @@ def test_config_errors_name_the_file(tmp_path):
     assert cfg.scene_for("cmu_sit_01") == "chair:seat_height_m=0.3" and cfg.scene_for("walk") == "flat"
 
 
+@pytest.mark.parametrize(
+    ("body", "expected"),
+    [
+        ('colour = "red"\n[inputs]\npaths = ["a"]\n', "unknown key 'colour' in [top level]"),
+        ('[inputs]\npaths = ["a"]\n[stages.retarget]\nbodies = []\n', "unknown key 'bodies' in [stages.retarget]"),
+        ('[inputs]\npaths = ["a"]\n[stages.retarget]\ndampin = 0.1\n', "unknown key 'dampin' in [stages.retarget]"),
+        ('[inputs]\npaths = ["a"]\n[stages.annotate]\nsupport_rule = "x"\n', "[stages.annotate]: support_rule"),
+        ('[inputs]\npaths = ["a"]\n[stages]\nsmoth = {}\n', "unknown key 'smoth' in [stages]"),
+        ('[inputs]\npaths = ["a"]\n[stages]\nsmooth = 3\n', "[stages.smooth] must be a table"),
+        ('[inputs]\npaths = ["a"]\n[[scenes.rules]]\nmatch = "*"\nscene = "flat"\nwhen = 1\n',
+         "unknown key 'when' in [scenes.rules[0]]"),
+        ("inputs = 3\n", "[inputs] must be a table"),
+    ],
+)
+def test_every_table_refuses_unknown_keys_in_one_line(tmp_path, body, expected):
+    path = _write(tmp_path, body)
+    with pytest.raises(InputError) as e:
+        load_pipeline(path)
+    msg = str(e.value)
+    assert msg.startswith(f"{path}: ") and expected in msg and "\n" not in msg
+
+
+def test_stage_parameters_reach_the_stage_configs(tmp_path):
+    from wmlabel.pipeline.config import make_stage_config
+    from wmlabel.robots import get_profile
+
+    cfg = load_pipeline(
+        _write(
+            tmp_path,
+            '[inputs]\npaths = ["a"]\n[stages.retarget]\nfps = 30\ndamping = 0.2\n'
+            '[stages.smooth]\nma_window_samples = 5\n[stages.annotate]\nroot_contact_bodies = ["pelvis"]\n',
+        )
+    )
+    profile = get_profile(cfg.robot)
+    rt = make_stage_config("retarget", cfg.stages["retarget"], profile)
+    assert rt.damping == 0.2 and rt.bodies  # the profile's body map kept, the parameter applied
+    assert make_stage_config("smooth", cfg.stages["smooth"]).ma_window_samples == 5
+    assert make_stage_config("annotate", cfg.stages["annotate"]).root_contact_bodies == ("pelvis",)
+
+
 def test_demo_toml_is_found_and_runs_at_50_fps():
     from wmlabel.pipeline import pipelines_dir
 
