@@ -116,3 +116,68 @@ def slerp_wxyz(times_s: np.ndarray, quat_wxyz: np.ndarray, new_times_s: np.ndarr
         return np.repeat(np.asarray(quat_wxyz, dtype=np.float64)[:1], len(nt), axis=0)
     s = Slerp(t, rotation_from_wxyz(quat_wxyz))
     return quat_continuous(rotation_to_wxyz(s(nt)))
+
+
+def matrix_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
+    """(..., 3) axis-angle (rad) -> (..., 3, 3) rotation matrices."""
+    rv = np.asarray(rotvec, dtype=np.float64)
+    return Rotation.from_rotvec(rv.reshape(-1, 3)).as_matrix().reshape(rv.shape[:-1] + (3, 3))
+
+
+def matrix_from_euler_intrinsic(axes: str, angles_rad: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) = R_axes[0](a0) · R_axes[1](a1) · ... (intrinsic rotations in the listed order, as BVH
+    channels are applied). ``axes``: upper-case letters from "XYZ"; ``angles_rad``: (T, len(axes))."""
+    a = np.asarray(angles_rad, dtype=np.float64).reshape(-1, len(axes))
+    return Rotation.from_euler(axes.upper(), a).as_matrix()
+
+
+def matrix_about_z(angle_rad: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations about world +z (a heading)."""
+    a = np.asarray(angle_rad, dtype=np.float64)
+    return Rotation.from_euler("z", a.reshape(-1, 1)).as_matrix().reshape(a.shape + (3, 3))
+
+
+def matrix_about_y(angle_rad: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations about +y (a pitch)."""
+    a = np.asarray(angle_rad, dtype=np.float64)
+    return Rotation.from_euler("y", a.reshape(-1, 1)).as_matrix().reshape(a.shape + (3, 3))
+
+
+def smooth_matrices(mat: np.ndarray, sigma_frames: float) -> np.ndarray:
+    """(T, 3, 3) rotation track low-passed along time: the sign-continuous quaternions are Gaussian-filtered
+    (``sigma_frames``) and renormalised, i.e. each frame becomes the weighted chordal mean of its
+    neighbours (exact for the mean of rotations that lie in one hemisphere, as neighbours in time do)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    m = np.asarray(mat, dtype=np.float64).reshape(-1, 3, 3)
+    if sigma_frames <= 0 or len(m) < 3:
+        return m.copy()
+    q = quat_continuous(quat_from_matrix(m))
+    return quat_to_matrix(quat_normalize(gaussian_filter1d(q, sigma_frames, axis=0, mode="nearest")))
+
+
+def rate_limit_matrices(mat: np.ndarray, max_step_rad: float) -> np.ndarray:
+    """(T, 3, 3) rotation track whose frame-to-frame rotation angle never exceeds ``max_step_rad``: each
+    frame moves from the previous output toward its input rotation by at most that angle (a geodesic
+    step on SO(3)). Only the stretches where the input turns faster are walked frame by frame."""
+    m = np.asarray(mat, dtype=np.float64).reshape(-1, 3, 3)
+    q = quat_continuous(quat_from_matrix(m))
+    step = 2.0 * np.arccos(np.clip(np.abs(np.sum(q[1:] * q[:-1], axis=-1)), 0.0, 1.0))
+    if len(q) < 2 or step.max() <= max_step_rad:
+        return m.copy()
+    out = q.copy()
+    t = int(np.argmax(step > max_step_rad)) + 1
+    while t < len(q):
+        rel = quat_mul(quat_conj(out[t - 1]), q[t])
+        ang = 2.0 * np.arccos(min(1.0, abs(rel[0])))
+        if ang <= max_step_rad:
+            out[t] = q[t]
+            later = np.flatnonzero(step[t:] > max_step_rad)  # caught up: jump to the next fast stretch
+            if not len(later):
+                break
+            t += int(later[0]) + 1
+            continue
+        axis = quat_to_rotvec(rel)
+        out[t] = quat_mul(out[t - 1], quat_from_rotvec(axis * (max_step_rad / ang)))
+        t += 1
+    return quat_to_matrix(out)

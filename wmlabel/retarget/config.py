@@ -25,14 +25,16 @@ class BodyTarget:
 class RetargetConfig:
     bodies: list[BodyTarget]
     method: str = "dls"
-    damping: float = 0.05
-    posture_weight: float = 0.02
+    damping: float = 1e-3
+    accel_weight: float = 1.0
+    velocity_weight: float = 0.5
+    root_prior_scale: float = 10.0
     floor_weight: float = 1e4
     stage1_iterations: int = 4
-    stage2_iterations: int = 6
+    stage2_iterations: int = 10
     first_frame_iterations: int = 60
-    tolerance: float = 1e-4
-    relative_tolerance: float = 0.0
+    tolerance: float = 1e-6
+    relative_tolerance: float = 1e-3
     stage1_skip_cost: float = 1.0
     mink_damping: float = 0.5
     mink_max_iterations: int = 50
@@ -43,9 +45,27 @@ class RetargetConfig:
     bone_scales: dict[str, float] = field(default_factory=dict)
     stance_speed_m_s: float = 0.30
     stance_height_m: float = 0.06
+    stance_release_speed_m_s: float = 0.60
+    stance_release_height_m: float = 0.09
+    stance_min_duration_s: float = 0.10
+    stance_blend_s: float = 0.10
+    keypoint_median_s: float = 0.05
+    orientation_sigma_s: float = 0.01
+    foot_turn_rate_max_rad_s: float = 15.0
     foot_lock: bool = True
     robot_sole_clearance_m: float = 0.0
     path: str | None = None
+
+    def __post_init__(self):
+        for k in ("damping", "accel_weight", "velocity_weight", "root_prior_scale", "floor_weight", "tolerance",
+                  "relative_tolerance", "stance_min_duration_s", "stance_blend_s", "keypoint_median_s",
+                  "orientation_sigma_s"):
+            if not getattr(self, k) >= 0.0:
+                raise ValueError(f"retarget config: {k} must be >= 0, not {getattr(self, k)}")
+        if self.stance_release_height_m < self.stance_height_m or self.stance_release_speed_m_s < self.stance_speed_m_s:
+            raise ValueError("retarget config: stance release thresholds must not be below the landing thresholds")
+        if self.foot_turn_rate_max_rad_s <= 0:
+            raise ValueError("retarget config: foot_turn_rate_max_rad_s must be > 0")
 
     def bone_scale(self, joint: str) -> float:
         return float(self.bone_scales.get(joint, self.default_bone))
@@ -86,12 +106,16 @@ def load_config(path: str | Path, override: str | Path | None = None) -> Retarge
         bodies.append(bt)
     if not bodies:
         raise InputError("retarget config has no [[body]] entries", src)
-    cfg = RetargetConfig(
-        bodies=bodies,
-        bone_scales={k: float(v) for k, v in scale.get("bones", {}).items()},
-        path=str(src),
-        **{k: type(getattr(RetargetConfig, k))(v) for k, v in {**solver, **{k: v for k, v in scale.items() if k != "bones"}, **ground}.items() if hasattr(RetargetConfig, k)},
-    )
+    flat = {**solver, **{k: v for k, v in scale.items() if k != "bones"}, **ground}
+    try:
+        cfg = RetargetConfig(
+            bodies=bodies,
+            bone_scales={k: float(v) for k, v in scale.get("bones", {}).items()},
+            path=str(src),
+            **{k: type(getattr(RetargetConfig, k))(v) for k, v in flat.items() if hasattr(RetargetConfig, k)},
+        )
+    except (TypeError, ValueError) as exc:
+        raise InputError(str(exc), src) from None
     if cfg.method not in ("dls", "mink"):
         raise InputError(f"solver.method must be 'dls' or 'mink', not '{cfg.method}'", src)
     return cfg

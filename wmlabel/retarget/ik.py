@@ -2,28 +2,46 @@
 reference solve, both two-stage (stage 1: root, feet, orientations; stage 2: everything).
 
 Shared by both: frame 0 starts from the default pose turned to the human pelvis' heading and placed
-at the root target; every later frame starts from the previous frame's solution (warm start). Joint
-position limits and velocity limits (|Δq| ≤ v_max / fps per frame) are enforced on every frame.
+at the root target and is solved to convergence; every later frame starts from the constant-velocity
+prediction of the two frames before it. Joint position limits and velocity limits
+(|Δq| ≤ v_max / fps per frame) are enforced on every frame.
 
-The DLS (Levenberg-Marquardt) step minimises
-    Σ_b w_b ‖J_b Δq − e_b‖² + w_floor Σ_p ‖J_p,z Δq − e_p‖² + λ‖Δq‖² + μ‖q + Δq − q_prev‖²_joints
-(e_b: position error, or rotation error as a world-frame rotation vector; p: sole points below the
-floor, plus a stance foot's lowest sole point, which is held at z = 0). λ starts at ``damping`` and
-grows 10x when a step raises the cost (the step is then retaken from the last accepted pose).
-Joints the step would push past a position or velocity bound are held at the bound and the rest
-re-solved (an active set recomputed every iteration). Warm-started frames whose stage-1 cost is
-already below ``stage1_skip_cost`` go straight to stage 2.
+The DLS (Levenberg-Marquardt) solve of frame t minimises, over the configuration q (tangent steps Δq),
+
+    Σ_b w_b ‖e_b(q)‖² + w_floor Σ_p s_p z_p(q)² + ‖q ⊖ q̂_t‖²_P + λ‖Δq‖²
+
+* e_b: position error, or rotation error as a world-frame rotation vector, of each mapped body;
+* p: sole points below the floor (s_p = 1), plus a contact foot's lowest sole point held at z = 0
+  (s_p = the foot's contact weight);
+* the temporal prior: q̂_t = q_{t−1} ⊕ α (q_{t−1} ⊖ q_{t−2}) with α = a / (a + v) and P = (a + v)
+  per dof is exactly a‖q − (2q_{t−1} − q_{t−2})‖² + v‖q − q_{t−1}‖² (an acceleration prior plus a
+  velocity prior) up to a constant. It acts in the directions the targets leave free and keeps the
+  solution coherent in time without pulling the targeted keypoints. a and v scale with fps² and fps
+  so the smoothing time is the same at every frame rate (critically damped for v = 2·sqrt(a·w));
+* λ: Levenberg-Marquardt damping, raised 10× on a step that does not lower the cost.
+
+Only steps that lower the cost are kept; a stage stops when the cost drops by less than
+``tolerance`` + ``relative_tolerance`` · cost, or after its iteration cap. Joints a step would push
+past a position or velocity bound are held at the bound and the rest re-solved (an active set).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 from wmlabel.retarget.targets import Targets
 
+#: frame rate at which ``accel_weight`` / ``velocity_weight`` are given (they scale with fps², fps)
+PRIOR_REFERENCE_FPS = 30.0
+
 
 class _Problem:
+    """The robot model, its limits and the solver scratch shared by every frame."""
+
     def __init__(self, profile, config, fps: float):
         self.m = profile.model
         self.d = mujoco.MjData(self.m)
@@ -51,169 +69,248 @@ class _Problem:
             q[:3] = targets.pos[0, root[0]]
         return q
 
+    def bounds(self, q_prev: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """Joint bounds of the next frame: the position limits, narrowed to q_prev ± v_max / fps."""
+        if q_prev is None:
+            return self.lo, self.hi
+        step = self.vmax / self.fps
+        qj = q_prev[self.qadr]
+        return np.maximum(self.lo, qj - step), np.minimum(self.hi, qj + step)
+
+    def prior(self, q1: np.ndarray | None, q2: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray]:
+        """The temporal prior's reference configuration q̂ and per-dof weights (nv,), see the module doc."""
+        cfg = self.cfg
+        r = self.fps / PRIOR_REFERENCE_FPS
+        a, v = cfg.accel_weight * r * r, cfg.velocity_weight * r
+        if q1 is None or a + v <= 0:
+            return None, np.zeros(self.nv)
+        ref = q1.copy()
+        if q2 is not None and a > 0:
+            vel = np.zeros(self.nv)
+            mujoco.mj_differentiatePos(self.m, vel, 1.0, q2, q1)
+            mujoco.mj_integratePos(self.m, ref, vel, a / (a + v))
+        else:
+            a = 0.0
+        w = np.full(self.nv, a + v)
+        w[:6] *= cfg.root_prior_scale
+        return ref, w
+
+
+@dataclass
+class _Stage:
+    """One stage's weighted rows: position and orientation targets, with Jacobian views into
+    preallocated matrices that ``mj_jacBody`` writes straight into."""
+
+    pos_b: np.ndarray
+    rot_b: np.ndarray
+    pos_ids: np.ndarray
+    rot_ids: np.ndarray
+    Jp: np.ndarray
+    Jr: np.ndarray
+    wp: np.ndarray
+    wr: np.ndarray
+    foot_z_rows: list  # (row in the position error, foot side) of each foot's z coordinate
+    jac_views: list
+    rot_views: list
+
+
+def _stages(config, body_ids: np.ndarray, nv: int) -> list[_Stage]:
+    foot_side = {b: (0 if bt.frame == "left_foot" else 1) for b, bt in enumerate(config.bodies)
+                 if bt.frame in ("left_foot", "right_foot")}
+    out = []
+    for W in (np.array([b.w1 for b in config.bodies], float), np.array([b.w2 for b in config.bodies], float)):
+        pos_b, rot_b = np.flatnonzero(W[:, 0] > 0), np.flatnonzero(W[:, 1] > 0)
+        Jp, Jr = np.zeros((3 * len(pos_b), nv)), np.zeros((3 * len(rot_b), nv))
+        fz = [(3 * list(pos_b).index(b) + 2, side) for b, side in foot_side.items() if b in pos_b]
+        out.append(_Stage(pos_b, rot_b, body_ids[pos_b], body_ids[rot_b], Jp, Jr,
+                          np.repeat(W[pos_b, 0], 3), np.repeat(W[rot_b, 1], 3), fz,
+                          [(int(body_ids[b]), Jp[3 * i : 3 * i + 3]) for i, b in enumerate(pos_b)],
+                          [(int(body_ids[b]), Jr[3 * i : 3 * i + 3]) for i, b in enumerate(rot_b)]))
+    return out
+
+
+class _Floor:
+    """Sole-point rows: every sole capsule end point below z = 0, and a contact foot's lowest point
+    (held at z = 0 with the foot's contact weight)."""
+
+    def __init__(self, profile, m, weight: float):
+        from wmlabel.retarget.quality import sole_points_local
+
+        soles = sole_points_local(profile)
+        self.ids = np.array([m.body(profile.feet[s].body).id for s in ("left", "right")])
+        self.local = np.stack([soles[s][0] for s in ("left", "right")])  # (2, n, 3), same count per foot
+        self.radius = np.array([[soles[s][1]] for s in ("left", "right")])
+        self.weight = float(weight)
+        self.jac = np.zeros((3, m.nv))
+
+    def rows(self, d, contact: np.ndarray):
+        """(points (R, 2) as (foot, point), residuals (R,), row weights (R,)) at the current kinematics."""
+        zs = d.xpos[self.ids, 2][:, None] + np.einsum("fnj,fj->fn", self.local, d.xmat[self.ids, 6:9]) - self.radius
+        w = np.where(zs < 0.0, 1.0, 0.0)
+        low = zs.argmin(axis=1)
+        for k in (0, 1):
+            w[k, low[k]] = max(w[k, low[k]], contact[k])
+        pts = np.argwhere(w > 0)
+        return pts, -zs[pts[:, 0], pts[:, 1]], self.weight * w[pts[:, 0], pts[:, 1]]
+
+    def jacobian(self, m, d, pts) -> np.ndarray:
+        Jf = np.empty((len(pts), m.nv))
+        for r, (k, n) in enumerate(pts):
+            b = self.ids[k]
+            mujoco.mj_jac(m, d, self.jac, None, d.xpos[b] + d.xmat[b].reshape(3, 3) @ self.local[k, n], b)
+            Jf[r] = self.jac[2]
+        return Jf
+
+
+@dataclass
+class _Frame:
+    """What one frame's solve needs: its targets, contact weights, bounds and temporal prior."""
+
+    pos: np.ndarray
+    quat: np.ndarray
+    contact: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    ref: np.ndarray | None
+    w_prior: np.ndarray
+
+
+class _Evaluation:
+    """Residuals and cost of one configuration (kinematics left in ``d`` for the Jacobians)."""
+
+    def __init__(self, pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, q: np.ndarray):
+        m, d = pb.m, pb.d
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        self.ep = fr.pos[S.pos_b].reshape(-1) - d.xpos[S.pos_ids].reshape(-1)
+        self.er = np.zeros(len(S.wr))
+        res3 = np.zeros(3)
+        for k, b in enumerate(S.rot_ids):  # world-frame rotation error: qc ⊗ quat(res) = qt
+            mujoco.mju_subQuat(res3, fr.quat[S.rot_b[k]], d.xquat[b])
+            self.er[3 * k : 3 * k + 3] = d.xmat[b].reshape(3, 3) @ res3
+        self.wp = S.wp
+        if S.foot_z_rows:
+            self.wp = S.wp.copy()
+            for row, side in S.foot_z_rows:  # a swing foot below its target: its height weighted 100x
+                if fr.contact[side] < 0.5 and self.ep[row] > 0:
+                    self.wp[row] *= 100.0
+        self.pts, self.ef, self.wf = floor.rows(d, fr.contact)
+        self.target_cost = float(self.wp @ (self.ep * self.ep) + S.wr @ (self.er * self.er) + self.wf @ (self.ef * self.ef))
+        self.eq = np.zeros(pb.nv)
+        if fr.ref is not None:
+            mujoco.mj_differentiatePos(m, self.eq, 1.0, q, fr.ref)
+        self.cost = self.target_cost + float(fr.w_prior @ (self.eq * self.eq))
+
+
+def _normal_equations(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, ev: _Evaluation):
+    """Gauss-Newton H = Σ Jᵀ W J + P and g = Σ Jᵀ W e + P e_prior at the evaluated configuration."""
+    m, d = pb.m, pb.d
+    mujoco.mj_comPos(m, d)
+    for b, view in S.jac_views:
+        mujoco.mj_jacBody(m, d, view, None, b)
+    for b, view in S.rot_views:
+        mujoco.mj_jacBody(m, d, None, view, b)
+    JpW, JrW = S.Jp.T * ev.wp, S.Jr.T * S.wr
+    H = JpW @ S.Jp + JrW @ S.Jr
+    g = JpW @ ev.ep + JrW @ ev.er
+    if len(ev.pts):
+        Jf = floor.jacobian(m, d, ev.pts)
+        JfW = Jf.T * ev.wf
+        H += JfW @ Jf
+        g += JfW @ ev.ef
+    H[np.diag_indices(pb.nv)] += fr.w_prior
+    g += fr.w_prior * ev.eq
+    return H, g
+
+
+def _bounded_step(pb: _Problem, H0, g, lam: float, q: np.ndarray, fr: _Frame) -> np.ndarray:
+    """The damped step (H + λI) Δq = g; joints it would push past a bound are held at the bound and
+    the rest re-solved (the held dofs are eliminated in place, keeping one full-size solve)."""
+    H = H0.copy()
+    H[np.diag_indices(pb.nv)] += lam
+    dq = dposv(H, g)[1]
+    qj = q[pb.qadr]
+    qn = qj + dq[pb.dadr]
+    out_lo, out_hi = qn < fr.lo, qn > fr.hi
+    if out_lo.any() or out_hi.any():
+        fixed = out_lo | out_hi
+        dfix = np.where(out_lo, fr.lo - qj, fr.hi - qj)[fixed]
+        fd = pb.dadr[fixed]
+        g2 = g - H[:, fd] @ dfix
+        H[fd, :] = 0.0
+        H[:, fd] = 0.0
+        H[fd, fd] = 1.0
+        g2[fd] = dfix
+        dq = dposv(H, g2)[1]
+    return dq
+
+
+def _solve_stage(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, q: np.ndarray, n_it: int, counter: list) -> np.ndarray:
+    """Levenberg-Marquardt from ``q``: only cost-lowering steps are kept; stops on the tolerance,
+    when the damping runs away (no lowering step exists), or after ``n_it`` steps."""
+    cfg = pb.cfg
+    best = _Evaluation(pb, floor, S, fr, q)
+    counter[0] += 1
+    H, g = _normal_equations(pb, floor, S, fr, best)
+    lam = cfg.damping
+    for _ in range(n_it):
+        dq = _bounded_step(pb, H, g, lam, q, fr)
+        q_new = q.copy()
+        mujoco.mj_integratePos(pb.m, q_new, dq, 1.0)
+        q_new[3:7] /= np.linalg.norm(q_new[3:7])
+        q_new[pb.qadr] = np.minimum(np.maximum(q_new[pb.qadr], fr.lo), fr.hi)
+        ev = _Evaluation(pb, floor, S, fr, q_new)
+        counter[0] += 1
+        if ev.cost >= best.cost:
+            lam = max(lam, 1e-6) * 10.0
+            if lam > 1e4:
+                break
+            continue
+        gain = best.cost - ev.cost
+        q, best = q_new, ev
+        if gain < cfg.tolerance + cfg.relative_tolerance * ev.cost:
+            break
+        lam = max(lam * 0.3, cfg.damping)
+        H, g = _normal_equations(pb, floor, S, fr, best)
+    return q
+
 
 def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None = None) -> np.ndarray:
-    """(T, nq) qpos from the fast DLS solve.
+    """(T, nq) qpos from the fast DLS solve (the objective in the module doc).
 
     Speed comes from doing little in Python per iteration: MuJoCo writes each body's Jacobian
     straight into rows of a preallocated matrix (``mj_jacBody``), errors and normal equations are a
     handful of vectorised operations, the SPD system is solved by LAPACK's Cholesky (``dposv``), and
-    warm starting lets most frames converge in a few iterations (``tolerance``).
+    the constant-velocity warm start lets most frames converge in one or two steps.
     """
-    from scipy.linalg.lapack import dposv
-
     from wmlabel.rotations import quat_from_matrix
 
-    from wmlabel.retarget.quality import sole_points_local
-
     pb = _Problem(profile, config, fps)
-    m, d, nv = pb.m, pb.d, pb.nv
-    T, B = targets.pos.shape[:2]
+    floor = _Floor(profile, pb.m, config.floor_weight)
+    stages = _stages(config, pb.body_ids, pb.nv)
     q_targets = quat_from_matrix(targets.rot)  # (T, B, 4)
-    # floor constraint: the lowest sole point of each foot stays at z >= 0 (a penalty row, weight w_floor)
-    soles = sole_points_local(profile)
-    floor_ids = np.array([m.body(profile.feet[s].body).id for s in ("left", "right")])
-    floor_local = np.stack([soles[s][0] for s in ("left", "right")])  # (2, n, 3), same count per foot
-    floor_rad = np.array([[soles[s][1]] for s in ("left", "right")])
-    w_floor = float(config.floor_weight)
-    jfl = np.zeros((3, nv))
-    ef0 = np.zeros(0)
-    foot_rows = [b for b, bt in enumerate(config.bodies) if bt.frame in ("left_foot", "right_foot")]
-    foot_side = {b: (0 if config.bodies[b].frame == "left_foot" else 1) for b in foot_rows}
-    bid = pb.body_ids
-    stages = []
-    for W in (np.array([b.w1 for b in config.bodies], float), np.array([b.w2 for b in config.bodies], float)):
-        pos_b = np.flatnonzero(W[:, 0] > 0)
-        rot_b = np.flatnonzero(W[:, 1] > 0)
-        Jp = np.zeros((3 * len(pos_b), nv))
-        Jr = np.zeros((3 * len(rot_b), nv))
-        wp = np.repeat(W[pos_b, 0], 3)
-        wr = np.repeat(W[rot_b, 1], 3)
-        # rows of the z coordinate of each foot in Jp (for the floor weighting)
-        fz = [(3 * list(pos_b).index(b) + 2, foot_side[b], list(pos_b).index(b)) for b in foot_rows if b in pos_b]
-        stages.append(dict(pos_b=pos_b, rot_b=rot_b, pos_ids=bid[pos_b], rot_ids=bid[rot_b], Jp=Jp, Jr=Jr, wp=wp, wr=wr, fz=fz,
-                           jac_views=[(int(bid[b]), Jp[3 * i : 3 * i + 3]) for i, b in enumerate(pos_b)],
-                           rot_views=[(int(bid[b]), Jr[3 * i : 3 * i + 3]) for i, b in enumerate(rot_b)]))
-    out = np.zeros((T, m.nq))
+    contact = targets.contact_weight if targets.contact_weight is not None else targets.stance.astype(float)
+    T = len(targets.pos)
+    out = np.zeros((T, pb.m.nq))
     q = pb.initial_qpos(targets)
-    q_prev = None
-    iters_total = 0
-    jadr, qadr = pb.dadr, pb.qadr
-    diag = np.diag_indices(nv)
-    res3 = np.zeros(3)
-    scratch = np.zeros((3, nv))
-    pw = config.posture_weight
+    counter = [0]
     for t in range(T):
-        first = t == 0
-        n_its = (config.first_frame_iterations,) * 2 if first else (config.stage1_iterations, config.stage2_iterations)
-        if first:
-            lo, hi = pb.lo, pb.hi
-        else:
-            step = pb.vmax / pb.fps
-            qj_prev = q_prev[qadr]
-            lo = np.maximum(pb.lo, qj_prev - step)
-            hi = np.minimum(pb.hi, qj_prev + step)
-        tp, tq = targets.pos[t], q_targets[t]
-        stance = targets.stance[t]
-        for si, (S, n_it) in enumerate(zip(stages, n_its)):
-            tps = tp[S["pos_b"]].reshape(-1)
-            tqs = tq[S["rot_b"]]
-            er = np.zeros(len(S["wr"]))
-            last_cost = np.inf
-            lam = config.damping
-            q_before = q.copy()
-            for _ in range(n_it):
-                d.qpos[:] = q
-                mujoco.mj_kinematics(m, d)
-                ep = tps - d.xpos[S["pos_ids"]].reshape(-1)
-                for k, b in enumerate(S["rot_ids"]):  # world-frame rotation error: qc ⊗ quat(res) = qt
-                    mujoco.mju_subQuat(res3, tqs[k], d.xquat[b])
-                    er[3 * k : 3 * k + 3] = d.xmat[b].reshape(3, 3) @ res3
-                wp = S["wp"]
-                if S["fz"]:
-                    wp = wp.copy()
-                    for row, side, _i in S["fz"]:
-                        # a swing foot below its floor-referenced target gets its height weighted
-                        # 100x (stance feet are held by the sole rows below)
-                        if not stance[side] and ep[row] > 0:
-                            wp[row] *= 100.0
-                # every sole point below the floor is a penalty row (not only the lowest: a foot
-                # rocking between heel and toe would otherwise chatter)
-                zs = d.xpos[floor_ids, 2][:, None] + np.einsum("fnj,fj->fn", floor_local, d.xmat[floor_ids, 6:9]) - floor_rad
-                below = zs < 0.0
-                for k in (0, 1):
-                    if stance[k]:  # a stance sole stands *on* the floor: its lowest point is held at z = 0
-                        below[k, zs[k].argmin()] = True
-                below = np.argwhere(below)
-                ef = -zs[below[:, 0], below[:, 1]] if len(below) else ef0
-                cost = float(wp @ (ep * ep) + S["wr"] @ (er * er) + w_floor * (ef @ ef))
-                iters_total += 1
-                if si == 0 and not first and last_cost == np.inf and cost < config.stage1_skip_cost:
-                    break  # warm start already has root, feet and orientations: straight to stage 2
-                if cost > last_cost:
-                    # Levenberg-Marquardt: reject a step that made things worse, retry from the
-                    # last accepted pose with 10x the damping (same Jacobians)
-                    lam *= 10.0
-                    if lam > 1e4:
-                        q[:] = q_before
-                        break
-                    q[:] = q_before
-                else:
-                    if last_cost - cost < max(config.tolerance, config.relative_tolerance * cost):
-                        break
-                    lam = max(lam * 0.5, config.damping)
-                    last_cost = cost
-                    q_before = q.copy()
-                    mujoco.mj_comPos(m, d)
-                    for b, view in S["jac_views"]:
-                        mujoco.mj_jacBody(m, d, view, None, b)
-                    for b, view in S["rot_views"]:
-                        mujoco.mj_jacBody(m, d, None, view, b)
-                    Jp, Jr = S["Jp"], S["Jr"]
-                    JpW = Jp.T * wp
-                    JrW = Jr.T * S["wr"]
-                    H0 = JpW @ Jp + JrW @ Jr
-                    g = JpW @ ep + JrW @ er
-                    if len(below):
-                        Jf = np.empty((len(below), nv))
-                        for r, (k, n) in enumerate(below):
-                            fb = floor_ids[k]
-                            mujoco.mj_jac(m, d, jfl, None, d.xpos[fb] + d.xmat[fb].reshape(3, 3) @ floor_local[k, n], fb)
-                            Jf[r] = jfl[2]
-                        H0 += w_floor * (Jf.T @ Jf)
-                        g += w_floor * (Jf.T @ ef)
-                    if q_prev is not None and pw > 0:
-                        H0[jadr, jadr] += pw
-                        g[jadr] += pw * (q_prev[qadr] - q[qadr])
-                H = H0.copy()
-                H[diag] += lam
-                dq = dposv(H, g)[1]
-                qj = q[qadr]
-                qn = qj + dq[jadr]
-                out_lo, out_hi = qn < lo, qn > hi
-                if out_lo.any() or out_hi.any():
-                    # active set: joints the step pushes past a bound are held at it, the rest re-solved
-                    fixed = out_lo | out_hi
-                    dfix = np.where(out_lo, lo - qj, hi - qj)[fixed]
-                    fd = jadr[fixed]
-                    # eliminate the held dofs in place (identity rows), keeping one full-size solve
-                    g2 = g - H[:, fd] @ dfix
-                    H[fd, :] = 0.0
-                    H[:, fd] = 0.0
-                    H[fd, fd] = 1.0
-                    g2[fd] = dfix
-                    dq = dposv(H, g2)[1]
-                mujoco.mj_integratePos(m, q, dq, 1.0)
-                q[qadr] = np.minimum(np.maximum(q[qadr], lo), hi)
-            else:
-                # iterations used up with a step not yet evaluated: keep it only if it helps
-                d.qpos[:] = q
-                mujoco.mj_kinematics(m, d)
+        q1 = out[t - 1] if t >= 1 else None
+        q2 = out[t - 2] if t >= 2 else None
+        lo, hi = pb.bounds(q1)
+        ref, w_prior = pb.prior(q1, q2)
+        fr = _Frame(targets.pos[t], q_targets[t], contact[t], lo, hi, ref, w_prior)
+        if ref is not None:
+            q = ref.copy()
+            q[pb.qadr] = np.clip(q[pb.qadr], lo, hi)
+        n1, n2 = (config.first_frame_iterations,) * 2 if t == 0 else (config.stage1_iterations, config.stage2_iterations)
+        if t == 0 or _Evaluation(pb, floor, stages[0], fr, q).target_cost >= config.stage1_skip_cost:
+            q = _solve_stage(pb, floor, stages[0], fr, q, n1, counter)
+        q = _solve_stage(pb, floor, stages[1], fr, q, n2, counter)
         q[3:7] /= np.linalg.norm(q[3:7])
         out[t] = q
-        q_prev = q.copy()
     if stats is not None:
-        stats["iterations"] = iters_total
+        stats["iterations"] = counter[0]
     return out
 
 

@@ -9,6 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scipy.ndimage import median_filter, uniform_filter1d
+
+from wmlabel import rotations as rot
 from wmlabel.ingest.skeleton import NEUTRAL_ANKLE_HEIGHT_M, NEUTRAL_STATURE_M, NEUTRAL_TOE_HEIGHT_M
 from wmlabel.motion import finite_difference
 
@@ -25,6 +28,7 @@ class Targets:
     rot: np.ndarray  # (T, B, 3, 3) target orientations (identity where none)
     stance: np.ndarray  # (T, 2) bool, left / right foot in stance
     scales: dict  # every factor used, for the metadata
+    contact_weight: np.ndarray | None = None  # (T, 2) in [0, 1]: stance ramped over ``stance_blend_s``
 
 
 def _unit(v):
@@ -39,25 +43,18 @@ def frame_from_left_up(left: np.ndarray, up: np.ndarray) -> np.ndarray:
     return np.stack([x, y, z], axis=-1)
 
 
-def _rot_z(yaw):
-    c, s = np.cos(yaw), np.sin(yaw)
-    R = np.zeros(yaw.shape + (3, 3))
-    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1], R[..., 2, 2] = c, -s, s, c, 1
-    return R
+def _odd_frames(seconds: float, fps: float) -> int:
+    """An odd window length (frames, ≥ 1) covering ``seconds`` at ``fps``."""
+    n = int(round(seconds * fps))
+    return max(1, n + 1 - n % 2)
 
 
-def _rot_y(p):
-    c, s = np.cos(p), np.sin(p)
-    R = np.zeros(p.shape + (3, 3))
-    R[..., 0, 0], R[..., 0, 2], R[..., 2, 0], R[..., 2, 2], R[..., 1, 1] = c, s, -s, c, 1
-    return R
-
-
-def scale_positions(human, config) -> tuple[np.ndarray, dict]:
-    """Bone-wise scaled human joint positions (T, J, 3): root by (root_xy, root_z)·g, every other
-    joint = its parent's target + bone_scale · g · (human bone), g = reference height / subject height."""
+def scale_positions(human, config, P: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+    """Bone-wise scaled human joint positions (T, J, 3), world frame: root by (root_xy, root_z)·g, every
+    other joint = its parent's target + bone_scale · g · (human bone), g = reference height / subject
+    height. ``P``: the positions to scale (default: the clip's)."""
     g = config.reference_height_m / float(human.subject_height_m)
-    P = human.joint_pos_m
+    P = human.joint_pos_m if P is None else P
     out = np.empty_like(P)
     names, parents = list(human.joint_names), list(human.joint_parents)
     root = names.index("pelvis") if "pelvis" in names else parents.index(-1)
@@ -85,135 +82,229 @@ def _depth(parents, j):
     return d
 
 
-def human_sole_heights(human) -> np.ndarray:
-    """(T, 2) estimated sole height (m) of the left / right human foot."""
+def despiked_feet(human, config) -> np.ndarray:
+    """(T, J, 3) joint positions with the ankle and toe tracks median-filtered over
+    ``keypoint_median_s``: a one- or two-frame glitch of a foot keypoint is removed, a real motion
+    (longer than half the window) passes unchanged."""
+    P = np.array(human.joint_pos_m, dtype=np.float64)
+    n = _odd_frames(config.keypoint_median_s, human.fps)
+    if n < 3 or len(P) < n:
+        return P
+    names = list(human.joint_names)
+    for side in ("left", "right"):
+        for j in (f"{side}_ankle", f"{side}_foot"):
+            if j in names:
+                P[:, names.index(j)] = median_filter(P[:, names.index(j)], size=(n, 1), mode="nearest")
+    return P
+
+
+def human_sole_heights(human, P: np.ndarray | None = None) -> np.ndarray:
+    """(T, 2) estimated sole height (m, above the floor) of the left / right human foot, from the
+    positions ``P`` (default: the clip's): min of ankle − ankle height and toe − toe height."""
     ing = human.metadata.get("ingest", {}) if isinstance(human.metadata, dict) else {}
     s = human.subject_height_m / NEUTRAL_STATURE_M
     ah = float(ing.get("ankle_height_m", NEUTRAL_ANKLE_HEIGHT_M * s))
     th = float(ing.get("toe_height_m", NEUTRAL_TOE_HEIGHT_M * s))
+    P = human.joint_pos_m if P is None else P
     names = human.joint_names
     out = []
     for side in ("left", "right"):
-        z = human.joint_pos_m[:, names.index(f"{side}_ankle"), 2] - ah
+        z = P[:, names.index(f"{side}_ankle"), 2] - ah
         if f"{side}_foot" in names:
-            z = np.minimum(z, human.joint_pos_m[:, names.index(f"{side}_foot"), 2] - th)
+            z = np.minimum(z, P[:, names.index(f"{side}_foot"), 2] - th)
         out.append(z)
     return np.stack(out, axis=1)
 
 
-def stance_mask(human, config) -> np.ndarray:
-    """(T, 2) bool: a human foot is in stance when its sole is within ``stance_height_m`` of the floor
-    and its ankle moves slower than ``stance_speed_m_s``."""
+def runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Half-open ``[start, end)`` frame ranges of the True runs of a 1-D mask."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return list(zip(edges[0::2].tolist(), edges[1::2].tolist()))
+
+
+def hysteresis(on: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """(T,) bool contact state: it switches on where ``on`` holds and stays on until ``off`` holds
+    (``on`` implies not ``off`` for a proper pair of thresholds)."""
+    state = np.zeros(len(on), dtype=bool)
+    cur = False
+    for t in range(len(on)):
+        cur = (not off[t]) if cur else bool(on[t])
+        state[t] = cur
+    return state
+
+
+def min_duration(state: np.ndarray, n: int) -> np.ndarray:
+    """(T,) bool with swing gaps shorter than ``n`` frames filled, then stance runs shorter than ``n``
+    frames dropped (a contact state lasts at least ``n`` frames, apart from the clip's ends)."""
+    out = np.array(state, dtype=bool)
+    for a, b in runs_of(~out):
+        if b - a < n and a > 0 and b < len(out):
+            out[a:b] = True
+    for a, b in runs_of(out):
+        if b - a < n:
+            out[a:b] = False
+    return out
+
+
+def stance_mask(human, config, P: np.ndarray | None = None) -> np.ndarray:
+    """(T, 2) bool contact state per foot. A foot lands when its sole is within ``stance_height_m`` of
+    the floor and its ankle moves slower than ``stance_speed_m_s``; it lifts off only when the sole
+    rises above ``stance_release_height_m`` or the ankle moves faster than ``stance_release_speed_m_s``
+    (hysteresis); states shorter than ``stance_min_duration_s`` are removed."""
+    P = human.joint_pos_m if P is None else P
     names = human.joint_names
-    sole = human_sole_heights(human)
+    sole = human_sole_heights(human, P)
+    n_min = max(1, int(round(config.stance_min_duration_s * human.fps)))
     out = []
     for k, side in enumerate(("left", "right")):
-        v = finite_difference(human.joint_pos_m[:, names.index(f"{side}_ankle")], human.fps)
-        out.append((np.linalg.norm(v, axis=-1) < config.stance_speed_m_s) & (sole[:, k] < config.stance_height_m))
+        speed = np.linalg.norm(finite_difference(P[:, names.index(f"{side}_ankle")], human.fps), axis=-1)
+        on = (speed < config.stance_speed_m_s) & (sole[:, k] < config.stance_height_m)
+        off = (speed > config.stance_release_speed_m_s) | (sole[:, k] > config.stance_release_height_m)
+        out.append(min_duration(hysteresis(on, off), n_min))
     return np.stack(out, axis=1)
+
+
+def stance_weight(stance: np.ndarray, fps: float, blend_s: float) -> np.ndarray:
+    """(T, 2) contact weight in [0, 1]: the stance mask averaged over ``blend_s`` (centred), so the
+    targets that depend on contact ramp over that time instead of switching in one frame."""
+    n = _odd_frames(blend_s, fps)
+    w = np.asarray(stance, dtype=np.float64)
+    return w if n < 3 else uniform_filter1d(w, n, axis=0, mode="nearest")
 
 
 def lock_stance_xy(xy: np.ndarray, stance: np.ndarray) -> np.ndarray:
     """(T, 2) foot target with every contiguous stance run held at the run's mean position, and the
     swing frames between runs shifted linearly so the track stays continuous (no skate in stance)."""
     out = np.array(xy, dtype=np.float64)
-    T = len(out)
-    runs = []
-    t = 0
-    while t < T:
-        if stance[t]:
-            u = t
-            while u + 1 < T and stance[u + 1]:
-                u += 1
-            runs.append((t, u))
-            t = u + 1
-        else:
-            t += 1
+    runs = runs_of(stance)
     if not runs:
         return out
+    T = len(out)
     offs = np.zeros((T, 2))
     anchors = []  # (frame, offset) at run ends, to blend the swing frames in between
     for a, b in runs:
-        mean = xy[a : b + 1].mean(axis=0)
-        offs[a : b + 1] = mean - xy[a : b + 1]
-        anchors += [(a, mean - xy[a]), (b, mean - xy[b])]
+        mean = xy[a:b].mean(axis=0)
+        offs[a:b] = mean - xy[a:b]
+        anchors += [(a, mean - xy[a]), (b - 1, mean - xy[b - 1])]
     frames = np.array([f for f, _ in anchors], dtype=float)
     vals = np.array([o for _, o in anchors])
-    swing = ~np.asarray(stance, dtype=bool)
-    ts = np.flatnonzero(swing)
+    ts = np.flatnonzero(~np.asarray(stance, dtype=bool))
     for c in range(2):
         offs[ts, c] = np.interp(ts, frames, vals[:, c])
     return out + offs
 
 
-def build_targets(human, config, sole_local: dict | None = None) -> Targets:
-    """Targets per config body. ``sole_local``: per foot side, (sole points in the foot frame, radius)
-    (from :func:`wmlabel.retarget.quality.sole_points_local`); with it, a swing foot's target is raised
-    until its tilted sole clears the floor."""
-    names = list(human.joint_names)
-    S, scales = scale_positions(human, config)
-    T = human.num_frames
-    P = human.joint_pos_m
-    stance = stance_mask(human, config)
-    sole = human_sole_heights(human)
-    g = scales["global_g"]
+def blend_to(R_from: np.ndarray, R_to: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) geodesic blend: ``R_from`` turned toward ``R_to`` by the fraction ``w`` (T,)."""
+    rel = rot.quat_to_rotvec(rot.quat_from_matrix(np.swapaxes(R_from, -1, -2) @ R_to))
+    return R_from @ rot.matrix_from_rotvec(rel * np.asarray(w)[:, None])
 
+
+def trunk_frames(P: np.ndarray, names: list[str]) -> dict[str, np.ndarray]:
+    """World (T, 3, 3) pelvis and torso target frames from keypoint positions: pelvis from the hips
+    (left) and the pelvis → spine1 direction (up); torso from the shoulders and spine3 → neck."""
     def j(n):
-        return names.index(n)
+        return P[:, names.index(n)]
 
-    frames = {}
-    frames["pelvis"] = frame_from_left_up(P[:, j("left_hip")] - P[:, j("right_hip")],
-                                         (P[:, j("spine1")] if "spine1" in names else P[:, j("left_shoulder")] / 2 + P[:, j("right_shoulder")] / 2) - P[:, j("pelvis")])
+    mid_sh = (j("left_shoulder") + j("right_shoulder")) / 2
+    pel_up = (j("spine1") if "spine1" in names else mid_sh) - j("pelvis")
     top = "neck" if "neck" in names else ("head" if "head" in names else None)
     base = "spine3" if "spine3" in names else "pelvis"
-    up = (P[:, j(top)] - P[:, j(base)]) if top else (P[:, j("left_shoulder")] + P[:, j("right_shoulder")]) / 2 - P[:, j("pelvis")]
-    frames["torso"] = frame_from_left_up(P[:, j("left_shoulder")] - P[:, j("right_shoulder")], up)
-    pelvis_yaw = np.arctan2(frames["pelvis"][:, 1, 0], frames["pelvis"][:, 0, 0])
+    up = (j(top) - j(base)) if top else mid_sh - j("pelvis")
+    return {"pelvis": frame_from_left_up(j("left_hip") - j("right_hip"), pel_up),
+            "torso": frame_from_left_up(j("left_shoulder") - j("right_shoulder"), up)}
+
+
+def swing_foot_frame(P: np.ndarray, names: list[str], side: str, pelvis: np.ndarray, rest_pitch: float) -> np.ndarray:
+    """World (T, 3, 3) frame of a human foot from three keypoints: forward along ankle → toe (less the
+    rest pitch), left from the knee–ankle–toe plane blended with the pelvis' left axis (the plane's
+    normal fades out as shin and foot align, where it is undefined); yaw stays defined when the foot
+    points down (a kick, a kneel)."""
+    a = P[:, names.index(f"{side}_ankle")]
+    d = _unit(P[:, names.index(f"{side}_foot")] - a)
+    left = pelvis[:, :, 1]
+    if f"{side}_knee" in names:
+        shin = _unit(P[:, names.index(f"{side}_knee")] - a)
+        left = left + np.cross(shin, d)  # |shin × d| = sin(angle): weight 0 when aligned
+    y = _unit(left - d * np.sum(left * d, axis=-1, keepdims=True))
+    R = np.stack([d, y, np.cross(d, y)], axis=-1)
+    return R @ rot.matrix_about_y(np.full(len(P), -rest_pitch))
+
+
+def heading_frame(R_swing: np.ndarray, pelvis: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) flat foot frame (heading only) from a swing frame's forward axis; where that axis
+    points steeply up or down, the pelvis' heading takes over smoothly."""
+    fx = R_swing[:, :2, 0]
+    horiz = np.linalg.norm(fx, axis=-1, keepdims=True)
+    h = fx + np.maximum(0.0, 0.5 - horiz) * pelvis[:, :2, 0]
+    return rot.matrix_about_z(np.arctan2(h[:, 1], h[:, 0]))
+
+
+def foot_targets(human, config, P, pelvis, stance, sole_local, g) -> tuple[dict, dict]:
+    """Per side: the ankle target height (T,) and the foot frame (T, 3, 3). The foot frame is the
+    human's in the air and flat (heading only) in contact, blended by the contact weight; it is then
+    low-passed on SO(3) and rate-limited (``foot_turn_rate_max_rad_s``), so it cannot jump. The ankle
+    height follows the human's scaled sole height (never below the floor) in the air, the robot's
+    ankle height above a flat sole in contact, and is raised until the tilted sole clears the floor."""
+    names = list(human.joint_names)
     ing = human.metadata.get("ingest", {}) if isinstance(human.metadata, dict) else {}
     s = human.subject_height_m / NEUTRAL_STATURE_M
-    rest_pitch = np.arctan2(float(ing.get("ankle_height_m", NEUTRAL_ANKLE_HEIGHT_M * s)) - float(ing.get("toe_height_m", NEUTRAL_TOE_HEIGHT_M * s)),
-                            _REST_FOOT_LENGTH_OVER_HEIGHT * human.subject_height_m)
-    foot_z = {}
+    ah = float(ing.get("ankle_height_m", NEUTRAL_ANKLE_HEIGHT_M * s))
+    th = float(ing.get("toe_height_m", NEUTRAL_TOE_HEIGHT_M * s))
+    rest_pitch = np.arctan2(ah - th, _REST_FOOT_LENGTH_OVER_HEIGHT * human.subject_height_m)
+    sole = human_sole_heights(human, P)
+    w = stance_weight(stance, human.fps, config.stance_blend_s)
+    sigma = config.orientation_sigma_s * human.fps
+    frames, heights = {}, {}
     for k, side in enumerate(("left", "right")):
-        a = P[:, j(f"{side}_ankle")]
-        pel_left = frames["pelvis"][:, :, 1]
         if f"{side}_foot" in names:
-            d = _unit(P[:, j(f"{side}_foot")] - a)
-            # foot frame: forward along ankle→toe (less the rest pitch), left from the pelvis (a foot's
-            # own roll is not observable from two points); yaw stays defined when the foot points down
-            y = _unit(pel_left - d * np.sum(pel_left * d, axis=-1, keepdims=True))
-            x = d
-            z = np.cross(x, y)
-            R_swing = np.stack([x, y, z], axis=-1) @ _rot_y(np.full(T, -rest_pitch))
-            fx = R_swing[:, :, 0]
-            horiz = np.linalg.norm(fx[:, :2], axis=-1)
-            yaw = np.where(horiz > 0.3, np.arctan2(fx[:, 1], fx[:, 0]), pelvis_yaw)
+            R_swing = swing_foot_frame(P, names, side, pelvis, rest_pitch)
         else:
-            R_swing = _rot_z(pelvis_yaw)
-            yaw = pelvis_yaw
-        # the sole gives way to the ground: flat (heading only) in stance, the human's foot in the air
-        frames[f"{side}_foot"] = np.where(stance[:, k, None, None], _rot_z(yaw), R_swing)
-        # ankle height: the human's scaled sole height (never below the floor) + the robot's ankle height
-        zs = np.where(stance[:, k], 0.0, np.maximum(sole[:, k], 0.0) * g * config.bone_scale(f"{side}_ankle"))
+            R_swing = rot.matrix_about_z(np.arctan2(pelvis[:, 1, 0], pelvis[:, 0, 0]))
+        R = blend_to(R_swing, heading_frame(R_swing, pelvis), w[:, k])
+        R = rot.rate_limit_matrices(rot.smooth_matrices(R, sigma), config.foot_turn_rate_max_rad_s / human.fps)
+        frames[f"{side}_foot"] = R
+        zs = (1.0 - w[:, k]) * np.maximum(sole[:, k], 0.0) * g * config.bone_scale(f"{side}_ankle")
         z = zs + ROBOT_ANKLE_ABOVE_SOLE_M + config.robot_sole_clearance_m
         if sole_local is not None and side in sole_local:
             pts, radius = sole_local[side]
-            # lowest sole point of the target orientation relative to the ankle origin
-            low = np.min(np.einsum("tj,nj->tn", frames[f"{side}_foot"][:, 2, :], pts), axis=1) - radius
+            low = np.min(np.einsum("tj,nj->tn", R[:, 2, :], pts), axis=1) - radius  # lowest sole point vs ankle
             z = np.maximum(z, -low + config.robot_sole_clearance_m)
-        foot_z[f"{side}_ankle"] = z
+        heights[f"{side}_ankle"] = z
+    return frames, heights
+
+
+def build_targets(human, config, sole_local: dict | None = None) -> Targets:
+    """Targets per config body, world frame. ``sole_local``: per foot side, (sole points in the foot
+    frame, radius) (from :func:`wmlabel.retarget.quality.sole_points_local`); with it, a swing foot's
+    target is raised until its tilted sole clears the floor."""
+    names = list(human.joint_names)
+    P = despiked_feet(human, config)
+    S, scales = scale_positions(human, config, P)
+    T = human.num_frames
+    stance = stance_mask(human, config, P)
+    frames = trunk_frames(P, names)
+    sigma = config.orientation_sigma_s * human.fps
+    frames = {k: rot.smooth_matrices(v, sigma) for k, v in frames.items()}
+    feet, foot_z = foot_targets(human, config, P, frames["pelvis"], stance, sole_local, scales["global_g"])
+    frames.update(feet)
+    locked = {}
+    if config.foot_lock:
+        for k, side in enumerate(("left", "right")):
+            locked[f"{side}_ankle"] = lock_stance_xy(S[:, names.index(f"{side}_ankle"), :2], stance[:, k])
     B = len(config.bodies)
-    locked = {f"{side}_ankle": lock_stance_xy(S[:, j(f"{side}_ankle"), :2], stance[:, k]) for k, side in enumerate(("left", "right"))} if config.foot_lock else {}
     pos = np.zeros((T, B, 3))
     rots = np.broadcast_to(np.eye(3), (T, B, 3, 3)).copy()
     for b, bt in enumerate(config.bodies):
         if bt.human not in names:
             raise ValueError(f"human joint '{bt.human}' (for robot body '{bt.body}') not in the clip")
-        pos[:, b] = S[:, j(bt.human)]
+        pos[:, b] = S[:, names.index(bt.human)]
         if bt.human in foot_z:
             pos[:, b, 2] = foot_z[bt.human]
         if bt.human in locked:
             pos[:, b, :2] = locked[bt.human]
         if bt.frame:
             rots[:, b] = frames[bt.frame]
-    return Targets(pos=pos, rot=rots, stance=stance, scales=scales)
+    return Targets(pos=pos, rot=rots, stance=stance, scales=scales,
+                   contact_weight=stance_weight(stance, human.fps, config.stance_blend_s))
