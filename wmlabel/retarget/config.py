@@ -26,9 +26,14 @@ class RetargetConfig:
     bodies: list[BodyTarget]
     method: str = "dls"
     damping: float = 1e-3
-    accel_weight: float = 1.0
-    velocity_weight: float = 0.5
+    accel_weight: float = 0.1
+    velocity_weight: float = 0.1
     root_prior_scale: float = 10.0
+    contact_anchor_weight: float = 1000.0
+    rest_weight: float = 0.03
+    root_speed_factor: float = 1.25
+    root_speed_margin_m_s: float = 0.25
+    root_speed_window_s: float = 0.1
     floor_weight: float = 1e4
     stage1_iterations: int = 4
     stage2_iterations: int = 10
@@ -57,7 +62,7 @@ class RetargetConfig:
     path: str | None = None
 
     def __post_init__(self):
-        for k in ("damping", "accel_weight", "velocity_weight", "root_prior_scale", "floor_weight", "tolerance",
+        for k in ("damping", "accel_weight", "contact_anchor_weight", "rest_weight", "root_speed_factor", "root_speed_margin_m_s", "root_speed_window_s", "velocity_weight", "root_prior_scale", "floor_weight", "tolerance",
                   "relative_tolerance", "stance_min_duration_s", "stance_blend_s", "keypoint_median_s",
                   "orientation_sigma_s"):
             if not getattr(self, k) >= 0.0:

@@ -55,6 +55,9 @@ class _Problem:
         self.hi = profile.joint_limits_rad[:, 1].copy()
         self.vmax = np.asarray(profile.velocity_limit_rad_s, dtype=float)
         self.q0 = profile.default_qpos().copy()
+        # bounded coordinates: the root translation (world frame, its dofs are 0..2) and every joint
+        self.bq = np.r_[0:3, self.qadr]
+        self.bd = np.r_[0:3, self.dadr]
         self.jacp = np.zeros((3, self.nv))
         self.jacr = np.zeros((3, self.nv))
 
@@ -69,13 +72,17 @@ class _Problem:
             q[:3] = targets.pos[0, root[0]]
         return q
 
-    def bounds(self, q_prev: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """Joint bounds of the next frame: the position limits, narrowed to q_prev ± v_max / fps."""
+    def bounds(self, q_prev: np.ndarray | None, root_speed_m_s: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the next frame on the bounded coordinates (root translation, then the joints):
+        the joint position limits narrowed to q_prev ± v_max / fps, the root within
+        ``root_speed_m_s`` / fps of its previous position (per axis)."""
         if q_prev is None:
-            return self.lo, self.hi
+            return np.r_[np.full(3, -np.inf), self.lo], np.r_[np.full(3, np.inf), self.hi]
         step = self.vmax / self.fps
         qj = q_prev[self.qadr]
-        return np.maximum(self.lo, qj - step), np.minimum(self.hi, qj + step)
+        r = root_speed_m_s / self.fps
+        return (np.r_[q_prev[:3] - r, np.maximum(self.lo, qj - step)],
+                np.r_[q_prev[:3] + r, np.minimum(self.hi, qj + step)])
 
     def prior(self, q1: np.ndarray | None, q2: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray]:
         """The temporal prior's reference configuration q̂ and per-dof weights (nv,), see the module doc."""
@@ -173,6 +180,7 @@ class _Frame:
     hi: np.ndarray
     ref: np.ndarray | None
     w_prior: np.ndarray
+    anchor_xy: np.ndarray | None  # (2, 2) previous frame's foot positions (x, y), None at frame 0
 
 
 class _Evaluation:
@@ -196,10 +204,18 @@ class _Evaluation:
                     self.wp[row] *= 100.0
         self.pts, self.ef, self.wf = floor.rows(d, fr.contact)
         self.target_cost = float(self.wp @ (self.ep * self.ep) + S.wr @ (self.er * self.er) + self.wf @ (self.ef * self.ef))
+        self.ea = np.zeros(0)
+        if fr.anchor_xy is not None and S.foot_z_rows:
+            # a contact foot stays where it stood: |p_xy − p_xy(t−1)|² weighted by the contact weight
+            self.wa = np.repeat([pb.cfg.contact_anchor_weight * fr.contact[side] for _, side in S.foot_z_rows], 2)
+            self.ea = np.concatenate([fr.anchor_xy[side] - d.xpos[S.pos_ids[row // 3], :2] for row, side in S.foot_z_rows])
+            self.target_cost += float(self.wa @ (self.ea * self.ea))
         self.eq = np.zeros(pb.nv)
         if fr.ref is not None:
             mujoco.mj_differentiatePos(m, self.eq, 1.0, q, fr.ref)
         self.cost = self.target_cost + float(fr.w_prior @ (self.eq * self.eq))
+        self.e_rest = pb.q0[pb.qadr] - q[pb.qadr]
+        self.cost += pb.cfg.rest_weight * float(self.e_rest @ self.e_rest)
 
 
 def _normal_equations(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, ev: _Evaluation):
@@ -218,24 +234,32 @@ def _normal_equations(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, ev: _E
         JfW = Jf.T * ev.wf
         H += JfW @ Jf
         g += JfW @ ev.ef
+    if len(ev.ea):
+        rows = np.concatenate([[row - 2, row - 1] for row, _ in S.foot_z_rows])
+        Ja = S.Jp[rows]
+        JaW = Ja.T * ev.wa
+        H += JaW @ Ja
+        g += JaW @ ev.ea
     H[np.diag_indices(pb.nv)] += fr.w_prior
     g += fr.w_prior * ev.eq
+    H[pb.dadr, pb.dadr] += pb.cfg.rest_weight
+    g[pb.dadr] += pb.cfg.rest_weight * ev.e_rest
     return H, g
 
 
 def _bounded_step(pb: _Problem, H0, g, lam: float, q: np.ndarray, fr: _Frame) -> np.ndarray:
-    """The damped step (H + λI) Δq = g; joints it would push past a bound are held at the bound and
-    the rest re-solved (the held dofs are eliminated in place, keeping one full-size solve)."""
+    """The damped step (H + λI) Δq = g; coordinates it would push past a bound are held at the bound
+    and the rest re-solved (the held dofs are eliminated in place, keeping one full-size solve)."""
     H = H0.copy()
     H[np.diag_indices(pb.nv)] += lam
     dq = dposv(H, g)[1]
-    qj = q[pb.qadr]
-    qn = qj + dq[pb.dadr]
+    qb = q[pb.bq]
+    qn = qb + dq[pb.bd]
     out_lo, out_hi = qn < fr.lo, qn > fr.hi
     if out_lo.any() or out_hi.any():
         fixed = out_lo | out_hi
-        dfix = np.where(out_lo, fr.lo - qj, fr.hi - qj)[fixed]
-        fd = pb.dadr[fixed]
+        dfix = np.where(out_lo, fr.lo - qb, fr.hi - qb)[fixed]
+        fd = pb.bd[fixed]
         g2 = g - H[:, fd] @ dfix
         H[fd, :] = 0.0
         H[:, fd] = 0.0
@@ -258,7 +282,7 @@ def _solve_stage(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, q: np.ndarr
         q_new = q.copy()
         mujoco.mj_integratePos(pb.m, q_new, dq, 1.0)
         q_new[3:7] /= np.linalg.norm(q_new[3:7])
-        q_new[pb.qadr] = np.minimum(np.maximum(q_new[pb.qadr], fr.lo), fr.hi)
+        q_new[pb.bq] = np.minimum(np.maximum(q_new[pb.bq], fr.lo), fr.hi)
         ev = _Evaluation(pb, floor, S, fr, q_new)
         counter[0] += 1
         if ev.cost >= best.cost:
@@ -289,26 +313,32 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
     floor = _Floor(profile, pb.m, config.floor_weight)
     stages = _stages(config, pb.body_ids, pb.nv)
     q_targets = quat_from_matrix(targets.rot)  # (T, B, 4)
+    root_speed = targets.root_speed_max_m_s if targets.root_speed_max_m_s is not None else np.full(len(targets.pos), np.inf)
     contact = targets.contact_weight if targets.contact_weight is not None else targets.stance.astype(float)
     T = len(targets.pos)
     out = np.zeros((T, pb.m.nq))
     q = pb.initial_qpos(targets)
     counter = [0]
+    feet = [pb.m.body(profile.feet[s].body).id for s in ("left", "right")]
+    anchor = None
     for t in range(T):
         q1 = out[t - 1] if t >= 1 else None
         q2 = out[t - 2] if t >= 2 else None
-        lo, hi = pb.bounds(q1)
+        lo, hi = pb.bounds(q1, root_speed[t])
         ref, w_prior = pb.prior(q1, q2)
-        fr = _Frame(targets.pos[t], q_targets[t], contact[t], lo, hi, ref, w_prior)
+        fr = _Frame(targets.pos[t], q_targets[t], contact[t], lo, hi, ref, w_prior, anchor)
         if ref is not None:
             q = ref.copy()
-            q[pb.qadr] = np.clip(q[pb.qadr], lo, hi)
+            q[pb.bq] = np.clip(q[pb.bq], lo, hi)
         n1, n2 = (config.first_frame_iterations,) * 2 if t == 0 else (config.stage1_iterations, config.stage2_iterations)
         if t == 0 or _Evaluation(pb, floor, stages[0], fr, q).target_cost >= config.stage1_skip_cost:
             q = _solve_stage(pb, floor, stages[0], fr, q, n1, counter)
         q = _solve_stage(pb, floor, stages[1], fr, q, n2, counter)
         q[3:7] /= np.linalg.norm(q[3:7])
         out[t] = q
+        pb.d.qpos[:] = q
+        mujoco.mj_kinematics(pb.m, pb.d)
+        anchor = pb.d.xpos[feet, :2].copy()
     if stats is not None:
         stats["iterations"] = counter[0]
     return out

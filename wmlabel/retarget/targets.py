@@ -29,6 +29,7 @@ class Targets:
     stance: np.ndarray  # (T, 2) bool, left / right foot in stance
     scales: dict  # every factor used, for the metadata
     contact_weight: np.ndarray | None = None  # (T, 2) in [0, 1]: stance ramped over ``stance_blend_s``
+    root_speed_max_m_s: np.ndarray | None = None  # (T,) bound on the robot root's speed (m/s)
 
 
 def _unit(v):
@@ -306,5 +307,18 @@ def build_targets(human, config, sole_local: dict | None = None) -> Targets:
             pos[:, b, :2] = locked[bt.human]
         if bt.frame:
             rots[:, b] = frames[bt.frame]
+    root = names.index("pelvis") if "pelvis" in names else list(human.joint_parents).index(-1)
     return Targets(pos=pos, rot=rots, stance=stance, scales=scales,
-                   contact_weight=stance_weight(stance, human.fps, config.stance_blend_s))
+                   contact_weight=stance_weight(stance, human.fps, config.stance_blend_s),
+                   root_speed_max_m_s=root_speed_bound(S[:, root], human.fps, config))
+
+
+def root_speed_bound(root_target_m: np.ndarray, fps: float, config) -> np.ndarray:
+    """(T,) the robot root's speed bound (m/s): ``root_speed_factor`` × the scaled human pelvis' speed
+    (its maximum over ±``root_speed_window_s``) + ``root_speed_margin_m_s``. The robot may lag or lead
+    its target, but it never moves much faster than the human it copies."""
+    from scipy.ndimage import maximum_filter1d
+
+    v = np.r_[0.0, np.linalg.norm(np.diff(root_target_m, axis=0), axis=-1) * fps] if len(root_target_m) > 1 else np.zeros(1)
+    v = maximum_filter1d(v, _odd_frames(2.0 * config.root_speed_window_s, fps), mode="nearest")
+    return config.root_speed_factor * v + config.root_speed_margin_m_s
