@@ -51,7 +51,6 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
     shift = -(float(ref.min()) - cfg.robot_sole_clearance_m)
     qpos[:, 2] += shift
     fpos[..., 2] += shift
-    targets.pos[..., 2] += 0.0  # targets are already floor-referenced; the shift is a correction of the solve
     root_quat = rot.quat_continuous(qpos[:, 3:7] / np.linalg.norm(qpos[:, 3:7], axis=1, keepdims=True))
     md = {
         "source": dict(h.metadata.get("source", {})),
@@ -71,7 +70,7 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
         clip_id=h.clip_id, fps=h.fps, robot=profile.name, joint_names=list(profile.joint_names),
         root_pos_m=qpos[:, :3], root_quat_wxyz=root_quat, dof_pos_rad=qpos[:, profile.qpos_adr], metadata=md,
     )
-    report = quality_report(profile, cfg, motion, targets, qpos, fpos, fmat, sole_local)
+    report = quality_report(profile, cfg, motion, targets, qpos, fpos, fmat, sole_local, human=h)
     report["ik_seconds"] = ik_s
     report["ik_frames_per_s"] = motion.num_frames / max(ik_s, 1e-9)
     report["ground_shift_m"] = shift

@@ -31,8 +31,8 @@ class RetargetConfig:
     root_prior_scale: float = 10.0
     contact_anchor_weight: float = 1000.0
     rest_weight: float = 0.03
-    root_speed_factor: float = 1.25
-    root_speed_margin_m_s: float = 0.25
+    root_speed_factor: float = 1.0
+    root_speed_margin_m_s: float = 0.5
     root_speed_window_s: float = 0.1
     floor_weight: float = 1e4
     stage1_iterations: int = 4
@@ -54,16 +54,17 @@ class RetargetConfig:
     stance_release_height_m: float = 0.09
     stance_min_duration_s: float = 0.10
     stance_blend_s: float = 0.10
-    keypoint_median_s: float = 0.05
+    keypoint_median_s: float = 0.15
+    position_sigma_s: float = 0.02
     orientation_sigma_s: float = 0.01
-    foot_turn_rate_max_rad_s: float = 15.0
+    foot_turn_rate_max_rad_s: float = 8.0
     foot_lock: bool = True
     robot_sole_clearance_m: float = 0.0
     path: str | None = None
 
     def __post_init__(self):
         for k in ("damping", "accel_weight", "contact_anchor_weight", "rest_weight", "root_speed_factor", "root_speed_margin_m_s", "root_speed_window_s", "velocity_weight", "root_prior_scale", "floor_weight", "tolerance",
-                  "relative_tolerance", "stance_min_duration_s", "stance_blend_s", "keypoint_median_s",
+                  "relative_tolerance", "stance_min_duration_s", "stance_blend_s", "keypoint_median_s", "position_sigma_s",
                   "orientation_sigma_s"):
             if not getattr(self, k) >= 0.0:
                 raise ValueError(f"retarget config: {k} must be >= 0, not {getattr(self, k)}")

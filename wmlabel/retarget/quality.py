@@ -47,8 +47,32 @@ def sole_lowest_z(foot_pos: np.ndarray, foot_mat: np.ndarray, local_pts: np.ndar
     return z.min(axis=1) - radius
 
 
-def quality_report(profile, config, motion, targets, qpos: np.ndarray, feet_pos, feet_mat, sole_local) -> dict:
-    """The per-clip quality report (JSON-ready)."""
+def smoothness_report(profile, motion, feet_pos, human=None) -> dict:
+    """The smoothness and contact figures (definitions in :mod:`wmlabel.retarget.metrics`): jitter,
+    flips, ankle skate per foot, root speed max; with ``human``, the human's own ankle skate and
+    pelvis speed max from its keypoints, at the same rate."""
+    from wmlabel.retarget import metrics as mt
+
+    acc = mt.second_difference(motion.dof_pos_rad)
+    flips = mt.flip_frames(motion.dof_pos_rad)
+    out = {
+        "jitter_rad_frame2": mt.jitter_rad_frame2(motion.dof_pos_rad),
+        "flips": int(flips.sum()),
+        "flip_frames": np.flatnonzero(flips).tolist(),
+        "jitter_per_frame_rad_frame2": [round(float(x), 5) for x in acc.max(axis=1)],
+        "ankle_skate_m_s": {s: mt.ground_skate_m_s(feet_pos[:, k], motion.fps) for k, s in enumerate(("left", "right"))},
+        "root_speed_max_m_s": mt.root_speed_max_m_s(motion.root_pos_m, motion.fps),
+    }
+    if human is not None:
+        hf = mt.human_figures(human)
+        out["human_ankle_skate_m_s"] = hf["ankle_skate_m_s"]
+        out["human_pelvis_speed_max_m_s"] = hf["pelvis_speed_max_m_s"]
+    return out
+
+
+def quality_report(profile, config, motion, targets, qpos: np.ndarray, feet_pos, feet_mat, sole_local, human=None) -> dict:
+    """The per-clip quality report (JSON-ready). ``feet_pos`` / ``feet_mat``: the left and right foot
+    bodies' world poses (T, 2, …); ``human``: the (resampled) human clip, for its own figures."""
     fps = motion.fps
     names = [b.body for b in config.bodies]
     pw = np.array([b.w2[0] > 0 for b in config.bodies])
@@ -109,4 +133,5 @@ def quality_report(profile, config, motion, targets, qpos: np.ndarray, feet_pos,
         "velocity_limit_violations": vel_viol,
         "mean_jerk_rad_s3": float(jerk.mean()),
         "mean_jitter_rad_frame2": float(accel_frame.mean()),
-    }
+        "sole_under_floor_1cm_frac": pen_frac,
+    } | smoothness_report(profile, motion, feet_pos, human)

@@ -83,19 +83,24 @@ def _depth(parents, j):
     return d
 
 
-def despiked_feet(human, config) -> np.ndarray:
-    """(T, J, 3) joint positions with the ankle and toe tracks median-filtered over
-    ``keypoint_median_s``: a one- or two-frame glitch of a foot keypoint is removed, a real motion
-    (longer than half the window) passes unchanged."""
+def filtered_keypoints(human, config) -> np.ndarray:
+    """(T, J, 3) joint positions (world, m) with the ankle and toe tracks median-filtered over
+    ``keypoint_median_s`` (a glitch of a foot keypoint shorter than half the window is removed, a real
+    motion passes unchanged), then every track low-passed by a Gaussian of ``position_sigma_s``
+    (sensor noise above ~1 / (2π σ) Hz; human motion lives below it)."""
+    from scipy.ndimage import gaussian_filter1d
+
     P = np.array(human.joint_pos_m, dtype=np.float64)
     n = _odd_frames(config.keypoint_median_s, human.fps)
-    if n < 3 or len(P) < n:
-        return P
     names = list(human.joint_names)
-    for side in ("left", "right"):
-        for j in (f"{side}_ankle", f"{side}_foot"):
-            if j in names:
-                P[:, names.index(j)] = median_filter(P[:, names.index(j)], size=(n, 1), mode="nearest")
+    if n >= 3 and len(P) >= n:
+        for side in ("left", "right"):
+            for j in (f"{side}_ankle", f"{side}_foot"):
+                if j in names:
+                    P[:, names.index(j)] = median_filter(P[:, names.index(j)], size=(n, 1), mode="nearest")
+    sigma = config.position_sigma_s * human.fps
+    if sigma > 0 and len(P) > 2:
+        P = gaussian_filter1d(P, sigma, axis=0, mode="nearest")
     return P
 
 
@@ -281,7 +286,7 @@ def build_targets(human, config, sole_local: dict | None = None) -> Targets:
     frame, radius) (from :func:`wmlabel.retarget.quality.sole_points_local`); with it, a swing foot's
     target is raised until its tilted sole clears the floor."""
     names = list(human.joint_names)
-    P = despiked_feet(human, config)
+    P = filtered_keypoints(human, config)
     S, scales = scale_positions(human, config, P)
     T = human.num_frames
     stance = stance_mask(human, config, P)
