@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -123,3 +124,99 @@ def test_foot_lock_holds_stance_runs_and_stays_continuous():
         np.testing.assert_allclose(out[a:b], np.tile(xy[a:b].mean(axis=0), (b - a, 1)))
     assert np.abs(np.diff(out, axis=0)).max() < 2 * np.abs(np.diff(xy, axis=0)).max() + 0.1  # no jump at run ends
     np.testing.assert_allclose(lock_stance_xy(xy, np.zeros(T, bool)), xy)
+
+
+def test_contact_state_has_hysteresis_and_a_minimum_duration():
+    from wmlabel.retarget.targets import hysteresis, min_duration, runs_of
+
+    h = np.array([0.10, 0.05, 0.07, 0.05, 0.08, 0.10, 0.05, 0.10, 0.10])  # sole height chattering about 0.06
+    on, off = h < 0.06, h > 0.09
+    state = hysteresis(on, off)
+    # a plain threshold would switch 5 times; with hysteresis the foot lands once and lifts once
+    assert state.tolist() == [False, True, True, True, True, False, True, False, False]
+    assert runs_of(state) == [(1, 5), (6, 7)]
+    assert runs_of(min_duration(state, 2)) == [(1, 7)]  # the 1-frame lift at 5 is filled
+    lone = np.array([0, 1, 1, 1, 1, 0, 0, 0, 1, 0, 0], bool)
+    assert runs_of(min_duration(lone, 3)) == [(1, 5)]  # the 1-frame contact at 8 is dropped
+    gap = np.array([1, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0], bool)
+    assert runs_of(min_duration(gap, 2)) == [(0, 7)]  # a 1-frame lift inside a contact is filled
+
+
+def test_contact_weight_ramps_instead_of_switching():
+    from wmlabel.retarget.targets import stance_weight
+
+    st = np.zeros((60, 2), bool)
+    st[30:, 0] = True
+    w = stance_weight(st, 60.0, 0.1)
+    assert w[0, 0] == 0.0 and w[-1, 0] == 1.0
+    assert np.abs(np.diff(w[:, 0])).max() <= 1.0 / 7 + 1e-9  # 7 frames of ramp, never a one-frame switch
+    assert np.all(w[:, 1] == 0.0)
+
+
+def test_foot_frame_target_cannot_jump_on_a_toe_glitch(g1):
+    from wmlabel.motion import HumanMotion
+    from wmlabel.retarget.quality import sole_points_local
+    from wmlabel.retarget.targets import build_targets
+
+    cfg = default_config(g1)
+    hm = _walk(T=90, fps=30.0)
+    P = hm.joint_pos_m.copy()
+    toe = hm.joint_names.index("left_foot")
+    P[40:42, toe] += [0.0, 0.10, 0.08]  # the toe keypoint thrown 13 cm for two frames
+    bad = HumanMotion("glitch", hm.fps, hm.joint_names, hm.joint_parents, P, hm.joint_quat_wxyz, hm.subject_height_m, hm.metadata)
+    b = next(i for i, bt in enumerate(cfg.bodies) if bt.frame == "left_foot")
+    R_clean = build_targets(hm, cfg, sole_points_local(g1)).rot[:, b]
+    R_bad = build_targets(bad, cfg, sole_points_local(g1)).rot[:, b]
+    from scipy.spatial.transform import Rotation
+
+    diff = Rotation.from_matrix(np.swapaxes(R_clean, 1, 2) @ R_bad).magnitude()
+    raw = dataclasses.replace(cfg, keypoint_median_s=0.0, foot_turn_rate_max_rad_s=1e6)
+    R_raw = build_targets(bad, raw, sole_points_local(g1)).rot[:, b]
+    R_raw_clean = build_targets(hm, raw, sole_points_local(g1)).rot[:, b]
+    diff_raw = Rotation.from_matrix(np.swapaxes(R_raw_clean, 1, 2) @ R_raw).magnitude()
+    assert diff_raw.max() > 0.4  # unfiltered, the glitch turns the foot target by tens of degrees
+    assert diff.max() < 0.15 and diff.max() < 0.3 * diff_raw.max()
+    step = Rotation.from_matrix(np.swapaxes(R_bad[:-1], 1, 2) @ R_bad[1:]).magnitude()
+    assert step.max() <= cfg.foot_turn_rate_max_rad_s / hm.fps + 1e-9
+
+
+def test_rate_limited_rotation_track_follows_scipy_geodesics():
+    from scipy.spatial.transform import Rotation
+
+    from wmlabel.rotations import rate_limit_matrices, smooth_matrices
+
+    R = Rotation.from_rotvec(np.outer(np.r_[np.zeros(5), np.full(10, 1.2)], [0.0, 0.0, 1.0])).as_matrix()  # a 1.2 rad jump
+    out = Rotation.from_matrix(rate_limit_matrices(R, 0.25))
+    ang = out.as_rotvec()[:, 2]
+    np.testing.assert_allclose(ang[:5], 0.0, atol=1e-12)
+    np.testing.assert_allclose(ang[5:10], [0.25, 0.5, 0.75, 1.0, 1.2], atol=1e-9)  # geodesic steps, then caught up
+    np.testing.assert_allclose(ang[10:], 1.2, atol=1e-9)
+    # smoothing a constant-rate turn about one axis keeps it on that axis and keeps the inner frames
+    turn = Rotation.from_rotvec(np.outer(np.linspace(0, 3.0, 40), [0.0, 1.0, 0.0]))
+    sm = Rotation.from_matrix(smooth_matrices(turn.as_matrix(), 2.0))
+    assert (sm[5:-5].inv() * turn[5:-5]).magnitude().max() < 1e-3
+
+
+def test_smoothness_metrics_follow_their_definitions():
+    from wmlabel.retarget import metrics as mt
+
+    q = np.zeros((6, 2))
+    q[3, 0] = 0.4  # one spike: 2nd differences 0.4, 0.8, 0.4 at frames 2, 3, 4
+    assert mt.jitter_rad_frame2(q) == pytest.approx((0.4 + 0.8 + 0.4) / (4 * 2))
+    assert mt.flip_frames(q).tolist() == [False, False, True, True, True, False]
+    p = np.zeros((5, 3))
+    p[:, 0] = [0.0, 0.1, 0.2, 0.3, 0.4]
+    p[:, 2] = [0.0, 0.01, 0.05, 0.0, 0.0]  # frames 0, 1, 3, 4 within 2 cm of the lowest
+    assert mt.ground_skate_m_s(p, 10.0) == pytest.approx(1.0)  # |Δxy|·fps over frames 1, 3, 4
+    assert mt.root_speed_max_m_s(p, 10.0) == pytest.approx(10.0 * np.linalg.norm([0.1, 0, 0.05]))
+
+
+def test_root_speed_stays_within_its_bound(g1):
+    motion, rep = retarget(_walk(T=60, fps=30.0), g1)
+    from wmlabel.retarget.quality import sole_points_local
+    from wmlabel.retarget.targets import build_targets
+
+    tg = build_targets(_walk(T=60, fps=30.0), default_config(g1), sole_points_local(g1))
+    v = np.r_[0.0, np.linalg.norm(np.diff(motion.root_pos_m, axis=0), axis=-1) * motion.fps]
+    assert np.all(np.abs(np.diff(motion.root_pos_m, axis=0)) * motion.fps <= tg.root_speed_max_m_s[1:, None] + 1e-9)
+    assert rep["root_speed_max_m_s"] == pytest.approx(v.max())

@@ -74,3 +74,33 @@ def test_unreachable_targets_stay_within_limits(g1):
     assert np.all(dof >= lo - 1e-9) and np.all(dof <= hi + 1e-9)
     assert np.all(np.abs(np.diff(dof, axis=0)) * 50.0 <= g1.velocity_limit_rad_s * (1 + 1e-9))
     assert np.isclose(dof, lo).any() or np.isclose(dof, hi).any() or (np.abs(np.diff(dof, axis=0)) * 50.0 >= g1.velocity_limit_rad_s * 0.999).any()
+
+
+def test_solve_keeps_only_improving_steps_and_stops_on_the_tolerance(g1):
+    """Every stage ends no worse than it started (the final step is kept only if it lowers the cost),
+    and a frame already at its optimum takes no step."""
+    from wmlabel.retarget import ik
+
+    cfg = default_config(g1)
+    q = np.tile(g1.default_qpos(), (3, 1))
+    q[:, 2] += 0.3
+    tg = _targets_from_robot(g1, cfg, q)
+    pb = ik._Problem(g1, cfg, 30.0)
+    floor = ik._Floor(g1, pb.m, cfg.floor_weight)
+    stages = ik._stages(cfg, pb.body_ids, pb.nv)
+    from wmlabel.rotations import quat_from_matrix
+
+    lo, hi = pb.bounds(None)
+    fr = ik._Frame(tg.pos[0], quat_from_matrix(tg.rot[0]), np.zeros(2), lo, hi, None, np.zeros(pb.nv), None)
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        start = q[0].copy()
+        start[g1.qpos_adr] += rng.normal(scale=0.3, size=g1.num_dof)
+        start[g1.qpos_adr] = np.clip(start[g1.qpos_adr], lo[3:], hi[3:])
+        c0 = ik._Evaluation(pb, floor, stages[1], fr, start).cost
+        for n_it in (1, 2, 5):
+            out = ik._solve_stage(pb, floor, stages[1], fr, start.copy(), n_it, [0])
+            assert ik._Evaluation(pb, floor, stages[1], fr, out).cost <= c0
+    counter = [0]
+    ik._solve_stage(pb, floor, stages[1], fr, q[0].copy(), 10, counter)
+    assert counter[0] <= 2  # at the optimum: one evaluation, one rejected or negligible step

@@ -270,8 +270,9 @@ def _bounded_step(pb: _Problem, H0, g, lam: float, q: np.ndarray, fr: _Frame) ->
 
 
 def _solve_stage(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, q: np.ndarray, n_it: int, counter: list) -> np.ndarray:
-    """Levenberg-Marquardt from ``q``: only cost-lowering steps are kept; stops on the tolerance,
-    when the damping runs away (no lowering step exists), or after ``n_it`` steps."""
+    """Levenberg-Marquardt from ``q``: only cost-lowering steps are kept; stops when the achieved or
+    the predicted decrease falls below the tolerance, when the damping runs away (no lowering step
+    exists), or after ``n_it`` steps."""
     cfg = pb.cfg
     best = _Evaluation(pb, floor, S, fr, q)
     counter[0] += 1
@@ -279,6 +280,9 @@ def _solve_stage(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, q: np.ndarr
     lam = cfg.damping
     for _ in range(n_it):
         dq = _bounded_step(pb, H, g, lam, q, fr)
+        # the Gauss-Newton model's predicted decrease: ‖e‖² − ‖e − J Δq‖² = 2 gᵀΔq − Δqᵀ H Δq
+        if 2.0 * g @ dq - dq @ H @ dq < cfg.tolerance + cfg.relative_tolerance * best.cost:
+            break
         q_new = q.copy()
         mujoco.mj_integratePos(pb.m, q_new, dq, 1.0)
         q_new[3:7] /= np.linalg.norm(q_new[3:7])

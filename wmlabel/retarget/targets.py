@@ -84,9 +84,9 @@ def _depth(parents, j):
 
 
 def filtered_keypoints(human, config) -> np.ndarray:
-    """(T, J, 3) joint positions (world, m) with the ankle and toe tracks median-filtered over
-    ``keypoint_median_s`` (a glitch of a foot keypoint shorter than half the window is removed, a real
-    motion passes unchanged), then every track low-passed by a Gaussian of ``position_sigma_s``
+    """(T, J, 3) joint positions (world, m) with the ankle track and the toe-relative-to-ankle track
+    median-filtered over ``keypoint_median_s`` (a glitch of a foot keypoint shorter than half the
+    window is removed, a real motion passes nearly unchanged), then every track low-passed by a Gaussian of ``position_sigma_s``
     (sensor noise above ~1 / (2π σ) Hz; human motion lives below it)."""
     from scipy.ndimage import gaussian_filter1d
 
@@ -95,9 +95,11 @@ def filtered_keypoints(human, config) -> np.ndarray:
     names = list(human.joint_names)
     if n >= 3 and len(P) >= n:
         for side in ("left", "right"):
-            for j in (f"{side}_ankle", f"{side}_foot"):
-                if j in names:
-                    P[:, names.index(j)] = median_filter(P[:, names.index(j)], size=(n, 1), mode="nearest")
+            a = names.index(f"{side}_ankle")
+            foot = P[:, names.index(f"{side}_foot")] - P[:, a] if f"{side}_foot" in names else None
+            P[:, a] = median_filter(P[:, a], size=(n, 1), mode="nearest")
+            if foot is not None:  # the toe relative to the ankle: a foot vector that turns slowly
+                P[:, names.index(f"{side}_foot")] = P[:, a] + median_filter(foot, size=(n, 1), mode="nearest")
     sigma = config.position_sigma_s * human.fps
     if sigma > 0 and len(P) > 2:
         P = gaussian_filter1d(P, sigma, axis=0, mode="nearest")
