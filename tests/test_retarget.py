@@ -218,5 +218,5 @@ def test_root_speed_stays_within_its_bound(g1):
 
     tg = build_targets(_walk(T=60, fps=30.0), default_config(g1), sole_points_local(g1))
     v = np.r_[0.0, np.linalg.norm(np.diff(motion.root_pos_m, axis=0), axis=-1) * motion.fps]
-    assert np.all(np.abs(np.diff(motion.root_pos_m, axis=0)) * motion.fps <= tg.root_speed_max_m_s[1:, None] + 1e-9)
+    assert np.all(np.abs(np.diff(motion.root_pos_m, axis=0)) * motion.fps <= tg.root_speed_max_m_s[1:] + 1e-9)
     assert rep["root_speed_max_m_s"] == pytest.approx(v.max())

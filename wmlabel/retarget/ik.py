@@ -72,10 +72,10 @@ class _Problem:
             q[:3] = targets.pos[0, root[0]]
         return q
 
-    def bounds(self, q_prev: np.ndarray | None, root_speed_m_s: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, q_prev: np.ndarray | None, root_speed_m_s=np.inf) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of the next frame on the bounded coordinates (root translation, then the joints):
         the joint position limits narrowed to q_prev ± v_max / fps, the root within
-        ``root_speed_m_s`` / fps of its previous position (per axis)."""
+        ``root_speed_m_s`` / fps (scalar or per world axis) of its previous position."""
         if q_prev is None:
             return np.r_[np.full(3, -np.inf), self.lo], np.r_[np.full(3, np.inf), self.hi]
         step = self.vmax / self.fps
@@ -317,7 +317,7 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
     floor = _Floor(profile, pb.m, config.floor_weight)
     stages = _stages(config, pb.body_ids, pb.nv)
     q_targets = quat_from_matrix(targets.rot)  # (T, B, 4)
-    root_speed = targets.root_speed_max_m_s if targets.root_speed_max_m_s is not None else np.full(len(targets.pos), np.inf)
+    root_speed = targets.root_speed_max_m_s if targets.root_speed_max_m_s is not None else np.full((len(targets.pos), 3), np.inf)
     contact = targets.contact_weight if targets.contact_weight is not None else targets.stance.astype(float)
     T = len(targets.pos)
     out = np.zeros((T, pb.m.nq))
@@ -368,7 +368,7 @@ def solve_mink(profile, config, targets: Targets, fps: float, stats: dict | None
     for bt in config.bodies:
         for tasks, w in ((tasks1, bt.w1), (tasks2, bt.w2)):
             tasks.append(mink.FrameTask(bt.body, "body", position_cost=w[0], orientation_cost=w[1], lm_damping=1.0))
-    root_speed = targets.root_speed_max_m_s if targets.root_speed_max_m_s is not None else np.full(T, np.inf)
+    root_speed = targets.root_speed_max_m_s if targets.root_speed_max_m_s is not None else np.full((T, 3), np.inf)
     dt = 1.0 / fps
     n_max = max_iterations or config.mink_max_iterations
     out = np.zeros((T, m.nq))

@@ -29,7 +29,7 @@ class Targets:
     stance: np.ndarray  # (T, 2) bool, left / right foot in stance
     scales: dict  # every factor used, for the metadata
     contact_weight: np.ndarray | None = None  # (T, 2) in [0, 1]: stance ramped over ``stance_blend_s``
-    root_speed_max_m_s: np.ndarray | None = None  # (T,) bound on the robot root's speed (m/s)
+    root_speed_max_m_s: np.ndarray | None = None  # (T, 3) bound on the robot root's speed per axis (m/s)
 
 
 def _unit(v):
@@ -321,11 +321,14 @@ def build_targets(human, config, sole_local: dict | None = None) -> Targets:
 
 
 def root_speed_bound(root_target_m: np.ndarray, fps: float, config) -> np.ndarray:
-    """(T,) the robot root's speed bound (m/s): ``root_speed_factor`` × the scaled human pelvis' speed
-    (its maximum over ±``root_speed_window_s``) + ``root_speed_margin_m_s``. The robot may lag or lead
-    its target, but it never moves much faster than the human it copies."""
+    """(T, 3) the robot root's speed bound per world axis (m/s): ``root_speed_factor`` × the scaled
+    human pelvis' speed along that axis (its maximum over ±``root_speed_window_s``) +
+    ``root_speed_margin_m_s`` / √3 (so the bound on the speed itself exceeds the human's by at most the
+    margin). The robot may lag or lead its target, but never moves much faster than the human it copies."""
     from scipy.ndimage import maximum_filter1d
 
-    v = np.r_[0.0, np.linalg.norm(np.diff(root_target_m, axis=0), axis=-1) * fps] if len(root_target_m) > 1 else np.zeros(1)
-    v = maximum_filter1d(v, _odd_frames(2.0 * config.root_speed_window_s, fps), mode="nearest")
-    return config.root_speed_factor * v + config.root_speed_margin_m_s
+    p = np.asarray(root_target_m, dtype=np.float64)
+    v = np.zeros_like(p)
+    v[1:] = np.abs(np.diff(p, axis=0)) * fps
+    v = maximum_filter1d(v, _odd_frames(2.0 * config.root_speed_window_s, fps), axis=0, mode="nearest")
+    return config.root_speed_factor * v + config.root_speed_margin_m_s / np.sqrt(3.0)
