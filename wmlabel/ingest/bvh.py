@@ -56,6 +56,14 @@ FAMILIES: dict[str, dict[str, str]] = {
         "RightShoulder": "right_collar", "RightArm": "right_shoulder", "RightForeArm": "right_elbow", "RightHand": "right_wrist",
     },
 }
+# Mixamo (``mixamorig:`` prefixed names, matched after the prefix is stripped): LAFAN1-like, toe = ToeBase
+FAMILIES["mixamo"] = {
+    "Hips": "pelvis", "LeftUpLeg": "left_hip", "LeftLeg": "left_knee", "LeftFoot": "left_ankle", "LeftToeBase": "left_foot",
+    "RightUpLeg": "right_hip", "RightLeg": "right_knee", "RightFoot": "right_ankle", "RightToeBase": "right_foot",
+    "Spine": "spine1", "Spine1": "spine2", "Spine2": "spine3", "Neck": "neck", "Head": "head",
+    "LeftShoulder": "left_collar", "LeftArm": "left_shoulder", "LeftForeArm": "left_elbow", "LeftHand": "left_wrist",
+    "RightShoulder": "right_collar", "RightArm": "right_shoulder", "RightForeArm": "right_elbow", "RightHand": "right_wrist",
+}
 REQUIRED_SMPL = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
                  "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist")
 UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu_asf": 0.0254 / 0.45}
@@ -82,9 +90,16 @@ class BvhData:
         return [j.name for j in self.joints]
 
 
+def normalise_name(name: str) -> str:
+    """A joint name as the family tables match it: any namespace prefix (``mixamorig:``, ``rig|``)
+    dropped, case and separators ignored (``mixamorig:LeftUpLeg`` = ``left_up_leg`` = ``LeftUpLeg``)."""
+    base = re.split(r"[:|]", name)[-1]
+    return re.sub(r"[^0-9a-z]", "", base.lower())
+
+
 def parse_bvh(path: Path) -> BvhData:
     try:
-        text = path.read_text(errors="replace")
+        text = path.read_text(encoding="utf-8-sig", errors="replace")  # a UTF-8 byte-order mark is allowed
     except OSError as exc:
         raise InputError(f"cannot read ({exc.strerror})", path) from None
     m = re.search(r"\bMOTION\b", text)
@@ -153,25 +168,9 @@ def parse_bvh(path: Path) -> BvhData:
     return BvhData(joints, frame_time, motion)
 
 
-def _axis_rotation(axis: str, angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    R = np.zeros(angle.shape + (3, 3))
-    i, j = {"X": (1, 2), "Y": (2, 0), "Z": (0, 1)}[axis]
-    k = "XYZ".index(axis)
-    R[..., k, k] = 1.0
-    R[..., i, i] = c
-    R[..., j, j] = c
-    R[..., i, j] = -s
-    R[..., j, i] = s
-    return R
-
-
 def _euler_intrinsic(axes: str, angles_rad: np.ndarray) -> np.ndarray:
-    """(T, 3, 3) = R_axes[0](a0) · R_axes[1](a1) · ... (intrinsic, BVH channel order)."""
-    R = _axis_rotation(axes[0], angles_rad[:, 0])
-    for n in range(1, len(axes)):
-        R = R @ _axis_rotation(axes[n], angles_rad[:, n])
-    return R
+    """(T, 3, 3) = R_axes[0](a0) · R_axes[1](a1) · ... (intrinsic, BVH channel order), via scipy."""
+    return rot.matrix_from_euler_intrinsic(axes, angles_rad)
 
 
 def bvh_fk(data: BvhData) -> tuple[np.ndarray, np.ndarray]:
@@ -202,15 +201,32 @@ def bvh_fk(data: BvhData) -> tuple[np.ndarray, np.ndarray]:
     return pos, R
 
 
+def family_table(fam: str, names: list[str]) -> dict[str, str]:
+    """BVH joint name (as in the file) → SMPL name, for the joints of ``names`` that family ``fam`` maps
+    (names matched by :func:`normalise_name`). A rig with fewer spine joints than the family maps the
+    ones it has (a single ``Spine`` → spine1); the retarget takes the missing ones from their nearest
+    SMPL ancestor."""
+    table = {normalise_name(k): v for k, v in FAMILIES[fam].items()}
+    return {n: table[normalise_name(n)] for n in names if normalise_name(n) in table}
+
+
 def detect_family(names: list[str], path: Path) -> str:
+    """The family mapping every required joint and the most joints overall; else an error naming the
+    *source* joints the closest family lacks."""
     best, best_score = None, -1
-    have = set(names)
+    closest, closest_missing = None, None
     for fam, table in FAMILIES.items():
-        mapped = {smpl for bvh, smpl in table.items() if bvh in have}
-        if all(r in mapped for r in REQUIRED_SMPL) and len(mapped) > best_score:
+        mapped = set(family_table(fam, names).values())
+        missing = [r for r in REQUIRED_SMPL if r not in mapped]
+        if not missing and len(mapped) > best_score:
             best, best_score = fam, len(mapped)
+        if closest_missing is None or len(missing) < len(closest_missing):
+            closest, closest_missing = fam, missing
     if best is None:
-        raise InputError(f"BVH skeleton of no known family (CMU, LAFAN1); joints: {', '.join(names[:12])}...", path)
+        inv = {v: k for k, v in FAMILIES[closest].items()}
+        lacking = ", ".join(f"'{inv[r]}' ({r})" for r in closest_missing)
+        raise InputError(f"BVH skeleton cannot be mapped: no source joint {lacking} of the nearest family '{closest}' "
+                         f"(families: {', '.join(FAMILIES)}); joints: {', '.join(names[:12])}...", path)
     return best
 
 
@@ -244,14 +260,14 @@ def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | No
     fam = family or detect_family(data.names, path)
     if fam not in FAMILIES:
         raise InputError(f"unknown BVH family '{fam}' (known: {', '.join(FAMILIES)})")
-    table = FAMILIES[fam]
+    table = family_table(fam, data.names)
     leg_u = leg_length_units(data, table)
     if unit_m is None:
         unit_name, unit = detect_unit_m(leg_u)
     else:
         unit_name, unit = "given", float(unit_m)
     # SMPL joints present, in SMPL order
-    bvh_of = {v: k for k, v in table.items() if k in data.names}
+    bvh_of = {v: k for k, v in table.items()}
     smpl_names = [n for n in SMPL_JOINT_NAMES if n in bvh_of]
     cols = [data.names.index(bvh_of[n]) for n in smpl_names]
     parents = []

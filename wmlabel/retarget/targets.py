@@ -283,6 +283,24 @@ def foot_targets(human, config, P, pelvis, stance, sole_local, g) -> tuple[dict,
     return frames, heights
 
 
+def _present_joint(bt, names: list[str]) -> str:
+    """The human joint a body follows. A joint the clip lacks (spine3 of a rig with one spine joint) is
+    replaced by its nearest SMPL ancestor that it has, for a body that needs no position from it (its
+    position weights are zero); a missing joint whose position is tracked is an error."""
+    from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
+
+    j = bt.human
+    if j in names:
+        return j
+    if bt.w1[0] <= 0 and bt.w2[0] <= 0 and j in SMPL_JOINT_NAMES:
+        p = SMPL_PARENTS[SMPL_JOINT_NAMES.index(j)]
+        while p >= 0 and SMPL_JOINT_NAMES[p] not in names:
+            p = SMPL_PARENTS[p]
+        if p >= 0:
+            return SMPL_JOINT_NAMES[p]
+    raise ValueError(f"human joint '{j}' (for robot body '{bt.body}') not in the clip")
+
+
 def build_targets(human, config, sole_local: dict | None = None) -> Targets:
     """Targets per config body, world frame. ``sole_local``: per foot side, (sole points in the foot
     frame, radius) (from :func:`wmlabel.retarget.quality.sole_points_local`); with it, a swing foot's
@@ -305,9 +323,7 @@ def build_targets(human, config, sole_local: dict | None = None) -> Targets:
     pos = np.zeros((T, B, 3))
     rots = np.broadcast_to(np.eye(3), (T, B, 3, 3)).copy()
     for b, bt in enumerate(config.bodies):
-        if bt.human not in names:
-            raise ValueError(f"human joint '{bt.human}' (for robot body '{bt.body}') not in the clip")
-        pos[:, b] = S[:, names.index(bt.human)]
+        pos[:, b] = S[:, names.index(_present_joint(bt, names))]
         if bt.human in foot_z:
             pos[:, b, 2] = foot_z[bt.human]
         if bt.human in locked:
