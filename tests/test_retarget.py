@@ -220,3 +220,22 @@ def test_root_speed_stays_within_its_bound(g1):
     v = np.r_[0.0, np.linalg.norm(np.diff(motion.root_pos_m, axis=0), axis=-1) * motion.fps]
     assert np.all(np.abs(np.diff(motion.root_pos_m, axis=0)) * motion.fps <= tg.root_speed_max_m_s[1:] + 1e-9)
     assert rep["root_speed_max_m_s"] == pytest.approx(v.max())
+
+
+def test_viewer_marks_jitter_and_flips(g1, tmp_path):
+    """`wmlabel view` draws a per-frame jitter series and a flip lane beside the keypoint-error lane."""
+    from test_viz import component_at, read_rrd
+
+    from wmlabel.viz.inputs import ClipInputs
+    from wmlabel.viz.rerun import write_rrd
+
+    motion, _ = retarget(_walk(T=30, fps=30.0), g1)
+    motion.dof_pos_rad[12, 3] += 0.5  # one shaking frame: 2nd differences 0.5, 1.0, 0.5 at 11, 12, 13
+    inputs = ClipInputs(path=tmp_path / "walk.parquet", kind="robot_motion", clip_id="walk", fps=motion.fps,
+                        num_frames=motion.num_frames, motion=motion)
+    ents = read_rrd(write_rrd(inputs, tmp_path / "walk.rrd", g1))
+    jit = ents["/timeseries/retarget_jitter/max_second_difference_rad"]
+    assert jit["frames"] == set(range(30))
+    assert component_at(jit, "Scalars:scalars", 12)[0] == pytest.approx(1.0, abs=0.05)
+    lane = ents["/quality/flips"]
+    assert component_at(lane, "StateChange:state", 11) == ["flip"] and component_at(lane, "StateChange:state", 14) == ["smooth"]

@@ -118,20 +118,6 @@ def neutral_skeleton(height_m: float | None = None) -> Skeleton:
     )
 
 
-def _rotvec_to_matrix(rv: np.ndarray) -> np.ndarray:
-    """Rodrigues, vectorised: (..., 3) axis-angle → (..., 3, 3)."""
-    rv = np.asarray(rv, dtype=np.float64)
-    theta = np.linalg.norm(rv, axis=-1, keepdims=True)
-    small = theta < 1e-12
-    axis = rv / np.where(small, 1.0, theta)
-    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
-    zero = np.zeros_like(x)
-    K = np.stack([zero, -z, y, z, zero, -x, -y, x, zero], axis=-1).reshape(rv.shape[:-1] + (3, 3))
-    th = theta[..., None]
-    eye = np.broadcast_to(np.eye(3), K.shape)
-    return eye + np.sin(th) * K + (1.0 - np.cos(th)) * (K @ K)
-
-
 def smpl_fk(
     global_orient_aa: np.ndarray,
     body_pose_aa: np.ndarray,
@@ -157,7 +143,7 @@ def smpl_fk(
     local_aa = np.zeros((T, NUM_SMPL_JOINTS, 3))
     local_aa[:, 0] = go
     local_aa[:, 1 : 1 + nb] = bp
-    R_local = _rotvec_to_matrix(local_aa)  # (T, 24, 3, 3)
+    R_local = rot.matrix_from_rotvec(local_aa)  # (T, 24, 3, 3)
     offsets = skeleton.offsets_m
     R_glob = np.empty_like(R_local)
     pos = np.empty((T, NUM_SMPL_JOINTS, 3))

@@ -14,7 +14,10 @@ sequence, and ``time``, a duration in seconds):
 - ``states/weightless_interval``, ``states/com_in_support``, ``states/joints/<joint>``,
   ``states/contacts/<body>``: lanes of the state timeline view (the interval as a highlighted span);
 - ``timeseries/wm_target/<joint>``, ``timeseries/wm_pred/<joint>``, ``timeseries/dof_pos_rad/<joint>``,
-  ``timeseries/keypoint_error_m/<series>``, ``timeseries/com_height_m``.
+  ``timeseries/keypoint_error_m/<series>``, ``timeseries/com_height_m``;
+- ``timeseries/retarget_jitter/max_second_difference_rad`` (per frame, the largest |q[t+1] − 2q[t] +
+  q[t−1]| over the joints) with the flip threshold, and the lane ``quality/flips`` marking the frames
+  above it (where the output shakes).
 
 Bulk data goes through ``send_columns`` (one call per entity) so a long clip records in a second.
 """
@@ -210,6 +213,7 @@ def log_robot_motion(
             _series(rec, _entity("timeseries/dof_pos_rad", name), motion.dof_pos_rad[:, k], idx, name, joint_palette(motion.joint_names)[k])
         _series(rec, "timeseries/com_height_m", com[:, 2], idx, "CoM height (m)", (90, 90, 90))
         _series(rec, "timeseries/root_height_m", motion.root_pos_m[:, 2], idx, "root height (m)", (160, 160, 160))
+        _log_jitter(rec, motion.dof_pos_rad, idx, fps)
         for name, err in (keypoint_errors_m or {}).items():
             _series(rec, "timeseries/keypoint_error_m/" + "/".join(rr.escape_entity_path_part(p) for p in name.split("/")), err, idx, name, None)
         if prediction is not None:
@@ -218,6 +222,19 @@ def log_robot_motion(
                 _series(rec, _entity("timeseries/wm_pred", name), np.asarray(prediction)[:, k], idx, f"{name} (pred)", pal[k], width=1.0)
     if labels is not None:
         log_labels(rec, labels)
+
+
+def _log_jitter(rec, dof_pos_rad: np.ndarray, idx, fps: float) -> None:
+    """Per-frame jitter (the largest |second difference| over the joints) and the flip markers."""
+    from wmlabel.retarget.metrics import FLIP_THRESHOLD_RAD, flip_frames, second_difference
+
+    acc = second_difference(dof_pos_rad).max(axis=1, initial=0.0)
+    _series(rec, "timeseries/retarget_jitter/max_second_difference_rad", acc, idx, "max |2nd difference| (rad/frame²)", _ORANGE)
+    _series(rec, "timeseries/retarget_jitter/flip_threshold_rad", np.full(len(acc), FLIP_THRESHOLD_RAD), idx,
+            "flip threshold", (150, 150, 150), width=1.0)
+    flips = flip_frames(dof_pos_rad)
+    _state_lane(rec, "quality/flips", ["flip" if f else "smooth" for f in flips], fps,
+                {"flip": (f"flip (> {FLIP_THRESHOLD_RAD} rad/frame²)", _RED), "smooth": ("smooth", (200, 200, 200))})
 
 
 def _series(rec, entity: str, values: np.ndarray, idx, name: str, color, width: float = 1.5) -> None:
@@ -364,6 +381,8 @@ def blueprint(inputs) -> rrb.Blueprint:
         right.append(rrb.TimeSeriesView(origin="timeseries", contents=heights, name="heights (m)"))
         if inputs.keypoint_errors_m:
             right.append(rrb.TimeSeriesView(origin="timeseries/keypoint_error_m", name="retarget keypoint error (m)"))
+        right.append(rrb.TimeSeriesView(origin="timeseries/retarget_jitter", name="jitter (rad/frame²)"))
+        right.append(rrb.StateTimelineView(origin="quality", name="flips"))
     main = rrb.Spatial3DView(origin="world", name=f"{inputs.clip_id} ({inputs.kind})")
     if not right:
         return rrb.Blueprint(main, collapse_panels=False)
