@@ -1,8 +1,16 @@
-"""Retarget throughput: frames/s per CPU core end to end (read + FK + IK + write) and peak memory,
-on the CMU sample and a 10-minute synthetic clip; plus the fast DLS path's mean keypoint error
-against the mink reference solve run to convergence (same targets, same limits).
+"""Retarget throughput and quality, one CPU core.
 
-    /work/venv/bin/python bench/retarget.py [--skip-mink]
+1. Frames/s per core end to end (read + FK + targets + IK + quality + Parquet write) and peak memory, on
+   the CMU sample and a 10-minute synthetic clip, default solver (after one warm-up clip, so one-time
+   imports are not counted as per-clip work).
+2. Per shared sample, at the source rate: the figures of the quality report (keypoint error, jitter,
+   flips, ankle skate per foot, root speed max, limit violations, soles > 1 cm under the floor) for the
+   default solver and the mink reference, and the human's own figures from the ingested keypoints.
+3. GMR side by side when a GMR checkout is given (``--gmr DIR`` or ``$GMR_DIR``; github YanjieZe/GMR,
+   unmodified, never a dependency of the package): fed the same ingested keypoints, every frame, timed on
+   the same core; its figures computed with the same metric functions. Skipped with a message otherwise.
+
+    /work/venv/bin/python bench/retarget.py [--skip-mink] [--gmr DIR]
 """
 
 from __future__ import annotations
@@ -20,6 +28,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core: keep BLAS single-thre
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 SHARED = REPO.parent / "shared" / "data"
+SAMPLES = ("amass_dmpl_sample.npz", "cmu_131_01.bvh", "gvhmr_tennis_hmr4d_results.pt")
+COLUMNS = f"{'clip, system':34s} {'frames':>6s} {'f/s/core':>8s} {'kp err m':>8s} {'jitter':>7s} {'flips':>5s} " \
+          f"{'skate L/R m/s':>13s} {'root max':>8s} {'lim':>4s} {'sole<-1cm':>9s}"
 
 
 def peak_mb() -> float:
@@ -43,8 +54,7 @@ def end_to_end(path_or_human, profile, out_dir: Path, fps=None):
 
 
 def synthetic_clip(minutes=10.0, fps=30.0):
-    from scipy.spatial.transform import Rotation as R
-
+    from wmlabel import rotations as rot
     from wmlabel.ingest.skeleton import human_motion_from_smpl, neutral_skeleton
 
     T = int(minutes * 60 * fps)
@@ -57,10 +67,122 @@ def synthetic_clip(minutes=10.0, fps=30.0):
     bp[:, 15, 2] = -1.0 + 0.3 * np.sin(2 * np.pi * 0.5 * t)  # arms down-ish, waving
     bp[:, 16, 2] = 1.0 - 0.3 * np.sin(2 * np.pi * 0.5 * t)
     yaw = 0.2 * t  # slowly turning walk
-    go = (R.from_euler("z", yaw[:, None]) * R.from_euler("x", np.pi / 2)).as_rotvec()
+    turn = rot.rotation_from_wxyz(rot.quat_from_rotvec(np.outer(yaw, [0.0, 0.0, 1.0])))
+    go = (turn * rot.rotation_from_wxyz(rot.quat_from_rotvec([np.pi / 2, 0.0, 0.0]))).as_rotvec()
     fwd = np.stack([np.sin(yaw), -np.cos(yaw), 0 * yaw], 1)
     tr = np.cumsum(fwd * 0.8 / fps, axis=0) + np.array([0, 0, 0.92])
     return human_motion_from_smpl(go, bp, tr, fps, "synthetic_10min", neutral_skeleton(1.75))
+
+
+def figures(profile, motion) -> dict:
+    """The issue's figures of a motion with the project's metric functions (independent of the solver)."""
+    from wmlabel.retarget import metrics as mt
+    from wmlabel.retarget.quality import robot_body_poses
+
+    q = np.concatenate([motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad], axis=1)
+    feet, _ = robot_body_poses(profile, q, [profile.feet[s].body for s in ("left", "right")])
+    lo, hi = profile.joint_limits_rad.T
+    return {"jitter": mt.jitter_rad_frame2(motion.dof_pos_rad), "flips": int(mt.flip_frames(motion.dof_pos_rad).sum()),
+            "skate": [mt.ground_skate_m_s(feet[:, k], motion.fps) for k in range(2)],
+            "root": mt.root_speed_max_m_s(motion.root_pos_m, motion.fps),
+            "lim": int(np.sum((motion.dof_pos_rad < lo - 1e-6) | (motion.dof_pos_rad > hi + 1e-6)))}
+
+
+def row(label, n, fps_core, kp, f, sole_frac) -> str:
+    sk = f"{f['skate'][0]:.3f}/{f['skate'][1]:.3f}"
+    return (f"{label:34s} {n:6d} {fps_core:8.0f} {kp:8.4f} {f['jitter']:7.4f} {f['flips']:5d} {sk:>13s} {f['root']:8.2f} "
+            f"{f['lim']:4d} {sole_frac:9.3f}")
+
+
+def gmr_module(path: str | None):
+    """GMR's ``motion_retarget`` module from a checkout, without running its package ``__init__`` (which
+    imports its viewer); None with a message when it cannot be loaded."""
+    import importlib
+    import types
+
+    if not path or not (Path(path) / "general_motion_retargeting" / "motion_retarget.py").is_file():
+        print("GMR: skipped (give a checkout of github YanjieZe/GMR with --gmr DIR or $GMR_DIR)")
+        return None
+    pkg = types.ModuleType("general_motion_retargeting")
+    pkg.__path__ = [str(Path(path) / "general_motion_retargeting")]
+    sys.modules["general_motion_retargeting"] = pkg
+    try:
+        return importlib.import_module("general_motion_retargeting.motion_retarget")
+    except Exception as exc:  # noqa: BLE001 - a peer's checkout: report and go on
+        print(f"GMR: skipped ({type(exc).__name__}: {exc})")
+        return None
+
+
+def run_gmr(mr, human, profile):
+    """GMR on the ingested keypoints (SMPL-named joints; orientations turned back from the canonical body
+    frame to SMPL's joint frame, q_smpl = q_canonical ⊗ C⁻¹), every frame. → (RobotMotion, IK seconds)."""
+    from wmlabel import rotations as rot
+    from wmlabel.ingest.skeleton import CANONICAL_TO_SMPL
+    from wmlabel.motion import RobotMotion
+
+    g = mr.GeneralMotionRetargeting("smplx", "unitree_g1", actual_human_height=float(human.subject_height_m))
+    c_inv = rot.quat_conj(rot.quat_from_matrix(CANONICAL_TO_SMPL))
+    quat = rot.quat_mul(human.joint_quat_wxyz, np.broadcast_to(c_inv, human.joint_quat_wxyz.shape))
+    names = list(human.joint_names)
+    qadr = [g.model.jnt_qposadr[g.model.joint(f"{n}_joint").id] for n in profile.joint_names]
+    out = np.zeros((human.num_frames, 7 + len(qadr)))
+    t0 = time.process_time()
+    for t in range(human.num_frames):
+        frame = {n: (human.joint_pos_m[t, k].copy(), quat[t, k].copy()) for k, n in enumerate(names)}
+        q = g.retarget(frame)
+        out[t] = np.r_[q[:7], q[qadr]]
+    ik_s = time.process_time() - t0
+    motion = RobotMotion(clip_id=human.clip_id, fps=human.fps, robot=profile.name, joint_names=list(profile.joint_names),
+                         root_pos_m=out[:, :3], root_quat_wxyz=rot.quat_continuous(out[:, 3:7]), dof_pos_rad=out[:, 7:], metadata={})
+    return motion, ik_s
+
+
+def gmr_keypoint_error(profile, motion, human) -> float:
+    """Mean ‖scaled human target − robot body origin‖ over the bodies the default body map tracks in
+    stage 2, with the targets built by this project's scaling (the quality report's definition)."""
+    from wmlabel.retarget import default_config
+    from wmlabel.retarget.quality import robot_body_poses, sole_points_local
+    from wmlabel.retarget.targets import build_targets
+
+    cfg = default_config(profile)
+    tg = build_targets(human, cfg, sole_points_local(profile))
+    pw = np.array([b.w2[0] > 0 for b in cfg.bodies])
+    q = np.concatenate([motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad], axis=1)
+    pos, _ = robot_body_poses(profile, q, [b.body for b in cfg.bodies])
+    return float(np.linalg.norm(pos - tg.pos, axis=-1)[:, pw].mean())
+
+
+def sample_table(profile, methods, mr) -> None:
+    from wmlabel.ingest import read_source
+    from wmlabel.retarget import default_config, retarget
+    from wmlabel.retarget.metrics import human_figures
+
+    print("\nper sample, source rate (" + ", ".join(methods) + (", GMR" if mr else "") + "); jitter rad/frame², root max m/s")
+    print(COLUMNS)
+    for name in SAMPLES:
+        path = SHARED / name
+        if not path.is_file():
+            print(f"{name}: not present, skipped")
+            continue
+        read_source(path)  # warm-up: the reader's imports (torch for .pt) are paid once per process
+        t0 = time.process_time()
+        src = read_source(path)[0]
+        read_s = time.process_time() - t0
+        hf = human_figures(src)
+        print(f"{name[:22] + ', human':34s} {src.num_frames:6d} {'':8s} {'':8s} {'':7s} {'':5s} "
+              f"{hf['ankle_skate_m_s']['left']:.3f}/{hf['ankle_skate_m_s']['right']:.3f} {hf['pelvis_speed_max_m_s']:8.2f}")
+        for method in methods:
+            cfg = default_config(profile)
+            cfg.method = method
+            t0 = time.process_time()
+            m, rep = retarget(src, profile, cfg)
+            cpu = time.process_time() - t0 + read_s
+            print(row(f"{name[:22]}, {method}", m.num_frames, m.num_frames / cpu, rep["keypoint_error_mean_m"], figures(profile, m),
+                      rep["sole_under_floor_1cm_frac"]))
+        if mr is not None:
+            m, ik_s = run_gmr(mr, src, profile)
+            print(row(f"{name[:22]}, GMR", m.num_frames, m.num_frames / (ik_s + read_s), gmr_keypoint_error(profile, m, src),
+                      figures(profile, m), float("nan")) + f"   (IK alone {m.num_frames / ik_s:.0f} f/s)")
 
 
 def main() -> None:
@@ -68,35 +190,17 @@ def main() -> None:
 
     profile = get_profile("g1_23dof")
     out = Path(tempfile.mkdtemp(prefix="bench_retarget_"))
+    end_to_end(synthetic_clip(minutes=0.05), profile, out)  # warm-up: imports and first-call costs, not per-clip work
     print(f"{'case':34s} {'frames':>7s} {'cpu s':>7s} {'frames/s/core':>14s} {'kp err m':>9s} {'peak MB':>8s}")
     cmu = SHARED / "cmu_131_01.bvh"
     if cmu.is_file():
         n, cpu, rep = end_to_end(cmu, profile, out)
-        print(f"{'CMU 131_01 (120 fps)':34s} {n:7d} {cpu:7.2f} {n / cpu:14.0f} {rep['keypoint_error_mean_m']:9.4f} {peak_mb():8.0f}")
-    h = synthetic_clip()
-    n, cpu, rep = end_to_end(h, profile, out)
+        print(f"{'CMU 131_01 (120 fps), end to end':34s} {n:7d} {cpu:7.2f} {n / cpu:14.0f} {rep['keypoint_error_mean_m']:9.4f} {peak_mb():8.0f}")
+    n, cpu, rep = end_to_end(synthetic_clip(), profile, out)
     print(f"{'synthetic 10 min (30 fps)':34s} {n:7d} {cpu:7.2f} {n / cpu:14.0f} {rep['keypoint_error_mean_m']:9.4f} {peak_mb():8.0f}")
-    if "--skip-mink" in sys.argv:
-        return
-    # fast path vs the reference mink solve run to convergence, on the real SMPL samples
-    from wmlabel.ingest import read_source
-    from wmlabel.retarget import default_config, retarget
-
-    for name in ("amass_dmpl_sample.npz", "gvhmr_tennis_hmr4d_results.pt"):
-        path = SHARED / name
-        if not path.is_file():
-            continue
-        src = read_source(path)[0]
-        for method in ("dls", "dls-nofloor", "mink"):
-            cfg = default_config(profile)
-            cfg.method = method.split("-")[0]
-            if method == "dls-nofloor":  # the same objective as the mink reference (no sole rows)
-                cfg.floor_weight = 0.0
-            t0 = time.process_time()
-            m, rep = retarget(src, profile, cfg)
-            cpu = time.process_time() - t0
-            print(f"{name[:22] + ', ' + method:34s} {m.num_frames:7d} {cpu:7.2f} {m.num_frames / cpu:14.0f} {rep['keypoint_error_mean_m']:9.4f} {peak_mb():8.0f}"
-                  f"   skate {rep['foot_skate_mean_m_s']:.3f} m/s  stance sole {rep['stance_sole_height_mean_m']:.4f} m  penetration {rep['ground_penetration_max_m']:.3f} m  jitter {rep['mean_jitter_rad_frame2']:.4f} rad/frame^2")
+    gmr_dir = sys.argv[sys.argv.index("--gmr") + 1] if "--gmr" in sys.argv else os.environ.get("GMR_DIR")
+    mr = gmr_module(gmr_dir)
+    sample_table(profile, ["dls"] if "--skip-mink" in sys.argv else ["dls", "mink"], mr)
 
 
 if __name__ == "__main__":
