@@ -29,8 +29,10 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 SHARED = REPO.parent / "shared" / "data"
 SAMPLES = ("amass_dmpl_sample.npz", "cmu_131_01.bvh", "gvhmr_tennis_hmr4d_results.pt")
-COLUMNS = f"{'clip, system':34s} {'frames':>6s} {'f/s/core':>8s} {'kp err m':>8s} {'jitter':>7s} {'flips':>5s} " \
-          f"{'skate L/R m/s':>13s} {'root max':>8s} {'lim':>4s} {'sole<-1cm':>9s}"
+COLUMNS = (
+    f"{'clip, system':34s} {'frames':>6s} {'f/s/core':>8s} {'kp err m':>8s} {'jitter':>7s} {'flips':>5s} "
+    f"{'skate L/R m/s':>13s} {'root max':>8s} {'lim':>4s} {'sole<-1cm':>9s}"
+)
 
 
 def peak_mb() -> float:
@@ -82,16 +84,21 @@ def figures(profile, motion) -> dict:
     q = np.concatenate([motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad], axis=1)
     feet, _ = robot_body_poses(profile, q, [profile.feet[s].body for s in ("left", "right")])
     lo, hi = profile.joint_limits_rad.T
-    return {"jitter": mt.jitter_rad_frame2(motion.dof_pos_rad), "flips": int(mt.flip_frames(motion.dof_pos_rad).sum()),
-            "skate": [mt.ground_skate_m_s(feet[:, k], motion.fps) for k in range(2)],
-            "root": mt.root_speed_max_m_s(motion.root_pos_m, motion.fps),
-            "lim": int(np.sum((motion.dof_pos_rad < lo - 1e-6) | (motion.dof_pos_rad > hi + 1e-6)))}
+    return {
+        "jitter": mt.jitter_rad_frame2(motion.dof_pos_rad),
+        "flips": int(mt.flip_frames(motion.dof_pos_rad).sum()),
+        "skate": [mt.ground_skate_m_s(feet[:, k], motion.fps) for k in range(2)],
+        "root": mt.root_speed_max_m_s(motion.root_pos_m, motion.fps),
+        "lim": int(np.sum((motion.dof_pos_rad < lo - 1e-6) | (motion.dof_pos_rad > hi + 1e-6))),
+    }
 
 
 def row(label, n, fps_core, kp, f, sole_frac) -> str:
     sk = f"{f['skate'][0]:.3f}/{f['skate'][1]:.3f}"
-    return (f"{label:34s} {n:6d} {fps_core:8.0f} {kp:8.4f} {f['jitter']:7.4f} {f['flips']:5d} {sk:>13s} {f['root']:8.2f} "
-            f"{f['lim']:4d} {sole_frac:9.3f}")
+    return (
+        f"{label:34s} {n:6d} {fps_core:8.0f} {kp:8.4f} {f['jitter']:7.4f} {f['flips']:5d} {sk:>13s} {f['root']:8.2f} "
+        f"{f['lim']:4d} {sole_frac:9.3f}"
+    )
 
 
 def gmr_module(path: str | None):
@@ -132,8 +139,16 @@ def run_gmr(mr, human, profile):
         q = g.retarget(frame)
         out[t] = np.r_[q[:7], q[qadr]]
     ik_s = time.process_time() - t0
-    motion = RobotMotion(clip_id=human.clip_id, fps=human.fps, robot=profile.name, joint_names=list(profile.joint_names),
-                         root_pos_m=out[:, :3], root_quat_wxyz=rot.quat_continuous(out[:, 3:7]), dof_pos_rad=out[:, 7:], metadata={})
+    motion = RobotMotion(
+        clip_id=human.clip_id,
+        fps=human.fps,
+        robot=profile.name,
+        joint_names=list(profile.joint_names),
+        root_pos_m=out[:, :3],
+        root_quat_wxyz=rot.quat_continuous(out[:, 3:7]),
+        dof_pos_rad=out[:, 7:],
+        metadata={},
+    )
     return motion, ik_s
 
 
@@ -157,7 +172,12 @@ def sample_table(profile, methods, mr) -> None:
     from wmlabel.retarget import default_config, retarget
     from wmlabel.retarget.metrics import human_figures
 
-    print("\nper sample, source rate (" + ", ".join(methods) + (", GMR" if mr else "") + "); jitter rad/frame², root max m/s")
+    print(
+        "\nper sample, source rate ("
+        + ", ".join(methods)
+        + (", GMR" if mr else "")
+        + "); jitter rad/frame², root max m/s"
+    )
     print(COLUMNS)
     for name in SAMPLES:
         path = SHARED / name
@@ -169,20 +189,44 @@ def sample_table(profile, methods, mr) -> None:
         src = read_source(path)[0]
         read_s = time.process_time() - t0
         hf = human_figures(src)
-        print(f"{name[:22] + ', human':34s} {src.num_frames:6d} {'':8s} {'':8s} {'':7s} {'':5s} "
-              f"{hf['ankle_skate_m_s']['left']:.3f}/{hf['ankle_skate_m_s']['right']:.3f} {hf['pelvis_speed_max_m_s']:8.2f}")
+        print(
+            f"{name[:22] + ', human':34s} {src.num_frames:6d} {'':8s} {'':8s} {'':7s} {'':5s} "
+            f"{hf['ankle_skate_m_s']['left']:.3f}/{hf['ankle_skate_m_s']['right']:.3f} "
+            f"{hf['pelvis_speed_max_m_s']:8.2f}"
+        )
         for method in methods:
             cfg = default_config(profile)
             cfg.method = method
             t0 = time.process_time()
             m, rep = retarget(src, profile, cfg)
             cpu = time.process_time() - t0 + read_s
-            print(row(f"{name[:22]}, {method}", m.num_frames, m.num_frames / cpu, rep["keypoint_error_mean_m"], figures(profile, m),
-                      rep["sole_under_floor_1cm_frac"]))
+            print(
+                row(
+                    f"{name[:22]}, {method}",
+                    m.num_frames,
+                    m.num_frames / cpu,
+                    rep["keypoint_error_mean_m"],
+                    figures(profile, m),
+                    rep["sole_under_floor_1cm_frac"],
+                )
+            )
         if mr is not None:
             m, ik_s = run_gmr(mr, src, profile)
-            print(row(f"{name[:22]}, GMR", m.num_frames, m.num_frames / (ik_s + read_s), gmr_keypoint_error(profile, m, src),
-                      figures(profile, m), float("nan")) + f"   (IK alone {m.num_frames / ik_s:.0f} f/s)")
+            print(
+                row(
+                    f"{name[:22]}, GMR",
+                    m.num_frames,
+                    m.num_frames / (ik_s + read_s),
+                    gmr_keypoint_error(profile, m, src),
+                    figures(profile, m),
+                    float("nan"),
+                )
+                + f"   (IK alone {m.num_frames / ik_s:.0f} f/s)"
+            )
+
+
+def _throughput(label: str, n: int, cpu: float, rep: dict) -> str:
+    return f"{label:34s} {n:7d} {cpu:7.2f} {n / cpu:14.0f} {rep['keypoint_error_mean_m']:9.4f} {peak_mb():8.0f}"
 
 
 def main() -> None:
@@ -195,9 +239,9 @@ def main() -> None:
     cmu = SHARED / "cmu_131_01.bvh"
     if cmu.is_file():
         n, cpu, rep = end_to_end(cmu, profile, out)
-        print(f"{'CMU 131_01 (120 fps), end to end':34s} {n:7d} {cpu:7.2f} {n / cpu:14.0f} {rep['keypoint_error_mean_m']:9.4f} {peak_mb():8.0f}")
+        print(_throughput("CMU 131_01 (120 fps), end to end", n, cpu, rep))
     n, cpu, rep = end_to_end(synthetic_clip(), profile, out)
-    print(f"{'synthetic 10 min (30 fps)':34s} {n:7d} {cpu:7.2f} {n / cpu:14.0f} {rep['keypoint_error_mean_m']:9.4f} {peak_mb():8.0f}")
+    print(_throughput("synthetic 10 min (30 fps)", n, cpu, rep))
     gmr_dir = sys.argv[sys.argv.index("--gmr") + 1] if "--gmr" in sys.argv else os.environ.get("GMR_DIR")
     mr = gmr_module(gmr_dir)
     sample_table(profile, ["dls"] if "--skip-mink" in sys.argv else ["dls", "mink"], mr)

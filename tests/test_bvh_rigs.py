@@ -12,15 +12,31 @@ from wmlabel.retarget import retarget
 
 
 def _leg(side: str, sx: float, names: dict) -> tuple:
-    return (names["up"].format(side), (sx * 10, -8, 0), [
-        (names["leg"].format(side), (0, -42, 0), [
-            (names["foot"].format(side), (0, -42, 0), [(names["toe"].format(side), (0, -5, 12), [])])])])
+    return (
+        names["up"].format(side),
+        (sx * 10, -8, 0),
+        [
+            (
+                names["leg"].format(side),
+                (0, -42, 0),
+                [(names["foot"].format(side), (0, -42, 0), [(names["toe"].format(side), (0, -5, 12), [])])],
+            )
+        ],
+    )
 
 
 def _arm(side: str, sx: float, names: dict) -> tuple:
-    return (names["collar"].format(side), (sx * 5, 15, 0), [
-        (names["arm"].format(side), (sx * 12, 0, 0), [
-            (names["fore"].format(side), (sx * 26, 0, 0), [(names["hand"].format(side), (sx * 25, 0, 0), [])])])])
+    return (
+        names["collar"].format(side),
+        (sx * 5, 15, 0),
+        [
+            (
+                names["arm"].format(side),
+                (sx * 12, 0, 0),
+                [(names["fore"].format(side), (sx * 26, 0, 0), [(names["hand"].format(side), (sx * 25, 0, 0), [])])],
+            )
+        ],
+    )
 
 
 def _rig(prefix: str, spine: list[str], names: dict) -> tuple:
@@ -47,7 +63,11 @@ def _bvh_text(root: tuple, frames: int = 24, fps: float = 30.0) -> str:
         lines.append(f"{ind}{'ROOT' if is_root else 'JOINT'} {name}")
         lines.append(ind + "{")
         lines.append(f"{ind} OFFSET {off[0]:g} {off[1]:g} {off[2]:g}")
-        ch = "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation" if is_root else "3 Zrotation Xrotation Yrotation"
+        ch = (
+            "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+            if is_root
+            else "3 Zrotation Xrotation Yrotation"
+        )
         lines.append(f"{ind} CHANNELS {ch}")
         joints.append(name)
         for c in kids:
@@ -73,8 +93,19 @@ def _bvh_text(root: tuple, frames: int = 24, fps: float = 30.0) -> str:
     return "\n".join(lines) + "\n"
 
 
-CMU_NAMES = dict(hips="Hips", up="{}UpLeg", leg="{}Leg", foot="{}Foot", toe="{}ToeBase", neck="Neck", head="Head",
-                 collar="{}Shoulder", arm="{}Arm", fore="{}ForeArm", hand="{}Hand")
+CMU_NAMES = dict(
+    hips="Hips",
+    up="{}UpLeg",
+    leg="{}Leg",
+    foot="{}Foot",
+    toe="{}ToeBase",
+    neck="Neck",
+    head="Head",
+    collar="{}Shoulder",
+    arm="{}Arm",
+    fore="{}ForeArm",
+    hand="{}Hand",
+)
 
 
 def _write(tmp_path, name: str, text: str, bom: bool = False):

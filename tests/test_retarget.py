@@ -62,7 +62,11 @@ def test_retarget_limits_ground_heading(g1, yaw):
     human_heading = yaw - np.pi / 2  # SMPL forward after the AMASS turn is world −y, turned by yaw
     assert abs(np.angle(np.exp(1j * (np.median(heading) - human_heading)))) < 0.3
     md = motion.metadata["retarget"]
-    assert md["subject_height_m"] == pytest.approx(1.7) and "bones" in md["scale"] and len(rep["keypoint_error_per_frame_m"]) == motion.num_frames
+    assert (
+        md["subject_height_m"] == pytest.approx(1.7)
+        and "bones" in md["scale"]
+        and len(rep["keypoint_error_per_frame_m"]) == motion.num_frames
+    )
 
 
 def test_resample_keeps_span_and_every_frame(g1):
@@ -100,6 +104,7 @@ def test_cli_batch_skips_bad_file(tmp_path):
 @pytest.mark.parametrize("name", ["amass_dmpl_sample.npz", "gvhmr_tennis_hmr4d_results.pt"])
 def test_real_samples_soles_on_floor_in_stance(g1, name):
     from conftest import shared_file
+
     from wmlabel.ingest import read_source
 
     hm = read_source(shared_file(name))[0]
@@ -163,7 +168,9 @@ def test_foot_frame_target_cannot_jump_on_a_toe_glitch(g1):
     P = hm.joint_pos_m.copy()
     toe = hm.joint_names.index("left_foot")
     P[40:42, toe] += [0.0, 0.10, 0.08]  # the toe keypoint thrown 13 cm for two frames
-    bad = HumanMotion("glitch", hm.fps, hm.joint_names, hm.joint_parents, P, hm.joint_quat_wxyz, hm.subject_height_m, hm.metadata)
+    bad = HumanMotion(
+        "glitch", hm.fps, hm.joint_names, hm.joint_parents, P, hm.joint_quat_wxyz, hm.subject_height_m, hm.metadata
+    )
     b = next(i for i, bt in enumerate(cfg.bodies) if bt.frame == "left_foot")
     R_clean = build_targets(hm, cfg, sole_points_local(g1)).rot[:, b]
     R_bad = build_targets(bad, cfg, sole_points_local(g1)).rot[:, b]
@@ -185,7 +192,9 @@ def test_rate_limited_rotation_track_follows_scipy_geodesics():
 
     from wmlabel.rotations import rate_limit_matrices, smooth_matrices
 
-    R = Rotation.from_rotvec(np.outer(np.r_[np.zeros(5), np.full(10, 1.2)], [0.0, 0.0, 1.0])).as_matrix()  # a 1.2 rad jump
+    R = Rotation.from_rotvec(
+        np.outer(np.r_[np.zeros(5), np.full(10, 1.2)], [0.0, 0.0, 1.0])
+    ).as_matrix()  # a 1.2 rad jump
     out = Rotation.from_matrix(rate_limit_matrices(R, 0.25))
     ang = out.as_rotvec()[:, 2]
     np.testing.assert_allclose(ang[:5], 0.0, atol=1e-12)
@@ -231,11 +240,19 @@ def test_viewer_marks_jitter_and_flips(g1, tmp_path):
 
     motion, _ = retarget(_walk(T=30, fps=30.0), g1)
     motion.dof_pos_rad[12, 3] += 0.5  # one shaking frame: 2nd differences 0.5, 1.0, 0.5 at 11, 12, 13
-    inputs = ClipInputs(path=tmp_path / "walk.parquet", kind="robot_motion", clip_id="walk", fps=motion.fps,
-                        num_frames=motion.num_frames, motion=motion)
+    inputs = ClipInputs(
+        path=tmp_path / "walk.parquet",
+        kind="robot_motion",
+        clip_id="walk",
+        fps=motion.fps,
+        num_frames=motion.num_frames,
+        motion=motion,
+    )
     ents = read_rrd(write_rrd(inputs, tmp_path / "walk.rrd", g1))
     jit = ents["/timeseries/retarget_jitter/max_second_difference_rad"]
     assert jit["frames"] == set(range(30))
     assert component_at(jit, "Scalars:scalars", 12)[0] == pytest.approx(1.0, abs=0.05)
     lane = ents["/quality/flips"]
-    assert component_at(lane, "StateChange:state", 11) == ["flip"] and component_at(lane, "StateChange:state", 14) == ["smooth"]
+    assert component_at(lane, "StateChange:state", 11) == ["flip"] and component_at(lane, "StateChange:state", 14) == [
+        "smooth"
+    ]

@@ -6,7 +6,8 @@ import mujoco
 import numpy as np
 
 from wmlabel.retarget import default_config
-from wmlabel.retarget.ik import solve_dls, solve_mink
+from wmlabel.retarget.ik import solve_dls
+from wmlabel.retarget.ik_mink import solve_mink
 from wmlabel.retarget.quality import robot_body_poses
 from wmlabel.retarget.targets import Targets
 
@@ -73,7 +74,11 @@ def test_unreachable_targets_stay_within_limits(g1):
     lo, hi = g1.joint_limits_rad.T
     assert np.all(dof >= lo - 1e-9) and np.all(dof <= hi + 1e-9)
     assert np.all(np.abs(np.diff(dof, axis=0)) * 50.0 <= g1.velocity_limit_rad_s * (1 + 1e-9))
-    assert np.isclose(dof, lo).any() or np.isclose(dof, hi).any() or (np.abs(np.diff(dof, axis=0)) * 50.0 >= g1.velocity_limit_rad_s * 0.999).any()
+    assert (
+        np.isclose(dof, lo).any()
+        or np.isclose(dof, hi).any()
+        or (np.abs(np.diff(dof, axis=0)) * 50.0 >= g1.velocity_limit_rad_s * 0.999).any()
+    )
 
 
 def test_solve_keeps_only_improving_steps_and_stops_on_the_tolerance(g1):

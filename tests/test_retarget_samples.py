@@ -23,6 +23,7 @@ GMR = {
 @pytest.fixture(scope="module")
 def samples():
     from conftest import shared_file
+
     from wmlabel.ingest import read_source
 
     return {name: read_source(shared_file(name))[0] for name in GMR}
@@ -62,8 +63,16 @@ def _perturbed(human: HumanMotion, kind: str, seed: int = 0) -> HumanMotion:
                 P[t : t + 2, names.index(f"{side}_foot")] += rng.normal(scale=0.08, size=3)
     else:
         P += rng.normal(scale=0.005, size=P.shape)
-    return HumanMotion(f"{human.clip_id}_{kind}", human.fps, list(names), list(human.joint_parents), P,
-                       human.joint_quat_wxyz, human.subject_height_m, human.metadata)
+    return HumanMotion(
+        f"{human.clip_id}_{kind}",
+        human.fps,
+        list(names),
+        list(human.joint_parents),
+        P,
+        human.joint_quat_wxyz,
+        human.subject_height_m,
+        human.metadata,
+    )
 
 
 @pytest.mark.parametrize("name", list(GMR))

@@ -25,47 +25,136 @@ from wmlabel import rotations as rot
 from wmlabel.errors import InputError
 from wmlabel.ingest.common import clip_id_for, source_record
 from wmlabel.ingest.skeleton import (
-    NEUTRAL_ANKLE_HEIGHT_M, NEUTRAL_STATURE_M, NEUTRAL_TOE_HEIGHT_M, SMPL_JOINT_NAMES, SMPL_PARENTS,
-    Y_UP_TO_Z_UP, neutral_skeleton, stance_floor_z,
+    NEUTRAL_ANKLE_HEIGHT_M,
+    NEUTRAL_STATURE_M,
+    NEUTRAL_TOE_HEIGHT_M,
+    SMPL_JOINT_NAMES,
+    SMPL_PARENTS,
+    Y_UP_TO_Z_UP,
+    neutral_skeleton,
+    stance_floor_z,
 )
 
 #: BVH joint name → SMPL joint name, per skeleton family
 FAMILIES: dict[str, dict[str, str]] = {
     # CMU converted from ASF with the ASF joint names (as in the CMU sample, 131_01)
     "cmu_asf": {
-        "Hips": "pelvis", "LeftHip": "left_hip", "LeftKnee": "left_knee", "LeftAnkle": "left_ankle", "LeftToe": "left_foot",
-        "RightHip": "right_hip", "RightKnee": "right_knee", "RightAnkle": "right_ankle", "RightToe": "right_foot",
-        "Chest": "spine1", "Chest2": "spine3", "Neck": "neck", "Head": "head",
-        "LeftCollar": "left_collar", "LeftShoulder": "left_shoulder", "LeftElbow": "left_elbow", "LeftWrist": "left_wrist", "LFingers": "left_hand",
-        "RightCollar": "right_collar", "RightShoulder": "right_shoulder", "RightElbow": "right_elbow", "RightWrist": "right_wrist", "RFingers": "right_hand",
+        "Hips": "pelvis",
+        "LeftHip": "left_hip",
+        "LeftKnee": "left_knee",
+        "LeftAnkle": "left_ankle",
+        "LeftToe": "left_foot",
+        "RightHip": "right_hip",
+        "RightKnee": "right_knee",
+        "RightAnkle": "right_ankle",
+        "RightToe": "right_foot",
+        "Chest": "spine1",
+        "Chest2": "spine3",
+        "Neck": "neck",
+        "Head": "head",
+        "LeftCollar": "left_collar",
+        "LeftShoulder": "left_shoulder",
+        "LeftElbow": "left_elbow",
+        "LeftWrist": "left_wrist",
+        "LFingers": "left_hand",
+        "RightCollar": "right_collar",
+        "RightShoulder": "right_shoulder",
+        "RightElbow": "right_elbow",
+        "RightWrist": "right_wrist",
+        "RFingers": "right_hand",
     },
     # CMU, cgspeed/"Motionbuilder-friendly" naming (LeftUpLeg, LowerBack, LeftToeBase, ...)
     "cmu": {
-        "Hips": "pelvis", "LeftUpLeg": "left_hip", "LeftLeg": "left_knee", "LeftFoot": "left_ankle", "LeftToeBase": "left_foot",
-        "RightUpLeg": "right_hip", "RightLeg": "right_knee", "RightFoot": "right_ankle", "RightToeBase": "right_foot",
-        "Spine": "spine1", "Spine1": "spine3", "Neck1": "neck", "Head": "head",
-        "LeftShoulder": "left_collar", "LeftArm": "left_shoulder", "LeftForeArm": "left_elbow", "LeftHand": "left_wrist", "LeftFingerBase": "left_hand",
-        "RightShoulder": "right_collar", "RightArm": "right_shoulder", "RightForeArm": "right_elbow", "RightHand": "right_wrist", "RightFingerBase": "right_hand",
+        "Hips": "pelvis",
+        "LeftUpLeg": "left_hip",
+        "LeftLeg": "left_knee",
+        "LeftFoot": "left_ankle",
+        "LeftToeBase": "left_foot",
+        "RightUpLeg": "right_hip",
+        "RightLeg": "right_knee",
+        "RightFoot": "right_ankle",
+        "RightToeBase": "right_foot",
+        "Spine": "spine1",
+        "Spine1": "spine3",
+        "Neck1": "neck",
+        "Head": "head",
+        "LeftShoulder": "left_collar",
+        "LeftArm": "left_shoulder",
+        "LeftForeArm": "left_elbow",
+        "LeftHand": "left_wrist",
+        "LeftFingerBase": "left_hand",
+        "RightShoulder": "right_collar",
+        "RightArm": "right_shoulder",
+        "RightForeArm": "right_elbow",
+        "RightHand": "right_wrist",
+        "RightFingerBase": "right_hand",
     },
     # Ubisoft LAFAN1
     "lafan1": {
-        "Hips": "pelvis", "LeftUpLeg": "left_hip", "LeftLeg": "left_knee", "LeftFoot": "left_ankle", "LeftToe": "left_foot",
-        "RightUpLeg": "right_hip", "RightLeg": "right_knee", "RightFoot": "right_ankle", "RightToe": "right_foot",
-        "Spine": "spine1", "Spine1": "spine2", "Spine2": "spine3", "Neck": "neck", "Head": "head",
-        "LeftShoulder": "left_collar", "LeftArm": "left_shoulder", "LeftForeArm": "left_elbow", "LeftHand": "left_wrist",
-        "RightShoulder": "right_collar", "RightArm": "right_shoulder", "RightForeArm": "right_elbow", "RightHand": "right_wrist",
+        "Hips": "pelvis",
+        "LeftUpLeg": "left_hip",
+        "LeftLeg": "left_knee",
+        "LeftFoot": "left_ankle",
+        "LeftToe": "left_foot",
+        "RightUpLeg": "right_hip",
+        "RightLeg": "right_knee",
+        "RightFoot": "right_ankle",
+        "RightToe": "right_foot",
+        "Spine": "spine1",
+        "Spine1": "spine2",
+        "Spine2": "spine3",
+        "Neck": "neck",
+        "Head": "head",
+        "LeftShoulder": "left_collar",
+        "LeftArm": "left_shoulder",
+        "LeftForeArm": "left_elbow",
+        "LeftHand": "left_wrist",
+        "RightShoulder": "right_collar",
+        "RightArm": "right_shoulder",
+        "RightForeArm": "right_elbow",
+        "RightHand": "right_wrist",
     },
 }
 # Mixamo (``mixamorig:`` prefixed names, matched after the prefix is stripped): LAFAN1-like, toe = ToeBase
 FAMILIES["mixamo"] = {
-    "Hips": "pelvis", "LeftUpLeg": "left_hip", "LeftLeg": "left_knee", "LeftFoot": "left_ankle", "LeftToeBase": "left_foot",
-    "RightUpLeg": "right_hip", "RightLeg": "right_knee", "RightFoot": "right_ankle", "RightToeBase": "right_foot",
-    "Spine": "spine1", "Spine1": "spine2", "Spine2": "spine3", "Neck": "neck", "Head": "head",
-    "LeftShoulder": "left_collar", "LeftArm": "left_shoulder", "LeftForeArm": "left_elbow", "LeftHand": "left_wrist",
-    "RightShoulder": "right_collar", "RightArm": "right_shoulder", "RightForeArm": "right_elbow", "RightHand": "right_wrist",
+    "Hips": "pelvis",
+    "LeftUpLeg": "left_hip",
+    "LeftLeg": "left_knee",
+    "LeftFoot": "left_ankle",
+    "LeftToeBase": "left_foot",
+    "RightUpLeg": "right_hip",
+    "RightLeg": "right_knee",
+    "RightFoot": "right_ankle",
+    "RightToeBase": "right_foot",
+    "Spine": "spine1",
+    "Spine1": "spine2",
+    "Spine2": "spine3",
+    "Neck": "neck",
+    "Head": "head",
+    "LeftShoulder": "left_collar",
+    "LeftArm": "left_shoulder",
+    "LeftForeArm": "left_elbow",
+    "LeftHand": "left_wrist",
+    "RightShoulder": "right_collar",
+    "RightArm": "right_shoulder",
+    "RightForeArm": "right_elbow",
+    "RightHand": "right_wrist",
 }
-REQUIRED_SMPL = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
-                 "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist")
+REQUIRED_SMPL = (
+    "pelvis",
+    "left_hip",
+    "right_hip",
+    "left_knee",
+    "right_knee",
+    "left_ankle",
+    "right_ankle",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+)
 UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu_asf": 0.0254 / 0.45}
 TYPICAL_LEG_LENGTH_M = 0.85
 
@@ -151,7 +240,7 @@ def parse_bvh(path: Path) -> BvhData:
                 i += 2 + n
             else:
                 raise ValueError(f"unexpected token '{t}'")
-        lines = text[m.end():].strip().splitlines()
+        lines = text[m.end() :].strip().splitlines()
         nframes = int(lines[0].split(":")[1])
         frame_time = float(lines[1].split(":")[1])
         rows = " ".join(lines[2:]).split()
@@ -191,7 +280,11 @@ def bvh_fk(data: BvhData) -> tuple[np.ndarray, np.ndarray]:
                 rot_axes += lname[0].upper()
                 rot_cols.append(c)
         # BVH: rotation channels apply in the listed order as intrinsic rotations (R = R1·R2·R3)
-        R_local = _euler_intrinsic(rot_axes, np.radians(vals[:, rot_cols])) if rot_axes else np.broadcast_to(np.eye(3), (T, 3, 3))
+        R_local = (
+            _euler_intrinsic(rot_axes, np.radians(vals[:, rot_cols]))
+            if rot_axes
+            else np.broadcast_to(np.eye(3), (T, 3, 3))
+        )
         if j.parent < 0:
             R[:, k] = R_local
             pos[:, k] = local_t
@@ -215,7 +308,7 @@ def detect_family(names: list[str], path: Path) -> str:
     *source* joints the closest family lacks."""
     best, best_score = None, -1
     closest, closest_missing = None, None
-    for fam, table in FAMILIES.items():
+    for fam in FAMILIES:
         mapped = set(family_table(fam, names).values())
         missing = [r for r in REQUIRED_SMPL if r not in mapped]
         if not missing and len(mapped) > best_score:
@@ -225,8 +318,11 @@ def detect_family(names: list[str], path: Path) -> str:
     if best is None:
         inv = {v: k for k, v in FAMILIES[closest].items()}
         lacking = ", ".join(f"'{inv[r]}' ({r})" for r in closest_missing)
-        raise InputError(f"BVH skeleton cannot be mapped: no source joint {lacking} of the nearest family '{closest}' "
-                         f"(families: {', '.join(FAMILIES)}); joints: {', '.join(names[:12])}...", path)
+        raise InputError(
+            f"BVH skeleton cannot be mapped: no source joint {lacking} of the nearest family '{closest}' "
+            f"(families: {', '.join(FAMILIES)}); joints: {', '.join(names[:12])}...",
+            path,
+        )
     return best
 
 
@@ -239,9 +335,16 @@ def _rest_positions(data: BvhData) -> np.ndarray:
 
 def leg_length_units(data: BvhData, table: dict[str, str]) -> float:
     inv = {v: k for k, v in table.items()}
-    idx = {n: data.names.index(inv[n]) for n in ("left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle")}
+    idx = {
+        n: data.names.index(inv[n])
+        for n in ("left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle")
+    }
     P = _rest_positions(data)
-    legs = [np.linalg.norm(P[idx[f"{s}_knee"]] - P[idx[f"{s}_hip"]]) + np.linalg.norm(P[idx[f"{s}_ankle"]] - P[idx[f"{s}_knee"]]) for s in ("left", "right")]
+    legs = [
+        np.linalg.norm(P[idx[f"{s}_knee"]] - P[idx[f"{s}_hip"]])
+        + np.linalg.norm(P[idx[f"{s}_ankle"]] - P[idx[f"{s}_knee"]])
+        for s in ("left", "right")
+    ]
     return float(np.mean(legs))
 
 
@@ -295,7 +398,11 @@ def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | No
     if abs(fps - round(fps)) < 1e-3 * fps:
         fps = float(round(fps))
     neutral = neutral_skeleton()
-    n_legs = [np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_knee")]) + np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_ankle")]) for s in ("left", "right")]
+    n_legs = [
+        np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_knee")])
+        + np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_ankle")])
+        for s in ("left", "right")
+    ]
     est_height = NEUTRAL_STATURE_M * leg_u * unit / float(np.mean(n_legs))
     h = float(height_m) if height_m is not None else est_height
     s = h / NEUTRAL_STATURE_M
@@ -304,9 +411,28 @@ def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | No
     pos[..., 2] -= floor_z
     md = {
         "source": source_record(path, f"bvh_{fam}"),
-        "ingest": {"bvh_family": fam, "unit": unit_name, "unit_m": unit, "source_fps": fps, "floor_shift_m": -floor_z,
-                   "leg_length_m": leg_u * unit, "height_estimated_m": est_height, "ankle_height_m": ankle_h, "toe_height_m": toe_h,
-                   "bvh_joints": [bvh_of[n] for n in smpl_names]},
+        "ingest": {
+            "bvh_family": fam,
+            "unit": unit_name,
+            "unit_m": unit,
+            "source_fps": fps,
+            "floor_shift_m": -floor_z,
+            "leg_length_m": leg_u * unit,
+            "height_estimated_m": est_height,
+            "ankle_height_m": ankle_h,
+            "toe_height_m": toe_h,
+            "bvh_joints": [bvh_of[n] for n in smpl_names],
+        },
     }
-    return [HumanMotion(clip_id=clip_id_for(path), fps=fps, joint_names=smpl_names, joint_parents=parents,
-                        joint_pos_m=pos, joint_quat_wxyz=quat, subject_height_m=h, metadata=md)]
+    return [
+        HumanMotion(
+            clip_id=clip_id_for(path),
+            fps=fps,
+            joint_names=smpl_names,
+            joint_parents=parents,
+            joint_pos_m=pos,
+            joint_quat_wxyz=quat,
+            subject_height_m=h,
+            metadata=md,
+        )
+    ]

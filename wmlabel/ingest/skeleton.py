@@ -164,7 +164,9 @@ def smpl_to_canonical_quat(quat_smpl_wxyz: np.ndarray) -> np.ndarray:
     return rot.quat_mul(quat_smpl_wxyz, np.broadcast_to(C, np.shape(quat_smpl_wxyz)))
 
 
-def sole_height_per_frame(joint_pos_m: np.ndarray, joint_names, ankle_height_m: float, toe_height_m: float) -> np.ndarray:
+def sole_height_per_frame(
+    joint_pos_m: np.ndarray, joint_names, ankle_height_m: float, toe_height_m: float
+) -> np.ndarray:
     """(T,) estimated lowest sole point per frame (m, Z-up): min over feet of ankle z − ankle height
     and toe-base z − toe height. Needs joints named ``left/right_ankle`` and ``left/right_foot``."""
     names = list(joint_names)

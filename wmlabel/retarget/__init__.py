@@ -21,7 +21,8 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
     """
     from wmlabel import rotations as rot
     from wmlabel.motion import RobotMotion
-    from wmlabel.retarget.ik import solve_dls, solve_mink
+    from wmlabel.retarget.ik import solve_dls
+    from wmlabel.retarget.ik_mink import solve_mink
     from wmlabel.retarget.quality import quality_report, robot_body_poses, sole_lowest_z, sole_points_local
     from wmlabel.retarget.resample import resample_human
     from wmlabel.retarget.targets import build_targets
@@ -39,7 +40,9 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
     # ground: lowest sole point over the stance frames at z = 0 (clearance added)
     feet = [profile.feet[s].body for s in ("left", "right")]
     fpos, fmat = robot_body_poses(profile, qpos, feet)
-    lows = np.stack([sole_lowest_z(fpos[:, k], fmat[:, k], *sole_local[s]) for k, s in enumerate(("left", "right"))], axis=1)
+    lows = np.stack(
+        [sole_lowest_z(fpos[:, k], fmat[:, k], *sole_local[s]) for k, s in enumerate(("left", "right"))], axis=1
+    )
     # stance frames where the foot tracks its target (|Δz| < 3 cm): a pose the robot cannot reach
     # (a kneel, a deep squat) must not lift the whole clip
     fb = [next(i for i, b in enumerate(cfg.bodies) if b.frame == f"{s}_foot") for s in ("left", "right")]
@@ -61,14 +64,23 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
             "scale": targets.scales,
             "source_fps": src_fps,
             "ground_shift_m": shift,
-            "body_map": [{"body": b.body, "human": b.human, "frame": b.frame, "w1": list(b.w1), "w2": list(b.w2)} for b in cfg.bodies],
+            "body_map": [
+                {"body": b.body, "human": b.human, "frame": b.frame, "w1": list(b.w1), "w2": list(b.w2)}
+                for b in cfg.bodies
+            ],
             "config_path": cfg.path,
             "ingest": h.metadata.get("ingest", {}),
         },
     }
     motion = RobotMotion(
-        clip_id=h.clip_id, fps=h.fps, robot=profile.name, joint_names=list(profile.joint_names),
-        root_pos_m=qpos[:, :3], root_quat_wxyz=root_quat, dof_pos_rad=qpos[:, profile.qpos_adr], metadata=md,
+        clip_id=h.clip_id,
+        fps=h.fps,
+        robot=profile.name,
+        joint_names=list(profile.joint_names),
+        root_pos_m=qpos[:, :3],
+        root_quat_wxyz=root_quat,
+        dof_pos_rad=qpos[:, profile.qpos_adr],
+        metadata=md,
     )
     report = quality_report(profile, cfg, motion, targets, qpos, fpos, fmat, sole_local, human=h)
     report["ik_seconds"] = ik_s

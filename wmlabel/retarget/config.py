@@ -63,9 +63,25 @@ class RetargetConfig:
     path: str | None = None
 
     def __post_init__(self):
-        for k in ("damping", "accel_weight", "contact_anchor_weight", "rest_weight", "root_speed_factor", "root_speed_margin_m_s", "root_speed_window_s", "velocity_weight", "root_prior_scale", "floor_weight", "tolerance",
-                  "relative_tolerance", "stance_min_duration_s", "stance_blend_s", "keypoint_median_s", "position_sigma_s",
-                  "orientation_sigma_s"):
+        for k in (
+            "damping",
+            "accel_weight",
+            "contact_anchor_weight",
+            "rest_weight",
+            "root_speed_factor",
+            "root_speed_margin_m_s",
+            "root_speed_window_s",
+            "velocity_weight",
+            "root_prior_scale",
+            "floor_weight",
+            "tolerance",
+            "relative_tolerance",
+            "stance_min_duration_s",
+            "stance_blend_s",
+            "keypoint_median_s",
+            "position_sigma_s",
+            "orientation_sigma_s",
+        ):
             if not getattr(self, k) >= 0.0:
                 raise ValueError(f"retarget config: {k} must be >= 0, not {getattr(self, k)}")
         if self.stance_release_height_m < self.stance_height_m or self.stance_release_speed_m_s < self.stance_speed_m_s:
@@ -104,11 +120,20 @@ def load_config(path: str | Path, override: str | Path | None = None) -> Retarge
     bodies = []
     for b in raw.get("body", []):
         try:
-            bt = BodyTarget(str(b["body"]), str(b["human"]), str(b.get("frame", "")), tuple(map(float, b["w1"])), tuple(map(float, b["w2"])))
+            bt = BodyTarget(
+                str(b["body"]),
+                str(b["human"]),
+                str(b.get("frame", "")),
+                tuple(map(float, b["w1"])),
+                tuple(map(float, b["w2"])),
+            )
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"bad [[body]] entry {b} ({exc})", src) from None
         if bt.frame not in FRAMES or len(bt.w1) != 2 or len(bt.w2) != 2:
-            raise InputError(f"bad [[body]] entry for '{bt.body}': frame must be one of {FRAMES}, weights [position, orientation]", src)
+            raise InputError(
+                f"bad [[body]] entry for '{bt.body}': frame must be one of {FRAMES}, weights [position, orientation]",
+                src,
+            )
         bodies.append(bt)
     if not bodies:
         raise InputError("retarget config has no [[body]] entries", src)

@@ -81,8 +81,10 @@ class _Problem:
         step = self.vmax / self.fps
         qj = q_prev[self.qadr]
         r = root_speed_m_s / self.fps
-        return (np.r_[q_prev[:3] - r, np.maximum(self.lo, qj - step)],
-                np.r_[q_prev[:3] + r, np.minimum(self.hi, qj + step)])
+        return (
+            np.r_[q_prev[:3] - r, np.maximum(self.lo, qj - step)],
+            np.r_[q_prev[:3] + r, np.minimum(self.hi, qj + step)],
+        )
 
     def prior(self, q1: np.ndarray | None, q2: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray]:
         """The temporal prior's reference configuration q̂ and per-dof weights (nv,), see the module doc."""
@@ -122,17 +124,31 @@ class _Stage:
 
 
 def _stages(config, body_ids: np.ndarray, nv: int) -> list[_Stage]:
-    foot_side = {b: (0 if bt.frame == "left_foot" else 1) for b, bt in enumerate(config.bodies)
-                 if bt.frame in ("left_foot", "right_foot")}
+    foot_side = {
+        b: (0 if bt.frame == "left_foot" else 1)
+        for b, bt in enumerate(config.bodies)
+        if bt.frame in ("left_foot", "right_foot")
+    }
     out = []
     for W in (np.array([b.w1 for b in config.bodies], float), np.array([b.w2 for b in config.bodies], float)):
         pos_b, rot_b = np.flatnonzero(W[:, 0] > 0), np.flatnonzero(W[:, 1] > 0)
         Jp, Jr = np.zeros((3 * len(pos_b), nv)), np.zeros((3 * len(rot_b), nv))
         fz = [(3 * list(pos_b).index(b) + 2, side) for b, side in foot_side.items() if b in pos_b]
-        out.append(_Stage(pos_b, rot_b, body_ids[pos_b], body_ids[rot_b], Jp, Jr,
-                          np.repeat(W[pos_b, 0], 3), np.repeat(W[rot_b, 1], 3), fz,
-                          [(int(body_ids[b]), Jp[3 * i : 3 * i + 3]) for i, b in enumerate(pos_b)],
-                          [(int(body_ids[b]), Jr[3 * i : 3 * i + 3]) for i, b in enumerate(rot_b)]))
+        out.append(
+            _Stage(
+                pos_b,
+                rot_b,
+                body_ids[pos_b],
+                body_ids[rot_b],
+                Jp,
+                Jr,
+                np.repeat(W[pos_b, 0], 3),
+                np.repeat(W[rot_b, 1], 3),
+                fz,
+                [(int(body_ids[b]), Jp[3 * i : 3 * i + 3]) for i, b in enumerate(pos_b)],
+                [(int(body_ids[b]), Jr[3 * i : 3 * i + 3]) for i, b in enumerate(rot_b)],
+            )
+        )
     return out
 
 
@@ -203,12 +219,16 @@ class _Evaluation:
                 if fr.contact[side] < 0.5 and self.ep[row] > 0:
                     self.wp[row] *= 100.0
         self.pts, self.ef, self.wf = floor.rows(d, fr.contact)
-        self.target_cost = float(self.wp @ (self.ep * self.ep) + S.wr @ (self.er * self.er) + self.wf @ (self.ef * self.ef))
+        self.target_cost = float(
+            self.wp @ (self.ep * self.ep) + S.wr @ (self.er * self.er) + self.wf @ (self.ef * self.ef)
+        )
         self.ea = np.zeros(0)
         if fr.anchor_xy is not None and S.foot_z_rows:
             # a contact foot stays where it stood: |p_xy − p_xy(t−1)|² weighted by the contact weight
             self.wa = np.repeat([pb.cfg.contact_anchor_weight * fr.contact[side] for _, side in S.foot_z_rows], 2)
-            self.ea = np.concatenate([fr.anchor_xy[side] - d.xpos[S.pos_ids[row // 3], :2] for row, side in S.foot_z_rows])
+            self.ea = np.concatenate(
+                [fr.anchor_xy[side] - d.xpos[S.pos_ids[row // 3], :2] for row, side in S.foot_z_rows]
+            )
             self.target_cost += float(self.wa @ (self.ea * self.ea))
         self.eq = np.zeros(pb.nv)
         if fr.ref is not None:
@@ -269,7 +289,9 @@ def _bounded_step(pb: _Problem, H0, g, lam: float, q: np.ndarray, fr: _Frame) ->
     return dq
 
 
-def _solve_stage(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, q: np.ndarray, n_it: int, counter: list) -> np.ndarray:
+def _solve_stage(
+    pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, q: np.ndarray, n_it: int, counter: list
+) -> np.ndarray:
     """Levenberg-Marquardt from ``q``: only cost-lowering steps are kept; stops when the achieved or
     the predicted decrease falls below the tolerance, when the damping runs away (no lowering step
     exists), or after ``n_it`` steps."""
@@ -317,7 +339,9 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
     floor = _Floor(profile, pb.m, config.floor_weight)
     stages = _stages(config, pb.body_ids, pb.nv)
     q_targets = quat_from_matrix(targets.rot)  # (T, B, 4)
-    root_speed = targets.root_speed_max_m_s if targets.root_speed_max_m_s is not None else np.full((len(targets.pos), 3), np.inf)
+    root_speed = (
+        targets.root_speed_max_m_s if targets.root_speed_max_m_s is not None else np.full((len(targets.pos), 3), np.inf)
+    )
     contact = targets.contact_weight if targets.contact_weight is not None else targets.stance.astype(float)
     T = len(targets.pos)
     out = np.zeros((T, pb.m.nq))
@@ -334,7 +358,9 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
         if ref is not None:
             q = ref.copy()
             q[pb.bq] = np.clip(q[pb.bq], lo, hi)
-        n1, n2 = (config.first_frame_iterations,) * 2 if t == 0 else (config.stage1_iterations, config.stage2_iterations)
+        n1, n2 = (
+            (config.first_frame_iterations,) * 2 if t == 0 else (config.stage1_iterations, config.stage2_iterations)
+        )
         if t == 0 or _Evaluation(pb, floor, stages[0], fr, q).target_cost >= config.stage1_skip_cost:
             q = _solve_stage(pb, floor, stages[0], fr, q, n1, counter)
         q = _solve_stage(pb, floor, stages[1], fr, q, n2, counter)
@@ -345,69 +371,4 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
         anchor = pb.d.xpos[feet, :2].copy()
     if stats is not None:
         stats["iterations"] = counter[0]
-    return out
-
-
-def solve_mink(profile, config, targets: Targets, fps: float, stats: dict | None = None, max_iterations: int | None = None,
-               tol: float = 1e-6) -> np.ndarray:
-    """(T, nq) qpos from the reference solve: mink FrameTasks (daqp), two stages, each iterated until
-    the error stops dropping (``tol``) or ``max_iterations``; ConfigurationLimit and VelocityLimit
-    passed as ``limits=`` (by keyword). The temporal prior of the DLS path is a PostureTask toward the
-    constant-velocity prediction q̂_t (mink weighs a task by cost², so its cost is 10·sqrt(P) for the
-    DLS path's P, matching the ratio of the frame tasks' costs to the DLS weights); each frame starts
-    from q̂_t and ends inside the same per-frame bounds (joint velocity box, root speed bound)."""
-    import mink
-
-    pb = _Problem(profile, config, fps)
-    m = pb.m
-    T, B = targets.pos.shape[:2]
-    conf = mink.Configuration(m)
-    names = list(profile.joint_names)
-    limits = [mink.ConfigurationLimit(m), mink.VelocityLimit(m, {n: float(v) for n, v in zip(names, pb.vmax)})]
-    tasks1, tasks2 = [], []
-    for bt in config.bodies:
-        for tasks, w in ((tasks1, bt.w1), (tasks2, bt.w2)):
-            tasks.append(mink.FrameTask(bt.body, "body", position_cost=w[0], orientation_cost=w[1], lm_damping=1.0))
-    root_speed = targets.root_speed_max_m_s if targets.root_speed_max_m_s is not None else np.full((T, 3), np.inf)
-    dt = 1.0 / fps
-    n_max = max_iterations or config.mink_max_iterations
-    out = np.zeros((T, m.nq))
-    conf.update(pb.initial_qpos(targets))
-    total = 0
-    for t in range(T):
-        for b in range(B):
-            se3 = mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(targets.rot[t, b]), targets.pos[t, b])
-            tasks1[b].set_target(se3)
-            tasks2[b].set_target(se3)
-        q1 = out[t - 1] if t >= 1 else None
-        ref, w_prior = pb.prior(q1, out[t - 2] if t >= 2 else None)
-        lo, hi = pb.bounds(q1, root_speed[t])
-        extra = []
-        if ref is not None:
-            posture = mink.PostureTask(m, cost=10.0 * np.sqrt(w_prior))
-            posture.set_target(ref)
-            extra = [posture]
-            q = ref.copy()
-            q[pb.bq] = np.clip(q[pb.bq], lo, hi)
-            conf.update(q)
-        for tasks in (tasks1, tasks2):
-            act = [tk for tk in tasks if np.any(np.asarray(tk.cost) > 0)]
-            prev = np.inf
-            for _ in range(n_max if t else max(n_max, 200)):
-                err = sum(float(np.linalg.norm(tk.compute_error(conf) * tk.cost)) for tk in act)
-                total += 1
-                if prev - err < tol:
-                    break
-                prev = err
-                # frame 0 is an initialisation, not motion: no velocity limit there
-                vel = mink.solve_ik(conf, act + extra, dt, solver="daqp", damping=config.mink_damping,
-                                    limits=limits if t else limits[:1])
-                conf.integrate_inplace(vel, dt)
-        q = conf.q.copy()
-        q[pb.bq] = np.clip(q[pb.bq], lo, hi)
-        q[3:7] /= np.linalg.norm(q[3:7])
-        conf.update(q)
-        out[t] = q
-    if stats is not None:
-        stats["iterations"] = total
     return out

@@ -60,7 +60,9 @@ def smoothness_report(profile, motion, feet_pos, human=None) -> dict:
         "flips": int(flips.sum()),
         "flip_frames": np.flatnonzero(flips).tolist(),
         "jitter_per_frame_rad_frame2": [round(float(x), 5) for x in acc.max(axis=1)],
-        "ankle_skate_m_s": {s: mt.ground_skate_m_s(feet_pos[:, k], motion.fps) for k, s in enumerate(("left", "right"))},
+        "ankle_skate_m_s": {
+            s: mt.ground_skate_m_s(feet_pos[:, k], motion.fps) for k, s in enumerate(("left", "right"))
+        },
         "root_speed_max_m_s": mt.root_speed_max_m_s(motion.root_pos_m, motion.fps),
     }
     if human is not None:
@@ -70,7 +72,9 @@ def smoothness_report(profile, motion, feet_pos, human=None) -> dict:
     return out
 
 
-def quality_report(profile, config, motion, targets, qpos: np.ndarray, feet_pos, feet_mat, sole_local, human=None) -> dict:
+def quality_report(
+    profile, config, motion, targets, qpos: np.ndarray, feet_pos, feet_mat, sole_local, human=None
+) -> dict:
     """The per-clip quality report (JSON-ready). ``feet_pos`` / ``feet_mat``: the left and right foot
     bodies' world poses (T, 2, …); ``human``: the (resampled) human clip, for its own figures."""
     fps = motion.fps
@@ -93,14 +97,22 @@ def quality_report(profile, config, motion, targets, qpos: np.ndarray, feet_pos,
         low = sole_lowest_z(feet_pos[:, k], feet_mat[:, k], pts, r)
         lowest_all.append(low)
         st = targets.stance[:, k]
-        v = np.linalg.norm(np.gradient(feet_pos[:, k, :2], 1.0 / fps, axis=0), axis=-1) if len(qpos) > 1 else np.zeros(len(qpos))
+        v = (
+            np.linalg.norm(np.gradient(feet_pos[:, k, :2], 1.0 / fps, axis=0), axis=-1)
+            if len(qpos) > 1
+            else np.zeros(len(qpos))
+        )
         skate[side] = float(v[st].mean()) if st.any() else 0.0
     # the human's own skate, scaled to the robot: speed of the stance-foot targets
     fb = [next(i for i, b in enumerate(config.bodies) if b.frame == f"{s}_foot") for s in ("left", "right")]
     human_skate = {}
     for k, side in enumerate(("left", "right")):
         st = targets.stance[:, k]
-        v = np.linalg.norm(np.gradient(targets.pos[:, fb[k], :2], 1.0 / fps, axis=0), axis=-1) if len(qpos) > 1 else np.zeros(len(qpos))
+        v = (
+            np.linalg.norm(np.gradient(targets.pos[:, fb[k], :2], 1.0 / fps, axis=0), axis=-1)
+            if len(qpos) > 1
+            else np.zeros(len(qpos))
+        )
         human_skate[side] = float(v[st].mean()) if st.any() else 0.0
     tilt = np.degrees(np.arccos(np.clip(feet_mat[:, :, 2, 2], -1.0, 1.0)))  # foot z axis vs world up
     stance_tilt = tilt[targets.stance]
@@ -117,7 +129,9 @@ def quality_report(profile, config, motion, targets, qpos: np.ndarray, feet_pos,
         "keypoint_bodies": [n for n, p in zip(names, pw) if p],
         "keypoint_error_mean_m": float(err.mean()),
         "keypoint_error_max_m": float(err.max()),
-        "keypoint_error_per_body_mean_m": {n: float(e) for n, e in zip([n for n, p in zip(names, pw) if p], err.mean(axis=0))},
+        "keypoint_error_per_body_mean_m": {
+            n: float(e) for n, e in zip([n for n, p in zip(names, pw) if p], err.mean(axis=0))
+        },
         "keypoint_error_per_frame_m": [round(float(x), 5) for x in per_frame],
         "foot_skate_m_s": skate,
         "foot_skate_mean_m_s": float(np.mean(list(skate.values()))),

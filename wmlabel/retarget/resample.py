@@ -31,4 +31,13 @@ def resample_human(human, new_fps: float):
     quat = np.stack([rot.slerp_wxyz(t, human.joint_quat_wxyz[:, j], nt) for j in range(P.shape[1])], axis=1)
     md = dict(human.metadata)
     md["resampled_from_fps"] = float(human.fps)
-    return HumanMotion(human.clip_id, float(new_fps), list(human.joint_names), list(human.joint_parents), pos, quat, human.subject_height_m, md)
+    return HumanMotion(
+        human.clip_id,
+        float(new_fps),
+        list(human.joint_names),
+        list(human.joint_parents),
+        pos,
+        quat,
+        human.subject_height_m,
+        md,
+    )

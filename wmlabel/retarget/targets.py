@@ -8,7 +8,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from scipy.ndimage import median_filter, uniform_filter1d
 
 from wmlabel import rotations as rot
@@ -71,8 +70,14 @@ def scale_positions(human, config, P: np.ndarray | None = None) -> tuple[np.ndar
         s = config.bone_scale(names[j]) * g
         bones[names[j]] = s
         out[:, j] = out[:, p] + s * (P[:, j] - P[:, p])
-    return out, {"global_g": g, "root_xy": config.root_xy * g, "root_z": config.root_z * g, "bones": bones,
-                 "reference_height_m": config.reference_height_m, "subject_height_m": float(human.subject_height_m)}
+    return out, {
+        "global_g": g,
+        "root_xy": config.root_xy * g,
+        "root_z": config.root_z * g,
+        "bones": bones,
+        "reference_height_m": config.reference_height_m,
+        "subject_height_m": float(human.subject_height_m),
+    }
 
 
 def _depth(parents, j):
@@ -86,8 +91,8 @@ def _depth(parents, j):
 def filtered_keypoints(human, config) -> np.ndarray:
     """(T, J, 3) joint positions (world, m) with the ankle track and the toe-relative-to-ankle track
     median-filtered over ``keypoint_median_s`` (a glitch of a foot keypoint shorter than half the
-    window is removed, a real motion passes nearly unchanged), then every track low-passed by a Gaussian of ``position_sigma_s``
-    (sensor noise above ~1 / (2π σ) Hz; human motion lives below it)."""
+    window is removed, a real motion passes nearly unchanged), then every track low-passed by a
+    Gaussian of ``position_sigma_s`` (sensor noise above ~1 / (2π σ) Hz; human motion lives below it)."""
     from scipy.ndimage import gaussian_filter1d
 
     P = np.array(human.joint_pos_m, dtype=np.float64)
@@ -212,6 +217,7 @@ def blend_to(R_from: np.ndarray, R_to: np.ndarray, w: np.ndarray) -> np.ndarray:
 def trunk_frames(P: np.ndarray, names: list[str]) -> dict[str, np.ndarray]:
     """World (T, 3, 3) pelvis and torso target frames from keypoint positions: pelvis from the hips
     (left) and the pelvis → spine1 direction (up); torso from the shoulders and spine3 → neck."""
+
     def j(n):
         return P[:, names.index(n)]
 
@@ -220,8 +226,10 @@ def trunk_frames(P: np.ndarray, names: list[str]) -> dict[str, np.ndarray]:
     top = "neck" if "neck" in names else ("head" if "head" in names else None)
     base = "spine3" if "spine3" in names else "pelvis"
     up = (j(top) - j(base)) if top else mid_sh - j("pelvis")
-    return {"pelvis": frame_from_left_up(j("left_hip") - j("right_hip"), pel_up),
-            "torso": frame_from_left_up(j("left_shoulder") - j("right_shoulder"), up)}
+    return {
+        "pelvis": frame_from_left_up(j("left_hip") - j("right_hip"), pel_up),
+        "torso": frame_from_left_up(j("left_shoulder") - j("right_shoulder"), up),
+    }
 
 
 def swing_foot_frame(P: np.ndarray, names: list[str], side: str, pelvis: np.ndarray, rest_pitch: float) -> np.ndarray:
@@ -331,9 +339,14 @@ def build_targets(human, config, sole_local: dict | None = None) -> Targets:
         if bt.frame:
             rots[:, b] = frames[bt.frame]
     root = names.index("pelvis") if "pelvis" in names else list(human.joint_parents).index(-1)
-    return Targets(pos=pos, rot=rots, stance=stance, scales=scales,
-                   contact_weight=stance_weight(stance, human.fps, config.stance_blend_s),
-                   root_speed_max_m_s=root_speed_bound(S[:, root], human.fps, config))
+    return Targets(
+        pos=pos,
+        rot=rots,
+        stance=stance,
+        scales=scales,
+        contact_weight=stance_weight(stance, human.fps, config.stance_blend_s),
+        root_speed_max_m_s=root_speed_bound(S[:, root], human.fps, config),
+    )
 
 
 def root_speed_bound(root_target_m: np.ndarray, fps: float, config) -> np.ndarray:
