@@ -256,3 +256,22 @@ def test_viewer_marks_jitter_and_flips(g1, tmp_path):
     assert component_at(lane, "StateChange:state", 11) == ["flip"] and component_at(lane, "StateChange:state", 14) == [
         "smooth"
     ]
+
+
+def test_config_rejects_unknown_keys_and_bad_values(g1, tmp_path):
+    from wmlabel.errors import InputError
+
+    (tmp_path / "typo.toml").write_text("[solver]\naccel_weigth = 2.0\n")
+    with pytest.raises(InputError, match="unknown key 'accel_weigth' in \\[solver\\]"):
+        default_config(g1, tmp_path / "typo.toml")
+    (tmp_path / "bad.toml").write_text("[ground]\nstance_release_height_m = 0.01\n")  # below the landing height
+    with pytest.raises(InputError, match="release"):
+        default_config(g1, tmp_path / "bad.toml")
+    (tmp_path / "ok.toml").write_text("[targets]\nfoot_turn_rate_max_rad_s = 5.0\n")
+    assert default_config(g1, tmp_path / "ok.toml").foot_turn_rate_max_rad_s == 5.0
+
+
+def test_29dof_profile_retargets_smoothly(g1_29):
+    motion, rep = retarget(_walk(T=60, fps=30.0), g1_29)
+    assert motion.dof_pos_rad.shape[1] == 29
+    assert rep["joint_limit_violations"] == 0 and rep["flips"] == 0 and rep["keypoint_error_mean_m"] < 0.08

@@ -354,6 +354,19 @@ def detect_unit_m(leg_units: float) -> tuple[str, float]:
     return name, UNITS_M[name]
 
 
+def zero_pose_axes(data: BvhData, bvh_of: dict[str, str]) -> np.ndarray:
+    """(3, 3) canonical body axes of the zero pose in file coordinates (y-up file): columns forward,
+    left (from the hips), up (pelvis → head, or the highest mapped joint above it)."""
+    P0 = _rest_positions(data)
+    left = P0[data.names.index(bvh_of["left_hip"])] - P0[data.names.index(bvh_of["right_hip"])]
+    top = bvh_of.get("head", bvh_of.get("neck", bvh_of.get("spine3", bvh_of["left_shoulder"])))
+    up = P0[data.names.index(top)] - P0[data.names.index(bvh_of["pelvis"])]
+    up = up / np.linalg.norm(up)
+    left = left - up * np.dot(left, up)
+    left = left / np.linalg.norm(left)
+    return np.stack([np.cross(left, up), left, up], axis=1)
+
+
 def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | None = None, family: str | None = None):
     """One BVH clip → [HumanMotion] with the SMPL joints the family maps (positions in m, Z-up)."""
     from wmlabel.motion import HumanMotion
@@ -380,15 +393,7 @@ def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | No
             p = SMPL_PARENTS[p]
         parents.append(-1 if p < 0 else smpl_names.index(SMPL_JOINT_NAMES[p]))
     pos_u, R = bvh_fk(data)
-    # canonical axes of the zero pose, in file coordinates (y-up file)
-    P0 = _rest_positions(data)
-    left = P0[data.names.index(bvh_of["left_hip"])] - P0[data.names.index(bvh_of["right_hip"])]
-    top = bvh_of.get("head", bvh_of.get("neck", bvh_of.get("spine3", bvh_of["left_shoulder"])))
-    up = P0[data.names.index(top)] - P0[data.names.index(bvh_of["pelvis"])]
-    up = up / np.linalg.norm(up)
-    left = left - up * np.dot(left, up)
-    left = left / np.linalg.norm(left)
-    C = np.stack([np.cross(left, up), left, up], axis=1)  # columns forward, left, up
+    C = zero_pose_axes(data, bvh_of)
     W = Y_UP_TO_Z_UP
     pos = np.einsum("ij,tnj->tni", W, pos_u[:, cols]) * unit
     Rw = np.einsum("ij,tnjk,kl->tnil", W, R[:, cols], C)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import copy
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from wmlabel.errors import InputError
@@ -116,7 +116,13 @@ def load_config(path: str | Path, override: str | Path | None = None) -> Retarge
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise InputError(f"cannot read retarget config ({exc})", override or path) from None
     src = override or path
-    solver, scale, ground = raw.get("solver", {}), raw.get("scale", {}), raw.get("ground", {})
+    sections = {k: raw.get(k, {}) for k in ("solver", "scale", "ground", "targets")}
+    known = {f.name for f in fields(RetargetConfig)} - {"bodies", "bone_scales", "path"}
+    for name, sec in sections.items():
+        for k in sec:
+            if k not in known and not (name == "scale" and k == "bones"):
+                raise InputError(f"unknown key '{k}' in [{name}]", src)
+    scale = sections["scale"]
     bodies = []
     for b in raw.get("body", []):
         try:
@@ -137,13 +143,13 @@ def load_config(path: str | Path, override: str | Path | None = None) -> Retarge
         bodies.append(bt)
     if not bodies:
         raise InputError("retarget config has no [[body]] entries", src)
-    flat = {**solver, **{k: v for k, v in scale.items() if k != "bones"}, **ground}
+    flat = {k: v for name, sec in sections.items() for k, v in sec.items() if not (name == "scale" and k == "bones")}
     try:
         cfg = RetargetConfig(
             bodies=bodies,
             bone_scales={k: float(v) for k, v in scale.get("bones", {}).items()},
             path=str(src),
-            **{k: type(getattr(RetargetConfig, k))(v) for k, v in flat.items() if hasattr(RetargetConfig, k)},
+            **{k: type(getattr(RetargetConfig, k))(v) for k, v in flat.items()},
         )
     except (TypeError, ValueError) as exc:
         raise InputError(str(exc), src) from None
