@@ -77,12 +77,15 @@ def synthetic_clip(minutes=10.0, fps=30.0):
 
 
 def figures(profile, motion) -> dict:
-    """The issue's figures of a motion with the project's metric functions (independent of the solver)."""
+    """The issue's figures of a motion with the project's metric functions (independent of the solver),
+    and the fraction of frames with a sole point more than 1 cm under the floor (z = 0)."""
     from wmlabel.retarget import metrics as mt
-    from wmlabel.retarget.quality import robot_body_poses
+    from wmlabel.retarget.quality import robot_body_poses, sole_lowest_z, sole_points_local
 
     q = np.concatenate([motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad], axis=1)
-    feet, _ = robot_body_poses(profile, q, [profile.feet[s].body for s in ("left", "right")])
+    feet, mats = robot_body_poses(profile, q, [profile.feet[s].body for s in ("left", "right")])
+    soles = sole_points_local(profile)
+    low = np.min([sole_lowest_z(feet[:, k], mats[:, k], *soles[s]) for k, s in enumerate(("left", "right"))], axis=0)
     lo, hi = profile.joint_limits_rad.T
     return {
         "jitter": mt.jitter_rad_frame2(motion.dof_pos_rad),
@@ -90,14 +93,15 @@ def figures(profile, motion) -> dict:
         "skate": [mt.ground_skate_m_s(feet[:, k], motion.fps) for k in range(2)],
         "root": mt.root_speed_max_m_s(motion.root_pos_m, motion.fps),
         "lim": int(np.sum((motion.dof_pos_rad < lo - 1e-6) | (motion.dof_pos_rad > hi + 1e-6))),
+        "sole": float(np.mean(low < -0.01)),
     }
 
 
-def row(label, n, fps_core, kp, f, sole_frac) -> str:
+def row(label, n, fps_core, kp, f) -> str:
     sk = f"{f['skate'][0]:.3f}/{f['skate'][1]:.3f}"
     return (
         f"{label:34s} {n:6d} {fps_core:8.0f} {kp:8.4f} {f['jitter']:7.4f} {f['flips']:5d} {sk:>13s} {f['root']:8.2f} "
-        f"{f['lim']:4d} {sole_frac:9.3f}"
+        f"{f['lim']:4d} {f['sole']:9.3f}"
     )
 
 
@@ -207,7 +211,6 @@ def sample_table(profile, methods, mr) -> None:
                     m.num_frames / cpu,
                     rep["keypoint_error_mean_m"],
                     figures(profile, m),
-                    rep["sole_under_floor_1cm_frac"],
                 )
             )
         if mr is not None:
@@ -219,7 +222,6 @@ def sample_table(profile, methods, mr) -> None:
                     m.num_frames / (ik_s + read_s),
                     gmr_keypoint_error(profile, m, src),
                     figures(profile, m),
-                    float("nan"),
                 )
                 + f"   (IK alone {m.num_frames / ik_s:.0f} f/s)"
             )
