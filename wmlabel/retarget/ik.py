@@ -361,7 +361,7 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
         n1, n2 = (
             (config.first_frame_iterations,) * 2 if t == 0 else (config.stage1_iterations, config.stage2_iterations)
         )
-        if t == 0 or _Evaluation(pb, floor, stages[0], fr, q).target_cost >= config.stage1_skip_cost:
+        if t == 0 or (n1 > 0 and _Evaluation(pb, floor, stages[0], fr, q).target_cost >= config.stage1_skip_cost):
             q = _solve_stage(pb, floor, stages[0], fr, q, n1, counter)
         q = _solve_stage(pb, floor, stages[1], fr, q, n2, counter)
         q[3:7] /= np.linalg.norm(q[3:7])
