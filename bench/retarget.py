@@ -77,7 +77,7 @@ def synthetic_clip(minutes=10.0, fps=30.0):
 
 
 def figures(profile, motion) -> dict:
-    """The issue's figures of a motion with the project's metric functions (independent of the solver),
+    """The quality figures of a motion with the project's metric functions (independent of the solver),
     and the fraction of frames with a sole point more than 1 cm under the floor (z = 0)."""
     from wmlabel.retarget import metrics as mt
     from wmlabel.retarget.quality import robot_body_poses, sole_lowest_z, sole_points_local
