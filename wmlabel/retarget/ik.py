@@ -215,9 +215,10 @@ class _Evaluation:
         self.wp = S.wp
         if S.foot_z_rows:
             self.wp = S.wp.copy()
-            for row, side in S.foot_z_rows:  # a swing foot below its target: its height weighted 100x
-                if fr.contact[side] < 0.5 and self.ep[row] > 0:
-                    self.wp[row] *= 100.0
+            for row, side in S.foot_z_rows:
+                # a foot below its height target is lifted 100x harder in swing, fading with contact
+                if self.ep[row] > 0:
+                    self.wp[row] *= 1.0 + 99.0 * (1.0 - fr.contact[side])
         self.pts, self.ef, self.wf = floor.rows(d, fr.contact)
         self.target_cost = float(
             self.wp @ (self.ep * self.ep) + S.wr @ (self.er * self.er) + self.wf @ (self.ef * self.ef)
