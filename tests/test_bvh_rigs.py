@@ -39,13 +39,13 @@ def _arm(side: str, sx: float, names: dict) -> tuple:
     )
 
 
-def _rig(prefix: str, spine: list[str], names: dict) -> tuple:
+def _rig(prefix: str, spine: list[str], names: dict, sides=("Left", "Right")) -> tuple:
     """A humanoid in cm, y-up, facing +z: hips, legs, a spine chain of the given joints, neck, head, arms."""
     top = (names["neck"], (0, 18, 0), [(names["head"], (0, 10, 0), [])])
-    chain = [top, _arm("Left", 1, names), _arm("Right", -1, names)]
+    chain = [top, _arm(sides[0], 1, names), _arm(sides[1], -1, names)]
     for k, j in enumerate(reversed(spine)):
         chain = [(j, (0, 36 / len(spine) if k else 12, 0), chain)]
-    root = (names["hips"], (0, 0, 0), [_leg("Left", 1, names), _leg("Right", -1, names)] + chain)
+    root = (names["hips"], (0, 0, 0), [_leg(sides[0], 1, names), _leg(sides[1], -1, names)] + chain)
 
     def rename(node):
         n, off, kids = node
@@ -85,9 +85,9 @@ def _bvh_text(root: tuple, frames: int = 24, fps: float = 30.0) -> str:
         r[:3] = [0.0, 95.0, 60.0 * t[k]]  # walking forward (+z) at 0.6 m/s
         swing = 25.0 * np.sin(2 * np.pi * t[k])
         for j, name in enumerate(joints[1:]):
-            if name.endswith("LeftUpLeg"):
+            if name.endswith(("LeftUpLeg", "L Thigh")):
                 r[6 + 3 * j + 1] = swing  # X rotation: hip flexion
-            elif name.endswith("RightUpLeg"):
+            elif name.endswith(("RightUpLeg", "R Thigh")):
                 r[6 + 3 * j + 1] = -swing
         lines.append(" ".join(f"{v:.4f}" for v in r))
     return "\n".join(lines) + "\n"
@@ -138,6 +138,36 @@ def test_single_spine_rig_is_mapped_and_retargeted(tmp_path, g1):
     hm = read_source(_write(tmp_path, "one_spine.bvh", _bvh_text(root)))[0]
     assert [j for j in hm.joint_names if j.startswith("spine")] == ["spine1"]
     _check_walk(hm, g1)  # the torso target uses spine1 where the rig has no spine3
+
+
+def test_prefixed_humanik_rig_is_mapped(tmp_path, g1):
+    """MotionBuilder HumanIK names with a character prefix (``Character1_LeftUpLeg``)."""
+    root = _rig("Character1_", ["Spine", "Spine1", "Spine2"], CMU_NAMES)
+    hm = read_source(_write(tmp_path, "hik_walk.bvh", _bvh_text(root)))[0]
+    assert "Character1_LeftForeArm" in hm.metadata["ingest"]["bvh_joints"]
+    _check_walk(hm, g1)
+
+
+def test_biped_rig_is_mapped(tmp_path, g1):
+    """3ds Max Biped names (``Bip01 L Thigh``, ``Bip01 R Forearm``, ...)."""
+    names = dict(
+        hips="Pelvis",
+        up="{} Thigh",
+        leg="{} Calf",
+        foot="{} Foot",
+        toe="{} Toe0",
+        neck="Neck",
+        head="Head",
+        collar="{} Clavicle",
+        arm="{} UpperArm",
+        fore="{} Forearm",
+        hand="{} Hand",
+    )
+    root = _rig("Bip01 ", ["Spine", "Spine1"], names, sides=("L", "R"))
+    hm = read_source(_write(tmp_path, "biped_walk.bvh", _bvh_text(root)))[0]  # names with spaces
+    assert hm.metadata["ingest"]["bvh_family"] == "biped"
+    assert "spine3" not in hm.joint_names and "spine2" in hm.joint_names
+    _check_walk(hm, g1)
 
 
 def test_bvh_with_utf8_bom_is_read(tmp_path):

@@ -140,6 +140,14 @@ FAMILIES["mixamo"] = {
     "RightForeArm": "right_elbow",
     "RightHand": "right_wrist",
 }
+# 3ds Max Biped ("Bip01 L Thigh", ...; the "Bip01 " prefix is matched as a name prefix)
+FAMILIES["biped"] = {
+    "Pelvis": "pelvis", "L Thigh": "left_hip", "L Calf": "left_knee", "L Foot": "left_ankle", "L Toe0": "left_foot",
+    "R Thigh": "right_hip", "R Calf": "right_knee", "R Foot": "right_ankle", "R Toe0": "right_foot",
+    "Spine": "spine1", "Spine1": "spine2", "Spine2": "spine3", "Neck": "neck", "Head": "head",
+    "L Clavicle": "left_collar", "L UpperArm": "left_shoulder", "L Forearm": "left_elbow", "L Hand": "left_wrist",
+    "R Clavicle": "right_collar", "R UpperArm": "right_shoulder", "R Forearm": "right_elbow", "R Hand": "right_wrist",
+}  # fmt: skip
 REQUIRED_SMPL = (
     "pelvis",
     "left_hip",
@@ -204,8 +212,9 @@ def parse_bvh(path: Path) -> BvhData:
         while i < len(tokens):
             t = tokens[i]
             if t in ("ROOT", "JOINT"):
-                pending = BvhJoint(tokens[i + 1], stack[-1] if stack else -1, np.zeros(3))
-                i += 2
+                end = tokens.index("{", i + 1)  # a name may hold spaces ("Bip01 L Thigh")
+                pending = BvhJoint(" ".join(tokens[i + 1 : end]), stack[-1] if stack else -1, np.zeros(3))
+                i = end
             elif t == "End":
                 pending = None
                 depth = 0
@@ -296,11 +305,21 @@ def bvh_fk(data: BvhData) -> tuple[np.ndarray, np.ndarray]:
 
 def family_table(fam: str, names: list[str]) -> dict[str, str]:
     """BVH joint name (as in the file) → SMPL name, for the joints of ``names`` that family ``fam`` maps
-    (names matched by :func:`normalise_name`). A rig with fewer spine joints than the family maps the
-    ones it has (a single ``Spine`` → spine1); the retarget takes the missing ones from their nearest
-    SMPL ancestor."""
+    (names matched by :func:`normalise_name`, exactly or else as the longest family name that ends the
+    joint's name, so a rig prefix such as ``Character1_`` or ``Bip01`` is passed over; each SMPL joint
+    takes the first BVH joint, in file order, that maps to it). A rig with fewer spine joints than the
+    family maps the ones it has (a single ``Spine`` → spine1); the retarget takes the missing ones from
+    their nearest SMPL ancestor."""
     table = {normalise_name(k): v for k, v in FAMILIES[fam].items()}
-    return {n: table[normalise_name(n)] for n in names if normalise_name(n) in table}
+    by_length = sorted(table, key=len, reverse=True)
+    out: dict[str, str] = {}
+    for n in names:
+        key = normalise_name(n)
+        if key not in table:
+            key = next((k for k in by_length if key.endswith(k)), None)
+        if key is not None and table[key] not in out.values():
+            out[n] = table[key]
+    return out
 
 
 def detect_family(names: list[str], path: Path) -> str:
