@@ -193,3 +193,14 @@ def test_joint_names_match_across_prefix_case_and_separators():
     assert normalise_name("mixamorig:LeftUpLeg") == normalise_name("left_up_leg") == normalise_name("LeftUpLeg")
     assert normalise_name("rig|Hips") == "hips"
     assert normalise_name("LeftLeg") != normalise_name("LeftUpLeg")
+
+
+def test_exact_names_win_over_prefixed_ones():
+    """CMU's ``lowerneck`` ends in "neck" but its ``Neck`` is the neck; a prefixed name fills only what
+    no exact name maps."""
+    from wmlabel.ingest.bvh import family_table
+
+    names = ["Hips", "lowerneck", "Neck", "Head", "Character1_LeftUpLeg"]
+    t = family_table("cmu_asf", names)
+    assert t["Neck"] == "neck" and "lowerneck" not in t
+    assert family_table("lafan1", names)["Character1_LeftUpLeg"] == "left_hip"

@@ -193,20 +193,22 @@ def bvh_fk(data: BvhData) -> tuple[np.ndarray, np.ndarray]:
 
 def family_table(fam: str, names: list[str]) -> dict[str, str]:
     """BVH joint name (as in the file) → SMPL name, for the joints of ``names`` that family ``fam`` maps
-    (names matched by :func:`normalise_name`, exactly or else as the longest family name that ends the
-    joint's name, so a rig prefix such as ``Character1_`` or ``Bip01`` is passed over; each SMPL joint
-    takes the first BVH joint, in file order, that maps to it). A rig with fewer spine joints than the
-    family maps the ones it has (a single ``Spine`` → spine1); the retarget takes the missing ones from
-    their nearest SMPL ancestor."""
+    (names matched by :func:`normalise_name`: exact matches first, then, for SMPL joints still unmapped,
+    the longest family name that ends the joint's name, so a rig prefix such as ``Character1_`` or
+    ``Bip01`` is passed over; each SMPL joint takes one BVH joint, the first in file order). A rig with
+    fewer spine joints than the family maps the ones it has (a single ``Spine`` → spine1); the retarget
+    takes the missing ones from their nearest SMPL ancestor."""
     table = {normalise_name(k): v for k, v in FAMILIES[fam].items()}
     by_length = sorted(table, key=len, reverse=True)
     out: dict[str, str] = {}
-    for n in names:
-        key = normalise_name(n)
-        if key not in table:
-            key = next((k for k in by_length if key.endswith(k)), None)
-        if key is not None and table[key] not in out.values():
-            out[n] = table[key]
+    for suffix in (False, True):  # exact matches first
+        for n in names:
+            norm = normalise_name(n)
+            key = (
+                next((k for k in by_length if norm.endswith(k)), None) if suffix else (norm if norm in table else None)
+            )
+            if n not in out and key is not None and table[key] not in out.values():
+                out[n] = table[key]
     return out
 
 
