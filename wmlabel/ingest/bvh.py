@@ -23,41 +23,34 @@ import numpy as np
 
 from wmlabel import rotations as rot
 from wmlabel.errors import InputError
+from wmlabel.ingest.bvh_families import FAMILIES
 from wmlabel.ingest.common import clip_id_for, source_record
 from wmlabel.ingest.skeleton import (
-    NEUTRAL_ANKLE_HEIGHT_M, NEUTRAL_STATURE_M, NEUTRAL_TOE_HEIGHT_M, SMPL_JOINT_NAMES, SMPL_PARENTS,
-    Y_UP_TO_Z_UP, neutral_skeleton, stance_floor_z,
+    NEUTRAL_ANKLE_HEIGHT_M,
+    NEUTRAL_STATURE_M,
+    NEUTRAL_TOE_HEIGHT_M,
+    SMPL_JOINT_NAMES,
+    SMPL_PARENTS,
+    Y_UP_TO_Z_UP,
+    neutral_skeleton,
+    stance_floor_z,
 )
 
-#: BVH joint name → SMPL joint name, per skeleton family
-FAMILIES: dict[str, dict[str, str]] = {
-    # CMU converted from ASF with the ASF joint names (as in the CMU sample, 131_01)
-    "cmu_asf": {
-        "Hips": "pelvis", "LeftHip": "left_hip", "LeftKnee": "left_knee", "LeftAnkle": "left_ankle", "LeftToe": "left_foot",
-        "RightHip": "right_hip", "RightKnee": "right_knee", "RightAnkle": "right_ankle", "RightToe": "right_foot",
-        "Chest": "spine1", "Chest2": "spine3", "Neck": "neck", "Head": "head",
-        "LeftCollar": "left_collar", "LeftShoulder": "left_shoulder", "LeftElbow": "left_elbow", "LeftWrist": "left_wrist", "LFingers": "left_hand",
-        "RightCollar": "right_collar", "RightShoulder": "right_shoulder", "RightElbow": "right_elbow", "RightWrist": "right_wrist", "RFingers": "right_hand",
-    },
-    # CMU, cgspeed/"Motionbuilder-friendly" naming (LeftUpLeg, LowerBack, LeftToeBase, ...)
-    "cmu": {
-        "Hips": "pelvis", "LeftUpLeg": "left_hip", "LeftLeg": "left_knee", "LeftFoot": "left_ankle", "LeftToeBase": "left_foot",
-        "RightUpLeg": "right_hip", "RightLeg": "right_knee", "RightFoot": "right_ankle", "RightToeBase": "right_foot",
-        "Spine": "spine1", "Spine1": "spine3", "Neck1": "neck", "Head": "head",
-        "LeftShoulder": "left_collar", "LeftArm": "left_shoulder", "LeftForeArm": "left_elbow", "LeftHand": "left_wrist", "LeftFingerBase": "left_hand",
-        "RightShoulder": "right_collar", "RightArm": "right_shoulder", "RightForeArm": "right_elbow", "RightHand": "right_wrist", "RightFingerBase": "right_hand",
-    },
-    # Ubisoft LAFAN1
-    "lafan1": {
-        "Hips": "pelvis", "LeftUpLeg": "left_hip", "LeftLeg": "left_knee", "LeftFoot": "left_ankle", "LeftToe": "left_foot",
-        "RightUpLeg": "right_hip", "RightLeg": "right_knee", "RightFoot": "right_ankle", "RightToe": "right_foot",
-        "Spine": "spine1", "Spine1": "spine2", "Spine2": "spine3", "Neck": "neck", "Head": "head",
-        "LeftShoulder": "left_collar", "LeftArm": "left_shoulder", "LeftForeArm": "left_elbow", "LeftHand": "left_wrist",
-        "RightShoulder": "right_collar", "RightArm": "right_shoulder", "RightForeArm": "right_elbow", "RightHand": "right_wrist",
-    },
-}
-REQUIRED_SMPL = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
-                 "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist")
+REQUIRED_SMPL = (
+    "pelvis",
+    "left_hip",
+    "right_hip",
+    "left_knee",
+    "right_knee",
+    "left_ankle",
+    "right_ankle",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+)
 UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu_asf": 0.0254 / 0.45}
 TYPICAL_LEG_LENGTH_M = 0.85
 
@@ -82,9 +75,16 @@ class BvhData:
         return [j.name for j in self.joints]
 
 
+def normalise_name(name: str) -> str:
+    """A joint name as the family tables match it: any namespace prefix (``mixamorig:``, ``rig|``)
+    dropped, case and separators ignored (``mixamorig:LeftUpLeg`` = ``left_up_leg`` = ``LeftUpLeg``)."""
+    base = re.split(r"[:|]", name)[-1]
+    return re.sub(r"[^0-9a-z]", "", base.lower())
+
+
 def parse_bvh(path: Path) -> BvhData:
     try:
-        text = path.read_text(errors="replace")
+        text = path.read_text(encoding="utf-8-sig", errors="replace")  # a UTF-8 byte-order mark is allowed
     except OSError as exc:
         raise InputError(f"cannot read ({exc.strerror})", path) from None
     m = re.search(r"\bMOTION\b", text)
@@ -100,8 +100,9 @@ def parse_bvh(path: Path) -> BvhData:
         while i < len(tokens):
             t = tokens[i]
             if t in ("ROOT", "JOINT"):
-                pending = BvhJoint(tokens[i + 1], stack[-1] if stack else -1, np.zeros(3))
-                i += 2
+                end = tokens.index("{", i + 1)  # a name may hold spaces ("Bip01 L Thigh")
+                pending = BvhJoint(" ".join(tokens[i + 1 : end]), stack[-1] if stack else -1, np.zeros(3))
+                i = end
             elif t == "End":
                 pending = None
                 depth = 0
@@ -136,7 +137,7 @@ def parse_bvh(path: Path) -> BvhData:
                 i += 2 + n
             else:
                 raise ValueError(f"unexpected token '{t}'")
-        lines = text[m.end():].strip().splitlines()
+        lines = text[m.end() :].strip().splitlines()
         nframes = int(lines[0].split(":")[1])
         frame_time = float(lines[1].split(":")[1])
         rows = " ".join(lines[2:]).split()
@@ -153,25 +154,9 @@ def parse_bvh(path: Path) -> BvhData:
     return BvhData(joints, frame_time, motion)
 
 
-def _axis_rotation(axis: str, angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    R = np.zeros(angle.shape + (3, 3))
-    i, j = {"X": (1, 2), "Y": (2, 0), "Z": (0, 1)}[axis]
-    k = "XYZ".index(axis)
-    R[..., k, k] = 1.0
-    R[..., i, i] = c
-    R[..., j, j] = c
-    R[..., i, j] = -s
-    R[..., j, i] = s
-    return R
-
-
 def _euler_intrinsic(axes: str, angles_rad: np.ndarray) -> np.ndarray:
-    """(T, 3, 3) = R_axes[0](a0) · R_axes[1](a1) · ... (intrinsic, BVH channel order)."""
-    R = _axis_rotation(axes[0], angles_rad[:, 0])
-    for n in range(1, len(axes)):
-        R = R @ _axis_rotation(axes[n], angles_rad[:, n])
-    return R
+    """(T, 3, 3) = R_axes[0](a0) · R_axes[1](a1) · ... (intrinsic, BVH channel order), via scipy."""
+    return rot.matrix_from_euler_intrinsic(axes, angles_rad)
 
 
 def bvh_fk(data: BvhData) -> tuple[np.ndarray, np.ndarray]:
@@ -192,7 +177,11 @@ def bvh_fk(data: BvhData) -> tuple[np.ndarray, np.ndarray]:
                 rot_axes += lname[0].upper()
                 rot_cols.append(c)
         # BVH: rotation channels apply in the listed order as intrinsic rotations (R = R1·R2·R3)
-        R_local = _euler_intrinsic(rot_axes, np.radians(vals[:, rot_cols])) if rot_axes else np.broadcast_to(np.eye(3), (T, 3, 3))
+        R_local = (
+            _euler_intrinsic(rot_axes, np.radians(vals[:, rot_cols]))
+            if rot_axes
+            else np.broadcast_to(np.eye(3), (T, 3, 3))
+        )
         if j.parent < 0:
             R[:, k] = R_local
             pos[:, k] = local_t
@@ -202,15 +191,47 @@ def bvh_fk(data: BvhData) -> tuple[np.ndarray, np.ndarray]:
     return pos, R
 
 
+def family_table(fam: str, names: list[str]) -> dict[str, str]:
+    """BVH joint name (as in the file) → SMPL name, for the joints of ``names`` that family ``fam`` maps
+    (names matched by :func:`normalise_name`: exact matches first, then, for SMPL joints still unmapped,
+    the longest family name that ends the joint's name, so a rig prefix such as ``Character1_`` or
+    ``Bip01`` is passed over; each SMPL joint takes one BVH joint, the first in file order). A rig with
+    fewer spine joints than the family maps the ones it has (a single ``Spine`` → spine1); the retarget
+    takes the missing ones from their nearest SMPL ancestor."""
+    table = {normalise_name(k): v for k, v in FAMILIES[fam].items()}
+    by_length = sorted(table, key=len, reverse=True)
+    out: dict[str, str] = {}
+    for suffix in (False, True):  # exact matches first
+        for n in names:
+            norm = normalise_name(n)
+            key = (
+                next((k for k in by_length if norm.endswith(k)), None) if suffix else (norm if norm in table else None)
+            )
+            if n not in out and key is not None and table[key] not in out.values():
+                out[n] = table[key]
+    return out
+
+
 def detect_family(names: list[str], path: Path) -> str:
+    """The family mapping every required joint and the most joints overall; else an error naming the
+    *source* joints the closest family lacks."""
     best, best_score = None, -1
-    have = set(names)
-    for fam, table in FAMILIES.items():
-        mapped = {smpl for bvh, smpl in table.items() if bvh in have}
-        if all(r in mapped for r in REQUIRED_SMPL) and len(mapped) > best_score:
+    closest, closest_missing = None, None
+    for fam in FAMILIES:
+        mapped = set(family_table(fam, names).values())
+        missing = [r for r in REQUIRED_SMPL if r not in mapped]
+        if not missing and len(mapped) > best_score:
             best, best_score = fam, len(mapped)
+        if closest_missing is None or len(missing) < len(closest_missing):
+            closest, closest_missing = fam, missing
     if best is None:
-        raise InputError(f"BVH skeleton of no known family (CMU, LAFAN1); joints: {', '.join(names[:12])}...", path)
+        inv = {v: k for k, v in FAMILIES[closest].items()}
+        lacking = ", ".join(f"'{inv[r]}' ({r})" for r in closest_missing)
+        raise InputError(
+            f"BVH skeleton cannot be mapped: no source joint {lacking} of the nearest family '{closest}' "
+            f"(families: {', '.join(FAMILIES)}); joints: {', '.join(names[:12])}...",
+            path,
+        )
     return best
 
 
@@ -223,9 +244,16 @@ def _rest_positions(data: BvhData) -> np.ndarray:
 
 def leg_length_units(data: BvhData, table: dict[str, str]) -> float:
     inv = {v: k for k, v in table.items()}
-    idx = {n: data.names.index(inv[n]) for n in ("left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle")}
+    idx = {
+        n: data.names.index(inv[n])
+        for n in ("left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle")
+    }
     P = _rest_positions(data)
-    legs = [np.linalg.norm(P[idx[f"{s}_knee"]] - P[idx[f"{s}_hip"]]) + np.linalg.norm(P[idx[f"{s}_ankle"]] - P[idx[f"{s}_knee"]]) for s in ("left", "right")]
+    legs = [
+        np.linalg.norm(P[idx[f"{s}_knee"]] - P[idx[f"{s}_hip"]])
+        + np.linalg.norm(P[idx[f"{s}_ankle"]] - P[idx[f"{s}_knee"]])
+        for s in ("left", "right")
+    ]
     return float(np.mean(legs))
 
 
@@ -233,6 +261,19 @@ def detect_unit_m(leg_units: float) -> tuple[str, float]:
     """The unit whose leg length is nearest (in ratio) to a typical adult's."""
     name = min(UNITS_M, key=lambda u: abs(np.log(max(leg_units * UNITS_M[u], 1e-9) / TYPICAL_LEG_LENGTH_M)))
     return name, UNITS_M[name]
+
+
+def zero_pose_axes(data: BvhData, bvh_of: dict[str, str]) -> np.ndarray:
+    """(3, 3) canonical body axes of the zero pose in file coordinates (y-up file): columns forward,
+    left (from the hips), up (pelvis → head, or the highest mapped joint above it)."""
+    P0 = _rest_positions(data)
+    left = P0[data.names.index(bvh_of["left_hip"])] - P0[data.names.index(bvh_of["right_hip"])]
+    top = bvh_of.get("head", bvh_of.get("neck", bvh_of.get("spine3", bvh_of["left_shoulder"])))
+    up = P0[data.names.index(top)] - P0[data.names.index(bvh_of["pelvis"])]
+    up = up / np.linalg.norm(up)
+    left = left - up * np.dot(left, up)
+    left = left / np.linalg.norm(left)
+    return np.stack([np.cross(left, up), left, up], axis=1)
 
 
 def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | None = None, family: str | None = None):
@@ -244,14 +285,14 @@ def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | No
     fam = family or detect_family(data.names, path)
     if fam not in FAMILIES:
         raise InputError(f"unknown BVH family '{fam}' (known: {', '.join(FAMILIES)})")
-    table = FAMILIES[fam]
+    table = family_table(fam, data.names)
     leg_u = leg_length_units(data, table)
     if unit_m is None:
         unit_name, unit = detect_unit_m(leg_u)
     else:
         unit_name, unit = "given", float(unit_m)
     # SMPL joints present, in SMPL order
-    bvh_of = {v: k for k, v in table.items() if k in data.names}
+    bvh_of = {v: k for k, v in table.items()}
     smpl_names = [n for n in SMPL_JOINT_NAMES if n in bvh_of]
     cols = [data.names.index(bvh_of[n]) for n in smpl_names]
     parents = []
@@ -261,15 +302,7 @@ def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | No
             p = SMPL_PARENTS[p]
         parents.append(-1 if p < 0 else smpl_names.index(SMPL_JOINT_NAMES[p]))
     pos_u, R = bvh_fk(data)
-    # canonical axes of the zero pose, in file coordinates (y-up file)
-    P0 = _rest_positions(data)
-    left = P0[data.names.index(bvh_of["left_hip"])] - P0[data.names.index(bvh_of["right_hip"])]
-    top = bvh_of.get("head", bvh_of.get("neck", bvh_of.get("spine3", bvh_of["left_shoulder"])))
-    up = P0[data.names.index(top)] - P0[data.names.index(bvh_of["pelvis"])]
-    up = up / np.linalg.norm(up)
-    left = left - up * np.dot(left, up)
-    left = left / np.linalg.norm(left)
-    C = np.stack([np.cross(left, up), left, up], axis=1)  # columns forward, left, up
+    C = zero_pose_axes(data, bvh_of)
     W = Y_UP_TO_Z_UP
     pos = np.einsum("ij,tnj->tni", W, pos_u[:, cols]) * unit
     Rw = np.einsum("ij,tnjk,kl->tnil", W, R[:, cols], C)
@@ -279,7 +312,11 @@ def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | No
     if abs(fps - round(fps)) < 1e-3 * fps:
         fps = float(round(fps))
     neutral = neutral_skeleton()
-    n_legs = [np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_knee")]) + np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_ankle")]) for s in ("left", "right")]
+    n_legs = [
+        np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_knee")])
+        + np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_ankle")])
+        for s in ("left", "right")
+    ]
     est_height = NEUTRAL_STATURE_M * leg_u * unit / float(np.mean(n_legs))
     h = float(height_m) if height_m is not None else est_height
     s = h / NEUTRAL_STATURE_M
@@ -288,9 +325,28 @@ def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | No
     pos[..., 2] -= floor_z
     md = {
         "source": source_record(path, f"bvh_{fam}"),
-        "ingest": {"bvh_family": fam, "unit": unit_name, "unit_m": unit, "source_fps": fps, "floor_shift_m": -floor_z,
-                   "leg_length_m": leg_u * unit, "height_estimated_m": est_height, "ankle_height_m": ankle_h, "toe_height_m": toe_h,
-                   "bvh_joints": [bvh_of[n] for n in smpl_names]},
+        "ingest": {
+            "bvh_family": fam,
+            "unit": unit_name,
+            "unit_m": unit,
+            "source_fps": fps,
+            "floor_shift_m": -floor_z,
+            "leg_length_m": leg_u * unit,
+            "height_estimated_m": est_height,
+            "ankle_height_m": ankle_h,
+            "toe_height_m": toe_h,
+            "bvh_joints": [bvh_of[n] for n in smpl_names],
+        },
     }
-    return [HumanMotion(clip_id=clip_id_for(path), fps=fps, joint_names=smpl_names, joint_parents=parents,
-                        joint_pos_m=pos, joint_quat_wxyz=quat, subject_height_m=h, metadata=md)]
+    return [
+        HumanMotion(
+            clip_id=clip_id_for(path),
+            fps=fps,
+            joint_names=smpl_names,
+            joint_parents=parents,
+            joint_pos_m=pos,
+            joint_quat_wxyz=quat,
+            subject_height_m=h,
+            metadata=md,
+        )
+    ]
