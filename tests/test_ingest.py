@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pickle
+import warnings
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from conftest import shared_file
 
 from wmlabel.errors import InputError
 from wmlabel.ingest import read_source
+from wmlabel.log import WeightlessWarning
 from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS, human_motion_from_smpl, neutral_skeleton, smpl_fk
 
 
@@ -215,6 +217,34 @@ def test_amass_smplx_layout_and_height_override(tmp_path):
     n = hm.joint_names
     assert hm.joint_pos_m[0, n.index("head"), 2] > 1.0 * 1.5 / 1.7
     assert 0.04 < hm.joint_pos_m[:, n.index("left_ankle"), 2].min() < 0.1  # floor found under the soles
+
+
+def test_amass_warnings_go_through_the_warnings_channel_once_per_message(tmp_path):
+    """No body model: the neutral skeleton is announced; a gender stored as a Python object is not unpickled (read
+    as neutral) and an unused object field is left unread, each with a WeightlessWarning, shown once per place."""
+    T = 4
+    p = tmp_path / "obj_stageii.npz"
+    np.savez(
+        p,
+        pose_body=np.zeros((T, 63)),
+        root_orient=np.zeros((T, 3)),
+        trans=np.tile([0, 0, 0.9], (T, 1)),
+        gender=np.array("female", dtype=object),
+        markers_latent_vids=np.array([{"a": 1}], dtype=object),
+        mocap_frame_rate=30.0,
+    )
+    with pytest.warns(WeightlessWarning) as rec:
+        hm = read_source(p)[0]
+    text = [str(r.message) for r in rec]
+    assert any(t.startswith(f"{p}: 'gender' is stored as a Python object") for t in text)
+    assert any(t == f"{p}: field(s) ['markers_latent_vids'] hold Python objects; not unpickled, not used" for t in text)
+    assert any(t.startswith("no --body-model-dir: using the neutral SMPL skeleton scaled to") for t in text)
+    assert hm.metadata["ingest"]["gender"] == "neutral"
+    with warnings.catch_warnings(record=True) as caught:  # Python's default filter: a second clip repeats nothing
+        warnings.simplefilter("default")
+        read_source(p)
+        read_source(p)
+    assert len(caught) == 3 and all(issubclass(w.category, WeightlessWarning) for w in caught)
 
 
 def test_human_motion_from_smpl_y_up_floor():

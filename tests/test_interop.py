@@ -15,7 +15,8 @@ from wmlabel import dataset as wds
 from wmlabel import rotations as rot
 from wmlabel.errors import InputError
 from wmlabel.interop import EXTENSIONS, FORMATS, InteropWarning, export_motion, import_motion
-from wmlabel.interop.common import angular_velocity_world
+from wmlabel.interop.common import angular_velocity_world, body_poses
+from wmlabel.log import WeightlessWarning
 from wmlabel.motion import RobotMotion, load_robot_motion, save_robot_motion
 
 FPS = 50.0
@@ -97,6 +98,26 @@ def test_mjlab_npz_loads_with_plain_numpy(g1, tmp_path):
         )
     np.testing.assert_allclose(data["body_pos_w"][:, 0], motion.root_pos_m, atol=1e-6)
     np.testing.assert_allclose(data["body_quat_w"][:, 0], motion.root_quat_wxyz, atol=1e-6)
+
+
+@pytest.mark.parametrize("profile_name", ["g1_23dof", "g1_29dof"])
+def test_body_poses_are_mujoco_kinematics_frame_by_frame(profile_name, request):
+    """The replay gives, bit for bit, what a direct mj_kinematics loop gives: xpos and xquat of bodies 1.., the
+    quaternions made continuous in time (same sign as MuJoCo's in the first frame)."""
+    profile = request.getfixturevalue("g1" if profile_name == "g1_23dof" else "g1_29")
+    motion = _moving(profile, T=120)
+    m = profile.model
+    d = mujoco.MjData(m)
+    want_pos, want_quat = np.empty((120, m.nbody - 1, 3)), np.empty((120, m.nbody - 1, 4))
+    for t in range(120):
+        d.qpos[:] = profile.qpos_from(motion.root_pos_m[t], motion.root_quat_wxyz[t], motion.dof_pos_rad[t])
+        mujoco.mj_kinematics(m, d)
+        want_pos[t], want_quat[t] = d.xpos[1:], d.xquat[1:]
+    pos, quat = body_poses(motion, profile)
+    np.testing.assert_array_equal(pos, want_pos)
+    np.testing.assert_array_equal(quat, rot.quat_continuous(want_quat))
+    np.testing.assert_array_equal(quat[0], want_quat[0])
+    assert np.all(np.sum(quat[1:] * quat[:-1], axis=-1) > 0)  # the root turns past 180 degrees: kept continuous
 
 
 def test_mjlab_npz_velocities_match_finite_differences_and_mujoco(g1, tmp_path):
@@ -290,9 +311,31 @@ def test_bad_npz_and_csv_input(g1, tmp_path):
 def test_export_refuses_bad_motion_and_writes_nothing(g1, tmp_path):
     m = _moving(g1, 10)
     m.dof_pos_rad[3, 3] = np.nan
-    with pytest.raises(InputError, match="dof_pos_rad has NaN"):
+    with pytest.raises(InputError, match=r"x.npz: clip 'walk': dof_pos_rad has non-finite values; nothing exported"):
         export_motion(m, g1, "mjlab-npz", tmp_path / "x.npz")
+    m = _moving(g1, 10)
+    m.dof_vel_rad_s[2, 0] = np.inf
+    with pytest.raises(InputError, match="dof_vel_rad_s has non-finite values; nothing exported"):
+        export_motion(m, g1, "csv", tmp_path / "v.csv")
+    empty = m.replace(
+        root_pos_m=np.zeros((0, 3)), root_quat_wxyz=np.zeros((0, 4)), dof_pos_rad=np.zeros((0, 23)), dof_vel_rad_s=None
+    )
+    for fmt in FORMATS:  # a file with no frames would be refused on import: none is written
+        with pytest.raises(InputError, match="clip 'walk' has no frames; at least 1 needed; nothing exported"):
+            export_motion(empty, g1, fmt, tmp_path / f"e{EXTENSIONS[fmt]}")
     assert not list(tmp_path.iterdir())
+
+
+def test_interop_warnings_are_weightless_warnings_shown_on_one_line(g1, g1_29, tmp_path):
+    names = [n + "_joint" for n in g1_29.joint_names]
+    _peer_npz(tmp_path / "peer.npz", g1_29, names)
+    with pytest.warns(WeightlessWarning, match="dropped") as rec:
+        import_motion(tmp_path / "peer.npz", "mjlab-npz", g1)
+    w = next(r for r in rec if "dropped" in str(r.message))
+    assert w.category is InteropWarning
+    assert w.filename.endswith(("interop/__init__.py", "interop\\__init__.py"))  # import_motion, not wmlabel.log
+    shown = warnings.formatwarning(w.message, w.category, w.filename, w.lineno)
+    assert shown == f"warning: {w.message}\n"
 
 
 # ------------------------------------------------------------------------------- CLI

@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from wmlabel.errors import InputError
-from wmlabel.ingest.common import choose_skeleton, clip_id_for, float_array, source_record, warn_once
+from wmlabel.ingest.common import choose_skeleton, clip_id_for, float_array, source_record
 from wmlabel.ingest.skeleton import human_motion_from_smpl
+from wmlabel.log import warn
 from wmlabel.safe_load import load_npz
 
 _POSE_WIDTH = {72: "smpl", 156: "smplh", 165: "smplx"}
@@ -52,13 +53,13 @@ def load_amass_npz(path: Path) -> dict:
     """The plain fields of an AMASS file (never unpickling anything), gender read as described above."""
     d, dropped = load_npz(path, plain_fields=_USED)
     if "gender" in dropped:
-        warn_once(
+        warn(
             f"{path}: 'gender' is stored as a Python object, not text; not unpickled, gender read as unknown (neutral)"
         )
         d["gender"] = np.array("neutral")
     others = [k for k in dropped if k != "gender"]
     if others:
-        warn_once(f"{path}: field(s) {others} hold Python objects; not unpickled, not used")
+        warn(f"{path}: field(s) {others} hold Python objects; not unpickled, not used")
     return d
 
 

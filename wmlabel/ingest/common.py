@@ -1,10 +1,11 @@
-"""Pieces every reader shares: clip ids, numeric field checks, the skeleton choice (body model or neutral),
-the one-line warning."""
+"""Pieces every reader shares: clip ids, numeric field checks, the skeleton choice (body model or neutral).
+
+Readers warn through :func:`wmlabel.log.warn` (a one-line ``warning: ...`` on stderr); Python's default filter
+shows a message once per place it is issued from, so a batch of clips repeats no warning."""
 
 from __future__ import annotations
 
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,15 +13,7 @@ import numpy as np
 from wmlabel import dataset as wds
 from wmlabel.errors import InputError
 from wmlabel.ingest.skeleton import Skeleton, neutral_skeleton
-
-_warned: set[str] = set()
-
-
-def warn_once(message: str) -> None:
-    """One line on stderr, once per process per message."""
-    if message not in _warned:
-        _warned.add(message)
-        print(f"warning: {message}", file=sys.stderr)
+from wmlabel.log import warn
 
 
 def clip_id_for(path: Path, suffix: str = "") -> str:
@@ -76,7 +69,7 @@ def choose_skeleton(
             )
         return skel
     skel = neutral_skeleton(height_m)
-    warn_once(
+    warn(
         f"no --body-model-dir: using the neutral SMPL skeleton scaled to {skel.height_m:.2f} m "
         "(shape and gender ignored; --height-m sets the height)"
     )

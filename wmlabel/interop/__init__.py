@@ -37,13 +37,17 @@ def _module(fmt: str):
 
 def export_motion(motion: RobotMotion, profile, fmt: str, path: str | Path) -> Path:
     """Write ``motion`` as ``fmt`` to ``path`` (atomically). A motion in another joint layout than
-    ``profile`` is converted by joint name first (e.g. 23 → 29 joints, the extra ones at 0)."""
+    ``profile`` is converted by joint name first (e.g. 23 → 29 joints, the extra ones at 0). A clip with no frames,
+    non-finite values or zero-norm root quaternions is an :class:`~wmlabel.errors.InputError`; nothing is written."""
     mod = _module(fmt)
     path = Path(path)
     motion = convert_motion(motion, profile)
-    for name in ("root_pos_m", "root_quat_wxyz", "dof_pos_rad", "dof_vel_rad_s"):
-        if not np.all(np.isfinite(getattr(motion, name))):
-            raise InputError(f"clip '{motion.clip_id}': {name} has NaN/inf values; nothing exported", path)
+    try:  # a clip of the profile's layout, with frames, finite root poses and joint angles
+        motion.check_for(profile)
+    except InputError as exc:
+        raise InputError(f"{exc.problem}; nothing exported", path) from None
+    if not np.all(np.isfinite(motion.dof_vel_rad_s)):  # written as joint_vel by every format
+        raise InputError(f"clip '{motion.clip_id}': dof_vel_rad_s has non-finite values; nothing exported", path)
     norms = np.linalg.norm(motion.root_quat_wxyz, axis=1)
     if np.any(norms < 1e-6):
         raise InputError(

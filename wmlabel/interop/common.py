@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import functools
 import json
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,13 +17,15 @@ import numpy as np
 from wmlabel import dataset as wds
 from wmlabel import rotations as rot
 from wmlabel.errors import InputError
+from wmlabel.log import WeightlessWarning, warn
 from wmlabel.motion import RobotMotion, finite_difference
+from wmlabel.robots.kinematics import replay
 
 JOINT_SUFFIX = "_joint"
 METADATA_FIELD = "weightless_metadata"  # extra key holding our metadata (JSON) in npz / pkl files
 
 
-class InteropWarning(UserWarning):
+class InteropWarning(WeightlessWarning):
     """Something was changed to fit the profile (a joint locked or dropped, names assumed)."""
 
 
@@ -149,11 +150,10 @@ def assumed_joint_names(width: int, profile, path: Path, fmt: str) -> list[str]:
             f"{Path(profile.mjcf_path).name}) or {profile.num_dof} ({profile.name}); give the names (--joint-names)",
             path,
         )
-    warnings.warn(
-        InteropWarning(
-            f"{path}: no joint names in the file; assumed the {width} columns are {profile.name}'s MJCF joints "
-            f"in MuJoCo order ({names[0]}, {names[1]}, ...)"
-        ),
+    warn(
+        f"{path}: no joint names in the file; assumed the {width} columns are {profile.name}'s MJCF joints "
+        f"in MuJoCo order ({names[0]}, {names[1]}, ...)",
+        category=InteropWarning,
         stacklevel=3,
     )
     return names
@@ -248,6 +248,25 @@ def to_robot_motion(
         )
 
     clip = clip_id or peer.clip_id or path.stem
+    md = _import_metadata(peer, profile, path, fmt, clip, names, jm)
+    return RobotMotion(
+        clip_id=clip,
+        fps=peer.fps,
+        robot=profile.name,
+        joint_names=list(profile.joint_names),
+        root_pos_m=peer.root_pos_m,
+        root_quat_wxyz=peer.root_quat_wxyz,
+        dof_pos_rad=dof,
+        dof_vel_rad_s=vel,
+        metadata=md,
+    )
+
+
+def _import_metadata(
+    peer: PeerMotion, profile, path: Path, fmt: str, clip: str, names: list[str], jm: JointMap
+) -> dict:
+    """The imported clip's metadata: the file's own (written by weightless) with an ``import`` stage added, or new
+    metadata naming the file as the source; ``import`` records the file's joint names and what was changed."""
     source = {"file": str(path), "format": fmt, "sha256": wds.file_sha256(path)}
     facts = {
         **source,
@@ -272,22 +291,12 @@ def to_robot_motion(
             **{"import": facts},
         )
     md.update(robot=profile.name, joint_names=list(profile.joint_names), fps=float(peer.fps), clip_id=clip)
-    return RobotMotion(
-        clip_id=clip,
-        fps=peer.fps,
-        robot=profile.name,
-        joint_names=list(profile.joint_names),
-        root_pos_m=peer.root_pos_m,
-        root_quat_wxyz=peer.root_quat_wxyz,
-        dof_pos_rad=dof,
-        dof_vel_rad_s=vel,
-        metadata=md,
-    )
+    return md
 
 
 def _warn(peer: PeerMotion, path: Path, text: str) -> None:
     peer.notes.append(text)
-    warnings.warn(InteropWarning(f"{path}: {text}"), stacklevel=3)
+    warn(f"{path}: {text}", category=InteropWarning, stacklevel=3)
 
 
 def convert_motion(motion: RobotMotion, profile) -> RobotMotion:
@@ -302,9 +311,7 @@ def convert_motion(motion: RobotMotion, profile) -> RobotMotion:
     dof[:, jm.dst] = motion.dof_pos_rad[:, jm.src]
     vel[:, jm.dst] = motion.dof_vel_rad_s[:, jm.src]
     if jm.dropped:
-        warnings.warn(
-            InteropWarning(f"clip '{motion.clip_id}': joints not in {profile.name} dropped: {jm.dropped}"), stacklevel=2
-        )
+        warn(f"clip '{motion.clip_id}': joints not in {profile.name} dropped: {jm.dropped}", category=InteropWarning)
     md = dict(motion.metadata, robot=profile.name, joint_names=list(profile.joint_names))
     return motion.replace(
         robot=profile.name, joint_names=list(profile.joint_names), dof_pos_rad=dof, dof_vel_rad_s=vel, metadata=md
@@ -320,21 +327,20 @@ def body_names(profile) -> list[str]:
 
 
 def body_poses(motion: RobotMotion, profile) -> tuple[np.ndarray, np.ndarray]:
-    """(T, B, 3) world positions and (T, B, 4) wxyz orientations of every body frame, by forward kinematics."""
-    import mujoco
+    """(T, B, 3) world positions and (T, B, 4) wxyz orientations (body → world) of every body frame but the
+    world body, by forward kinematics (:func:`~wmlabel.robots.kinematics.replay`).
 
-    m = profile.model
-    d = mujoco.MjData(m)
+    The orientations are MuJoCo's own ``xquat`` of each posed frame, made continuous in time: converting the
+    replay's rotation matrices would give the same rotations but may pick the other sign for a whole body."""
+    T, B = motion.num_frames, profile.model.nbody - 1
+    quat = np.empty((T, B, 4))
+
+    def keep_quat(t: int, data) -> None:
+        quat[t] = data.xquat[1:]
+
     qpos = profile.qpos_from(motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad)
-    T = motion.num_frames
-    pos = np.empty((T, m.nbody - 1, 3))
-    quat = np.empty((T, m.nbody - 1, 4))
-    for t in range(T):  # mj_kinematics is a C call per frame; a few microseconds each
-        d.qpos[:] = qpos[t]
-        mujoco.mj_kinematics(m, d)
-        pos[t] = d.xpos[1:]
-        quat[t] = d.xquat[1:]
-    return pos, rot.quat_continuous(quat)
+    rep = replay(profile.model, qpos, each_frame=keep_quat)
+    return rep.body_pos_m[:, 1:], rot.quat_continuous(quat)
 
 
 def angular_velocity_world(quat_wxyz: np.ndarray, fps: float) -> np.ndarray:

@@ -82,7 +82,12 @@ def find_clip_file(path: str | Path, clip: str | None = None) -> Path:
     raise InputError(f"no clip '{clip}' in the directory", path)
 
 
-def load_clip(path: str | Path, clip: str | None = None, compare: str | Path | bool | None = None, prediction: str | Path | None = None) -> ClipInputs:
+def load_clip(
+    path: str | Path,
+    clip: str | None = None,
+    compare: str | Path | bool | None = None,
+    prediction: str | Path | None = None,
+) -> ClipInputs:
     """Load a clip and its side inputs.
 
     ``compare``: a human_motion file or directory to show beside a robot clip; ``True`` looks for the
@@ -103,18 +108,24 @@ def load_clip(path: str | Path, clip: str | None = None, compare: str | Path | b
         inputs.motion = inputs.labels.motion
     else:
         inputs.motion = RobotMotion.from_table(table, md)
-    # labels carry the scene; scripted motions (wmlabel.annotate.scripted) carry the one they were made for
+    # labels carry the scene; scripted motions (wmlabel.testing.scripted) carry the one they were made for
     scene_dict = md.get("scene") or (md.get("scripted") or {}).get("scene")
     if scene_dict:
         inputs.scene = Scene.from_dict(scene_dict)
         if inputs.motion is not None and inputs.scene.frame != "robot":
-            inputs.notes.append(f"scene '{inputs.scene.name}' is in the human frame; it is not drawn with the robot (annotate maps it)")
+            inputs.notes.append(
+                f"scene '{inputs.scene.name}' is in the human frame; it is not drawn with the robot (annotate maps it)"
+            )
     if inputs.motion is not None:
         inputs.keypoint_errors_m = load_keypoint_errors(file, inputs.clip_id, inputs.num_frames, inputs.notes)
         if prediction is not None:
             inputs.prediction = load_prediction(prediction, inputs.clip_id, inputs.num_frames, len(md["joint_names"]))
         if compare:
-            human_file = find_human_file(file, inputs.clip_id) if compare is True else find_clip_file(compare, inputs.clip_id if Path(compare).is_dir() else None)
+            human_file = (
+                find_human_file(file, inputs.clip_id)
+                if compare is True
+                else find_clip_file(compare, inputs.clip_id if Path(compare).is_dir() else None)
+            )
             if human_file is None:
                 inputs.notes.append(f"no human_motion file found for clip '{inputs.clip_id}' to compare with")
             else:
@@ -165,7 +176,11 @@ def load_prediction(path: str | Path, clip_id: str, num_frames: int, num_joints:
     path = Path(path)
     if path.is_dir():
         # a prediction directory may also hold the labels themselves: prefer wm_prediction files
-        preds = [f for f in wds.iter_parquet_files([path]) if _schema_of(f) == "wm_prediction" and (_clip_of(f) == clip_id or f.name.startswith(f"{clip_id}."))]
+        preds = [
+            f
+            for f in wds.iter_parquet_files([path])
+            if _schema_of(f) == "wm_prediction" and (_clip_of(f) == clip_id or f.name.startswith(f"{clip_id}."))
+        ]
         path = preds[0] if preds else find_clip_file(path, clip_id)
     try:
         table, _ = wds.read_table(path)
@@ -195,7 +210,9 @@ def load_prediction(path: str | Path, clip_id: str, num_frames: int, num_joints:
     except Exception:
         raise InputError(f"column 'wm_pred' is not {num_joints} values per row", path) from None
     if len(pred) != num_frames:
-        raise InputError(f"has {len(pred)} prediction rows for clip '{clip_id}', the clip has {num_frames} frames", path)
+        raise InputError(
+            f"has {len(pred)} prediction rows for clip '{clip_id}', the clip has {num_frames} frames", path
+        )
     return pred
 
 
@@ -229,7 +246,12 @@ def keypoint_errors_from_report(report: dict, num_frames: int) -> dict[str, np.n
     def names_near(scopes: list[dict], n: int) -> list[str] | None:
         for d in reversed(scopes):  # the innermost dict first, then its parents
             for k, v in d.items():
-                if isinstance(v, list) and len(v) == n and all(isinstance(s, str) for s in v) and re.search(r"name|keypoint|link|bod", k, re.IGNORECASE):
+                if (
+                    isinstance(v, list)
+                    and len(v) == n
+                    and all(isinstance(s, str) for s in v)
+                    and re.search(r"name|keypoint|link|bod", k, re.IGNORECASE)
+                ):
                     return v
         return None
 
