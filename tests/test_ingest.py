@@ -11,8 +11,8 @@ from conftest import shared_file
 
 from wmlabel.errors import InputError
 from wmlabel.ingest import read_source
-from wmlabel.log import WeightlessWarning
 from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS, human_motion_from_smpl, neutral_skeleton, smpl_fk
+from wmlabel.log import WeightlessWarning
 
 
 def test_neutral_skeleton_scales_with_height():
