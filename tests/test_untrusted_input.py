@@ -17,6 +17,7 @@ from typer.testing import CliRunner
 
 from wmlabel.cli import app
 from wmlabel.errors import InputError
+from wmlabel.log import WeightlessWarning
 from wmlabel.safe_load import load_pickle
 
 
@@ -108,10 +109,12 @@ def test_amass_object_gender_and_unused_object_field_are_not_unpickled(tmp_path)
         gender=np.array(Payload(marker), dtype=object),
         markers_latent_vids=np.array([Payload(marker)], dtype=object),
     )
-    res = _cli("ingest", src, "--out", tmp_path / "out")
+    with pytest.warns(WeightlessWarning) as rec:  # shown on stderr as "warning: ..." outside pytest
+        res = _cli("ingest", src, "--out", tmp_path / "out")
     assert res.exit_code == 0, res.output
     assert not marker.exists()
-    assert "'gender' is stored as a Python object" in res.output and "['markers_latent_vids']" in res.output
+    shown = "\n".join(str(w.message) for w in rec)
+    assert "'gender' is stored as a Python object" in shown and "['markers_latent_vids']" in shown
     from wmlabel.motion import load_human_motion
 
     hm = load_human_motion(tmp_path / "out" / "walk.parquet")

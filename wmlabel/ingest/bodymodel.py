@@ -8,7 +8,8 @@ joints 22/23 are taken at the middle-finger base (``left/right_middle1``), the n
 
 Model files are downloaded from mirrors too, and ``smplx`` opens them with ``pickle.load`` /
 ``np.load(allow_pickle=True)``; here they are read through :mod:`wmlabel.safe_load` instead, so a
-crafted model file cannot run code.
+crafted model file cannot run code. :func:`choose_skeleton` picks a reader's skeleton: the body model's when a
+model directory is given, else the bundled neutral one.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ import numpy as np
 
 from wmlabel.errors import InputError
 from wmlabel.ingest.common import float_array
-from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, Skeleton
+from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, Skeleton, neutral_skeleton
+from wmlabel.log import warn
 from wmlabel.safe_load import SparseMatrixState, load_npz, load_pickle, sparse_to_dense
 
 # index of left/right middle1 in each model's joint list (hand root of SMPL's joints 22, 23)
@@ -109,3 +111,29 @@ def skeleton_from_body_model(body_model_dir: str | Path, model_type: str, gender
         toe_height_m=max(toe_h, 0.0),
         source=f"smplx:{path}",
     )
+
+
+def choose_skeleton(
+    model_type: str, gender: str, betas: np.ndarray | None, body_model_dir, height_m: float | None
+) -> Skeleton:
+    """The subject's skeleton: the real body model when ``body_model_dir`` is given, else the bundled
+    neutral one scaled to ``height_m`` (default: the neutral stature), with a one-line warning."""
+    if body_model_dir is not None:
+        skel = skeleton_from_body_model(body_model_dir, model_type, gender, np.zeros(10) if betas is None else betas)
+        if height_m is not None:  # an explicit height wins: scale the subject's own proportions
+            s = float(height_m) / skel.height_m
+            skel = Skeleton(
+                skel.rest_joints_m * s,
+                skel.height_m * s,
+                skel.ankle_height_m * s,
+                skel.toe_height_m * s,
+                skel.source,
+                scale=s,
+            )
+        return skel
+    skel = neutral_skeleton(height_m)
+    warn(
+        f"no --body-model-dir: using the neutral SMPL skeleton scaled to {skel.height_m:.2f} m "
+        "(shape and gender ignored; --height-m sets the height)"
+    )
+    return skel

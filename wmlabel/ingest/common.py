@@ -1,4 +1,4 @@
-"""Pieces every reader shares: clip ids, numeric field checks, the skeleton choice (body model or neutral).
+"""Pieces every reader shares: clip ids, numeric field checks, the source record.
 
 Readers warn through :func:`wmlabel.log.warn` (a one-line ``warning: ...`` on stderr); Python's default filter
 shows a message once per place it is issued from, so a batch of clips repeats no warning."""
@@ -12,8 +12,6 @@ import numpy as np
 
 from wmlabel import dataset as wds
 from wmlabel.errors import InputError
-from wmlabel.ingest.skeleton import Skeleton, neutral_skeleton
-from wmlabel.log import warn
 
 
 def clip_id_for(path: Path, suffix: str = "") -> str:
@@ -46,31 +44,3 @@ def float_array(value, name: str, path: Path, width: int | None = None) -> np.nd
 
 def source_record(path: Path, fmt: str) -> dict:
     return {"file": str(path), "format": fmt, "sha256": wds.file_sha256(path)}
-
-
-def choose_skeleton(
-    model_type: str, gender: str, betas: np.ndarray | None, body_model_dir, height_m: float | None
-) -> Skeleton:
-    """The subject's skeleton: the real body model when ``body_model_dir`` is given, else the bundled
-    neutral one scaled to ``height_m`` (default: the neutral stature), with a one-line warning."""
-    if body_model_dir is not None:
-        from wmlabel.ingest.bodymodel import skeleton_from_body_model
-
-        skel = skeleton_from_body_model(body_model_dir, model_type, gender, np.zeros(10) if betas is None else betas)
-        if height_m is not None:  # an explicit height wins: scale the subject's own proportions
-            s = float(height_m) / skel.height_m
-            skel = Skeleton(
-                skel.rest_joints_m * s,
-                skel.height_m * s,
-                skel.ankle_height_m * s,
-                skel.toe_height_m * s,
-                skel.source,
-                scale=s,
-            )
-        return skel
-    skel = neutral_skeleton(height_m)
-    warn(
-        f"no --body-model-dir: using the neutral SMPL skeleton scaled to {skel.height_m:.2f} m "
-        "(shape and gender ignored; --height-m sets the height)"
-    )
-    return skel

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from wmlabel.errors import InputError
-from wmlabel.ingest.common import choose_skeleton, clip_id_for, float_array, source_record
+from wmlabel.ingest.bodymodel import choose_skeleton
+from wmlabel.ingest.common import clip_id_for, float_array, source_record
 from wmlabel.ingest.skeleton import human_motion_from_smpl
 from wmlabel.safe_load import load_torch
 
