@@ -219,9 +219,9 @@ def test_amass_smplx_layout_and_height_override(tmp_path):
     assert 0.04 < hm.joint_pos_m[:, n.index("left_ankle"), 2].min() < 0.1  # floor found under the soles
 
 
-def test_amass_warnings_go_through_the_warnings_channel_once_per_message(tmp_path):
-    """No body model: the neutral skeleton is announced; a gender stored as a Python object is not unpickled (read
-    as neutral) and an unused object field is left unread, each with a WeightlessWarning, shown once per place."""
+def test_amass_warnings_go_through_the_warnings_channel(tmp_path):
+    """No body model: the neutral skeleton is announced once per process; a gender stored as a Python object is
+    not unpickled (read as neutral) and an unused object field is left unread, each named for every file."""
     T = 4
     p = tmp_path / "obj_stageii.npz"
     np.savez(
@@ -234,17 +234,18 @@ def test_amass_warnings_go_through_the_warnings_channel_once_per_message(tmp_pat
         mocap_frame_rate=30.0,
     )
     with pytest.warns(WeightlessWarning) as rec:
-        hm = read_source(p)[0]
+        hm = read_source(p, height_m=1.63)[0]  # a stature no other test uses: its notice is new to this process
     text = [str(r.message) for r in rec]
     assert any(t.startswith(f"{p}: 'gender' is stored as a Python object") for t in text)
     assert any(t == f"{p}: field(s) ['markers_latent_vids'] hold Python objects; not unpickled, not used" for t in text)
-    assert any(t.startswith("no --body-model-dir: using the neutral SMPL skeleton scaled to") for t in text)
+    assert any(t.startswith("no --body-model-dir: using the neutral SMPL skeleton scaled to 1.63 m") for t in text)
     assert hm.metadata["ingest"]["gender"] == "neutral"
-    with warnings.catch_warnings(record=True) as caught:  # Python's default filter: a second clip repeats nothing
-        warnings.simplefilter("default")
-        read_source(p)
-        read_source(p)
-    assert len(caught) == 3 and all(issubclass(w.category, WeightlessWarning) for w in caught)
+    with warnings.catch_warnings(record=True) as caught:  # even with every warning shown, the notice is not repeated
+        warnings.simplefilter("always")
+        read_source(p, height_m=1.63)
+    again = [str(w.message) for w in caught]
+    assert len(again) == 2 and not any("neutral SMPL skeleton" in t for t in again)
+    assert all(issubclass(w.category, WeightlessWarning) for w in caught)
 
 
 def test_human_motion_from_smpl_y_up_floor():

@@ -27,6 +27,9 @@ from wmlabel.safe_load import SparseMatrixState, load_npz, load_pickle, sparse_t
 # index of left/right middle1 in each model's joint list (hand root of SMPL's joints 22, 23)
 _MIDDLE1 = {"smplh": (25, 40), "smplx": (28, 43)}
 _FILE_PREFIX = {"smpl": "SMPL", "smplh": "SMPLH", "smplx": "SMPLX"}
+# neutral-skeleton notices already shown: the same notice for every clip of a batch is said once per process
+# (Python's own once-per-place filter forgets what it showed whenever a library enters ``catch_warnings``)
+_announced: set[str] = set()
 
 
 def find_model_file(body_model_dir: str | Path, model_type: str, gender: str) -> Path:
@@ -117,7 +120,7 @@ def choose_skeleton(
     model_type: str, gender: str, betas: np.ndarray | None, body_model_dir, height_m: float | None
 ) -> Skeleton:
     """The subject's skeleton: the real body model when ``body_model_dir`` is given, else the bundled
-    neutral one scaled to ``height_m`` (default: the neutral stature), with a one-line warning."""
+    neutral one scaled to ``height_m`` (default: the neutral stature), with a one-line warning the first time."""
     if body_model_dir is not None:
         skel = skeleton_from_body_model(body_model_dir, model_type, gender, np.zeros(10) if betas is None else betas)
         if height_m is not None:  # an explicit height wins: scale the subject's own proportions
@@ -132,8 +135,11 @@ def choose_skeleton(
             )
         return skel
     skel = neutral_skeleton(height_m)
-    warn(
+    notice = (
         f"no --body-model-dir: using the neutral SMPL skeleton scaled to {skel.height_m:.2f} m "
         "(shape and gender ignored; --height-m sets the height)"
     )
+    if notice not in _announced:
+        _announced.add(notice)
+        warn(notice)
     return skel

@@ -1,7 +1,6 @@
 """Pieces every reader shares: clip ids, numeric field checks, the source record.
 
-Readers warn through :func:`wmlabel.log.warn` (a one-line ``warning: ...`` on stderr); Python's default filter
-shows a message once per place it is issued from, so a batch of clips repeats no warning."""
+Readers warn through :func:`wmlabel.log.warn`: one line, ``warning: ...``, on stderr."""
 
 from __future__ import annotations
 
