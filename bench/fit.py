@@ -31,7 +31,7 @@ def main() -> None:
 
     from wmlabel.robots import get_profile
     from wmtrain import data as wdata
-    from wmtrain.synthetic import write_synthetic_dataset
+    from wmtrain.testing.synthetic import write_synthetic_dataset
     from wmtrain.wm.config import WMConfig
     from wmtrain.wm.fit import gather_batch, make_epoch_data, sequence_starts
     from wmtrain.wm.inference import WMInference

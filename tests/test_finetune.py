@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from test_env import make_env, make_labels, quiet_cfg
-from wmtrain.finetune import WMGate, future_reference_frames, widen_state_dict
+from wmtrain.finetune import widen_state_dict
+from wmtrain.wm_gate import WMGate, future_reference_frames
 
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -167,17 +168,16 @@ def test_finetune_from_the_wrong_run_kind_is_refused(tmp_path):
 
 def test_load_widened_keeps_the_stage1_learning_rate(g1, tmp_path):
     from wmtrain.finetune import load_widened
-    from wmtrain.ppo import PPOConfig, make_runner
+    from wmtrain.rl.config import PPOConfig
+    from wmtrain.rl.rsl_adapter import FIRST_LAYER_WEIGHT, model_modules
+    from wmtrain.runs import make_runner
 
     cfg = PPOConfig(actor_hidden_dims=(16,), critic_hidden_dims=(16,))
     K = g1.num_dof
-    import contextlib
-    import io
-
-    with contextlib.redirect_stdout(io.StringIO()):
-        small = make_runner(make_env(g1, quiet_cfg(), num_envs=2, num_frames=20), cfg, None, "cpu")
-        wm, _ = _tiny_wm(K)
-        big = make_runner(make_env(g1, quiet_cfg(), num_envs=2, num_frames=20, **WMGate(wm).hooks()), cfg, None, "cpu")
+    small = make_runner(make_env(g1, quiet_cfg(), num_envs=2, num_frames=20), cfg, None, "cpu", quiet=True)
+    wm, _ = _tiny_wm(K)
+    big = make_runner(make_env(g1, quiet_cfg(), num_envs=2, num_frames=20, **WMGate(wm).hooks()), cfg, None, "cpu",
+                      quiet=True)
     for gr in small.alg.optimizer.param_groups:
         gr["lr"] = 3.3e-4
     small.current_learning_iteration = 41
@@ -185,7 +185,7 @@ def test_load_widened_keeps_the_stage1_learning_rate(g1, tmp_path):
     assert load_widened(big, tmp_path / "model_41.pt", K) == 41
     assert big.alg.learning_rate == pytest.approx(3.3e-4)
     assert all(gr["lr"] == pytest.approx(3.3e-4) for gr in big.alg.optimizer.param_groups)
-    w_small = small.alg._raw_actor.state_dict()["mlp.0.weight"]
-    w_big = big.alg._raw_actor.state_dict()["mlp.0.weight"]
+    w_small = model_modules(small.alg)[0].state_dict()[FIRST_LAYER_WEIGHT]
+    w_big = model_modules(big.alg)[0].state_dict()[FIRST_LAYER_WEIGHT]
     torch.testing.assert_close(w_big[:, : w_small.shape[1]], w_small)
     assert torch.count_nonzero(w_big[:, w_small.shape[1]:]) == 0

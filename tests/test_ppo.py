@@ -11,7 +11,8 @@ from typer.testing import CliRunner
 
 from test_env import save_standing_labels
 from wmtrain.cli import app
-from wmtrain.ppo import PPOConfig, checkpoints, runner_config
+from wmtrain.rl.checkpoints import checkpoints
+from wmtrain.rl.config import PPOConfig, runner_config
 
 
 def test_runner_config_is_asymmetric_and_takes_the_wm_group():
@@ -45,7 +46,7 @@ def test_two_iteration_training_end_to_end_with_resume_export_and_play(g1, tmp_p
     assert desc["actor_size"] == 765 and desc["joint_names"] == list(g1.joint_names)
     jit = torch.jit.load(str(run / "exported" / "policy.pt"))
     x = torch.randn(3, desc["actor_size"])
-    ck = torch.load(checkpoints(run)[-1], weights_only=False)
+    ck = torch.load(checkpoints(run)[-1], weights_only=True)
     from wmtrain.ppo import load_policy
 
     policy, env = load_policy(run)

@@ -106,7 +106,7 @@ def test_no_interval_means_no_change():
 
 
 def test_120fps_clip_is_resampled_to_50hz_timesteps(g1):
-    from wmtrain.synthetic import synthetic_sit_labels
+    from wmtrain.testing.synthetic import synthetic_sit_labels
 
     lab = synthetic_sit_labels(g1, "fast", num_frames=481, fps=120.0, seed=4)  # 4.0 s
     clip = wdata.clip_from_labels(lab)
@@ -134,7 +134,7 @@ def test_split_is_seeded_disjoint_and_complete():
 
 
 def test_dataset_reads_only_labels_and_reports_bad_files(tmp_path, g1):
-    from wmtrain.synthetic import write_synthetic_dataset
+    from wmtrain.testing.synthetic import write_synthetic_dataset
 
     write_synthetic_dataset(tmp_path, g1, num_clips=2, num_frames=60)
     from wmlabel.motion import save_robot_motion

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from wmtrain.synthetic import write_synthetic_dataset
+from wmtrain.testing.synthetic import write_synthetic_dataset
 from wmtrain.wm.config import WMConfig
 from wmtrain.wm.fit import fit, read_metrics
 
@@ -84,7 +84,7 @@ def test_resume_continues_exactly(tmp_path, small_dataset):
 def test_predict_writes_prediction_files_on_the_labels_frames(tmp_path, small_dataset, g1):
     from wmlabel import dataset as wds
     from wmlabel.motion import save_labels
-    from wmtrain.synthetic import synthetic_sit_labels
+    from wmtrain.testing.synthetic import synthetic_sit_labels
     from wmtrain.wm.checkpoint import load_bundle
     from wmtrain.wm.predict import load_prediction, predict_clip, predict_dataset
     from wmtrain import data as wdata

@@ -1,7 +1,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional  # [wm hook]
+from typing import Optional
 
 import typer
 
@@ -12,14 +12,18 @@ def main(
     out: Path = typer.Option(..., "--out", help="Run directory: checkpoints, TensorBoard logs, exported actor."),
     num_envs: int = typer.Option(64, "--num-envs", min=1, help="Parallel environments."),
     iterations: int = typer.Option(500, "--iterations", min=1, help="PPO iterations (each: 24 steps per environment)."),
-    device: str = typer.Option("cpu", "--device", help="cpu or cuda: the networks, and with --backend warp the physics too."),  # [warp backend]
+    device: str = typer.Option("cpu", "--device",
+                               help="cpu or cuda: the networks, and with --backend warp the physics too."),
     seed: int = typer.Option(0, "--seed", help="Random seed."),
     resume: bool = typer.Option(False, "--resume", help="Continue from the run directory's latest checkpoint."),
     save_interval: int = typer.Option(50, "--save-interval", min=1, help="Checkpoint every N iterations."),
     no_randomization: bool = typer.Option(False, "--no-randomization", help="Switch domain randomisation and pushes off."),
-    wm: Optional[Path] = typer.Option(None, "--wm", help="WM checkpoint (wmtrain fit): gate torques with the WM from the start (the paper's 'WM w/o ft')."),  # [wm hook]
-    backend: Optional[str] = typer.Option(None, "--backend", help="Physics: cpu (C MuJoCo, default) or warp (MuJoCo Warp, all environments batched on --device); --resume keeps the run's."),  # [warp backend]
-    nproc: int = typer.Option(1, "--nproc", min=1, help="Processes (GPUs) for distributed PPO via torchrun, each with its own --num-envs environments."),  # [warp backend]
+    wm: Optional[Path] = typer.Option(None, "--wm", help="WM checkpoint (wmtrain fit): gate torques with the WM from "
+                                      "the start (the paper's 'WM w/o ft')."),
+    backend: Optional[str] = typer.Option(None, "--backend", help="Physics: cpu (C MuJoCo, default) or warp (MuJoCo "
+                                          "Warp, all environments batched on --device); --resume keeps the run's."),
+    nproc: int = typer.Option(1, "--nproc", min=1, help="Processes (GPUs) for distributed PPO via torchrun, each "
+                              "with its own --num-envs environments."),
 ) -> None:
     """Train a G1 tracking policy for one clip with rsl_rl PPO (stage-1 imitation)."""
     from wmlabel.errors import InputError
@@ -32,46 +36,55 @@ def main(
     env_cfg = EnvConfig()
     if no_randomization:
         env_cfg = EnvConfig(randomization=RandomizationConfig(enabled=False), pushes=PushConfig(enabled=False))
-    if backend is not None and backend not in ("cpu", "warp"):  # [warp backend]
+    if backend is not None and backend not in ("cpu", "warp"):
         raise InputError(f"--backend must be cpu or warp, got '{backend}'")
-    if nproc > 1:  # [warp backend]
-        _launch_distributed(nproc, labels_dir, clip, out, num_envs, iterations, device, seed, resume, save_interval, env_cfg, wm, backend)
+    if nproc > 1:
+        _launch_distributed(nproc, labels_dir, clip, out, num_envs, iterations, device, seed, resume, save_interval,
+                            env_cfg, wm, backend)
         return
     res = train(labels_dir, clip, out, num_envs=num_envs, iterations=iterations, device=device, seed=seed, resume=resume,
                 env_cfg=None if resume else env_cfg, ppo_cfg=None if resume else PPOConfig(save_interval=save_interval),
-                wm_checkpoint=wm, backend=backend)  # [wm hook] [warp backend]
+                wm_checkpoint=wm, backend=backend)
     i, f = res.initial, res.final
     typer.echo(f"trained {res.iterations} iterations → {res.run_dir}")
-    typer.echo(f"mean return {i['mean_return']:.2f} → {f['mean_return']:.2f}; mean episode length {i['mean_length_steps']:.1f} → {f['mean_length_steps']:.1f} steps")
+    _echo_evaluations(i, f)
     for p in res.exported:
         typer.echo(f"exported {p}")
 
 
-def _launch_distributed(nproc, labels_dir, clip, out, num_envs, iterations, device, seed, resume, save_interval, env_cfg, wm, backend) -> None:  # [warp backend]
-    """``--nproc N``: the same training in N torchrun processes (wmtrain/distributed.py); rank 0 writes the run."""
+def _echo_evaluations(i: dict, f: dict) -> None:
+    typer.echo(f"mean return {i['mean_return']:.2f} → {f['mean_return']:.2f}; mean episode length "
+               f"{i['mean_length_steps']:.1f} → {f['mean_length_steps']:.1f} steps")
+
+
+def _launch_distributed(nproc, labels_dir, clip, out, num_envs, iterations, device, seed, resume, save_interval,
+                        env_cfg, wm, backend) -> None:
+    """``--nproc N``: the same training in N torchrun processes (``wmtrain.launch``); rank 0 writes the run."""
     import json
     from dataclasses import asdict
 
-    from wmlabel.errors import InputError
-    from wmtrain.distributed import launch
-    from wmtrain.ppo import PPOConfig, checkpoints
-
     import torch
+
+    from wmlabel.errors import InputError
+    from wmtrain.launch import launch
+    from wmtrain.ppo import PPOConfig, checkpoints
 
     if device.startswith("cuda") and torch.cuda.device_count() < nproc:
         raise InputError(f"--nproc {nproc} needs {nproc} GPUs, this machine has {torch.cuda.device_count()}", device)
     existing = checkpoints(out) if out.exists() else []
     if existing and not resume:
-        raise InputError(f"already holds checkpoints ({existing[-1].name}); pass --resume to continue or pick another --out", out)
+        raise InputError(f"already holds checkpoints ({existing[-1].name}); pass --resume to continue or pick "
+                         "another --out", out)
     if resume and not existing:
         raise InputError("has no checkpoint to resume from", out)
-    kwargs = dict(labels_dir=str(labels_dir), clip_id=clip, run_dir=str(out), num_envs=num_envs, iterations=iterations, device=device,
-                  seed=seed, resume=resume, env_cfg=None if resume else env_cfg.to_dict(),
-                  ppo_cfg=None if resume else asdict(PPOConfig(save_interval=save_interval)), wm_checkpoint=str(wm) if wm else None, backend=backend)
+    kwargs = dict(labels_dir=str(labels_dir), clip_id=clip, run_dir=str(out), num_envs=num_envs, iterations=iterations,
+                  device=device, seed=seed, resume=resume, env_cfg=None if resume else env_cfg.to_dict(),
+                  ppo_cfg=None if resume else asdict(PPOConfig(save_interval=save_interval)),
+                  wm_checkpoint=str(wm) if wm else None, backend=backend)
     rc = launch(nproc, kwargs)
     if rc != 0:
         raise InputError(f"distributed training failed (torchrun exit code {rc}); see the ranks' messages above", out)
     summary = json.loads((out / "summary.json").read_text())
     i, f = summary["initial"], summary["final"]
     typer.echo(f"trained {summary['iterations_total']} iterations on {nproc} processes → {out}")
-    typer.echo(f"mean return {i['mean_return']:.2f} → {f['mean_return']:.2f}; mean episode length {i['mean_length_steps']:.1f} → {f['mean_length_steps']:.1f} steps")
+    _echo_evaluations(i, f)

@@ -1,0 +1,101 @@
+"""PPO settings (``PPOConfig``) and the ``train_cfg`` dict rsl_rl's ``OnPolicyRunner`` takes."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+from wmlabel.errors import InputError
+
+
+@dataclass
+class PPOConfig:
+    """rsl_rl runner settings; defaults from BeyondMimic/mjlab (README §7) unless noted."""
+
+    num_steps_per_env: int = 24
+    save_interval: int = 50
+    actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    activation: str = "elu"
+    obs_normalization: bool = True  # absolute angles and heights of different scales → empirical normalisation
+    init_std: float = 0.5  # BeyondMimic: 1.0; see docs/env.md "PPO" for why smaller on CPU budgets
+    learning_rate: float = 1e-3
+    schedule: str = "adaptive"
+    desired_kl: float = 0.01
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    entropy_coef: float = 0.005
+    value_loss_coef: float = 1.0
+    max_grad_norm: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.actor_hidden_dims = tuple(int(h) for h in self.actor_hidden_dims)
+        self.critic_hidden_dims = tuple(int(h) for h in self.critic_hidden_dims)
+        problems = [f"{f.name} must be a positive integer" for f in fields(self)
+                    if f.type == "int" and (isinstance(getattr(self, f.name), bool) or getattr(self, f.name) < 1)]
+        problems += [f"{f.name} must be a finite number >= 0" for f in fields(self) if f.type == "float"
+                     and not (isinstance(getattr(self, f.name), (int, float)) and math.isfinite(getattr(self, f.name))
+                              and getattr(self, f.name) >= 0)]
+        if min(self.actor_hidden_dims + self.critic_hidden_dims, default=0) < 1:
+            problems.append("hidden dims must be positive")
+        if problems:
+            raise InputError("invalid PPO config: " + "; ".join(problems))
+
+    @classmethod
+    def from_dict(cls, data: dict, path: str | Path | None = None) -> PPOConfig:
+        """From a run.json ``ppo`` table; unknown keys are an error (a typo must not train with a default)."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise InputError(f"unknown PPO config keys {unknown} (known: {', '.join(sorted(known))})", path)
+        try:
+            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"bad PPO config ({exc})", path) from None
+
+
+def runner_config(cfg: PPOConfig, extra_groups: tuple[str, ...] = ()) -> dict:
+    """The ``train_cfg`` dict of rsl-rl-lib's ``OnPolicyRunner`` (5.x and 6.x take the same keys).
+
+    Observation groups: the actor reads ``actor`` (+ ``wm`` in stage 2), the critic ``actor`` +
+    ``privileged`` (root linear velocity, friction, push force) — the paper's asymmetric PPO."""
+    extra = list(extra_groups)
+    return {
+        "num_steps_per_env": cfg.num_steps_per_env,
+        "save_interval": cfg.save_interval,
+        "logger": "tensorboard",
+        "check_for_nan": True,
+        "obs_groups": {"actor": ["actor"] + extra, "critic": ["actor", "privileged"] + extra},
+        "algorithm": {
+            "class_name": "PPO",
+            "num_learning_epochs": cfg.num_learning_epochs,
+            "num_mini_batches": cfg.num_mini_batches,
+            "clip_param": cfg.clip_param,
+            "gamma": cfg.gamma,
+            "lam": cfg.lam,
+            "value_loss_coef": cfg.value_loss_coef,
+            "entropy_coef": cfg.entropy_coef,
+            "learning_rate": cfg.learning_rate,
+            "max_grad_norm": cfg.max_grad_norm,
+            "use_clipped_value_loss": True,
+            "schedule": cfg.schedule,
+            "desired_kl": cfg.desired_kl,
+        },
+        "actor": {
+            "class_name": "MLPModel",
+            "hidden_dims": list(cfg.actor_hidden_dims),
+            "activation": cfg.activation,
+            "obs_normalization": cfg.obs_normalization,
+            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": cfg.init_std, "std_type": "scalar"},
+        },
+        "critic": {
+            "class_name": "MLPModel",
+            "hidden_dims": list(cfg.critic_hidden_dims),
+            "activation": cfg.activation,
+            "obs_normalization": cfg.obs_normalization,
+        },
+    }

@@ -1,0 +1,41 @@
+"""The deployable actor of a run: TorchScript + ONNX of the deterministic policy and its I/O description."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+from wmlabel import dataset as wds
+
+from ..env import observations as obs_mod
+
+
+def export_actor(runner, env, run_dir: str | Path) -> list[Path]:
+    """``exported/policy.pt`` (TorchScript), ``policy.onnx`` and ``policy.json`` (observation layout, action
+    scale, default pose, gains; joint order = the profile's) of ``runner``'s actor; returns the files."""
+    out = Path(run_dir) / "exported"
+    runner.export_policy_to_jit(str(out), "policy.pt")
+    files = [out / "policy.pt"]
+    try:
+        runner.export_policy_to_onnx(str(out), "policy.onnx")
+        files.append(out / "policy.onnx")
+    except Exception as exc:  # ONNX export depends on optional exporter pieces; TorchScript is always there
+        warnings.warn(f"ONNX export failed ({exc}); TorchScript written", RuntimeWarning, stacklevel=2)
+    K = env.num_actions
+    desc = {
+        "input": "concatenation of the actor observation groups " + str(runner.cfg["obs_groups"]["actor"]),
+        "actor_frame": [{"name": n, "offset": o, "size": s} for n, o, s in obs_mod.layout(obs_mod.actor_terms(K))],
+        "history_steps": env.cfg.history_steps,
+        "actor_size": obs_mod.actor_size(K, env.cfg.history_steps) + env.extra_obs_dim,
+        "output": "action a (K); joint targets q* = default_pose_rad + action_scale_rad ⊙ a, PD in the motors",
+        "joint_names": list(env.profile.joint_names),
+        "default_pose_rad": env.default_dof.tolist(),
+        "action_scale_rad": env.action_scale.tolist(),
+        "kp_nm_rad": env.kp_nominal.tolist(),
+        "kd_nm_s_rad": env.kd_nominal.tolist(),
+        "control_dt_s": env.cfg.control_dt_s,
+    }
+    wds.atomic_write_text(out / "policy.json", json.dumps(desc, indent=2))
+    files.append(out / "policy.json")
+    return files

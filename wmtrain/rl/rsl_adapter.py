@@ -1,0 +1,150 @@
+"""The one module that touches rsl-rl-lib beyond its runner's public methods.
+
+Supported: rsl-rl-lib 5.x and 6.x (``pyproject.toml`` bounds it below 7). Each internal relied on is named
+here and has its own test in ``tests/test_rl_adapter.py``, so an upgrade that changes one breaks this file
+and that test, loudly:
+
+- ``OnPolicyRunner._configure_multi_gpu`` and the attributes it sets (``gpu_world_size``, ``gpu_global_rank``,
+  ``gpu_local_rank``, ``is_distributed``, ``cfg["multi_gpu"]``): overridden to allow gloo on CPUs;
+- the algorithm's uncompiled models: ``PPO._raw_actor`` / ``_raw_critic`` in 6.x, ``actor`` / ``critic`` in 5.x;
+- ``OnPolicyRunner.current_learning_iteration``: the last finished iteration after ``learn``/``load``; 5.x starts
+  the next ``learn`` at it (0 before any), 6.x at it + 1 (``None`` before any);
+- checkpoint dict keys (``actor_state_dict``, ``critic_state_dict``, ``optimizer_state_dict``, ``iter``) and
+  the ``MLPModel`` state-dict keys (``mlp.0.weight``, ``obs_normalizer._mean`` / ``_var`` / ``_std``);
+- checkpoint files ``model_<it>.pt``, written by ``learn`` every ``save_interval`` iterations and at the end;
+- ``PPO.learning_rate`` and ``PPO.optimizer`` (the adaptive schedule's current value);
+- ``PPO.load(checkpoint_dict, load_cfg, strict)``: used instead of ``OnPolicyRunner.load``, which unpickles
+  with ``weights_only=False`` (a checkpoint from elsewhere could run code); ours reads plain tensors only.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+from importlib.metadata import version
+from pathlib import Path
+
+import torch
+from rsl_rl.runners import OnPolicyRunner
+
+from wmlabel.errors import InputError
+
+from .distributed import dist_info
+
+RSL_RL_VERSION = version("rsl-rl-lib")
+RSL_RL_MAJOR = int(RSL_RL_VERSION.split(".")[0])
+SUPPORTED_MAJORS = (5, 6)
+if RSL_RL_MAJOR not in SUPPORTED_MAJORS:
+    raise ImportError(f"rsl-rl-lib {RSL_RL_VERSION} is not supported (5.x or 6.x); install with: pip install -c constraints.txt -e .")
+
+#: Keys of the dict ``OnPolicyRunner.save`` writes.
+ACTOR_STATE, CRITIC_STATE, OPTIMIZER_STATE, ITERATION = "actor_state_dict", "critic_state_dict", "optimizer_state_dict", "iter"
+#: ``MLPModel``'s first linear layer and its empirical normaliser's statistics (with their neutral fill values).
+FIRST_LAYER_WEIGHT = "mlp.0.weight"
+NORMALIZER_STATS = (("obs_normalizer._mean", 0.0), ("obs_normalizer._var", 1.0), ("obs_normalizer._std", 1.0))
+
+_CHECKPOINT_NAME = re.compile(r"model_(\d+)\.pt")
+
+
+# ------------------------------------------------------------------ checkpoint files
+def checkpoint_name(iteration: int) -> str:
+    """The file name ``learn`` gives the checkpoint taken after ``iteration`` (0-based)."""
+    return f"model_{int(iteration)}.pt"
+
+
+def checkpoint_iteration(path: str | Path) -> int | None:
+    """The iteration of a checkpoint file name, None for any other file."""
+    m = _CHECKPOINT_NAME.fullmatch(Path(path).name)
+    return int(m.group(1)) if m else None
+
+
+def read_checkpoint(path: str | Path, device: str = "cpu") -> dict:
+    """A runner checkpoint as plain tensors and numbers (``weights_only=True``): anything else is refused."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("checkpoint not found", path)
+    try:
+        ck = torch.load(str(path), map_location=device, weights_only=True)
+    except Exception as exc:  # torch raises UnpicklingError / RuntimeError for objects outside the allowed set
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"refused: not a plain-tensor policy checkpoint ({first[:160]})", path) from None
+    missing = [k for k in (ACTOR_STATE, CRITIC_STATE, ITERATION) if not isinstance(ck, dict) or k not in ck]
+    if missing:
+        raise InputError(f"not an rsl_rl policy checkpoint (missing {', '.join(missing)})", path)
+    return ck
+
+
+# ------------------------------------------------------------------ runners
+class DistributedRunner(OnPolicyRunner):
+    """rsl_rl's ``OnPolicyRunner`` whose multi-process set-up also accepts the CPU (gloo), not only NCCL."""
+
+    def _configure_multi_gpu(self) -> None:
+        self.gpu_global_rank, self.gpu_local_rank, self.gpu_world_size = dist_info()
+        self.is_distributed = self.gpu_world_size > 1
+        if not self.is_distributed:
+            self.gpu_local_rank = self.gpu_global_rank = 0
+            self.cfg["multi_gpu"] = None
+            return
+        self.cfg["multi_gpu"] = {"global_rank": self.gpu_global_rank, "local_rank": self.gpu_local_rank,
+                                 "world_size": self.gpu_world_size}
+        cuda = str(self.device).startswith("cuda")
+        if cuda and self.device != f"cuda:{self.gpu_local_rank}":
+            raise ValueError(f"device '{self.device}' does not match local rank {self.gpu_local_rank} "
+                             f"(expected cuda:{self.gpu_local_rank})")
+        if not torch.distributed.is_initialized():
+            torch.distributed.init_process_group(backend="nccl" if cuda else "gloo", rank=self.gpu_global_rank,
+                                                 world_size=self.gpu_world_size)
+        if cuda:
+            torch.cuda.set_device(self.gpu_local_rank)
+
+
+def new_runner(env, train_cfg: dict, log_dir: str | Path | None, device: str, *, quiet: bool = False):
+    """An on-policy runner for ``env`` (the distributed one under torchrun); ``quiet`` hides its printout."""
+    cls = DistributedRunner if dist_info()[2] > 1 else OnPolicyRunner
+    out = contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext()
+    with out:  # rsl_rl prints the networks on construction
+        return cls(env, train_cfg, log_dir=str(log_dir) if log_dir else None, device=device)
+
+
+def model_modules(alg) -> tuple[torch.nn.Module, torch.nn.Module]:
+    """(actor, critic) as saved in checkpoints: the uncompiled modules."""
+    if RSL_RL_MAJOR >= 6:
+        return alg._raw_actor, alg._raw_critic
+    return alg.actor, alg.critic
+
+
+def iterations_done(runner) -> int:
+    """Iterations finished so far (after ``learn`` or a checkpoint load): the last one's index + 1."""
+    it = runner.current_learning_iteration
+    return 0 if it is None else int(it) + 1
+
+
+def set_next_iteration(runner, iteration: int) -> None:
+    """Make the next ``learn`` number its first iteration ``iteration`` (and its checkpoints accordingly)."""
+    if RSL_RL_MAJOR >= 6:
+        runner.current_learning_iteration = int(iteration) - 1 if iteration > 0 else None
+    else:
+        runner.current_learning_iteration = int(iteration)
+
+
+def load_checkpoint(runner, path: str | Path, device: str = "cpu") -> int:
+    """Load a checkpoint (weights, optimiser, iteration) into ``runner`` safely; returns iterations done."""
+    ck = read_checkpoint(path, device)
+    runner.alg.load(ck, None, True)
+    done = int(ck[ITERATION]) + 1
+    set_next_iteration(runner, done)
+    return done
+
+
+def set_learning_rate(alg, lr: float) -> None:
+    """Set PPO's current learning rate (the adaptive schedule continues from it) on every parameter group."""
+    alg.learning_rate = float(lr)
+    for group in alg.optimizer.param_groups:
+        group["lr"] = alg.learning_rate
+
+
+def checkpoint_learning_rate(ck: dict) -> float | None:
+    """The learning rate stored with a checkpoint's optimiser state (None when it has none)."""
+    groups = (ck.get(OPTIMIZER_STATE) or {}).get("param_groups") or []
+    return float(groups[0]["lr"]) if groups and "lr" in groups[0] else None
