@@ -27,7 +27,7 @@ def small_dataset(tmp_path_factory, g1):
 
 
 def _weights(run_dir, name="last.pt"):
-    return torch.load(run_dir / name, weights_only=False)["model_state"]
+    return torch.load(run_dir / name, weights_only=True)["model_state"]  # checkpoints are plain data
 
 
 def test_paper_network_overfits_a_small_labelled_set(tmp_path, g1):
@@ -96,10 +96,11 @@ def test_predict_writes_prediction_files_on_the_labels_frames(tmp_path, small_da
         (data / f.name).parent.mkdir(exist_ok=True)
         (data / f.name).write_bytes(f.read_bytes())
     save_labels(synthetic_sit_labels(g1, "fast", num_frames=240, fps=120.0), data / "fast.parquet")
-    written, errors = predict_dataset(run / "best.pt", data, data)  # next to the labels
+    pred = tmp_path / "pred"
+    written, errors = predict_dataset(run / "best.pt", data, pred)
     assert errors == [] and len(written) == 5
-    w, md = load_prediction(data / "fast.wm_pred.parquet")
-    table, _ = wds.read_table(data / "fast.wm_pred.parquet")
+    w, md = load_prediction(pred / "fast.wm_pred.parquet")
+    table, _ = wds.read_table(pred / "fast.wm_pred.parquet")
     assert md["schema"] == "wm_prediction" and md["fps"] == 120.0 and md["clip_id"] == "fast"
     assert w.shape == (240, 23) and table.column("frame").to_pylist() == list(range(240))
     assert md["stage_history"][-1]["stage"] == "wm_predict" and md["wm_prediction"]["checkpoint_sha256"]
@@ -107,8 +108,50 @@ def test_predict_writes_prediction_files_on_the_labels_frames(tmp_path, small_da
     bundle = load_bundle(run / "best.pt")
     clip = [c for c in wdata.load_dataset(data).clips if c.clip_id == "fast"][0]
     np.testing.assert_allclose(w, predict_clip(bundle, clip), atol=1e-6)
-    # prediction files next to the labels are not training data
-    assert len(wdata.load_dataset(data).clips) == 5
+
+
+def test_predict_never_writes_into_the_labels_folder(tmp_path, small_dataset):
+    import pyarrow.dataset as pads
+    from typer.testing import CliRunner
+
+    from wmtrain.cli import app
+
+    run = tmp_path / "run"
+    fit(small_dataset, run, WMConfig(epochs=1, **TINY))
+    before = {p.name for p in small_dataset.rglob("*")}
+    cli = CliRunner()
+    for out in (small_dataset, small_dataset / "pred"):
+        r = cli.invoke(app, ["predict", str(run / "best.pt"), str(small_dataset), "--out", str(out)])
+        assert r.exit_code == 1 and "must not be the labels folder" in r.output, r.output
+        assert r.output.count("\n") == 1 and r.output.startswith(f"error: {out}: ")
+    assert {p.name for p in small_dataset.rglob("*")} == before
+    r = cli.invoke(app, ["predict", str(run / "best.pt"), str(small_dataset), "--out", str(tmp_path / "pred")])
+    assert r.exit_code == 0, r.output
+    # the labels folder still reads as one labels table: every row a labels row, no nulls from other schemas
+    table = pads.dataset(str(small_dataset), format="parquet").to_table()
+    assert table.num_rows == 4 * 100 and table.column("wm_target").null_count == 0
+    assert "wm_pred" not in table.column_names
+
+
+@pytest.mark.parametrize(("setting", "message"), [
+    (["--set", "learning_rate=abc"], "learning_rate must be a number, got 'abc'"),
+    (["--set", "learning_rate=nan"], "learning_rate must be finite, got nan"),
+    (["--set", 'hidden_sizes="x"'], "hidden_sizes must be a list of integers, got 'x'"),
+    (["--set", "hidden_sizes=[32, 0]"], "hidden_sizes must be positive"),
+    (["--epochs", "0"], "epochs must be at least 1, got 0"),
+    (["--set", "epochs=0"], "epochs must be at least 1, got 0"),
+    (["--set", "learning_rte=1e-3"], "unknown WM config keys ['learning_rte']"),
+])
+def test_fit_refuses_bad_settings_in_one_line(tmp_path, small_dataset, setting, message):
+    from typer.testing import CliRunner
+
+    from wmtrain.cli import app
+
+    run = tmp_path / "run"
+    r = CliRunner().invoke(app, ["fit", str(small_dataset), "--out", str(run), *setting])
+    assert r.exit_code == 1 and message in r.output, r.output
+    assert r.output.count("\n") == 1 and r.output.startswith("error: ") and "Traceback" not in r.output
+    assert not run.exists()
 
 
 @pytest.mark.parametrize("fmt", ["torchscript", "onnx"])

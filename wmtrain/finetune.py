@@ -51,13 +51,13 @@ def widen_state_dict(state: dict, extra_inputs: int) -> dict:
     return out
 
 
-def load_widened(runner, checkpoint: str | Path, extra_inputs: int, device: str = "cpu") -> int:
+def load_widened(runner, checkpoint: str | Path | dict, extra_inputs: int, device: str = "cpu") -> int:
     """Load a stage-1 rsl_rl checkpoint into ``runner`` (whose actor and critic take ``extra_inputs`` more);
     returns the stage-1 iteration. The optimiser's moments start fresh (they belong to the old shapes), but its
     learning rate continues from stage 1's (the adaptive schedule's last value), as a resumed run would: restarting
     at the configured 1e-3 made the first fine-tuning updates undo the stage-1 policy in our small-budget runs.
-    The checkpoint is read as plain tensors only."""
-    ck = rsl.read_checkpoint(checkpoint, device)
+    ``checkpoint`` is a file (read as plain tensors only) or a dict from ``rsl_adapter.read_checkpoint``."""
+    ck = checkpoint if isinstance(checkpoint, dict) else rsl.read_checkpoint(checkpoint, device)
     actor, critic = rsl.model_modules(runner.alg)
     actor.load_state_dict(widen_state_dict(ck[rsl.ACTOR_STATE], extra_inputs))
     critic.load_state_dict(widen_state_dict(ck[rsl.CRITIC_STATE], extra_inputs))
@@ -77,8 +77,9 @@ class FinetuneResult:
     exported: list[Path] = field(default_factory=list)
 
 
-def _check_start(stage1_run: Path, run_dir: Path, device: str) -> tuple[dict, Path]:
-    """(stage-1 run.json, its latest checkpoint), after refusing a wrong start or an occupied --out."""
+def _check_start(stage1_run: Path, run_dir: Path, device: str) -> tuple[dict, Path, dict]:
+    """(stage-1 run.json, its latest checkpoint, the checkpoint read safely), after refusing a wrong start or an
+    occupied --out."""
     saved = read_run(stage1_run)
     if saved["kind"] != KIND_BASELINE:
         raise InputError(f"is a '{saved['kind']}' run; fine-tuning starts from a stage-1 run (wmtrain ppo without "
@@ -89,7 +90,7 @@ def _check_start(stage1_run: Path, run_dir: Path, device: str) -> tuple[dict, Pa
     if run_dir.resolve() == stage1_run.resolve():
         raise InputError("--out must differ from the stage-1 run directory", run_dir)
     runs.check_device(device)
-    return saved, ck
+    return saved, ck, rsl.read_checkpoint(ck, device)
 
 
 def finetune(
@@ -111,7 +112,7 @@ def finetune(
     extra inputs (zero-initialised weights, so iteration 0 acts exactly like the stage-1 policy). Checkpoint
     numbering continues from stage 1 (stage 1 of 5000 iterations + 2000 → ``model_6999.pt``)."""
     stage1_run, run_dir = Path(stage1_run), Path(run_dir)
-    saved, ck = _check_start(stage1_run, run_dir, device)
+    saved, ck, stage1_state = _check_start(stage1_run, run_dir, device)
     wm_checkpoint = Path(wm_checkpoint).resolve()
     env_cfg, ppo_cfg = runs.run_configs(saved)
     num_envs = int(num_envs or saved.get("num_envs", 64))
@@ -127,7 +128,7 @@ def finetune(
     eval_env = make_run_env(run, ref, runs.eval_env_config(env_cfg), num_envs, device, seed + 10_000)
     runs.write_run(run_dir, run)
     runner = runs.make_runner(env, ppo_cfg, run_dir, device)
-    stage1_iter = load_widened(runner, ck, env.extra_obs_dim, device)
+    stage1_iter = load_widened(runner, stage1_state, env.extra_obs_dim, device)
     rsl.set_next_iteration(runner, stage1_iter + 1)
     tail = learn_and_export(runner, env, eval_env, run_dir, iterations=iterations, device=device,
                             eval_steps=eval_steps or env.max_episode_length,

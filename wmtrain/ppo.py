@@ -73,6 +73,7 @@ def train(
     run_dir = Path(run_dir)
     existing = _check_start(run_dir, resume, device)
     saved = runs.read_run(run_dir) if resume else {}
+    resume_from = rsl.read_checkpoint(existing[-1], device) if resume else None  # refused before anything is built
     if resume:
         env_cfg, ppo_cfg = runs.run_configs(saved)
         wm_checkpoint = wm_checkpoint or saved.get("wm")
@@ -94,8 +95,8 @@ def train(
             "device": device, "backend": backend, "nproc": world, "env": env_cfg.to_dict(), "ppo": asdict(ppo_cfg),
             **kind})
     runner = make_runner(env, ppo_cfg, run_dir, device)
-    if resume:
-        rsl.load_checkpoint(runner, existing[-1], device)
+    if resume_from is not None:
+        rsl.load_checkpoint(runner, resume_from, device)
     tail = learn_and_export(runner, env, eval_env, run_dir, iterations=iterations, device=device,
                             eval_steps=eval_steps or env.max_episode_length, summary={}, keep_history=resume)
     return TrainResult(run_dir, tail.iterations_total, tail.initial, tail.final, tail.exported)

@@ -105,7 +105,7 @@ def load_run_policy(run_dir: str | Path, *, reference=None, num_envs: int = 1, d
 
     The checkpoint is read as plain tensors only (a crafted file is refused, never run)."""
     saved = read_run(run_dir)
-    ck = latest_checkpoint(run_dir)
+    ck = rsl.read_checkpoint(latest_checkpoint(run_dir), device)  # refused before anything is built
     env_cfg, ppo_cfg = run_configs(saved, env_overrides)
     if reference is None:
         profile = get_profile(env_cfg.robot)

@@ -128,9 +128,10 @@ def set_next_iteration(runner, iteration: int) -> None:
         runner.current_learning_iteration = int(iteration)
 
 
-def load_checkpoint(runner, path: str | Path, device: str = "cpu") -> int:
-    """Load a checkpoint (weights, optimiser, iteration) into ``runner`` safely; returns iterations done."""
-    ck = read_checkpoint(path, device)
+def load_checkpoint(runner, checkpoint: str | Path | dict, device: str = "cpu") -> int:
+    """Load a checkpoint (a file, read safely, or a dict from :func:`read_checkpoint`) into ``runner``: weights,
+    optimiser and iteration; returns the iterations done."""
+    ck = checkpoint if isinstance(checkpoint, dict) else read_checkpoint(checkpoint, device)
     runner.alg.load(ck, None, True)
     done = int(ck[ITERATION]) + 1
     set_next_iteration(runner, done)

@@ -3,7 +3,9 @@
 Keys: ``format`` ("wmtrain.wm/1"), ``config`` (WMConfig as dict), ``model_state``, ``optimizer_state``,
 ``epoch`` (completed epochs), ``robot``, ``joint_names``, ``timestep_hz``, ``split`` ({train, val}),
 ``best`` ({epoch, score, metrics}), ``version``. The normalisation statistics are model buffers
-(``q_mean``, ``q_std``, rad). Files are written atomically.
+(``q_mean``, ``q_std``, rad). Everything is plain data (tensors, numbers, strings, lists, dicts): files are
+read with ``weights_only=True``, so a crafted checkpoint is refused instead of running code. Files are
+written atomically.
 """
 
 from __future__ import annotations
@@ -34,11 +36,13 @@ def read_checkpoint(path: str | Path) -> dict:
     if not path.is_file():
         raise InputError("checkpoint not found", path)
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:
-        raise InputError(f"not a readable checkpoint ({type(exc).__name__})", path) from None
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # UnpicklingError for objects outside the plain-data set, RuntimeError for non-torch files
+        first = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"refused: not a plain-data WM checkpoint ({first})", path) from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
-        raise InputError(f"not a WM checkpoint (format {ckpt.get('format') if isinstance(ckpt, dict) else None!r}, expected {FORMAT})", path)
+        found = ckpt.get("format") if isinstance(ckpt, dict) else None
+        raise InputError(f"not a WM checkpoint (format {found!r}, expected {FORMAT})", path)
     return ckpt
 
 
@@ -70,4 +74,5 @@ def load_bundle(path: str | Path, device: str = "cpu") -> WMBundle:
     model = build_model(config, len(ckpt["joint_names"]))
     model.load_state_dict(ckpt["model_state"])
     model.eval().to(device)
-    return WMBundle(model=model, config=config, robot=ckpt["robot"], joint_names=list(ckpt["joint_names"]), timestep_hz=float(ckpt["timestep_hz"]), path=Path(path), epoch=int(ckpt["epoch"]))
+    return WMBundle(model=model, config=config, robot=ckpt["robot"], joint_names=list(ckpt["joint_names"]),
+                    timestep_hz=float(ckpt["timestep_hz"]), path=Path(path), epoch=int(ckpt["epoch"]))

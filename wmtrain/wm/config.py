@@ -8,6 +8,7 @@ Unknown keys are an error (a typo must not silently train with a default).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -52,7 +53,9 @@ class WMConfig:
     plot_clips: int = 4  # PNGs of predicted vs target w for this many validation clips at the end
 
     def __post_init__(self) -> None:
-        self.hidden_sizes = [int(h) for h in self.hidden_sizes]
+        bad_types = _type_problems(self)
+        if bad_types:  # range checks below assume the right types
+            raise InputError("invalid WM config: " + "; ".join(bad_types))
         problems = []
         if not 1 <= self.lstm_layers <= len(self.hidden_sizes):
             problems.append(f"lstm_layers must be 1..{len(self.hidden_sizes)} (len(hidden_sizes)), got {self.lstm_layers}")
@@ -93,11 +96,11 @@ class WMConfig:
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
-    def replace(self, **changes: Any) -> "WMConfig":
+    def replace(self, **changes: Any) -> WMConfig:
         return dataclasses.replace(self, **changes)
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any], path: str | Path | None = None) -> "WMConfig":
+    def from_dict(cls, data: dict[str, Any], path: str | Path | None = None) -> WMConfig:
         flat = _flatten(data)
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(flat) - known)
@@ -109,7 +112,7 @@ class WMConfig:
             raise InputError(f"bad WM config ({exc})", path) from None
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> "WMConfig":
+    def from_toml(cls, path: str | Path) -> WMConfig:
         path = Path(path)
         return cls.from_dict(read_toml(path, "config file"), path)
 
@@ -117,6 +120,47 @@ class WMConfig:
         import tomli_w
 
         return "# resolved WM training config (wmtrain fit)\n" + tomli_w.dumps(self.to_dict())
+
+
+def _type_problems(cfg: WMConfig) -> list[str]:
+    """One message per field whose value is not of its declared type (ints are accepted for floats, which
+    must be finite; bools are not ints); float fields are converted to float in place."""
+    problems = []
+    for f in fields(cfg):
+        v = getattr(cfg, f.name)
+        if isinstance(v, tuple):
+            v = list(v)
+            setattr(cfg, f.name, v)
+        if f.type == "float":
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                problems.append(f"{f.name} must be a number, got {v!r}")
+            elif not math.isfinite(v):
+                problems.append(f"{f.name} must be finite, got {v!r}")
+            else:
+                setattr(cfg, f.name, float(v))
+        elif f.type == "int" and (isinstance(v, bool) or not isinstance(v, int)):
+            problems.append(f"{f.name} must be an integer, got {v!r}")
+        elif f.type == "str" and not isinstance(v, str):
+            problems.append(f"{f.name} must be a string, got {v!r}")
+        elif f.type == "bool" and not isinstance(v, bool):
+            problems.append(f"{f.name} must be true or false, got {v!r}")
+        elif f.type.startswith("list[") and not (
+            isinstance(v, list) and all(isinstance(x, str if f.type == "list[str]" else int) and not isinstance(x, bool)
+                                        for x in v)):
+            kind = "strings" if f.type == "list[str]" else "integers"
+            problems.append(f"{f.name} must be a list of {kind}, got {v!r}")
+    return problems
+
+
+def resolve_device(name: str):
+    """``torch.device`` of a ``cpu`` / ``cuda[:N]`` name; InputError for another name or a missing GPU."""
+    import torch
+
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise InputError(f"device '{name}' requested but CUDA is not available (torch {torch.__version__})")
+    if name not in ("cpu",) and not name.startswith("cuda"):
+        raise InputError(f"device must be 'cpu' or 'cuda[:N]', got '{name}'")
+    return torch.device(name)
 
 
 def _flatten(data: dict[str, Any]) -> dict[str, Any]:

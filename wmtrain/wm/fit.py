@@ -29,13 +29,17 @@ import torch
 
 from wmlabel.dataset import atomic_write_text
 from wmlabel.errors import InputError
+from wmlabel import __version__
 from wmtrain import data as wdata
 from wmtrain import windows as ww
 from wmtrain.wm import metrics as wmetrics
 from wmtrain.wm.checkpoint import read_checkpoint, save_checkpoint
-from wmtrain.wm.config import WMConfig
+from wmtrain.wm.config import WMConfig, resolve_device
 from wmtrain.wm.loss import total_loss
 from wmtrain.wm.model import WMNet, build_model
+from wmtrain.wm.runlog import plain as _plain
+from wmtrain.wm.runlog import progress_bar as _progress
+from wmtrain.wm.runlog import read_metrics, truncate_metrics
 
 #: Config fields that may differ when resuming a run (they do not change what is learnt).
 RESUMABLE_CHANGES = ("epochs", "device", "num_threads", "tensorboard", "plot_clips")
@@ -145,14 +149,6 @@ def _score(metrics: dict, select_by: str) -> float:
 # ------------------------------------------------------------------ the run
 
 
-def _resolve_device(name: str) -> torch.device:
-    if name.startswith("cuda") and not torch.cuda.is_available():
-        raise InputError(f"device '{name}' requested but CUDA is not available (torch {torch.__version__})")
-    if name not in ("cpu",) and not name.startswith("cuda"):
-        raise InputError(f"device must be 'cpu' or 'cuda[:N]', got '{name}'")
-    return torch.device(name)
-
-
 def _torch_seed(seed: int, epoch: int) -> int:
     return int(np.random.SeedSequence([seed, epoch, 7]).generate_state(1)[0])
 
@@ -202,17 +198,46 @@ def training_threads(requested: int) -> int:
     return max(1, min(torch.get_num_threads(), (os.cpu_count() or 1) // 4))
 
 
-def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callable[[str], None], show_progress: bool) -> FitResult:
-    device = _resolve_device(config.device)
+def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callable[[str], None],
+         show_progress: bool) -> FitResult:
+    device = resolve_device(config.device)
     ds = wdata.load_dataset(dataset_dir, fps=config.timestep_hz)
     for e in ds.errors:
         say(f"skipped: {e}")
     by_id = {c.clip_id: c for c in ds.clips}
-
     last_path = run_dir / "last.pt"
     ckpt = read_checkpoint(last_path) if resume and last_path.is_file() else None
     if ckpt is not None:
         config = _check_resume_config(WMConfig.from_dict(ckpt["config"], last_path), config, run_dir)
+    train_ids, val_ids = _split(ds, by_id, ckpt, config, dataset_dir, run_dir, say)
+    train, val = [by_id[c] for c in train_ids], [by_id[c] for c in val_ids]
+    run_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(run_dir / "config.toml", config.to_toml())
+    groups = {cid: wdata.clip_group(by_id[cid], config.stratify_by) for cid in train_ids + val_ids}
+    wdata.write_split(run_dir / "split.json", train_ids, val_ids, config.seed, config.val_fraction, ds.clips, groups)
+    if ds.errors:
+        atomic_write_text(run_dir / "data_errors.json", json.dumps(ds.errors, indent=2) + "\n")
+    model, optimizer, start_epoch, best = _build(config, len(ds.joint_names), train, device, ckpt)
+    if ckpt is not None:
+        say(f"resuming {run_dir} after epoch {start_epoch}")
+    truncate_metrics(run_dir / "metrics.jsonl", start_epoch)
+    run = _Run(run_dir, config, model, optimizer, device, train, val or train, "val" if val else "train",
+               ds.joint_names, {"robot": ds.robot, "joint_names": ds.joint_names, "timestep_hz": config.timestep_hz,
+                                "split": {"train": train_ids, "val": val_ids}, "version": __version__}, best)
+    total_frames = sum(c.num_frames for c in train)
+    say(f"{len(train)} training clips ({total_frames} timesteps at {config.timestep_hz:g} Hz), {len(val)} validation "
+        f"clips; {run.sequences} sequences of {config.sequence_frames} steps per epoch, {config.epochs} epochs, "
+        f"device {device}, {torch.get_num_threads()} CPU thread(s)")
+    last_metrics = _epochs(run, start_epoch, say, show_progress)
+    if config.plot_clips > 0 and run.eval_clips and (run_dir / "best.pt").is_file():
+        _plot_eval_clips(run_dir, run.eval_clips[: config.plot_clips], config, ds.joint_names)
+    return FitResult(run_dir, max(start_epoch, config.epochs), int(run.best["epoch"]), run.best["metrics"],
+                     last_metrics, ds.errors, start_epoch)
+
+
+def _split(ds, by_id: dict, ckpt: dict | None, config: WMConfig, dataset_dir, run_dir: Path, say) -> tuple[list, list]:
+    """(train ids, validation ids): the resumed run's own, the named ``val_clips``, or a seeded split."""
+    if ckpt is not None:
         if ckpt["robot"] != ds.robot or list(ckpt["joint_names"]) != ds.joint_names:
             raise InputError(f"run was trained for robot '{ckpt['robot']}', the dataset is '{ds.robot}'", run_dir)
         train_ids, val_ids = list(ckpt["split"]["train"]), list(ckpt["split"]["val"])
@@ -221,125 +246,78 @@ def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callab
             raise InputError(f"run's clips {missing[:5]} are not in the dataset {dataset_dir}", run_dir)
         extra = sorted(set(by_id) - set(train_ids) - set(val_ids))
         if extra:
-            say(f"{len(extra)} clip(s) added to the dataset since the run started are not used when resuming: {', '.join(extra[:5])}")
-    elif config.val_clips:
+            say(f"{len(extra)} clip(s) added to the dataset since the run started are not used when resuming: "
+                f"{', '.join(extra[:5])}")
+        return train_ids, val_ids
+    if config.val_clips:
         missing = [c for c in config.val_clips if c not in by_id]
         if missing:
-            raise InputError(f"val_clips {missing} are not in the dataset (clips: {', '.join(sorted(by_id))})", dataset_dir)
+            raise InputError(f"val_clips {missing} are not in the dataset (clips: {', '.join(sorted(by_id))})",
+                             dataset_dir)
         val_ids = sorted(set(config.val_clips))
         train_ids = sorted(c for c in by_id if c not in val_ids)
         if not train_ids:
             raise InputError("val_clips leaves no clip to train on", dataset_dir)
-    else:
-        groups = {cid: wdata.clip_group(c, config.stratify_by) for cid, c in by_id.items()} if config.stratify_by != "none" else None
-        train_ids, val_ids = wdata.split_clips(list(by_id), config.val_fraction, config.seed, groups)
-    train = [by_id[c] for c in train_ids]
-    val = [by_id[c] for c in val_ids]
-    eval_clips, eval_split = (val, "val") if val else (train, "train")
+        return train_ids, val_ids
+    groups = None
+    if config.stratify_by != "none":
+        groups = {cid: wdata.clip_group(c, config.stratify_by) for cid, c in by_id.items()}
+    return wdata.split_clips(list(by_id), config.val_fraction, config.seed, groups)
 
-    run_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(run_dir / "config.toml", config.to_toml())
-    wdata.write_split(run_dir / "split.json", train_ids, val_ids, config.seed, config.val_fraction, ds.clips, {cid: wdata.clip_group(by_id[cid], config.stratify_by) for cid in train_ids + val_ids})
-    if ds.errors:
-        atomic_write_text(run_dir / "data_errors.json", json.dumps(ds.errors, indent=2) + "\n")
 
+def _build(config: WMConfig, num_joints: int, train: list, device, ckpt: dict | None):
+    """(model, optimiser, epochs done, best so far): fresh (normalised on the training clips) or from ``ckpt``."""
     torch.manual_seed(config.seed)
-    K = len(ds.joint_names)
-    model = build_model(config, K)
+    model = build_model(config, num_joints)
     if ckpt is None:
-        mean, std = wdata.joint_statistics(train)
-        model.set_normalisation(mean, std)
+        model.set_normalisation(*wdata.joint_statistics(train))
     model.to(device)
     opt_cls = torch.optim.AdamW if config.optimizer.lower() == "adamw" else torch.optim.Adam
     optimizer = opt_cls(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
-    start_epoch, best = 0, {"epoch": 0, "score": -math.inf, "metrics": {}}
-    if ckpt is not None:
-        model.load_state_dict(ckpt["model_state"])
-        optimizer.load_state_dict(ckpt["optimizer_state"])
-        start_epoch, best = int(ckpt["epoch"]), ckpt["best"]
-        say(f"resuming {run_dir} after epoch {start_epoch}")
-    _truncate_metrics(run_dir / "metrics.jsonl", start_epoch)
+    if ckpt is None:
+        return model, optimizer, 0, {"epoch": 0, "score": -math.inf, "metrics": {}}
+    model.load_state_dict(ckpt["model_state"])
+    optimizer.load_state_dict(ckpt["optimizer_state"])
+    return model, optimizer, int(ckpt["epoch"]), ckpt["best"]
 
+
+@dataclass
+class _Run:
+    """What the epoch loop works on."""
+
+    run_dir: Path
+    config: WMConfig
+    model: WMNet
+    optimizer: torch.optim.Optimizer
+    device: torch.device
+    train: list
+    eval_clips: list
+    eval_split: str  # "val", or "train" when no clip is held out
+    joint_names: list
+    fixed: dict  # the checkpoint entries that do not change per epoch
+    best: dict
+
+    @property
+    def sequences(self) -> int:
+        total = sum(c.num_frames for c in self.train)
+        return self.config.sequences_per_epoch or int(math.ceil(total / self.config.sequence_frames))
+
+
+def _epochs(run: _Run, start_epoch: int, say, show_progress: bool) -> dict:
+    """Epochs ``start_epoch + 1 .. config.epochs``: train, validate, checkpoint, log; returns the last line."""
+    config = run.config
     writer = None
     if config.tensorboard:
         from torch.utils.tensorboard import SummaryWriter
 
-        writer = SummaryWriter(str(run_dir / "tb"))
-
-    L = config.sequence_frames
-    total_frames = sum(c.num_frames for c in train)
-    n_seq = config.sequences_per_epoch or int(math.ceil(total_frames / L))
-    say(f"{len(train)} training clips ({total_frames} timesteps at {config.timestep_hz:g} Hz), {len(val)} validation clips; {n_seq} sequences of {L} steps per epoch, {config.epochs} epochs, device {device}, {torch.get_num_threads()} CPU thread(s)")
-
+        writer = SummaryWriter(str(run.run_dir / "tb"))
     last_metrics: dict = {}
     progress = _progress(show_progress, config.epochs, start_epoch)
     if progress is not None:  # log lines go above the live bar, not through it
         say = lambda msg: progress.console.print(msg, highlight=False)  # noqa: E731
     try:
         for epoch in range(start_epoch + 1, config.epochs + 1):
-            t0 = time.perf_counter()
-            rng = np.random.default_rng([config.seed, epoch])
-            torch.manual_seed(_torch_seed(config.seed, epoch))
-            ep = make_epoch_data(train, config, rng)
-            pairs = sequence_starts([len(x) for x in ep.inputs], L, n_seq, rng)
-            model.train()
-            sums, batches = {"loss": 0.0, "bce": 0.0, "smoothness": 0.0}, 0
-            for b0 in range(0, n_seq, config.batch_sequences):
-                x, y, m = gather_batch(ep, pairs[b0 : b0 + config.batch_sequences], L)
-                x, y, m = (torch.from_numpy(a).to(device) for a in (x, y, m))
-                logits, _ = model.forward_logits(x)
-                loss, parts = total_loss(logits, y, m, config.smoothness_weight)
-                optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                if config.grad_clip_norm > 0:
-                    torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip_norm)
-                optimizer.step()
-                for k in sums:
-                    sums[k] += parts[k]
-                batches += 1
-            train_time = time.perf_counter() - t0
-            ev, _ = evaluate(model, eval_clips, config, ds.joint_names, device)
-            score = _score(ev, config.select_best_by)
-            is_best = score > best["score"]
-            line = {
-                "epoch": epoch,
-                "train_loss": sums["loss"] / batches,
-                "train_bce": sums["bce"] / batches,
-                "train_smoothness": sums["smoothness"] / batches,
-                "train_samples_per_s": n_seq * L / train_time,
-                "eval_split": eval_split,
-                **{f"val_{k}": v for k, v in ev.items()},
-                "best": is_best,
-                "time_s": time.perf_counter() - t0,
-            }
-            state = {
-                "config": config.to_dict(),
-                "model_state": model.state_dict(),
-                "optimizer_state": optimizer.state_dict(),
-                "epoch": epoch,
-                "robot": ds.robot,
-                "joint_names": ds.joint_names,
-                "timestep_hz": config.timestep_hz,
-                "split": {"train": train_ids, "val": val_ids},
-                "version": _version(),
-            }
-            if is_best:
-                best = {"epoch": epoch, "score": score, "metrics": _plain(ev)}
-                save_checkpoint(run_dir / "best.pt", {**state, "best": best})
-            # the checkpoint first, then the metrics line: a resume drops lines past the checkpoint
-            save_checkpoint(last_path, {**state, "best": best})
-            with open(run_dir / "metrics.jsonl", "a") as fh:
-                fh.write(json.dumps(_plain(line)) + "\n")
-            if writer is not None:
-                for k, v in line.items():
-                    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
-                        writer.add_scalar(k, v, epoch)
-            say(
-                f"epoch {epoch:3d}/{config.epochs}  loss {line['train_loss']:.4f}  {eval_split} loss {ev['loss']:.4f}  "
-                f"IoU {ev['interval_iou']:.3f}  F1 {ev['f1']:.3f}  onset/offset {ev['onset_mae_frames']:.1f}/{ev['offset_mae_frames']:.1f} frames"
-                f"  {line['train_samples_per_s']:.0f} samples/s{'  *best' if is_best else ''}"
-            )
-            last_metrics = line
+            last_metrics = _one_epoch(run, epoch, writer, say)
             if progress is not None:
                 progress.advance(0)
     finally:
@@ -347,10 +325,65 @@ def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callab
             progress.stop()
         if writer is not None:
             writer.close()
+    return last_metrics
 
-    if config.plot_clips > 0 and eval_clips and (run_dir / "best.pt").is_file():
-        _plot_eval_clips(run_dir, eval_clips[: config.plot_clips], config, ds.joint_names)
-    return FitResult(run_dir, max(start_epoch, config.epochs), int(best["epoch"]), best["metrics"], last_metrics, ds.errors, start_epoch)
+
+def _train_epoch(run: _Run, epoch: int) -> dict:
+    """One pass of ``run.sequences`` truncated sequences: mean loss parts and throughput."""
+    config, L, n_seq = run.config, run.config.sequence_frames, run.sequences
+    t0 = time.perf_counter()
+    rng = np.random.default_rng([config.seed, epoch])
+    torch.manual_seed(_torch_seed(config.seed, epoch))
+    ep = make_epoch_data(run.train, config, rng)
+    pairs = sequence_starts([len(x) for x in ep.inputs], L, n_seq, rng)
+    run.model.train()
+    sums, batches = {"loss": 0.0, "bce": 0.0, "smoothness": 0.0}, 0
+    for b0 in range(0, n_seq, config.batch_sequences):
+        x, y, m = gather_batch(ep, pairs[b0 : b0 + config.batch_sequences], L)
+        x, y, m = (torch.from_numpy(a).to(run.device) for a in (x, y, m))
+        logits, _ = run.model.forward_logits(x)
+        loss, parts = total_loss(logits, y, m, config.smoothness_weight)
+        run.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if config.grad_clip_norm > 0:
+            torch.nn.utils.clip_grad_norm_(run.model.parameters(), config.grad_clip_norm)
+        run.optimizer.step()
+        for k in sums:
+            sums[k] += parts[k]
+        batches += 1
+    out = {f"train_{k}": v / batches for k, v in sums.items()}
+    out["train_samples_per_s"] = n_seq * L / (time.perf_counter() - t0)
+    return out
+
+
+def _one_epoch(run: _Run, epoch: int, writer, say) -> dict:
+    """Train one epoch, validate, write best.pt / last.pt, then the metrics line; returns the line."""
+    t0 = time.perf_counter()
+    config = run.config
+    trained = _train_epoch(run, epoch)
+    ev, _ = evaluate(run.model, run.eval_clips, config, run.joint_names, run.device)
+    score = float(_score(ev, config.select_best_by))
+    is_best = score > run.best["score"]
+    line = {"epoch": epoch, **trained, "eval_split": run.eval_split, **{f"val_{k}": v for k, v in ev.items()},
+            "best": is_best, "time_s": time.perf_counter() - t0}
+    state = {"config": config.to_dict(), "model_state": run.model.state_dict(),
+             "optimizer_state": run.optimizer.state_dict(), "epoch": epoch, **run.fixed}
+    if is_best:
+        run.best = {"epoch": epoch, "score": score, "metrics": _plain(ev)}
+        save_checkpoint(run.run_dir / "best.pt", {**state, "best": run.best})
+    # the checkpoint first, then the metrics line: a resume drops lines past the checkpoint
+    save_checkpoint(run.run_dir / "last.pt", {**state, "best": run.best})
+    with open(run.run_dir / "metrics.jsonl", "a") as fh:
+        fh.write(json.dumps(_plain(line)) + "\n")
+    if writer is not None:
+        for k, v in line.items():
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+                writer.add_scalar(k, v, epoch)
+    say(f"epoch {epoch:3d}/{config.epochs}  loss {line['train_loss']:.4f}  {run.eval_split} loss {ev['loss']:.4f}  "
+        f"IoU {ev['interval_iou']:.3f}  F1 {ev['f1']:.3f}  onset/offset {ev['onset_mae_frames']:.1f}/"
+        f"{ev['offset_mae_frames']:.1f} frames  {line['train_samples_per_s']:.0f} samples/s"
+        f"{'  *best' if is_best else ''}")
+    return line
 
 
 def _plot_eval_clips(run_dir: Path, clips: list[wdata.ClipData], config: WMConfig, joint_names: list[str]) -> None:
@@ -364,47 +397,4 @@ def _plot_eval_clips(run_dir: Path, clips: list[wdata.ClipData], config: WMConfi
         plot_levels(run_dir / "plots" / f"{c.clip_id}.png", t, w, c.wm_target, joint_names, title=f"{c.clip_id} (best epoch {bundle.epoch})")
 
 
-def _truncate_metrics(path: Path, last_epoch: int) -> None:
-    """Keep the metrics lines of epochs up to the checkpoint's (a crash may have left one more)."""
-    if not path.is_file():
-        return
-    keep = [ln for ln in path.read_text().splitlines() if ln.strip() and json.loads(ln)["epoch"] <= last_epoch]
-    atomic_write_text(path, "".join(ln + "\n" for ln in keep))
-
-
-def _plain(obj):
-    """JSON-safe copy (NaN → None)."""
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return None if not math.isfinite(float(obj)) else float(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
-
-
-def _version() -> str:
-    from wmtrain import __version__
-
-    return __version__
-
-
-def _progress(enabled: bool, total: int, done: int):
-    if not enabled:
-        return None
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
-    from rich.console import Console
-
-    p = Progress(TextColumn("epochs"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), TimeRemainingColumn(), transient=True, console=Console(stderr=True, soft_wrap=True))
-    p.add_task("epochs", total=total, completed=done)
-    p.start()
-    return p
-
-
-def read_metrics(run_dir: str | Path) -> list[dict]:
-    """The per-epoch metrics of a run (metrics.jsonl)."""
-    path = Path(run_dir) / "metrics.jsonl"
-    return [json.loads(ln) for ln in path.read_text().splitlines() if ln.strip()] if path.is_file() else []
+__all__ = ["FitResult", "evaluate", "fit", "predict_clip_levels", "read_metrics", "training_threads"]

@@ -3,7 +3,8 @@
 The network runs on the 50 Hz timestep grid (clips at other rates are resampled, as in training);
 its output is interpolated back onto the labels file's own frames, so a prediction file has exactly
 the rows (``frame``, ``time_s``) of the labels file it was made from and can be overlaid on
-``wm_target``. Files are named ``<clip_id>.wm_pred.parquet`` so they can live next to the labels.
+``wm_target``. Files are named ``<clip_id>.wm_pred.parquet`` and go to their own folder: never into the
+labels folder (or below it), which must stay readable as one ``labels`` table by pyarrow, DuckDB or Polars.
 """
 
 from __future__ import annotations
@@ -66,15 +67,30 @@ def load_prediction(path: str | Path) -> tuple[np.ndarray, dict]:
     return fixed_list_to_numpy(table.column("wm_pred"), (len(md["joint_names"]),), np.float32), md
 
 
-def predict_dataset(checkpoint: str | Path | WMBundle, dataset_dir: str | Path, out_dir: str | Path, device: str = "cpu", log=None) -> tuple[list[Path], list[str]]:
-    """Predict every labels clip of ``dataset_dir`` into ``out_dir``; returns (written files, errors)."""
+def check_out_dir(dataset_dir: str | Path, out_dir: str | Path) -> None:
+    """Refuse an ``out_dir`` that is the labels folder or inside it (prediction rows would mix with the labels)."""
+    root = Path(dataset_dir).resolve()
+    if root.is_file():
+        root = root.parent
+    out = Path(out_dir).resolve()
+    if out == root or root in out.parents:
+        raise InputError(f"--out must not be the labels folder {dataset_dir} or inside it (predictions would join "
+                         "the labels table); choose a folder of its own, e.g. runs/wm_pred", out_dir)
+
+
+def predict_dataset(checkpoint: str | Path | WMBundle, dataset_dir: str | Path, out_dir: str | Path,
+                    device: str = "cpu", log=None) -> tuple[list[Path], list[str]]:
+    """Predict every labels clip of ``dataset_dir`` into ``out_dir`` (a folder of its own, see
+    :func:`check_out_dir`); returns (written files, errors)."""
+    check_out_dir(dataset_dir, out_dir)
     bundle = checkpoint if isinstance(checkpoint, WMBundle) else load_bundle(checkpoint, device)
     ds = wdata.load_dataset(dataset_dir, fps=bundle.timestep_hz)
     say = log or (lambda _m: None)
     errors = list(ds.errors)
     written = []
     if ds.robot != bundle.robot or ds.joint_names != bundle.joint_names:
-        raise InputError(f"dataset is for robot '{ds.robot}' ({len(ds.joint_names)} joints), the checkpoint for '{bundle.robot}' ({bundle.num_joints})", dataset_dir)
+        raise InputError(f"dataset is for robot '{ds.robot}' ({len(ds.joint_names)} joints), the checkpoint for "
+                         f"'{bundle.robot}' ({bundle.num_joints})", dataset_dir)
     for clip in ds.clips:
         try:
             w = predict_clip(bundle, clip, device)
