@@ -14,7 +14,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
 
@@ -25,8 +24,21 @@ def _paper_size_wm(path: Path, profile) -> Path:
 
     cfg = WMConfig()
     model = build_model(cfg, profile.num_dof)
-    save_checkpoint(path, {"config": cfg.to_dict(), "model_state": model.state_dict(), "optimizer_state": None, "epoch": 0,
-                           "robot": profile.name, "joint_names": list(profile.joint_names), "timestep_hz": 50.0, "split": {}, "best": {}, "version": 1})
+    save_checkpoint(
+        path,
+        {
+            "config": cfg.to_dict(),
+            "model_state": model.state_dict(),
+            "optimizer_state": None,
+            "epoch": 0,
+            "robot": profile.name,
+            "joint_names": list(profile.joint_names),
+            "timestep_hz": 50.0,
+            "split": {},
+            "best": {},
+            "version": 1,
+        },
+    )
     return path
 
 
@@ -38,15 +50,14 @@ def main() -> None:
     a = ap.parse_args()
     torch.set_num_threads(1)
 
+    import sys
+
     from wmlabel.robots import get_profile
     from wmlabel.scene import preset
-
     from wmtrain.env.config import EnvConfig
     from wmtrain.env.reference import reference_from_motion
     from wmtrain.env.vec_env import G1TrackingEnv
     from wmtrain.finetune import WMGate
-
-    import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
     from conftest import standing_motion
@@ -57,7 +68,11 @@ def main() -> None:
     wm_path = a.wm or _paper_size_wm(Path(tempfile.mkdtemp()) / "wm.pt", p)
     N = a.num_envs
     for label, use_wm in (("no WM", False), ("WM gate", True)):
-        hooks = WMGate.from_checkpoint(wm_path, N, joint_names=p.joint_names, control_dt_s=cfg.control_dt_s).hooks() if use_wm else {}
+        hooks = (
+            WMGate.from_checkpoint(wm_path, N, joint_names=p.joint_names, control_dt_s=cfg.control_dt_s).hooks()
+            if use_wm
+            else {}
+        )
         env = G1TrackingEnv(ref, cfg, num_envs=N, seed=0, profile=p, **hooks)
         act = torch.zeros(N, p.num_dof)
         env.step(act)
@@ -66,7 +81,9 @@ def main() -> None:
             env.step(act)
         dt = time.perf_counter() - t
         env.close()
-        print(f"{label:8s}: {a.steps * N / dt:8.0f} env steps/s ({1000 * dt / a.steps:.2f} ms per control step, {N} envs)")
+        print(
+            f"{label:8s}: {a.steps * N / dt:8.0f} env steps/s ({1000 * dt / a.steps:.2f} ms per control step, {N} envs)"
+        )
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
 

@@ -32,8 +32,8 @@ def main() -> None:
     from wmlabel.robots import get_profile
     from wmtrain import data as wdata
     from wmtrain.testing.synthetic import write_synthetic_dataset
+    from wmtrain.wm.batches import gather_batch, make_epoch_data, sequence_starts
     from wmtrain.wm.config import WMConfig
-    from wmtrain.wm.fit import gather_batch, make_epoch_data, sequence_starts
     from wmtrain.wm.inference import WMInference
     from wmtrain.wm.loss import total_loss
     from wmtrain.wm.model import build_model
@@ -84,9 +84,19 @@ def main() -> None:
     t_inf = time.perf_counter() - t0
 
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"device {args.device}, torch threads {torch.get_num_threads()}, model {cfg.hidden_sizes} (lstm_layers {cfg.lstm_layers}), input {model.input_dim}")
-    print(f"load 8 synthetic clips x 300 frames: {t_load:.2f} s; epoch augmentation + windows: {t_aug * 1000:.1f} ms ({sum(len(x) for x in ep.inputs) / t_aug:.0f} timesteps/s)")
-    print(f"training: {args.steps} steps of {B} sequences x {L} timesteps in {dt:.2f} s -> {samples / dt:.0f} samples/s, {args.steps * B / dt:.1f} sequences/s, {dt / args.steps * 1000:.0f} ms/step (batch assembly {t_data / dt * 100:.1f} %)")
+    print(
+        f"device {args.device}, torch threads {torch.get_num_threads()}, model {cfg.hidden_sizes} "
+        f"(lstm_layers {cfg.lstm_layers}), input {model.input_dim}"
+    )
+    print(
+        f"load 8 synthetic clips x 300 frames: {t_load:.2f} s; epoch augmentation + windows: {t_aug * 1000:.1f} ms "
+        f"({sum(len(x) for x in ep.inputs) / t_aug:.0f} timesteps/s)"
+    )
+    print(
+        f"training: {args.steps} steps of {B} sequences x {L} timesteps in {dt:.2f} s -> {samples / dt:.0f} samples/s, "
+        f"{args.steps * B / dt:.1f} sequences/s, {dt / args.steps * 1000:.0f} ms/step "
+        f"(batch assembly {t_data / dt * 100:.1f} %)"
+    )
     print(f"stateful inference (WMInference.step, 1 env): {T / t_inf:.0f} steps/s, {t_inf / T * 1e3:.2f} ms/step")
     print(f"peak RSS {peak_mb:.0f} MiB")
 

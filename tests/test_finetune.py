@@ -8,11 +8,10 @@ import mujoco
 import numpy as np
 import pytest
 import torch
-
 from test_env import make_env, make_labels, quiet_cfg
+
 from wmtrain.finetune import widen_state_dict
 from wmtrain.wm_gate import WMGate, future_reference_frames
-
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -33,7 +32,9 @@ def test_weightless_joints_get_no_torque_and_active_ones_the_pd_torque(g1, stepp
     w[:, ::2] = 0.0  # every other joint weightless
     w[1, 1] = 0.5  # a half-relaxed joint: the gate must act AFTER the effort clip
     env = make_env(g1, quiet_cfg(stepping=stepping), num_envs=2, torque_gate=lambda e: w)
-    a = torch.full((2, K), 30.0)  # a large action (a = 4 asks for the full effort): several joints saturate at their effort limit
+    a = torch.full(
+        (2, K), 30.0
+    )  # a large action (a = 4 asks for the full effort): several joints saturate at their effort limit
     env.step(a)
     q, qd = env.qpos[:, env.qpos_adr], env.qvel[:, env.dof_adr]
     target = env.default_dof + env.action_scale * a.numpy()
@@ -92,7 +93,9 @@ def test_wm_input_is_the_robots_own_history_not_the_reference(g1):
     np.testing.assert_allclose(x[:, 0], robot_q[-3], atol=1e-5)  # q_h: the robot's own past positions
     np.testing.assert_allclose(x[:, 1], robot_q[-2], atol=1e-5)
     np.testing.assert_allclose(x[:, 2], robot_q[-1], atol=1e-5)  # q_t: the robot now
-    np.testing.assert_allclose(x[:, 3:], ref.dof_pos_rad[[[kk, kk + 1, kk + 2] for kk in k]], atol=1e-5)  # q^r_f from the phase
+    np.testing.assert_allclose(
+        x[:, 3:], ref.dof_pos_rad[[[kk, kk + 1, kk + 2] for kk in k]], atol=1e-5
+    )  # q^r_f from the phase
     # the check can fail: robot and reference really differ at those times
     assert np.abs(x[:, 0, :4] - ref.dof_pos_rad[k - 2][:, :4]).max() > 0.02
     # the observation group "wm" is the WM output and it gates the next step
@@ -169,23 +172,24 @@ def test_finetune_from_the_wrong_run_kind_is_refused(tmp_path):
 def test_load_widened_keeps_the_stage1_learning_rate(g1, tmp_path):
     from wmtrain.finetune import load_widened
     from wmtrain.rl.config import PPOConfig
-    from wmtrain.rl.rsl_adapter import FIRST_LAYER_WEIGHT, model_modules
+    from wmtrain.rl.rsl_adapter import FIRST_LAYER_WEIGHT, model_modules, set_learning_rate, set_next_iteration
     from wmtrain.runs import make_runner
 
-    cfg = PPOConfig(actor_hidden_dims=(16,), critic_hidden_dims=(16,))
+    # a fixed schedule keeps the learning rate set below through the one iteration that writes the checkpoint
+    cfg = PPOConfig(actor_hidden_dims=(16,), critic_hidden_dims=(16,), schedule="fixed", num_steps_per_env=4)
     K = g1.num_dof
-    small = make_runner(make_env(g1, quiet_cfg(), num_envs=2, num_frames=20), cfg, None, "cpu", quiet=True)
+    small = make_runner(make_env(g1, quiet_cfg(), num_envs=2, num_frames=20), cfg, tmp_path, "cpu", quiet=True)
     wm, _ = _tiny_wm(K)
-    big = make_runner(make_env(g1, quiet_cfg(), num_envs=2, num_frames=20, **WMGate(wm).hooks()), cfg, None, "cpu",
-                      quiet=True)
-    for gr in small.alg.optimizer.param_groups:
-        gr["lr"] = 3.3e-4
-    small.current_learning_iteration = 41
-    small.save(str(tmp_path / "model_41.pt"))
+    big = make_runner(
+        make_env(g1, quiet_cfg(), num_envs=2, num_frames=20, **WMGate(wm).hooks()), cfg, None, "cpu", quiet=True
+    )
+    set_learning_rate(small.alg, 3.3e-4)
+    set_next_iteration(small, 41)
+    small.learn(1)
     assert load_widened(big, tmp_path / "model_41.pt", K) == 41
     assert big.alg.learning_rate == pytest.approx(3.3e-4)
     assert all(gr["lr"] == pytest.approx(3.3e-4) for gr in big.alg.optimizer.param_groups)
     w_small = model_modules(small.alg)[0].state_dict()[FIRST_LAYER_WEIGHT]
     w_big = model_modules(big.alg)[0].state_dict()[FIRST_LAYER_WEIGHT]
     torch.testing.assert_close(w_big[:, : w_small.shape[1]], w_small)
-    assert torch.count_nonzero(w_big[:, w_small.shape[1]:]) == 0
+    assert torch.count_nonzero(w_big[:, w_small.shape[1] :]) == 0

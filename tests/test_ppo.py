@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 import torch
+from test_env import save_standing_labels
 from typer.testing import CliRunner
 
-from test_env import save_standing_labels
 from wmtrain.cli import app
 from wmtrain.rl.checkpoints import checkpoints
 from wmtrain.rl.config import PPOConfig, runner_config
@@ -29,7 +29,20 @@ def test_two_iteration_training_end_to_end_with_resume_export_and_play(g1, tmp_p
     save_standing_labels(g1, labels, num_frames=40)
     run = tmp_path / "run"
     cli = CliRunner()
-    args = ["ppo", str(labels), "--clip", "stand", "--out", str(run), "--num-envs", "4", "--iterations", "2", "--save-interval", "1"]
+    args = [
+        "ppo",
+        str(labels),
+        "--clip",
+        "stand",
+        "--out",
+        str(run),
+        "--num-envs",
+        "4",
+        "--iterations",
+        "2",
+        "--save-interval",
+        "1",
+    ]
     res = cli.invoke(app, args)
     assert res.exit_code == 0, res.output
     assert [p.name for p in checkpoints(run)] == ["model_0.pt", "model_1.pt"]
@@ -67,7 +80,10 @@ def test_two_iteration_training_end_to_end_with_resume_export_and_play(g1, tmp_p
     # Refuses to overwrite; resumes on request and continues the iteration count.
     res = cli.invoke(app, args)
     assert res.exit_code == 1 and "--resume" in res.output
-    res = cli.invoke(app, ["ppo", str(labels), "--clip", "stand", "--out", str(run), "--iterations", "1", "--resume", "--num-envs", "4"])
+    res = cli.invoke(
+        app,
+        ["ppo", str(labels), "--clip", "stand", "--out", str(run), "--iterations", "1", "--resume", "--num-envs", "4"],
+    )
     assert res.exit_code == 0, res.output
     assert checkpoints(run)[-1].name == "model_2.pt"
 
@@ -81,12 +97,16 @@ def test_two_iteration_training_end_to_end_with_resume_export_and_play(g1, tmp_p
 def test_ppo_rejects_unknown_clip(g1, tmp_path):
     labels = tmp_path / "labels"
     save_standing_labels(g1, labels, num_frames=20)
-    res = CliRunner().invoke(app, ["ppo", str(labels), "--clip", "nope", "--out", str(tmp_path / "run"), "--iterations", "1"])
+    res = CliRunner().invoke(
+        app, ["ppo", str(labels), "--clip", "nope", "--out", str(tmp_path / "run"), "--iterations", "1"]
+    )
     assert res.exit_code == 1 and "nope" in res.output
     assert not (tmp_path / "run").exists()
 
 
 @pytest.mark.parametrize("device", ["tpu"])
 def test_ppo_rejects_bad_device(g1, tmp_path, device):
-    res = CliRunner().invoke(app, ["ppo", str(tmp_path), "--clip", "x", "--out", str(tmp_path / "r"), "--device", device])
+    res = CliRunner().invoke(
+        app, ["ppo", str(tmp_path), "--clip", "x", "--out", str(tmp_path / "r"), "--device", device]
+    )
     assert res.exit_code == 1 and "device" in res.output

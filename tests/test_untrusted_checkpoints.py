@@ -13,9 +13,9 @@ import shutil
 
 import pytest
 import torch
+from test_env import save_standing_labels
 from typer.testing import CliRunner
 
-from test_env import save_standing_labels
 from wmtrain.cli import app
 from wmtrain.rl.checkpoints import checkpoints
 from wmtrain.wm.checkpoint import FORMAT, save_checkpoint

@@ -76,7 +76,7 @@ def test_interval_shift_stays_within_delta_t_and_keeps_the_weightless_set():
         assert -20 <= s <= 20 and -20 <= e <= 20
         seen.update((s, e))
         new, new_int = ww.shift_interval_targets(target, interval, s, e)
-        (na, nb), = ww.interval_segments(new_int)
+        ((na, nb),) = ww.interval_segments(new_int)
         assert (na - 80, nb - 139) == (s, e)
         assert na - 80 in range(-20, 21) and nb - 139 in range(-20, 21)
         # frames outside the new interval are all active; inside, the weightless joints are the old ones
@@ -137,8 +137,8 @@ def test_dataset_reads_only_labels_and_reports_bad_files(tmp_path, g1):
     from wmtrain.testing.synthetic import write_synthetic_dataset
 
     write_synthetic_dataset(tmp_path, g1, num_clips=2, num_frames=60)
-    from wmlabel.motion import save_robot_motion
     from tests.conftest import standing_motion
+    from wmlabel.motion import save_robot_motion
 
     save_robot_motion(standing_motion(g1, 30, clip_id="motion_only"), tmp_path / "motion_only.parquet")
     (tmp_path / "broken.parquet").write_bytes(b"not parquet")

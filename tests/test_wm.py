@@ -14,7 +14,6 @@ from wmtrain.wm.config import WMConfig
 from wmtrain.wm.loss import bce_loss, smoothness_loss, total_loss
 from wmtrain.wm.model import WMNet, build_model
 
-
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 

@@ -12,11 +12,12 @@ from wmtrain.testing.synthetic import write_synthetic_dataset
 from wmtrain.wm.config import WMConfig
 from wmtrain.wm.fit import fit, read_metrics
 
-
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 # a small network for the tests that check plumbing, not learning
-TINY = dict(hidden_sizes=[32, 32, 16], sequences_per_epoch=8, batch_sequences=4, sequence_frames=40, plot_clips=0, num_threads=1)
+TINY = dict(
+    hidden_sizes=[32, 32, 16], sequences_per_epoch=8, batch_sequences=4, sequence_frames=40, plot_clips=0, num_threads=1
+)
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +35,20 @@ def test_paper_network_overfits_a_small_labelled_set(tmp_path, g1):
     data = tmp_path / "data"
     write_synthetic_dataset(data, g1, num_clips=2, num_frames=100, seed=0)
     # the paper's network; a larger learning rate and no augmentation so that it can memorise (12 steps)
-    cfg = WMConfig(epochs=6, sequences_per_epoch=8, sequence_frames=100, batch_sequences=4, learning_rate=5e-3, dropout=0.0, interval_shift_frames=0, max_future_offset_frames=0, val_fraction=0.0, plot_clips=1, smoothness_weight=0.01, num_threads=1)
+    cfg = WMConfig(
+        epochs=6,
+        sequences_per_epoch=8,
+        sequence_frames=100,
+        batch_sequences=4,
+        learning_rate=5e-3,
+        dropout=0.0,
+        interval_shift_frames=0,
+        max_future_offset_frames=0,
+        val_fraction=0.0,
+        plot_clips=1,
+        smoothness_weight=0.01,
+        num_threads=1,
+    )
     result = fit(data, tmp_path / "run", cfg)
     lines = read_metrics(tmp_path / "run")
     assert len(lines) == 6 and lines[-1]["eval_split"] == "train"
@@ -84,10 +98,10 @@ def test_resume_continues_exactly(tmp_path, small_dataset):
 def test_predict_writes_prediction_files_on_the_labels_frames(tmp_path, small_dataset, g1):
     from wmlabel import dataset as wds
     from wmlabel.motion import save_labels
+    from wmtrain import data as wdata
     from wmtrain.testing.synthetic import synthetic_sit_labels
     from wmtrain.wm.checkpoint import load_bundle
     from wmtrain.wm.predict import load_prediction, predict_clip, predict_dataset
-    from wmtrain import data as wdata
 
     run = tmp_path / "run"
     fit(small_dataset, run, WMConfig(epochs=1, **TINY))
@@ -133,15 +147,18 @@ def test_predict_never_writes_into_the_labels_folder(tmp_path, small_dataset):
     assert "wm_pred" not in table.column_names
 
 
-@pytest.mark.parametrize(("setting", "message"), [
-    (["--set", "learning_rate=abc"], "learning_rate must be a number, got 'abc'"),
-    (["--set", "learning_rate=nan"], "learning_rate must be finite, got nan"),
-    (["--set", 'hidden_sizes="x"'], "hidden_sizes must be a list of integers, got 'x'"),
-    (["--set", "hidden_sizes=[32, 0]"], "hidden_sizes must be positive"),
-    (["--epochs", "0"], "epochs must be at least 1, got 0"),
-    (["--set", "epochs=0"], "epochs must be at least 1, got 0"),
-    (["--set", "learning_rte=1e-3"], "unknown WM config keys ['learning_rte']"),
-])
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [
+        (["--set", "learning_rate=abc"], "learning_rate must be a number, got 'abc'"),
+        (["--set", "learning_rate=nan"], "learning_rate must be finite, got nan"),
+        (["--set", 'hidden_sizes="x"'], "hidden_sizes must be a list of integers, got 'x'"),
+        (["--set", "hidden_sizes=[32, 0]"], "hidden_sizes must be positive"),
+        (["--epochs", "0"], "epochs must be at least 1, got 0"),
+        (["--set", "epochs=0"], "epochs must be at least 1, got 0"),
+        (["--set", "learning_rte=1e-3"], "unknown WM config keys ['learning_rte']"),
+    ],
+)
 def test_fit_refuses_bad_settings_in_one_line(tmp_path, small_dataset, setting, message):
     from typer.testing import CliRunner
 
@@ -176,13 +193,18 @@ def test_export_equals_pytorch(tmp_path, small_dataset, fmt):
         with torch.no_grad():
             got = [t.numpy() for t in ts(x, h0, c0)]
             x1 = torch.randn(1, 1, 230)  # another batch and sequence length than traced
-            np.testing.assert_allclose(ts(x1, *bundle.model.initial_state(1))[0].numpy(), bundle.model(x1)[0].numpy(), atol=1e-6)
+            np.testing.assert_allclose(
+                ts(x1, *bundle.model.initial_state(1))[0].numpy(), bundle.model(x1)[0].numpy(), atol=1e-6
+            )
     else:
         import onnxruntime as ort
 
         sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
         got = sess.run(None, {"x": x.numpy(), "h0": h0.numpy(), "c0": c0.numpy()})
-        assert json.loads({p.key: p.value for p in __import__("onnx").load(str(out)).metadata_props}["wmtrain"])["robot"] == "g1_23dof"
+        assert (
+            json.loads({p.key: p.value for p in __import__("onnx").load(str(out)).metadata_props}["wmtrain"])["robot"]
+            == "g1_23dof"
+        )
     for a, b in zip(got, (w, h1, c1)):
         np.testing.assert_allclose(a, b.numpy(), atol=1e-5)
 
@@ -194,13 +216,39 @@ def test_cli_fit_predict_export(tmp_path, small_dataset):
 
     runner = CliRunner()
     cfg = tmp_path / "wm.toml"
-    cfg.write_text("hidden_sizes = [32, 32, 16]\nsequences_per_epoch = 8\nbatch_sequences = 4\nsequence_frames = 40\nplot_clips = 1\nnum_threads = 1\n")
+    cfg.write_text(
+        "hidden_sizes = [32, 32, 16]\nsequences_per_epoch = 8\nbatch_sequences = 4\nsequence_frames = 40\n"
+        "plot_clips = 1\nnum_threads = 1\n"
+    )
     run = tmp_path / "run"
-    r = runner.invoke(app, ["fit", str(small_dataset), "--out", str(run), "--config", str(cfg), "--epochs", "1", "--seed", "3", "--set", "learning_rate=2e-4"])
+    r = runner.invoke(
+        app,
+        [
+            "fit",
+            str(small_dataset),
+            "--out",
+            str(run),
+            "--config",
+            str(cfg),
+            "--epochs",
+            "1",
+            "--seed",
+            "3",
+            "--set",
+            "learning_rate=2e-4",
+        ],
+    )
     assert r.exit_code == 0, r.output
     resolved = (run / "config.toml").read_text()
     assert "learning_rate = 0.0002" in resolved and "seed = 3" in resolved and "epochs = 1" in resolved
-    assert {p.name for p in run.iterdir()} >= {"config.toml", "split.json", "metrics.jsonl", "best.pt", "last.pt", "plots"}
+    assert {p.name for p in run.iterdir()} >= {
+        "config.toml",
+        "split.json",
+        "metrics.jsonl",
+        "best.pt",
+        "last.pt",
+        "plots",
+    }
     # resume with more epochs and no --config: the run's own config is used
     r = runner.invoke(app, ["fit", str(small_dataset), "--out", str(run), "--epochs", "2"])
     assert r.exit_code == 0, r.output

@@ -1,9 +1,8 @@
 """Training data for the WM network: ``labels`` clips on the 50 Hz timestep grid, the split, the statistics.
 
 Labels files are read only through :func:`wmlabel.motion.load_labels` (which validates them against
-``schemas/labels.json``). Other kinds of Parquet file in the directory (e.g. ``wm_prediction`` files
-written next to the labels) are skipped silently; a labels file that cannot be read is reported
-and skipped.
+``schemas/labels.json``). Other kinds of Parquet file in the directory are skipped silently; a labels
+file that cannot be read is reported and skipped.
 
 Timesteps: the paper controls at 50 Hz and counts Δt = 20 and the window in those timesteps, so a
 clip at another rate is resampled to 50 fps here (joint angles linearly, labels by nearest frame);
@@ -136,7 +135,10 @@ def load_dataset(dataset_dir: str | Path, fps: float = TIMESTEP_HZ, min_frames: 
         if robot is None:
             robot, names = md["robot"], list(md["joint_names"])
         if md["robot"] != robot or list(md["joint_names"]) != names:
-            errors.append(f"{f}: robot '{md['robot']}' with {len(md['joint_names'])} joints differs from the dataset's '{robot}' ({len(names)} joints)")
+            errors.append(
+                f"{f}: robot '{md['robot']}' with {len(md['joint_names'])} joints differs from the dataset's "
+                f"'{robot}' ({len(names)} joints)"
+            )
             continue
         if clip.clip_id in seen:
             errors.append(f"{f}: duplicate clip_id '{clip.clip_id}'")
@@ -155,7 +157,9 @@ def load_dataset(dataset_dir: str | Path, fps: float = TIMESTEP_HZ, min_frames: 
 # ------------------------------------------------------------------ split
 
 
-def split_clips(clip_ids: list[str], val_fraction: float, seed: int, groups: dict[str, str] | None = None) -> tuple[list[str], list[str]]:
+def split_clips(
+    clip_ids: list[str], val_fraction: float, seed: int, groups: dict[str, str] | None = None
+) -> tuple[list[str], list[str]]:
     """Seeded split by clip: (train ids, validation ids), each sorted.
 
     ``round(val_fraction · n)`` clips go to validation, at least one when ``val_fraction > 0`` and
@@ -201,7 +205,15 @@ def clip_group(clip: ClipData, key: str) -> str:
     return "all"
 
 
-def write_split(path: Path, train: list[str], val: list[str], seed: int, val_fraction: float, clips: list[ClipData], groups: dict[str, str] | None = None) -> None:
+def write_split(
+    path: Path,
+    train: list[str],
+    val: list[str],
+    seed: int,
+    val_fraction: float,
+    clips: list[ClipData],
+    groups: dict[str, str] | None = None,
+) -> None:
     by_id = {c.clip_id: c for c in clips}
     doc = {
         "seed": seed,
@@ -212,11 +224,6 @@ def write_split(path: Path, train: list[str], val: list[str], seed: int, val_fra
         "files": {cid: str(by_id[cid].path) if by_id[cid].path else None for cid in train + val},
     }
     wds.atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
-
-
-def read_split(path: Path) -> tuple[list[str], list[str]]:
-    doc = json.loads(Path(path).read_text())
-    return list(doc["train"]), list(doc["val"])
 
 
 # ------------------------------------------------------------------ normalisation

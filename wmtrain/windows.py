@@ -85,7 +85,9 @@ def interval_segments(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(starts.tolist(), ends.tolist()))
 
 
-def shift_interval_targets(target: np.ndarray, interval: np.ndarray, shift_start_frames: int, shift_end_frames: int) -> tuple[np.ndarray, np.ndarray]:
+def shift_interval_targets(
+    target: np.ndarray, interval: np.ndarray, shift_start_frames: int, shift_end_frames: int
+) -> tuple[np.ndarray, np.ndarray]:
     """The paper's ±Δt augmentation: move the start and end of every weightless interval segment.
 
     Each segment [a, b] of ``interval`` becomes [a + shift_start, b + shift_end] (clamped to the clip;

@@ -21,6 +21,7 @@ from wmlabel.errors import InputError
 from .wm.checkpoint import load_bundle
 from .wm.inference import WMInference
 
+
 def future_reference_frames(ref_dof_pos_rad: np.ndarray, phase: np.ndarray, future_frames: int) -> np.ndarray:
     """q^r_f: the reference's joint positions at frames k, k+1, ..., k+l−1 from each env's phase k (rad).
 
@@ -52,10 +53,20 @@ class WMGate:
         self.last_q_future: np.ndarray | None = None  # (N, l, K)
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, num_envs: int, device: str = "cpu", joint_names: list[str] | None = None, control_dt_s: float | None = None) -> "WMGate":
+    def from_checkpoint(
+        cls,
+        path: str | Path,
+        num_envs: int,
+        device: str = "cpu",
+        joint_names: list[str] | None = None,
+        control_dt_s: float | None = None,
+    ) -> WMGate:
         bundle = load_bundle(path, device)
         if control_dt_s is not None and abs(bundle.timestep_hz * control_dt_s - 1.0) > 1e-6:
-            raise InputError(f"WM was trained at {bundle.timestep_hz:g} Hz but the environment steps at {1.0 / control_dt_s:g} Hz", path)
+            raise InputError(
+                f"WM was trained at {bundle.timestep_hz:g} Hz but the environment steps at {1.0 / control_dt_s:g} Hz",
+                path,
+            )
         index = None
         if joint_names is not None and list(joint_names) != list(bundle.joint_names):
             missing = sorted(set(bundle.joint_names) - set(joint_names))
@@ -75,7 +86,7 @@ class WMGate:
         return q_now, q_future
 
     def update(self, env) -> np.ndarray:
-        """One WM step for every env (resetting the WM state of envs whose episode just started) → w (N, K) in [0, 1]."""
+        """One WM step for every env (resetting the WM state of envs whose episode just started) → w (N, K) ∈ [0, 1]."""
         fresh = np.nonzero(env.episode_length_buf.cpu().numpy() == 0)[0]
         if len(fresh):
             self.wm.reset(fresh if len(fresh) < env.num_envs else None)
@@ -105,8 +116,11 @@ class WMGate:
         return {"torque_gate": self.torque_gate, "extra_obs": self.extra_obs, "extra_obs_dim": self.num_joints}
 
 
-def wm_hooks(wm_checkpoint: str | Path, num_envs: int, device: str = "cpu", profile=None, control_dt_s: float | None = None) -> dict:
-    """``G1TrackingEnv`` keyword arguments that put the WM of ``wm_checkpoint`` into the loop (own state per env set)."""
+def wm_hooks(
+    wm_checkpoint: str | Path, num_envs: int, device: str = "cpu", profile=None, control_dt_s: float | None = None
+) -> dict:
+    """``G1TrackingEnv`` keyword arguments that put the WM of ``wm_checkpoint`` into the loop (own state per env
+    set)."""
     names = list(profile.joint_names) if profile is not None else None
     gate = WMGate.from_checkpoint(wm_checkpoint, num_envs, device=device, joint_names=names, control_dt_s=control_dt_s)
     return gate.hooks()

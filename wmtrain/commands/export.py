@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -9,7 +8,9 @@ import typer
 def main(
     checkpoint: Path = typer.Argument(..., help="A WM checkpoint (RUN_DIR/best.pt or last.pt)."),
     format: str = typer.Option(..., "--format", help="torchscript or onnx."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output file (default: next to the checkpoint, best.pt -> best.ts.pt / best.onnx)."),
+    out: Path | None = typer.Option(
+        None, "--out", help="Output file (default: next to the checkpoint, best.pt -> best.ts.pt / best.onnx)."
+    ),
 ) -> None:
     """Export a WM checkpoint as TorchScript or ONNX (runs without this package)."""
     from wmtrain.wm.export import export_model

@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -26,16 +25,21 @@ def parse_overrides(items: list[str]) -> dict:
 
 def main(
     dataset_dir: Path = typer.Argument(..., help="Directory of labels Parquet files (wmlabel annotate output)."),
-    out: Path = typer.Option(..., "--out", help="Run directory: config, split, metrics, checkpoints. An existing run "
-                             "there is resumed."),
-    config: Optional[Path] = typer.Option(None, "--config", help="TOML file of WMConfig fields (defaults: the paper's values)."),
-    epochs: Optional[int] = typer.Option(None, "--epochs", help="Number of epochs, at least 1 (total, also when "
-                                         "resuming)."),
-    device: Optional[str] = typer.Option(None, "--device", help="cpu or cuda."),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the split, augmentation and initialisation."),
-    set_: List[str] = typer.Option([], "--set", help="Override a config field, KEY=VALUE (TOML value); repeatable."),
-    restart: bool = typer.Option(False, "--restart", help="Ignore a run already in --out and start over (its files "
-                                 "are overwritten)."),
+    out: Path = typer.Option(
+        ..., "--out", help="Run directory: config, split, metrics, checkpoints. An existing run there is resumed."
+    ),
+    config: Path | None = typer.Option(
+        None, "--config", help="TOML file of WMConfig fields (defaults: the paper's values)."
+    ),
+    epochs: int | None = typer.Option(
+        None, "--epochs", help="Number of epochs, at least 1 (total, also when resuming)."
+    ),
+    device: str | None = typer.Option(None, "--device", help="cpu or cuda."),
+    seed: int | None = typer.Option(None, "--seed", help="Seed of the split, augmentation and initialisation."),
+    set_: list[str] = typer.Option([], "--set", help="Override a config field, KEY=VALUE (TOML value); repeatable."),
+    restart: bool = typer.Option(
+        False, "--restart", help="Ignore a run already in --out and start over (its files are overwritten)."
+    ),
 ) -> None:
     """Train the LSTM weightlessness (WM) network on a labels dataset.
 
@@ -66,18 +70,28 @@ def main(
     if changes:
         cfg = WMConfig.from_dict({**cfg.to_dict(), **changes})
     if cfg.epochs < 1:
-        raise InputError(f"epochs must be at least 1, got {cfg.epochs} (0 epochs would train nothing and write no "
-                         "checkpoint)")
-    result = fit(dataset_dir, out, cfg, resume=not restart, log=lambda m: console.print(m, highlight=False),
-                 show_progress=sys.stderr.isatty())
+        raise InputError(
+            f"epochs must be at least 1, got {cfg.epochs} (0 epochs would train nothing and write no checkpoint)"
+        )
+    result = fit(
+        dataset_dir,
+        out,
+        cfg,
+        resume=not restart,
+        log=lambda m: console.print(m, highlight=False),
+        show_progress=sys.stderr.isatty(),
+    )
     b = result.best_metrics
     if b:
         console.print(
             f"best epoch {result.best_epoch}: {b.get('clips')} clips, interval IoU "
-            f"{b.get('interval_iou', float('nan')):.3f}, F1 {b.get('f1') if b.get('f1') is not None else float('nan'):.3f}"
+            f"{b.get('interval_iou', float('nan')):.3f}, "
+            f"F1 {b.get('f1') if b.get('f1') is not None else float('nan'):.3f}"
             f", accuracy {b.get('accuracy', float('nan')):.3f} -> {out / 'best.pt'}",
             highlight=False,
         )
     if result.data_errors:
-        console.print(f"{len(result.data_errors)} labels file(s) skipped (see {out / 'data_errors.json'})", highlight=False)
+        console.print(
+            f"{len(result.data_errors)} labels file(s) skipped (see {out / 'data_errors.json'})", highlight=False
+        )
         raise typer.Exit(1)

@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -17,17 +16,17 @@ def main(
     seed: int = typer.Option(0, "--seed", help="Random seed."),
     resume: bool = typer.Option(False, "--resume", help="Continue from the run directory's latest checkpoint."),
     save_interval: int = typer.Option(50, "--save-interval", min=1, help="Checkpoint every N iterations."),
-    no_randomization: bool = typer.Option(False, "--no-randomization", help="Switch domain randomisation and pushes off."),
-    wm: Optional[Path] = typer.Option(None, "--wm", help="WM checkpoint (wmtrain fit): gate torques with the WM from "
+    no_randomization: bool = typer.Option(False, "--no-randomization",
+                                          help="Switch domain randomisation and pushes off."),
+    wm: Path | None = typer.Option(None, "--wm", help="WM checkpoint (wmtrain fit): gate torques with the WM from "
                                       "the start (the paper's 'WM w/o ft')."),
-    backend: Optional[str] = typer.Option(None, "--backend", help="Physics: cpu (C MuJoCo, default) or warp (MuJoCo "
+    backend: str | None = typer.Option(None, "--backend", help="Physics: cpu (C MuJoCo, default) or warp (MuJoCo "
                                           "Warp, all environments batched on --device); --resume keeps the run's."),
     nproc: int = typer.Option(1, "--nproc", min=1, help="Processes (GPUs) for distributed PPO via torchrun, each "
                               "with its own --num-envs environments."),
 ) -> None:
     """Train a G1 tracking policy for one clip with rsl_rl PPO (stage-1 imitation)."""
     from wmlabel.errors import InputError
-
     from wmtrain.env.config import EnvConfig, PushConfig, RandomizationConfig
     from wmtrain.ppo import PPOConfig, train
 
@@ -42,7 +41,8 @@ def main(
         _launch_distributed(nproc, labels_dir, clip, out, num_envs, iterations, device, seed, resume, save_interval,
                             env_cfg, wm, backend)
         return
-    res = train(labels_dir, clip, out, num_envs=num_envs, iterations=iterations, device=device, seed=seed, resume=resume,
+    res = train(labels_dir, clip, out, num_envs=num_envs, iterations=iterations, device=device, seed=seed,
+                resume=resume,
                 env_cfg=None if resume else env_cfg, ppo_cfg=None if resume else PPOConfig(save_interval=save_interval),
                 wm_checkpoint=wm, backend=backend)
     i, f = res.initial, res.final

@@ -8,19 +8,24 @@ import typer
 def main(
     checkpoint: Path = typer.Argument(..., help="A WM checkpoint (RUN_DIR/best.pt or last.pt)."),
     dataset_dir: Path = typer.Argument(..., help="Directory of labels Parquet files."),
-    out: Path = typer.Option(..., "--out", help="Folder for <clip_id>.wm_pred.parquet; not DATASET_DIR or a folder "
-                             "inside it (the labels must stay readable as one table)."),
+    out: Path = typer.Option(
+        ...,
+        "--out",
+        help="Folder for <clip_id>.wm_pred.parquet; not DATASET_DIR or a folder "
+        "inside it (the labels must stay readable as one table).",
+    ),
     device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
-    plot: bool = typer.Option(False, "--plot", help="Also write _reports/<clip_id>.wm_pred.png (predicted vs target w) "
-                              "under --out."),
+    plot: bool = typer.Option(
+        False, "--plot", help="Also write _reports/<clip_id>.wm_pred.png (predicted vs target w) under --out."
+    ),
 ) -> None:
     """Predict per-frame relaxation levels w for every labels clip (wm_prediction Parquet)."""
     import numpy as np
     from rich.console import Console
 
+    from wmlabel import dataset as wds
     from wmlabel.cliutil import print_table
     from wmlabel.motion import load_labels
-    from wmlabel import dataset as wds
     from wmtrain.wm.checkpoint import load_bundle
     from wmtrain.wm.config import resolve_device
     from wmtrain.wm.metrics import interval_iou
@@ -42,15 +47,28 @@ def main(
     for path in written:
         w, md = load_prediction(path)
         lab = load_labels(labels_by_clip[md["clip_id"]])
-        rows.append((md["clip_id"], len(w), f"{md['fps']:g}", float(np.mean(w < 0.5)), interval_iou(w, lab.wm_target),
-                     str(path)))
+        rows.append(
+            (
+                md["clip_id"],
+                len(w),
+                f"{md['fps']:g}",
+                float(np.mean(w < 0.5)),
+                interval_iou(w, lab.wm_target),
+                str(path),
+            )
+        )
         if plot:
             from wmtrain.wm.plot import plot_levels
 
-            plot_levels(Path(out) / "_reports" / f"{path.name.removesuffix('.parquet')}.png", lab.motion.time_s, w,
-                        lab.wm_target, bundle.joint_names, title=f"{md['clip_id']} ({checkpoint.name})")
-    print_table("WM predictions", ["clip", "frames", "fps", "weightless share", "interval IoU vs labels", "file"],
-                rows)
+            plot_levels(
+                Path(out) / "_reports" / f"{path.name.removesuffix('.parquet')}.png",
+                lab.motion.time_s,
+                w,
+                lab.wm_target,
+                bundle.joint_names,
+                title=f"{md['clip_id']} ({checkpoint.name})",
+            )
+    print_table("WM predictions", ["clip", "frames", "fps", "weightless share", "interval IoU vs labels", "file"], rows)
     for e in errors:
         console.print(f"error: {e}", highlight=False)
     if errors:

@@ -35,11 +35,21 @@ class PPOConfig:
     def __post_init__(self) -> None:
         self.actor_hidden_dims = tuple(int(h) for h in self.actor_hidden_dims)
         self.critic_hidden_dims = tuple(int(h) for h in self.critic_hidden_dims)
-        problems = [f"{f.name} must be a positive integer" for f in fields(self)
-                    if f.type == "int" and (isinstance(getattr(self, f.name), bool) or getattr(self, f.name) < 1)]
-        problems += [f"{f.name} must be a finite number >= 0" for f in fields(self) if f.type == "float"
-                     and not (isinstance(getattr(self, f.name), (int, float)) and math.isfinite(getattr(self, f.name))
-                              and getattr(self, f.name) >= 0)]
+        problems = [
+            f"{f.name} must be a positive integer"
+            for f in fields(self)
+            if f.type == "int" and (isinstance(getattr(self, f.name), bool) or getattr(self, f.name) < 1)
+        ]
+        problems += [
+            f"{f.name} must be a finite number >= 0"
+            for f in fields(self)
+            if f.type == "float"
+            and not (
+                isinstance(getattr(self, f.name), (int, float))
+                and math.isfinite(getattr(self, f.name))
+                and getattr(self, f.name) >= 0
+            )
+        ]
         if min(self.actor_hidden_dims + self.critic_hidden_dims, default=0) < 1:
             problems.append("hidden dims must be positive")
         if problems:

@@ -7,8 +7,7 @@ import warnings
 from pathlib import Path
 
 from wmlabel import dataset as wds
-
-from ..env import observations as obs_mod
+from wmtrain.env import observations as obs_mod
 
 
 def export_actor(runner, env, run_dir: str | Path) -> list[Path]:

@@ -8,7 +8,8 @@ and that test, loudly:
   ``gpu_local_rank``, ``is_distributed``, ``cfg["multi_gpu"]``): overridden to allow gloo on CPUs;
 - the algorithm's uncompiled models: ``PPO._raw_actor`` / ``_raw_critic`` in 6.x, ``actor`` / ``critic`` in 5.x;
 - ``OnPolicyRunner.current_learning_iteration``: the last finished iteration after ``learn``/``load``; 5.x starts
-  the next ``learn`` at it (0 before any), 6.x at it + 1 (``None`` before any);
+  the next ``learn`` at it (0 before any: ambiguous, so it is only read after ``learn`` or a load), 6.x at
+  it + 1 (``None`` before any);
 - checkpoint dict keys (``actor_state_dict``, ``critic_state_dict``, ``optimizer_state_dict``, ``iter``) and
   the ``MLPModel`` state-dict keys (``mlp.0.weight``, ``obs_normalizer._mean`` / ``_var`` / ``_std``);
 - checkpoint files ``model_<it>.pt``, written by ``learn`` every ``save_interval`` iterations and at the end;
@@ -36,10 +37,17 @@ RSL_RL_VERSION = version("rsl-rl-lib")
 RSL_RL_MAJOR = int(RSL_RL_VERSION.split(".")[0])
 SUPPORTED_MAJORS = (5, 6)
 if RSL_RL_MAJOR not in SUPPORTED_MAJORS:
-    raise ImportError(f"rsl-rl-lib {RSL_RL_VERSION} is not supported (5.x or 6.x); install with: pip install -c constraints.txt -e .")
+    raise ImportError(
+        f"rsl-rl-lib {RSL_RL_VERSION} is not supported (5.x or 6.x); install with: pip install -c constraints.txt -e ."
+    )
 
 #: Keys of the dict ``OnPolicyRunner.save`` writes.
-ACTOR_STATE, CRITIC_STATE, OPTIMIZER_STATE, ITERATION = "actor_state_dict", "critic_state_dict", "optimizer_state_dict", "iter"
+ACTOR_STATE, CRITIC_STATE, OPTIMIZER_STATE, ITERATION = (
+    "actor_state_dict",
+    "critic_state_dict",
+    "optimizer_state_dict",
+    "iter",
+)
 #: ``MLPModel``'s first linear layer and its empirical normaliser's statistics (with their neutral fill values).
 FIRST_LAYER_WEIGHT = "mlp.0.weight"
 NORMALIZER_STATS = (("obs_normalizer._mean", 0.0), ("obs_normalizer._var", 1.0), ("obs_normalizer._std", 1.0))
@@ -86,15 +94,21 @@ class DistributedRunner(OnPolicyRunner):
             self.gpu_local_rank = self.gpu_global_rank = 0
             self.cfg["multi_gpu"] = None
             return
-        self.cfg["multi_gpu"] = {"global_rank": self.gpu_global_rank, "local_rank": self.gpu_local_rank,
-                                 "world_size": self.gpu_world_size}
+        self.cfg["multi_gpu"] = {
+            "global_rank": self.gpu_global_rank,
+            "local_rank": self.gpu_local_rank,
+            "world_size": self.gpu_world_size,
+        }
         cuda = str(self.device).startswith("cuda")
         if cuda and self.device != f"cuda:{self.gpu_local_rank}":
-            raise ValueError(f"device '{self.device}' does not match local rank {self.gpu_local_rank} "
-                             f"(expected cuda:{self.gpu_local_rank})")
+            raise ValueError(
+                f"device '{self.device}' does not match local rank {self.gpu_local_rank} "
+                f"(expected cuda:{self.gpu_local_rank})"
+            )
         if not torch.distributed.is_initialized():
-            torch.distributed.init_process_group(backend="nccl" if cuda else "gloo", rank=self.gpu_global_rank,
-                                                 world_size=self.gpu_world_size)
+            torch.distributed.init_process_group(
+                backend="nccl" if cuda else "gloo", rank=self.gpu_global_rank, world_size=self.gpu_world_size
+            )
         if cuda:
             torch.cuda.set_device(self.gpu_local_rank)
 

@@ -37,8 +37,18 @@ def seed_everything(seed: int, device: str, torch_threads: int) -> None:
         torch.set_num_threads(torch_threads)
 
 
-def learn_and_export(runner, env, eval_env, run_dir: Path, *, iterations: int, device: str, eval_steps: int,
-                     summary: dict, keep_history: bool = False) -> TailResult:
+def learn_and_export(
+    runner,
+    env,
+    eval_env,
+    run_dir: Path,
+    *,
+    iterations: int,
+    device: str,
+    eval_steps: int,
+    summary: dict,
+    keep_history: bool = False,
+) -> TailResult:
     """Evaluate ``runner``'s policy on ``eval_env``, learn ``iterations`` PPO iterations on ``env``, evaluate
     again, export the actor and write ``summary.json`` (``summary`` plus the common fields). ``keep_history``
     appends the previous summary (a resumed run). Closes both environments."""
@@ -55,11 +65,21 @@ def learn_and_export(runner, env, eval_env, run_dir: Path, *, iterations: int, d
     final = evaluate(eval_env, runner.get_inference_policy(device), eval_steps)
     exported = export_actor(runner, env, run_dir)
     steps = iterations * runner.cfg["num_steps_per_env"] * env.num_envs * world
-    doc = {**summary, "iterations_total": done, "iterations_this_run": iterations, "num_envs": env.num_envs,
-           "env_steps_this_run": steps, "initial": initial, "final": final}
+    doc = {
+        **summary,
+        "iterations_total": done,
+        "iterations_this_run": iterations,
+        "num_envs": env.num_envs,
+        "env_steps_this_run": steps,
+        "initial": initial,
+        "final": final,
+    }
     if checksums is not None:
-        doc["distributed"] = {"world_size": world, "backend": str(torch.distributed.get_backend()),
-                              "param_checksums": checksums}
+        doc["distributed"] = {
+            "world_size": world,
+            "backend": str(torch.distributed.get_backend()),
+            "param_checksums": checksums,
+        }
     prev = run_dir / "summary.json"
     if keep_history and prev.is_file():
         old = json.loads(prev.read_text())

@@ -127,7 +127,10 @@ def synthetic_sit_labels(
         weightless_interval=interval,
         joint_active=joint_active,
         wm_target=wm_target,
-        metadata={"scene": preset("chair", seat_height_m=round(0.45 - 0.1 * (depth - 0.8), 3)).to_dict(), "params": {"synthetic": True, "interval_threshold": interval_threshold}},
+        metadata={
+            "scene": preset("chair", seat_height_m=round(0.45 - 0.1 * (depth - 0.8), 3)).to_dict(),
+            "params": {"synthetic": True, "interval_threshold": interval_threshold},
+        },
     )
 
 

@@ -74,5 +74,12 @@ def load_bundle(path: str | Path, device: str = "cpu") -> WMBundle:
     model = build_model(config, len(ckpt["joint_names"]))
     model.load_state_dict(ckpt["model_state"])
     model.eval().to(device)
-    return WMBundle(model=model, config=config, robot=ckpt["robot"], joint_names=list(ckpt["joint_names"]),
-                    timestep_hz=float(ckpt["timestep_hz"]), path=Path(path), epoch=int(ckpt["epoch"]))
+    return WMBundle(
+        model=model,
+        config=config,
+        robot=ckpt["robot"],
+        joint_names=list(ckpt["joint_names"]),
+        timestep_hz=float(ckpt["timestep_hz"]),
+        path=Path(path),
+        epoch=int(ckpt["epoch"]),
+    )

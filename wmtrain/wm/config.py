@@ -58,7 +58,9 @@ class WMConfig:
             raise InputError("invalid WM config: " + "; ".join(bad_types))
         problems = []
         if not 1 <= self.lstm_layers <= len(self.hidden_sizes):
-            problems.append(f"lstm_layers must be 1..{len(self.hidden_sizes)} (len(hidden_sizes)), got {self.lstm_layers}")
+            problems.append(
+                f"lstm_layers must be 1..{len(self.hidden_sizes)} (len(hidden_sizes)), got {self.lstm_layers}"
+            )
         if self.history_frames < 0 or self.future_frames < 1:
             problems.append("history_frames must be >= 0 and future_frames >= 1")
         if min(self.hidden_sizes, default=0) < 1:
@@ -68,7 +70,9 @@ class WMConfig:
         if not 0.0 <= self.val_fraction < 1.0:
             problems.append(f"val_fraction must be in [0, 1), got {self.val_fraction}")
         if self.sequence_frames < 2 or self.batch_sequences < 1 or self.epochs < 0 or self.learning_rate <= 0:
-            problems.append("sequence_frames >= 2, batch_sequences >= 1, epochs >= 0 and learning_rate > 0 are required")
+            problems.append(
+                "sequence_frames >= 2, batch_sequences >= 1, epochs >= 0 and learning_rate > 0 are required"
+            )
         if self.smoothness_weight < 0:
             problems.append("smoothness_weight must be >= 0")
         if self.future_offset_per not in ("step", "clip"):
@@ -145,8 +149,9 @@ def _type_problems(cfg: WMConfig) -> list[str]:
         elif f.type == "bool" and not isinstance(v, bool):
             problems.append(f"{f.name} must be true or false, got {v!r}")
         elif f.type.startswith("list[") and not (
-            isinstance(v, list) and all(isinstance(x, str if f.type == "list[str]" else int) and not isinstance(x, bool)
-                                        for x in v)):
+            isinstance(v, list)
+            and all(isinstance(x, str if f.type == "list[str]" else int) and not isinstance(x, bool) for x in v)
+        ):
             kind = "strings" if f.type == "list[str]" else "integers"
             problems.append(f"{f.name} must be a list of {kind}, got {v!r}")
     return problems

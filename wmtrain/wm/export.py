@@ -40,7 +40,8 @@ def export_metadata(bundle: WMBundle) -> dict:
         "future_frames": bundle.config.future_frames,
         "window_frames": bundle.config.window_frames,
         "input_dim": m.input_dim,
-        "input_layout": "frame-major: x[f*K:(f+1)*K] = q (rad) of window frame f; f = 0..h-1 past (oldest first), h current, h+1.. future",
+        "input_layout": "frame-major: x[f*K:(f+1)*K] = q (rad) of window frame f; f = 0..h-1 past (oldest first), "
+        "h current, h+1.. future",
         "lstm_layers": m.lstm_layers,
         "lstm_hidden": m.lstm_hidden,
         "inputs": ["x (B,T,D)", "h0 (layers,B,H)", "c0 (layers,B,H)"],
@@ -94,7 +95,14 @@ def export_model(checkpoint: str | Path | WMBundle, fmt: str, out: str | Path | 
                 buf,
                 input_names=["x", "h0", "c0"],
                 output_names=["w", "h1", "c1"],
-                dynamic_axes={"x": {0: "batch", 1: "time"}, "h0": {1: "batch"}, "c0": {1: "batch"}, "w": {0: "batch", 1: "time"}, "h1": {1: "batch"}, "c1": {1: "batch"}},
+                dynamic_axes={
+                    "x": {0: "batch", 1: "time"},
+                    "h0": {1: "batch"},
+                    "c0": {1: "batch"},
+                    "w": {0: "batch", 1: "time"},
+                    "h1": {1: "batch"},
+                    "c1": {1: "batch"},
+                },
                 opset_version=17,
                 dynamo=False,
             )

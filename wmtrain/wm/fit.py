@@ -20,19 +20,20 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 import torch
 
+from wmlabel import __version__
 from wmlabel.dataset import atomic_write_text
 from wmlabel.errors import InputError
-from wmlabel import __version__
 from wmtrain import data as wdata
 from wmtrain import windows as ww
 from wmtrain.wm import metrics as wmetrics
+from wmtrain.wm.batches import gather_batch, make_epoch_data, sequence_starts
 from wmtrain.wm.checkpoint import read_checkpoint, save_checkpoint
 from wmtrain.wm.config import WMConfig, resolve_device
 from wmtrain.wm.loss import total_loss
@@ -56,58 +57,6 @@ class FitResult:
     resumed_from_epoch: int = 0
 
 
-# ------------------------------------------------------------------ data per epoch
-
-
-@dataclass
-class EpochData:
-    """The training clips' inputs and augmented targets for one epoch."""
-
-    inputs: list[np.ndarray]  # per clip (T, D) float32
-    targets: list[np.ndarray]  # per clip (T, K) float32
-    shifts: list[tuple[int, int]]  # per clip (start, end) interval shift in timesteps
-
-
-def make_epoch_data(clips: list[wdata.ClipData], config: WMConfig, rng: np.random.Generator) -> EpochData:
-    """Per clip: shift the interval by ±Δt (the joints' weightless set unchanged), draw δ, build x_t."""
-    spec = config.window_spec()
-    xs, ys, shifts = [], [], []
-    for c in clips:
-        s, e = ww.sample_interval_shift(config.interval_shift_frames, rng)
-        y, _ = ww.shift_interval_targets(c.wm_target, c.weightless_interval, s, e)
-        d = ww.sample_offsets(c.num_frames, config.max_future_offset_frames, rng, config.future_offset_per)
-        xs.append(ww.build_inputs(c.q_rad, spec, d))
-        ys.append(y)
-        shifts.append((s, e))
-    return EpochData(xs, ys, shifts)
-
-
-def sequence_starts(lengths: list[int], sequence_frames: int, count: int, rng: np.random.Generator) -> np.ndarray:
-    """``count`` (clip, start) pairs: clips drawn in proportion to their length, starts uniform in
-    [0, T − L] (0 for clips shorter than L, which are padded)."""
-    lengths = np.asarray(lengths, dtype=np.float64)
-    clip = rng.choice(len(lengths), size=count, p=lengths / lengths.sum())
-    span = np.maximum(lengths[clip] - sequence_frames, 0).astype(np.int64)
-    start = (rng.random(count) * (span + 1)).astype(np.int64)
-    return np.stack([clip, start], axis=1)
-
-
-def gather_batch(ep: EpochData, pairs: np.ndarray, L: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Stack sequences (clip, start) into (B, L, D) inputs, (B, L, K) targets, (B, L) mask."""
-    B = len(pairs)
-    D, K = ep.inputs[0].shape[1], ep.targets[0].shape[1]
-    x = np.zeros((B, L, D), np.float32)
-    y = np.ones((B, L, K), np.float32)
-    m = np.zeros((B, L), bool)
-    for b, (ci, s) in enumerate(pairs):
-        xi, yi = ep.inputs[ci][s : s + L], ep.targets[ci][s : s + L]
-        n = len(xi)
-        x[b, :n], y[b, :n], m[b, :n] = xi, yi, True
-        if n < L:  # pad by repeating the last step (masked out of the loss)
-            x[b, n:] = xi[-1]
-    return x, y, m
-
-
 # ------------------------------------------------------------------ evaluation
 
 
@@ -122,7 +71,9 @@ def predict_clip_levels(model: WMNet, q_rad: np.ndarray, spec: ww.WindowSpec, de
     return w[0].cpu().numpy().astype(np.float32)
 
 
-def evaluate(model: WMNet, clips: list[wdata.ClipData], config: WMConfig, joint_names: list[str], device="cpu") -> tuple[dict, dict[str, np.ndarray]]:
+def evaluate(
+    model: WMNet, clips: list[wdata.ClipData], config: WMConfig, joint_names: list[str], device="cpu"
+) -> tuple[dict, dict[str, np.ndarray]]:
     """Validation metrics over ``clips`` with exact labels (no shift, δ = 0) and the loss parts.
 
     Returns (aggregate metrics incl. ``loss``, per-clip predictions)."""
@@ -158,17 +109,19 @@ def _check_resume_config(saved: WMConfig, wanted: WMConfig, run_dir: Path) -> WM
     diff = [k for k in a if a[k] != b[k] and k not in RESUMABLE_CHANGES]
     if diff:
         detail = ", ".join(f"{k}: {a[k]!r} -> {b[k]!r}" for k in diff)
-        raise InputError(f"has a run with another config ({detail}); use a new --out directory or the same config", run_dir)
+        raise InputError(
+            f"has a run with another config ({detail}); use a new --out directory or the same config", run_dir
+        )
     return saved.replace(**{k: b[k] for k in RESUMABLE_CHANGES})
 
 
 def fit(
     dataset_dir: str | Path,
     run_dir: str | Path,
-    config: Optional[WMConfig] = None,
+    config: WMConfig | None = None,
     *,
     resume: bool = True,
-    log: Optional[Callable[[str], None]] = None,
+    log: Callable[[str], None] | None = None,
     show_progress: bool = False,
 ) -> FitResult:
     """Train the WM network on the ``labels`` clips under ``dataset_dir``; outputs in ``run_dir``.
@@ -198,8 +151,9 @@ def training_threads(requested: int) -> int:
     return max(1, min(torch.get_num_threads(), (os.cpu_count() or 1) // 4))
 
 
-def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callable[[str], None],
-         show_progress: bool) -> FitResult:
+def _fit(
+    dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callable[[str], None], show_progress: bool
+) -> FitResult:
     device = resolve_device(config.device)
     ds = wdata.load_dataset(dataset_dir, fps=config.timestep_hz)
     for e in ds.errors:
@@ -221,18 +175,43 @@ def _fit(dataset_dir, run_dir: Path, config: WMConfig, resume: bool, say: Callab
     if ckpt is not None:
         say(f"resuming {run_dir} after epoch {start_epoch}")
     truncate_metrics(run_dir / "metrics.jsonl", start_epoch)
-    run = _Run(run_dir, config, model, optimizer, device, train, val or train, "val" if val else "train",
-               ds.joint_names, {"robot": ds.robot, "joint_names": ds.joint_names, "timestep_hz": config.timestep_hz,
-                                "split": {"train": train_ids, "val": val_ids}, "version": __version__}, best)
+    run = _Run(
+        run_dir,
+        config,
+        model,
+        optimizer,
+        device,
+        train,
+        val or train,
+        "val" if val else "train",
+        ds.joint_names,
+        {
+            "robot": ds.robot,
+            "joint_names": ds.joint_names,
+            "timestep_hz": config.timestep_hz,
+            "split": {"train": train_ids, "val": val_ids},
+            "version": __version__,
+        },
+        best,
+    )
     total_frames = sum(c.num_frames for c in train)
-    say(f"{len(train)} training clips ({total_frames} timesteps at {config.timestep_hz:g} Hz), {len(val)} validation "
+    say(
+        f"{len(train)} training clips ({total_frames} timesteps at {config.timestep_hz:g} Hz), {len(val)} validation "
         f"clips; {run.sequences} sequences of {config.sequence_frames} steps per epoch, {config.epochs} epochs, "
-        f"device {device}, {torch.get_num_threads()} CPU thread(s)")
+        f"device {device}, {torch.get_num_threads()} CPU thread(s)"
+    )
     last_metrics = _epochs(run, start_epoch, say, show_progress)
     if config.plot_clips > 0 and run.eval_clips and (run_dir / "best.pt").is_file():
         _plot_eval_clips(run_dir, run.eval_clips[: config.plot_clips], config, ds.joint_names)
-    return FitResult(run_dir, max(start_epoch, config.epochs), int(run.best["epoch"]), run.best["metrics"],
-                     last_metrics, ds.errors, start_epoch)
+    return FitResult(
+        run_dir,
+        max(start_epoch, config.epochs),
+        int(run.best["epoch"]),
+        run.best["metrics"],
+        last_metrics,
+        ds.errors,
+        start_epoch,
+    )
 
 
 def _split(ds, by_id: dict, ckpt: dict | None, config: WMConfig, dataset_dir, run_dir: Path, say) -> tuple[list, list]:
@@ -246,14 +225,17 @@ def _split(ds, by_id: dict, ckpt: dict | None, config: WMConfig, dataset_dir, ru
             raise InputError(f"run's clips {missing[:5]} are not in the dataset {dataset_dir}", run_dir)
         extra = sorted(set(by_id) - set(train_ids) - set(val_ids))
         if extra:
-            say(f"{len(extra)} clip(s) added to the dataset since the run started are not used when resuming: "
-                f"{', '.join(extra[:5])}")
+            say(
+                f"{len(extra)} clip(s) added to the dataset since the run started are not used when resuming: "
+                f"{', '.join(extra[:5])}"
+            )
         return train_ids, val_ids
     if config.val_clips:
         missing = [c for c in config.val_clips if c not in by_id]
         if missing:
-            raise InputError(f"val_clips {missing} are not in the dataset (clips: {', '.join(sorted(by_id))})",
-                             dataset_dir)
+            raise InputError(
+                f"val_clips {missing} are not in the dataset (clips: {', '.join(sorted(by_id))})", dataset_dir
+            )
         val_ids = sorted(set(config.val_clips))
         train_ids = sorted(c for c in by_id if c not in val_ids)
         if not train_ids:
@@ -364,10 +346,21 @@ def _one_epoch(run: _Run, epoch: int, writer, say) -> dict:
     ev, _ = evaluate(run.model, run.eval_clips, config, run.joint_names, run.device)
     score = float(_score(ev, config.select_best_by))
     is_best = score > run.best["score"]
-    line = {"epoch": epoch, **trained, "eval_split": run.eval_split, **{f"val_{k}": v for k, v in ev.items()},
-            "best": is_best, "time_s": time.perf_counter() - t0}
-    state = {"config": config.to_dict(), "model_state": run.model.state_dict(),
-             "optimizer_state": run.optimizer.state_dict(), "epoch": epoch, **run.fixed}
+    line = {
+        "epoch": epoch,
+        **trained,
+        "eval_split": run.eval_split,
+        **{f"val_{k}": v for k, v in ev.items()},
+        "best": is_best,
+        "time_s": time.perf_counter() - t0,
+    }
+    state = {
+        "config": config.to_dict(),
+        "model_state": run.model.state_dict(),
+        "optimizer_state": run.optimizer.state_dict(),
+        "epoch": epoch,
+        **run.fixed,
+    }
     if is_best:
         run.best = {"epoch": epoch, "score": score, "metrics": _plain(ev)}
         save_checkpoint(run.run_dir / "best.pt", {**state, "best": run.best})
@@ -379,10 +372,12 @@ def _one_epoch(run: _Run, epoch: int, writer, say) -> dict:
         for k, v in line.items():
             if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
                 writer.add_scalar(k, v, epoch)
-    say(f"epoch {epoch:3d}/{config.epochs}  loss {line['train_loss']:.4f}  {run.eval_split} loss {ev['loss']:.4f}  "
+    say(
+        f"epoch {epoch:3d}/{config.epochs}  loss {line['train_loss']:.4f}  {run.eval_split} loss {ev['loss']:.4f}  "
         f"IoU {ev['interval_iou']:.3f}  F1 {ev['f1']:.3f}  onset/offset {ev['onset_mae_frames']:.1f}/"
         f"{ev['offset_mae_frames']:.1f} frames  {line['train_samples_per_s']:.0f} samples/s"
-        f"{'  *best' if is_best else ''}")
+        f"{'  *best' if is_best else ''}"
+    )
     return line
 
 
@@ -394,7 +389,14 @@ def _plot_eval_clips(run_dir: Path, clips: list[wdata.ClipData], config: WMConfi
     for c in clips:
         w = predict_clip_levels(bundle.model, c.q_rad, config.window_spec())
         t = np.arange(c.num_frames) / c.fps
-        plot_levels(run_dir / "plots" / f"{c.clip_id}.png", t, w, c.wm_target, joint_names, title=f"{c.clip_id} (best epoch {bundle.epoch})")
+        plot_levels(
+            run_dir / "plots" / f"{c.clip_id}.png",
+            t,
+            w,
+            c.wm_target,
+            joint_names,
+            title=f"{c.clip_id} (best epoch {bundle.epoch})",
+        )
 
 
 __all__ = ["FitResult", "evaluate", "fit", "predict_clip_levels", "read_metrics", "training_threads"]

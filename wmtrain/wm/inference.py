@@ -11,7 +11,6 @@ Batched over environments: every array has a leading batch axis B (or none, for 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import torch
@@ -27,7 +26,15 @@ class WMInference:
     >>> w = wm.step(q_now, q_ref_future)      # (K,), (l, K) rad → (K,) in [0, 1]
     """
 
-    def __init__(self, model: WMNet, history_frames: int, future_frames: int, num_envs: int = 1, device: str | torch.device = "cpu", joint_names: Optional[list[str]] = None):
+    def __init__(
+        self,
+        model: WMNet,
+        history_frames: int,
+        future_frames: int,
+        num_envs: int = 1,
+        device: str | torch.device = "cpu",
+        joint_names: list[str] | None = None,
+    ):
         self.model = model.eval().to(device)
         self.device = torch.device(device)
         self.history_frames = int(history_frames)
@@ -38,11 +45,18 @@ class WMInference:
         self.reset()
 
     @classmethod
-    def from_bundle(cls, bundle: WMBundle, num_envs: int = 1, device: str = "cpu") -> "WMInference":
-        return cls(bundle.model, bundle.config.history_frames, bundle.config.future_frames, num_envs, device, bundle.joint_names)
+    def from_bundle(cls, bundle: WMBundle, num_envs: int = 1, device: str = "cpu") -> WMInference:
+        return cls(
+            bundle.model,
+            bundle.config.history_frames,
+            bundle.config.future_frames,
+            num_envs,
+            device,
+            bundle.joint_names,
+        )
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, num_envs: int = 1, device: str = "cpu") -> "WMInference":
+    def from_checkpoint(cls, path: str | Path, num_envs: int = 1, device: str = "cpu") -> WMInference:
         return cls.from_bundle(load_bundle(path, device), num_envs, device)
 
     def reset(self, env_ids=None) -> None:
@@ -68,8 +82,15 @@ class WMInference:
         single = q.dim() == 1
         if single:
             q, f = q.unsqueeze(0), f.unsqueeze(0)
-        if q.shape != (self.num_envs, self.num_joints) or f.shape != (self.num_envs, self.future_frames, self.num_joints):
-            raise ValueError(f"step expects q_now ({self.num_envs}, {self.num_joints}) and q_future ({self.num_envs}, {self.future_frames}, {self.num_joints}), got {tuple(q.shape)} and {tuple(f.shape)}")
+        if q.shape != (self.num_envs, self.num_joints) or f.shape != (
+            self.num_envs,
+            self.future_frames,
+            self.num_joints,
+        ):
+            raise ValueError(
+                f"step expects q_now ({self.num_envs}, {self.num_joints}) and q_future ({self.num_envs}, "
+                f"{self.future_frames}, {self.num_joints}), got {tuple(q.shape)} and {tuple(f.shape)}"
+            )
         if self.history_frames:
             fresh = self._fresh.view(-1, 1, 1)
             self._hist = torch.where(fresh, q.unsqueeze(1).expand_as(self._hist), self._hist)

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 import torch
 import torch.nn.functional as F
 
 
-def smoothness_loss(w: torch.Tensor, mask: Optional[torch.Tensor] = None) -> torch.Tensor:
+def smoothness_loss(w: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
     """L_smooth = (1/K) Σ_i Σ_t (w_{t,i} − w_{t−1,i})², per training sequence; mean over the batch.
 
     ``w`` (B, T, K) relaxation levels; ``mask`` (B, T) bool marks real (non-padding) timesteps: a
@@ -21,7 +19,7 @@ def smoothness_loss(w: torch.Tensor, mask: Optional[torch.Tensor] = None) -> tor
     return d2.sum(dim=1).mean()
 
 
-def bce_loss(logits: torch.Tensor, target: torch.Tensor, mask: Optional[torch.Tensor] = None) -> torch.Tensor:
+def bce_loss(logits: torch.Tensor, target: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
     """L_BCE: binary cross-entropy of σ(logits) against ``target`` in [0, 1], mean over real
     timesteps and joints (computed from logits for numerical stability)."""
     bce = F.binary_cross_entropy_with_logits(logits, target, reduction="none")
@@ -31,7 +29,9 @@ def bce_loss(logits: torch.Tensor, target: torch.Tensor, mask: Optional[torch.Te
     return (bce * m).sum() / (m.sum() * bce.shape[-1]).clamp_min(1.0)
 
 
-def total_loss(logits: torch.Tensor, target: torch.Tensor, mask: Optional[torch.Tensor], smoothness_weight: float) -> tuple[torch.Tensor, dict[str, float]]:
+def total_loss(
+    logits: torch.Tensor, target: torch.Tensor, mask: torch.Tensor | None, smoothness_weight: float
+) -> tuple[torch.Tensor, dict[str, float]]:
     """L_total = L_BCE + λ · L_smooth; returns the loss tensor and its parts as floats."""
     bce = bce_loss(logits, target, mask)
     smooth = smoothness_loss(torch.sigmoid(logits), mask)

@@ -85,8 +85,16 @@ def timing_errors(pred: np.ndarray, target: np.ndarray) -> dict:
         matched.add(best)
         onset.append(ps[best][0] - a)
         offset.append(ps[best][1] - b)
-    spurious = sum(1 for j, (c, d) in enumerate(ps) if j not in matched and not any(min(b, d) >= max(a, c) for a, b in ts))
-    return {"onset_frames": onset, "offset_frames": offset, "missed": missed, "spurious": spurious, "target_segments": len(ts)}
+    spurious = sum(
+        1 for j, (c, d) in enumerate(ps) if j not in matched and not any(min(b, d) >= max(a, c) for a, b in ts)
+    )
+    return {
+        "onset_frames": onset,
+        "offset_frames": offset,
+        "missed": missed,
+        "spurious": spurious,
+        "target_segments": len(ts),
+    }
 
 
 def clip_metrics(pred: np.ndarray, target: np.ndarray) -> dict:

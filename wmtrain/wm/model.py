@@ -11,8 +11,6 @@ per-joint statistics (buffers saved with the weights), so exported models need n
 
 from __future__ import annotations
 
-from typing import Optional
-
 import torch
 from torch import nn
 
@@ -20,7 +18,14 @@ from torch import nn
 class WMNet(nn.Module):
     """x (B, T, D = window_frames·K) rad → logits (B, T, K); state (h, c) each (layers, B, H)."""
 
-    def __init__(self, num_joints: int, window_frames: int = 10, hidden_sizes=(256, 256, 64), lstm_layers: int = 2, dropout: float = 0.1):
+    def __init__(
+        self,
+        num_joints: int,
+        window_frames: int = 10,
+        hidden_sizes=(256, 256, 64),
+        lstm_layers: int = 2,
+        dropout: float = 0.1,
+    ):
         super().__init__()
         hidden_sizes = [int(h) for h in hidden_sizes]
         lstm_sizes = hidden_sizes[:lstm_layers]
@@ -31,7 +36,13 @@ class WMNet(nn.Module):
         self.input_dim = self.window_frames * self.num_joints
         self.lstm_hidden = lstm_sizes[0]
         self.lstm_layers = int(lstm_layers)
-        self.lstm = nn.LSTM(self.input_dim, self.lstm_hidden, num_layers=self.lstm_layers, batch_first=True, dropout=dropout if self.lstm_layers > 1 else 0.0)
+        self.lstm = nn.LSTM(
+            self.input_dim,
+            self.lstm_hidden,
+            num_layers=self.lstm_layers,
+            batch_first=True,
+            dropout=dropout if self.lstm_layers > 1 else 0.0,
+        )
         layers: list[nn.Module] = [nn.Dropout(dropout)]
         prev = self.lstm_hidden
         for h in hidden_sizes[lstm_layers:]:
@@ -47,7 +58,9 @@ class WMNet(nn.Module):
         self.q_std.copy_(torch.as_tensor(std, dtype=torch.float32))
 
     def initial_state(self, batch: int, device=None) -> tuple[torch.Tensor, torch.Tensor]:
-        z = torch.zeros(self.lstm_layers, batch, self.lstm_hidden, device=device if device is not None else self.q_mean.device)
+        z = torch.zeros(
+            self.lstm_layers, batch, self.lstm_hidden, device=device if device is not None else self.q_mean.device
+        )
         return z, z.clone()
 
     def normalise(self, x: torch.Tensor) -> torch.Tensor:
@@ -55,14 +68,14 @@ class WMNet(nn.Module):
         xf = x.reshape(shape[:-1] + (self.window_frames, self.num_joints))
         return ((xf - self.q_mean) / self.q_std).reshape(shape)
 
-    def forward_logits(self, x: torch.Tensor, state: Optional[tuple[torch.Tensor, torch.Tensor]] = None):
+    def forward_logits(self, x: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None = None):
         """Logits (B, T, K) and the final LSTM state; ``state`` None starts from zeros."""
         if state is None:
             state = self.initial_state(x.shape[0], x.device)
         out, new_state = self.lstm(self.normalise(x), state)
         return self.head(out), new_state
 
-    def forward(self, x: torch.Tensor, state: Optional[tuple[torch.Tensor, torch.Tensor]] = None):
+    def forward(self, x: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None = None):
         """Relaxation levels w (B, T, K) in [0, 1] (1 active, 0 weightless) and the final state."""
         logits, new_state = self.forward_logits(x, state)
         return torch.sigmoid(logits), new_state

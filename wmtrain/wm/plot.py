@@ -11,7 +11,15 @@ from wmlabel.dataset import atomic_write_bytes
 from wmtrain.windows import interval_segments
 
 
-def plot_levels(path: str | Path, time_s: np.ndarray, pred: np.ndarray, target: np.ndarray | None, joint_names: list[str], title: str = "", max_joints: int = 8) -> Path:
+def plot_levels(
+    path: str | Path,
+    time_s: np.ndarray,
+    pred: np.ndarray,
+    target: np.ndarray | None,
+    joint_names: list[str],
+    title: str = "",
+    max_joints: int = 8,
+) -> Path:
     """Write a PNG: top, w_t,i of the joints that relax (target or prediction below 0.5 somewhere),
     prediction solid and target dashed, the target's weightless interval shaded; bottom, a heat map
     of the predicted w for all K joints (white 1 = active, dark 0 = weightless)."""
@@ -44,7 +52,15 @@ def plot_levels(path: str | Path, time_s: np.ndarray, pred: np.ndarray, target: 
     ax.set_title(title or "WM network: predicted (solid) vs target (dashed) w")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
     ax.grid(alpha=0.3)
-    im = hm.imshow(pred.T, aspect="auto", cmap="magma", vmin=0, vmax=1, extent=(time_s[0], time_s[-1] + dt, pred.shape[1] - 0.5, -0.5), interpolation="nearest")
+    im = hm.imshow(
+        pred.T,
+        aspect="auto",
+        cmap="magma",
+        vmin=0,
+        vmax=1,
+        extent=(time_s[0], time_s[-1] + dt, pred.shape[1] - 0.5, -0.5),
+        interpolation="nearest",
+    )
     hm.set_yticks(range(len(joint_names)))
     hm.set_yticklabels(joint_names, fontsize=5)
     hm.set_xlabel("time (s)")

@@ -45,7 +45,11 @@ def prediction_table(w: np.ndarray, labels_metadata: dict, bundle: WMBundle) -> 
 
     ckpt = bundle.path
     params = {"checkpoint": str(ckpt) if ckpt else None, "epoch": bundle.epoch, "timestep_hz": bundle.timestep_hz}
-    extra = {"checkpoint_sha256": wds.file_sha256(ckpt) if ckpt and ckpt.is_file() else None, "config": bundle.config.to_dict(), **params}
+    extra = {
+        "checkpoint_sha256": wds.file_sha256(ckpt) if ckpt and ckpt.is_file() else None,
+        "config": bundle.config.to_dict(),
+        **params,
+    }
     md = wds.derive_metadata(labels_metadata, "wm_prediction", "wm_predict", params, wm_prediction=extra)
     T = len(w)
     fps = float(md["fps"])
@@ -74,12 +78,16 @@ def check_out_dir(dataset_dir: str | Path, out_dir: str | Path) -> None:
         root = root.parent
     out = Path(out_dir).resolve()
     if out == root or root in out.parents:
-        raise InputError(f"--out must not be the labels folder {dataset_dir} or inside it (predictions would join "
-                         "the labels table); choose a folder of its own, e.g. runs/wm_pred", out_dir)
+        raise InputError(
+            f"--out must not be the labels folder {dataset_dir} or inside it (predictions would join "
+            "the labels table); choose a folder of its own, e.g. runs/wm_pred",
+            out_dir,
+        )
 
 
-def predict_dataset(checkpoint: str | Path | WMBundle, dataset_dir: str | Path, out_dir: str | Path,
-                    device: str = "cpu", log=None) -> tuple[list[Path], list[str]]:
+def predict_dataset(
+    checkpoint: str | Path | WMBundle, dataset_dir: str | Path, out_dir: str | Path, device: str = "cpu", log=None
+) -> tuple[list[Path], list[str]]:
     """Predict every labels clip of ``dataset_dir`` into ``out_dir`` (a folder of its own, see
     :func:`check_out_dir`); returns (written files, errors)."""
     check_out_dir(dataset_dir, out_dir)
@@ -89,8 +97,11 @@ def predict_dataset(checkpoint: str | Path | WMBundle, dataset_dir: str | Path, 
     errors = list(ds.errors)
     written = []
     if ds.robot != bundle.robot or ds.joint_names != bundle.joint_names:
-        raise InputError(f"dataset is for robot '{ds.robot}' ({len(ds.joint_names)} joints), the checkpoint for "
-                         f"'{bundle.robot}' ({bundle.num_joints})", dataset_dir)
+        raise InputError(
+            f"dataset is for robot '{ds.robot}' ({len(ds.joint_names)} joints), the checkpoint for "
+            f"'{bundle.robot}' ({bundle.num_joints})",
+            dataset_dir,
+        )
     for clip in ds.clips:
         try:
             w = predict_clip(bundle, clip, device)

@@ -45,8 +45,15 @@ def progress_bar(enabled: bool, total: int, done: int):
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    p = Progress(TextColumn("epochs"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
-                 TimeRemainingColumn(), transient=True, console=Console(stderr=True, soft_wrap=True))
+    p = Progress(
+        TextColumn("epochs"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        transient=True,
+        console=Console(stderr=True, soft_wrap=True),
+    )
     p.add_task("epochs", total=total, completed=done)
     p.start()
     return p

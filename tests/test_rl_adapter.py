@@ -1,0 +1,105 @@
+"""Every rsl_rl internal the trainer touches, one test each (see ``wmtrain/rl/rsl_adapter.py``).
+
+An rsl-rl-lib upgrade that changes one of them fails here, by name, rather than somewhere inside a training run.
+"""
+
+from __future__ import annotations
+
+import types
+
+import pytest
+import torch
+
+from test_env import make_env, quiet_cfg
+from wmtrain.rl import rsl_adapter as rsl
+from wmtrain.rl.checkpoints import checkpoints
+from wmtrain.rl.config import PPOConfig
+from wmtrain.runs import make_runner
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+TINY = PPOConfig(num_steps_per_env=4, num_mini_batches=1, num_learning_epochs=1, save_interval=1,
+                 actor_hidden_dims=(16,), critic_hidden_dims=(16,))
+
+
+def _runner(g1, log_dir=None, cfg=TINY):
+    return make_runner(make_env(g1, quiet_cfg(), num_envs=2, num_frames=20), cfg, log_dir, "cpu", quiet=True)
+
+
+def test_supported_version():
+    assert rsl.RSL_RL_MAJOR in rsl.SUPPORTED_MAJORS
+    assert rsl.RSL_RL_VERSION.startswith(f"{rsl.RSL_RL_MAJOR}.")
+
+
+@pytest.mark.parametrize("world", ["1", "2"])
+def test_configure_multi_gpu_sets_what_the_base_class_sets(monkeypatch, world):
+    """Our override of ``_configure_multi_gpu`` fills the same attributes and ``cfg["multi_gpu"]`` keys as rsl_rl's."""
+    calls = []
+    monkeypatch.setenv("WORLD_SIZE", world)
+    monkeypatch.setenv("RANK", "0")
+    monkeypatch.setenv("LOCAL_RANK", "0")
+    monkeypatch.setattr(torch.distributed, "is_initialized", lambda: False)
+    monkeypatch.setattr(torch.distributed, "init_process_group", lambda **kw: calls.append(kw))
+    monkeypatch.setattr(torch.cuda, "set_device", lambda i: None)
+    ours = types.SimpleNamespace(cfg={}, device="cpu")
+    rsl.DistributedRunner._configure_multi_gpu(ours)
+    theirs = types.SimpleNamespace(cfg={}, device="cuda:0")  # rsl_rl insists on cuda:<local_rank>
+    rsl.OnPolicyRunner._configure_multi_gpu(theirs)
+    assert vars(ours).keys() == vars(theirs).keys()
+    for name in ("gpu_world_size", "gpu_global_rank", "gpu_local_rank", "is_distributed"):
+        assert getattr(ours, name) == getattr(theirs, name)
+    assert ours.cfg == theirs.cfg
+    if world == "2":
+        assert [c["backend"] for c in calls] == ["gloo", "nccl"]  # ours on the CPU, rsl_rl's always NCCL
+        assert set(ours.cfg["multi_gpu"]) == {"global_rank", "local_rank", "world_size"}
+
+
+def test_model_modules_are_the_saved_and_optimised_models(g1, tmp_path):
+    runner = _runner(g1, tmp_path)
+    actor, critic = rsl.model_modules(runner.alg)
+    runner.learn(1)
+    ck = rsl.read_checkpoint(tmp_path / "model_0.pt")
+    assert ck[rsl.ACTOR_STATE].keys() == actor.state_dict().keys()
+    assert ck[rsl.CRITIC_STATE].keys() == critic.state_dict().keys()
+    assert rsl.OPTIMIZER_STATE in ck and ck[rsl.ITERATION] == 0
+    optimised = {id(p) for g in runner.alg.optimizer.param_groups for p in g["params"]}
+    assert {id(p) for p in actor.parameters()} <= optimised and {id(p) for p in critic.parameters()} <= optimised
+
+
+def test_mlp_state_dict_key_names(g1):
+    runner = _runner(g1)
+    actor, critic = rsl.model_modules(runner.alg)
+    obs = runner.env.get_observations()
+    width_actor = obs["actor"].shape[-1]
+    for model, width in ((actor, width_actor), (critic, width_actor + obs["privileged"].shape[-1])):
+        state = model.state_dict()
+        assert state[rsl.FIRST_LAYER_WEIGHT].shape == (16, width)
+        for key, _ in rsl.NORMALIZER_STATS:
+            assert state[key].shape[-1] == width
+
+
+def test_checkpoint_numbering_and_the_iteration_counter(g1, tmp_path):
+    run = tmp_path / "run"
+    runner = _runner(g1, run)
+    runner.learn(2)
+    assert [p.name for p in checkpoints(run)] == [rsl.checkpoint_name(0), rsl.checkpoint_name(1)]
+    assert rsl.iterations_done(runner) == 2 and rsl.read_checkpoint(checkpoints(run)[-1])[rsl.ITERATION] == 1
+    resumed = _runner(g1, run)
+    assert rsl.load_checkpoint(resumed, checkpoints(run)[-1]) == 2
+    resumed.learn(1)  # continues the numbering: no gap, no overwrite
+    assert [p.name for p in checkpoints(run)][-1] == "model_2.pt" and rsl.iterations_done(resumed) == 3
+    rsl.set_next_iteration(resumed, 7)
+    resumed.learn(1)
+    assert checkpoints(run)[-1].name == "model_7.pt" and rsl.iterations_done(resumed) == 8
+    assert rsl.checkpoint_iteration(run / "model_7.pt") == 7 and rsl.checkpoint_iteration(run / "model_x.pt") is None
+
+
+def test_learning_rate_is_the_adaptive_schedules_state(g1, tmp_path):
+    runner = _runner(g1, tmp_path / "run")
+    rsl.set_learning_rate(runner.alg, 3.3e-4)
+    assert all(g["lr"] == pytest.approx(3.3e-4) for g in runner.alg.optimizer.param_groups)
+    runner.learn(1)  # the adaptive schedule moves PPO.learning_rate and writes it to the optimiser
+    lr = runner.alg.learning_rate
+    assert lr != pytest.approx(1e-3) and all(g["lr"] == pytest.approx(lr) for g in runner.alg.optimizer.param_groups)
+    ck = rsl.read_checkpoint(checkpoints(tmp_path / "run")[-1])
+    assert rsl.checkpoint_learning_rate(ck) == pytest.approx(lr)
