@@ -57,7 +57,7 @@ def main() -> None:
     from wmtrain.env.config import EnvConfig
     from wmtrain.env.reference import reference_from_motion
     from wmtrain.env.vec_env import G1TrackingEnv
-    from wmtrain.finetune import WMGate
+    from wmtrain.wm_gate import WMGate
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
     from conftest import standing_motion

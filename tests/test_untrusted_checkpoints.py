@@ -22,9 +22,7 @@ from wmtrain.wm.checkpoint import FORMAT, save_checkpoint
 from wmtrain.wm.config import WMConfig
 from wmtrain.wm.model import build_model
 
-pytestmark = [pytest.mark.usefixtures("one_torch_thread"),
-              # torch notes that a bare pickle (protocol 4) is not what torch.save writes; it is refused all the same
-              pytest.mark.filterwarnings("ignore:Detected pickle protocol:UserWarning")]
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 class _Payload:
@@ -52,7 +50,8 @@ def _assert_refused(res, marker, path):
     assert res.exit_code == 1, res.output
     assert not marker.exists(), "the payload ran"
     errors = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
-    assert len(errors) == 1 and errors[0].startswith(f"error: {path}: refused"), res.output
+    assert len(errors) == 1 and errors[0].startswith(f"error: {path}: refused: not a plain-data "), res.output
+    assert errors[0].endswith(")") and "()" not in errors[0]  # the unpickler's reason, e.g. "Unsupported global"
     assert "Traceback" not in res.output
 
 

@@ -30,6 +30,7 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 
 from wmlabel.errors import InputError
+from wmtrain.plain_load import load_plain
 
 from .distributed import dist_info
 
@@ -69,14 +70,7 @@ def checkpoint_iteration(path: str | Path) -> int | None:
 
 def read_checkpoint(path: str | Path, device: str = "cpu") -> dict:
     """A runner checkpoint as plain tensors and numbers (``weights_only=True``): anything else is refused."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("checkpoint not found", path)
-    try:
-        ck = torch.load(str(path), map_location=device, weights_only=True)
-    except Exception as exc:  # torch raises UnpicklingError / RuntimeError for objects outside the allowed set
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise InputError(f"refused: not a plain-tensor policy checkpoint ({first[:160]})", path) from None
+    ck = load_plain(path, "policy checkpoint", device)
     missing = [k for k in (ACTOR_STATE, CRITIC_STATE, ITERATION) if not isinstance(ck, dict) or k not in ck]
     if missing:
         raise InputError(f"not an rsl_rl policy checkpoint (missing {', '.join(missing)})", path)

@@ -18,6 +18,7 @@ import torch
 
 from wmlabel.dataset import atomic_write_bytes
 from wmlabel.errors import InputError
+from wmtrain.plain_load import load_plain
 from wmtrain.wm.config import WMConfig
 from wmtrain.wm.model import WMNet, build_model
 
@@ -32,14 +33,7 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("checkpoint not found", path)
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # UnpicklingError for objects outside the plain-data set, RuntimeError for non-torch files
-        first = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else type(exc).__name__
-        raise InputError(f"refused: not a plain-data WM checkpoint ({first})", path) from None
+    ckpt = load_plain(path, "WM checkpoint")
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         found = ckpt.get("format") if isinstance(ckpt, dict) else None
         raise InputError(f"not a WM checkpoint (format {found!r}, expected {FORMAT})", path)
