@@ -9,8 +9,8 @@ import types
 
 import pytest
 import torch
-
 from test_env import make_env, quiet_cfg
+
 from wmtrain.rl import rsl_adapter as rsl
 from wmtrain.rl.checkpoints import checkpoints
 from wmtrain.rl.config import PPOConfig
