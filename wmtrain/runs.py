@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import torch
+
 from wmlabel import dataset as wds
 from wmlabel.errors import InputError
 from wmlabel.robots import get_profile
@@ -65,8 +67,7 @@ def eval_env_config(env_cfg: EnvConfig) -> EnvConfig:
 
 
 def check_device(device: str) -> None:
-    import torch
-
+    """InputError for a CUDA device on a machine without one."""
     if device.startswith("cuda") and not torch.cuda.is_available():
         raise InputError("CUDA is not available on this machine; use --device cpu", device)
 
