@@ -81,6 +81,7 @@ def test_mlp_state_dict_key_names(g1):
 def test_checkpoint_numbering_and_the_iteration_counter(g1, tmp_path):
     run = tmp_path / "run"
     runner = _runner(g1, run)
+    assert rsl.iterations_done(runner) == 0
     runner.learn(2)
     assert [p.name for p in checkpoints(run)] == [rsl.checkpoint_name(0), rsl.checkpoint_name(1)]
     assert rsl.iterations_done(runner) == 2 and rsl.read_checkpoint(checkpoints(run)[-1])[rsl.ITERATION] == 1

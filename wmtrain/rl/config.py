@@ -69,7 +69,7 @@ class PPOConfig:
 
 
 def runner_config(cfg: PPOConfig, extra_groups: tuple[str, ...] = ()) -> dict:
-    """The ``train_cfg`` dict of rsl-rl-lib's ``OnPolicyRunner`` (5.x and 6.x take the same keys).
+    """The ``train_cfg`` dict of rsl-rl-lib 6.x's ``OnPolicyRunner``.
 
     Observation groups: the actor reads ``actor`` (+ ``wm`` in stage 2), the critic ``actor`` +
     ``privileged`` (root linear velocity, friction, push force) — the paper's asymmetric PPO."""

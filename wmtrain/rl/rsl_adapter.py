@@ -1,15 +1,15 @@
 """The one module that touches rsl-rl-lib beyond its runner's public methods.
 
-Supported: rsl-rl-lib 5.x and 6.x (``pyproject.toml`` bounds it below 7). Each internal relied on is named
-here and has its own test in ``tests/test_rl_adapter.py``, so an upgrade that changes one breaks this file
-and that test, loudly:
+Supported: rsl-rl-lib 6.x (``pyproject.toml`` bounds it to >=6,<7; 5.0.1 trains in one process but does not
+all-reduce the observation normaliser across ranks, so ``--nproc`` ranks drift apart). Each internal relied on
+is named here and has its own test in ``tests/test_rl_adapter.py``, so an upgrade that changes one breaks this
+file and that test, loudly:
 
 - ``OnPolicyRunner._configure_multi_gpu`` and the attributes it sets (``gpu_world_size``, ``gpu_global_rank``,
   ``gpu_local_rank``, ``is_distributed``, ``cfg["multi_gpu"]``): overridden to allow gloo on CPUs;
-- the algorithm's uncompiled models: ``PPO._raw_actor`` / ``_raw_critic`` in 6.x, ``actor`` / ``critic`` in 5.x;
-- ``OnPolicyRunner.current_learning_iteration``: the last finished iteration after ``learn``/``load``; 5.x starts
-  the next ``learn`` at it (0 before any: ambiguous, so it is only read after ``learn`` or a load), 6.x at
-  it + 1 (``None`` before any);
+- the algorithm's uncompiled models ``PPO._raw_actor`` / ``_raw_critic`` (what checkpoints hold);
+- ``OnPolicyRunner.current_learning_iteration``: the last finished iteration after ``learn`` or a load, ``None``
+  before any; the next ``learn`` starts at it + 1;
 - checkpoint dict keys (``actor_state_dict``, ``critic_state_dict``, ``optimizer_state_dict``, ``iter``) and
   the ``MLPModel`` state-dict keys (``mlp.0.weight``, ``obs_normalizer._mean`` / ``_var`` / ``_std``);
 - checkpoint files ``model_<it>.pt``, written by ``learn`` every ``save_interval`` iterations and at the end;
@@ -36,10 +36,10 @@ from .distributed import dist_info
 
 RSL_RL_VERSION = version("rsl-rl-lib")
 RSL_RL_MAJOR = int(RSL_RL_VERSION.split(".")[0])
-SUPPORTED_MAJORS = (5, 6)
+SUPPORTED_MAJORS = (6,)
 if RSL_RL_MAJOR not in SUPPORTED_MAJORS:
     raise ImportError(
-        f"rsl-rl-lib {RSL_RL_VERSION} is not supported (5.x or 6.x); install with: pip install -c constraints.txt -e ."
+        f"rsl-rl-lib {RSL_RL_VERSION} is not supported (6.x); install with: pip install -c constraints.txt -e ."
     )
 
 #: Keys of the dict ``OnPolicyRunner.save`` writes.
@@ -117,9 +117,7 @@ def new_runner(env, train_cfg: dict, log_dir: str | Path | None, device: str, *,
 
 def model_modules(alg) -> tuple[torch.nn.Module, torch.nn.Module]:
     """(actor, critic) as saved in checkpoints: the uncompiled modules."""
-    if RSL_RL_MAJOR >= 6:
-        return alg._raw_actor, alg._raw_critic
-    return alg.actor, alg.critic
+    return alg._raw_actor, alg._raw_critic
 
 
 def iterations_done(runner) -> int:
@@ -130,10 +128,7 @@ def iterations_done(runner) -> int:
 
 def set_next_iteration(runner, iteration: int) -> None:
     """Make the next ``learn`` number its first iteration ``iteration`` (and its checkpoints accordingly)."""
-    if RSL_RL_MAJOR >= 6:
-        runner.current_learning_iteration = int(iteration) - 1 if iteration > 0 else None
-    else:
-        runner.current_learning_iteration = int(iteration)
+    runner.current_learning_iteration = int(iteration) - 1 if iteration > 0 else None
 
 
 def load_checkpoint(runner, checkpoint: str | Path | dict, device: str = "cpu") -> int:
