@@ -3,7 +3,9 @@
 Keys: ``format`` ("wmtrain.wm/1"), ``config`` (WMConfig as dict), ``model_state``, ``optimizer_state``,
 ``epoch`` (completed epochs), ``robot``, ``joint_names``, ``timestep_hz``, ``split`` ({train, val}),
 ``best`` ({epoch, score, metrics}), ``version``. The normalisation statistics are model buffers
-(``q_mean``, ``q_std``, rad). Files are written atomically.
+(``q_mean``, ``q_std``, rad). Everything is plain data (tensors, numbers, strings, lists, dicts): files are
+read with ``weights_only=True``, so a crafted checkpoint is refused instead of running code. Files are
+written atomically.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import torch
 
 from wmlabel.dataset import atomic_write_bytes
 from wmlabel.errors import InputError
+from wmtrain.plain_load import load_plain
 from wmtrain.wm.config import WMConfig
 from wmtrain.wm.model import WMNet, build_model
 
@@ -30,15 +33,10 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("checkpoint not found", path)
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:
-        raise InputError(f"not a readable checkpoint ({type(exc).__name__})", path) from None
+    ckpt = load_plain(path, "WM checkpoint")
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
-        raise InputError(f"not a WM checkpoint (format {ckpt.get('format') if isinstance(ckpt, dict) else None!r}, expected {FORMAT})", path)
+        found = ckpt.get("format") if isinstance(ckpt, dict) else None
+        raise InputError(f"not a WM checkpoint (format {found!r}, expected {FORMAT})", path)
     return ckpt
 
 
@@ -70,4 +68,12 @@ def load_bundle(path: str | Path, device: str = "cpu") -> WMBundle:
     model = build_model(config, len(ckpt["joint_names"]))
     model.load_state_dict(ckpt["model_state"])
     model.eval().to(device)
-    return WMBundle(model=model, config=config, robot=ckpt["robot"], joint_names=list(ckpt["joint_names"]), timestep_hz=float(ckpt["timestep_hz"]), path=Path(path), epoch=int(ckpt["epoch"]))
+    return WMBundle(
+        model=model,
+        config=config,
+        robot=ckpt["robot"],
+        joint_names=list(ckpt["joint_names"]),
+        timestep_hz=float(ckpt["timestep_hz"]),
+        path=Path(path),
+        epoch=int(ckpt["epoch"]),
+    )
