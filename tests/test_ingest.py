@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pickle
+import warnings
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from conftest import shared_file
 from wmlabel.errors import InputError
 from wmlabel.ingest import read_source
 from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS, human_motion_from_smpl, neutral_skeleton, smpl_fk
+from wmlabel.log import WeightlessWarning
 
 
 def test_neutral_skeleton_scales_with_height():
@@ -215,6 +217,35 @@ def test_amass_smplx_layout_and_height_override(tmp_path):
     n = hm.joint_names
     assert hm.joint_pos_m[0, n.index("head"), 2] > 1.0 * 1.5 / 1.7
     assert 0.04 < hm.joint_pos_m[:, n.index("left_ankle"), 2].min() < 0.1  # floor found under the soles
+
+
+def test_amass_warnings_go_through_the_warnings_channel(tmp_path):
+    """No body model: the neutral skeleton is announced once per process; a gender stored as a Python object is
+    not unpickled (read as neutral) and an unused object field is left unread, each named for every file."""
+    T = 4
+    p = tmp_path / "obj_stageii.npz"
+    np.savez(
+        p,
+        pose_body=np.zeros((T, 63)),
+        root_orient=np.zeros((T, 3)),
+        trans=np.tile([0, 0, 0.9], (T, 1)),
+        gender=np.array("female", dtype=object),
+        markers_latent_vids=np.array([{"a": 1}], dtype=object),
+        mocap_frame_rate=30.0,
+    )
+    with pytest.warns(WeightlessWarning) as rec:
+        hm = read_source(p, height_m=1.63)[0]  # a stature no other test uses: its notice is new to this process
+    text = [str(r.message) for r in rec]
+    assert any(t.startswith(f"{p}: 'gender' is stored as a Python object") for t in text)
+    assert any(t == f"{p}: field(s) ['markers_latent_vids'] hold Python objects; not unpickled, not used" for t in text)
+    assert any(t.startswith("no --body-model-dir: using the neutral SMPL skeleton scaled to 1.63 m") for t in text)
+    assert hm.metadata["ingest"]["gender"] == "neutral"
+    with warnings.catch_warnings(record=True) as caught:  # even with every warning shown, the notice is not repeated
+        warnings.simplefilter("always")
+        read_source(p, height_m=1.63)
+    again = [str(w.message) for w in caught]
+    assert len(again) == 2 and not any("neutral SMPL skeleton" in t for t in again)
+    assert all(issubclass(w.category, WeightlessWarning) for w in caught)
 
 
 def test_human_motion_from_smpl_y_up_floor():
