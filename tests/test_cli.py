@@ -69,3 +69,47 @@ def test_only_the_cli_layer_uses_the_cli_helpers():
         m for m, deps in graph.items() if "wmlabel.cliutil" in deps and not m.startswith(cli_layer)
     )
     assert not bad, f"library modules import wmlabel.cliutil: {bad}"
+
+
+def test_recorded_warnings_are_reissued_with_their_category():
+    import warnings
+
+    import pytest
+
+    from wmlabel.cliutil import reissue_warnings
+    from wmlabel.interop import InteropWarning
+    from wmlabel.log import WeightlessWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warnings.warn("a.pkl: joint names assumed", InteropWarning)
+        warnings.warn("something else", UserWarning)
+    with pytest.warns(WeightlessWarning) as shown:
+        reissue_warnings(caught + caught)  # the same text twice is shown twice (one per file it came from)
+    assert [(w.category, str(w.message)) for w in shown] == 2 * [
+        (InteropWarning, "a.pkl: joint names assumed"),
+        (WeightlessWarning, "something else"),
+    ]
+
+
+def test_export_warning_is_one_line_on_stderr(tmp_path):
+    """29 → 23 joints drops the wrists: the command says so in one ``warning:`` line on stderr, stdout keeps the
+    table only."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from wmlabel.robots import get_profile
+
+    f = save_robot_motion(standing_motion(get_profile("g1_29dof"), 10, 50.0, "wrists"), tmp_path / "wrists.parquet")
+    repo = str(Path(__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": repo + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    out = tmp_path / "out.npz"
+    cmd = "from wmlabel.cli import app; app()"
+    args = [sys.executable, "-c", cmd, "export", str(f), "--format", "mjlab-npz", "--robot", "g1_23dof", "--out"]
+    res = subprocess.run([*args, str(out)], capture_output=True, text=True, env=env, timeout=120)
+    assert res.returncode == 0, res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("warning: clip 'wrists': joints not in g1_23dof dropped: ")
+    assert "left_wrist_roll" in lines[0] and "dropped" not in res.stdout and out.is_file()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,6 +85,21 @@ def version_callback(value: bool) -> None:
         raise typer.Exit()
 
 
+def reissue_warnings(caught: Sequence[warnings.WarningMessage]) -> None:
+    """Issue warnings recorded by ``warnings.catch_warnings(record=True)`` again, through the one warnings channel
+    (:func:`wmlabel.log.warn`: one line on stderr); a :class:`~wmlabel.log.WeightlessWarning` keeps its category.
+
+    A command records the warnings of one file while it works on it, so that they come out only for a file that is
+    then written, and each one is shown even when an earlier file gave the same text."""
+    from wmlabel.log import WeightlessWarning, warn
+
+    for w in caught:
+        category = w.category if issubclass(w.category, WeightlessWarning) else WeightlessWarning
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", category)
+            warn(str(w.message), category=category)
+
+
 @dataclass
 class BatchOutcome:
     """What a batch did: one result per file that succeeded, one message per file that failed."""
@@ -123,4 +139,12 @@ def run_each(
     return outcome
 
 
-__all__ = ["BatchOutcome", "make_app", "one_line_errors", "print_table", "register_commands", "run_each"]
+__all__ = [
+    "BatchOutcome",
+    "make_app",
+    "one_line_errors",
+    "print_table",
+    "register_commands",
+    "reissue_warnings",
+    "run_each",
+]

@@ -32,9 +32,9 @@ def main(
     import warnings
 
     from wmlabel import dataset as wds
+    from wmlabel.cliutil import reissue_warnings
     from wmlabel.errors import InputError, WeightlessError
     from wmlabel.interop import EXTENSIONS, FORMATS, export_motion
-    from wmlabel.log import warn
     from wmlabel.motion import check_robot, load_robot_motion
     from wmlabel.progress import track
     from wmlabel.robots import get_profile
@@ -71,8 +71,7 @@ def main(
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 export_motion(motion, profile, fmt, target)
-            for w in caught:
-                warn(str(w.message))
+            reissue_warnings(caught)
             written.add(target)
             rows.append((motion.clip_id, motion.num_frames, motion.fps, profile.name, profile.num_dof, str(target)))
         except WeightlessError as exc:

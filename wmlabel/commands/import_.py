@@ -36,9 +36,9 @@ def main(
     import warnings
 
     from wmlabel import dataset as wds
+    from wmlabel.cliutil import reissue_warnings
     from wmlabel.errors import InputError, WeightlessError
     from wmlabel.interop import EXTENSIONS, FORMATS, import_motion
-    from wmlabel.log import warn
     from wmlabel.motion import save_robot_motion
     from wmlabel.progress import track
     from wmlabel.robots import get_profile
@@ -59,8 +59,7 @@ def main(
             target = wds.clip_path(out, motion.clip_id)
             if target in seen:
                 raise InputError(f"clip_id '{motion.clip_id}' also comes from {seen[target]}; outputs would collide", f)
-            for w in caught:
-                warn(str(w.message))
+            reissue_warnings(caught)
             save_robot_motion(motion, target)
             seen[target] = f
             facts = motion.metadata["import"]
