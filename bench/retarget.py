@@ -80,12 +80,12 @@ def figures(profile, motion) -> dict:
     """The quality figures of a motion with the project's metric functions (independent of the solver),
     and the fraction of frames with a sole point more than 1 cm under the floor (z = 0)."""
     from wmlabel.retarget import metrics as mt
-    from wmlabel.retarget.quality import robot_body_poses, sole_lowest_z, sole_points_local
+    from wmlabel.retarget.quality import replay_with_soles, sole_lowest_z_m
 
     q = np.concatenate([motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad], axis=1)
-    feet, mats = robot_body_poses(profile, q, [profile.feet[s].body for s in ("left", "right")])
-    soles = sole_points_local(profile)
-    low = np.min([sole_lowest_z(feet[:, k], mats[:, k], *soles[s]) for k, s in enumerate(("left", "right"))], axis=0)
+    rep = replay_with_soles(profile, q)
+    feet = rep.body_pos([profile.feet[s].body for s in ("left", "right")])
+    low = sole_lowest_z_m(profile, rep).min(axis=1)
     lo, hi = profile.joint_limits_rad.T
     return {
         "jitter": mt.jitter_rad_frame2(motion.dof_pos_rad),
@@ -160,14 +160,15 @@ def gmr_keypoint_error(profile, motion, human) -> float:
     """Mean ‖scaled human target − robot body origin‖ over the bodies the default body map tracks in
     stage 2, with the targets built by this project's scaling (the quality report's definition)."""
     from wmlabel.retarget import default_config
-    from wmlabel.retarget.quality import robot_body_poses, sole_points_local
+    from wmlabel.retarget.quality import sole_points_local
     from wmlabel.retarget.targets import build_targets
+    from wmlabel.robots.kinematics import replay
 
     cfg = default_config(profile)
     tg = build_targets(human, cfg, sole_points_local(profile))
     pw = np.array([b.w2[0] > 0 for b in cfg.bodies])
     q = np.concatenate([motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad], axis=1)
-    pos, _ = robot_body_poses(profile, q, [b.body for b in cfg.bodies])
+    pos = replay(profile.model, q).body_pos([b.body for b in cfg.bodies])
     return float(np.linalg.norm(pos - tg.pos, axis=-1)[:, pw].mean())
 
 

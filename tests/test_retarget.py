@@ -132,19 +132,20 @@ def test_foot_lock_holds_stance_runs_and_stays_continuous():
 
 
 def test_contact_state_has_hysteresis_and_a_minimum_duration():
-    from wmlabel.retarget.targets import hysteresis, min_duration, runs_of
+    from wmlabel.geometry import runs_of_true
+    from wmlabel.retarget.targets import hysteresis, min_duration
 
     h = np.array([0.10, 0.05, 0.07, 0.05, 0.08, 0.10, 0.05, 0.10, 0.10])  # sole height chattering about 0.06
     on, off = h < 0.06, h > 0.09
     state = hysteresis(on, off)
     # a plain threshold would switch 5 times; with hysteresis the foot lands once and lifts once
     assert state.tolist() == [False, True, True, True, True, False, True, False, False]
-    assert runs_of(state) == [(1, 5), (6, 7)]
-    assert runs_of(min_duration(state, 2)) == [(1, 7)]  # the 1-frame lift at 5 is filled
+    assert runs_of_true(state) == [(1, 5), (6, 7)]
+    assert runs_of_true(min_duration(state, 2)) == [(1, 7)]  # the 1-frame lift at 5 is filled
     lone = np.array([0, 1, 1, 1, 1, 0, 0, 0, 1, 0, 0], bool)
-    assert runs_of(min_duration(lone, 3)) == [(1, 5)]  # the 1-frame contact at 8 is dropped
+    assert runs_of_true(min_duration(lone, 3)) == [(1, 5)]  # the 1-frame contact at 8 is dropped
     gap = np.array([1, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0], bool)
-    assert runs_of(min_duration(gap, 2)) == [(0, 7)]  # a 1-frame lift inside a contact is filled
+    assert runs_of_true(min_duration(gap, 2)) == [(0, 7)]  # a 1-frame lift inside a contact is filled
 
 
 def test_contact_weight_ramps_instead_of_switching():

@@ -8,8 +8,8 @@ import numpy as np
 from wmlabel.retarget import default_config
 from wmlabel.retarget.ik import solve_dls
 from wmlabel.retarget.ik_mink import solve_mink
-from wmlabel.retarget.quality import robot_body_poses
 from wmlabel.retarget.targets import Targets
+from wmlabel.robots.kinematics import replay
 
 
 def test_rotation_error_convention_is_world_rotation_vector():
@@ -31,7 +31,8 @@ def test_rotation_error_convention_is_world_rotation_vector():
 
 def _targets_from_robot(profile, config, qpos):
     names = [b.body for b in config.bodies]
-    pos, mat = robot_body_poses(profile, qpos, names)
+    rep = replay(profile.model, qpos)
+    pos, mat = rep.body_pos(names), rep.body_rotation(names)
     return Targets(pos=pos, rot=mat, stance=np.zeros((len(qpos), 2), bool), scales={})
 
 
@@ -48,11 +49,11 @@ def test_dls_reaches_reachable_targets_and_matches_mink(g1):
         q[t, g1.qpos_adr] = np.clip(g1.default_pose_rad + dq * t / T, lo + 0.05, hi - 0.05)
     tg = _targets_from_robot(g1, cfg, q)
     out = solve_dls(g1, cfg, tg, fps=30.0)
-    pos, _ = robot_body_poses(g1, out, [b.body for b in cfg.bodies])
+    pos = replay(g1.model, out).body_pos([b.body for b in cfg.bodies])
     err_dls = np.linalg.norm(pos - tg.pos, axis=-1).mean()
     assert err_dls < 0.01
     out_m = solve_mink(g1, cfg, tg, fps=30.0, max_iterations=30)
-    pos_m, _ = robot_body_poses(g1, out_m, [b.body for b in cfg.bodies])
+    pos_m = replay(g1.model, out_m).body_pos([b.body for b in cfg.bodies])
     err_mink = np.linalg.norm(pos_m - tg.pos, axis=-1).mean()
     assert err_dls <= err_mink + 0.005
     for o in (out, out_m):

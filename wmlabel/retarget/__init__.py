@@ -23,7 +23,7 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
     from wmlabel.motion import RobotMotion
     from wmlabel.retarget.ik import solve_dls
     from wmlabel.retarget.ik_mink import solve_mink
-    from wmlabel.retarget.quality import quality_report, robot_body_poses, sole_lowest_z, sole_points_local
+    from wmlabel.retarget.quality import quality_report, replay_with_soles, sole_lowest_z_m, sole_points_local
     from wmlabel.retarget.resample import resample_human
     from wmlabel.retarget.targets import build_targets
 
@@ -39,10 +39,9 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
     ik_s = time.perf_counter() - t0
     # ground: lowest sole point over the stance frames at z = 0 (clearance added)
     feet = [profile.feet[s].body for s in ("left", "right")]
-    fpos, fmat = robot_body_poses(profile, qpos, feet)
-    lows = np.stack(
-        [sole_lowest_z(fpos[:, k], fmat[:, k], *sole_local[s]) for k, s in enumerate(("left", "right"))], axis=1
-    )
+    solved = replay_with_soles(profile, qpos)
+    fpos = solved.body_pos(feet)
+    lows = sole_lowest_z_m(profile, solved)
     # stance frames where the foot tracks its target (|Δz| < 3 cm): a pose the robot cannot reach
     # (a kneel, a deep squat) must not lift the whole clip
     fb = [next(i for i, b in enumerate(cfg.bodies) if b.frame == f"{s}_foot") for s in ("left", "right")]
@@ -53,7 +52,6 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
     ref = lows[st_mask] if st_mask.any() else lows.min(axis=1)
     shift = -(float(ref.min()) - cfg.robot_sole_clearance_m)
     qpos[:, 2] += shift
-    fpos[..., 2] += shift
     root_quat = rot.quat_continuous(qpos[:, 3:7] / np.linalg.norm(qpos[:, 3:7], axis=1, keepdims=True))
     md = {
         "source": dict(h.metadata.get("source", {})),
@@ -82,7 +80,7 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
         dof_pos_rad=qpos[:, profile.qpos_adr],
         metadata=md,
     )
-    report = quality_report(profile, cfg, motion, targets, qpos, fpos, fmat, sole_local, human=h)
+    report = quality_report(profile, cfg, motion, targets, replay_with_soles(profile, qpos), human=h)
     report["ik_seconds"] = ik_s
     report["ik_frames_per_s"] = motion.num_frames / max(ik_s, 1e-9)
     report["ground_shift_m"] = shift

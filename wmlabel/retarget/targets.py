@@ -11,6 +11,7 @@ import numpy as np
 from scipy.ndimage import median_filter, uniform_filter1d
 
 from wmlabel import rotations as rot
+from wmlabel.geometry import runs_of_true
 from wmlabel.ingest.skeleton import NEUTRAL_ANKLE_HEIGHT_M, NEUTRAL_STATURE_M, NEUTRAL_TOE_HEIGHT_M
 from wmlabel.motion import finite_difference
 
@@ -129,13 +130,6 @@ def human_sole_heights(human, P: np.ndarray | None = None) -> np.ndarray:
     return np.stack(out, axis=1)
 
 
-def runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Half-open ``[start, end)`` frame ranges of the True runs of a 1-D mask."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return list(zip(edges[0::2].tolist(), edges[1::2].tolist()))
-
-
 def hysteresis(on: np.ndarray, off: np.ndarray) -> np.ndarray:
     """(T,) bool contact state: it switches on where ``on`` holds and stays on until ``off`` holds
     (``on`` implies not ``off`` for a proper pair of thresholds)."""
@@ -151,10 +145,10 @@ def min_duration(state: np.ndarray, n: int) -> np.ndarray:
     """(T,) bool with swing gaps shorter than ``n`` frames filled, then stance runs shorter than ``n``
     frames dropped (a contact state lasts at least ``n`` frames, apart from the clip's ends)."""
     out = np.array(state, dtype=bool)
-    for a, b in runs_of(~out):
+    for a, b in runs_of_true(~out):
         if b - a < n and a > 0 and b < len(out):
             out[a:b] = True
-    for a, b in runs_of(out):
+    for a, b in runs_of_true(out):
         if b - a < n:
             out[a:b] = False
     return out
@@ -190,7 +184,7 @@ def lock_stance_xy(xy: np.ndarray, stance: np.ndarray) -> np.ndarray:
     """(T, 2) foot target with every contiguous stance run held at the run's mean position, and the
     swing frames between runs shifted linearly so the track stays continuous (no skate in stance)."""
     out = np.array(xy, dtype=np.float64)
-    runs = runs_of(stance)
+    runs = runs_of_true(stance)
     if not runs:
         return out
     T = len(out)
