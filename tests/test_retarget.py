@@ -276,3 +276,53 @@ def test_29dof_profile_retargets_smoothly(g1_29):
     motion, rep = retarget(_walk(T=60, fps=30.0), g1_29)
     assert motion.dof_pos_rad.shape[1] == 29
     assert rep["joint_limit_violations"] == 0 and rep["flips"] == 0 and rep["keypoint_error_mean_m"] < 0.08
+
+
+def _direct_kinematics(profile, q):
+    """Body origins (T, B, 3) and lowest sole heights (T, 2) of ``q`` by a plain mj_kinematics loop, the sole
+    points posed in the foot body frame (``sole_points_local``)."""
+    import mujoco
+
+    from wmlabel.retarget.quality import sole_points_local
+
+    m, d = profile.model, mujoco.MjData(profile.model)
+    feet = [m.body(profile.feet[s].body).id for s in ("left", "right")]
+    local = sole_points_local(profile)
+    xpos, low = np.zeros((len(q), m.nbody, 3)), np.zeros((len(q), 2))
+    for t in range(len(q)):
+        d.qpos[:] = q[t]
+        mujoco.mj_kinematics(m, d)
+        xpos[t] = d.xpos
+        for k, s in enumerate(("left", "right")):
+            pts, radius = local[s]
+            low[t, k] = (d.xpos[feet[k], 2] + pts @ d.xmat[feet[k]].reshape(3, 3)[2]).min() - radius
+    return xpos, low
+
+
+def test_quality_figures_match_a_direct_mj_kinematics_loop(g1):
+    """The report's poses and sole heights (one shared replay, world-frame sole capsules) equal a plain
+    mj_kinematics loop that poses the foot-frame sole points by the foot bodies."""
+    from wmlabel.retarget.quality import replay_with_soles, sole_lowest_z_m, sole_points_local
+    from wmlabel.retarget.targets import build_targets
+
+    human = _walk(T=30)
+    motion, report = retarget(human, g1)
+    q = g1.qpos_from(motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad)
+    xpos, low = _direct_kinematics(g1, q)
+    cfg = default_config(g1)
+    pw = np.array([b.w2[0] > 0 for b in cfg.bodies])
+    ids = [g1.model.body(b.body).id for b, p in zip(cfg.bodies, pw) if p]
+    tg = build_targets(resample_human(human, motion.fps), cfg, sole_points_local(g1))
+    err = np.linalg.norm(xpos[:, ids] - tg.pos[:, pw], axis=-1)
+    assert report["keypoint_error_mean_m"] == pytest.approx(err.mean(), rel=0, abs=1e-12)
+    assert report["ground_penetration_max_m"] == pytest.approx(max(0.0, -low.min()), rel=0, abs=1e-12)
+    assert report["stance_sole_height_mean_m"] == pytest.approx(low[tg.stance].mean(), rel=0, abs=1e-12)
+    assert report["mean_jitter_rad_frame2"] == report["jitter_rad_frame2"]
+    # random joint angles: tilted, twisted feet as well
+    lo, hi = g1.joint_limits_rad.T
+    q[:, g1.qpos_adr] = np.random.default_rng(3).uniform(lo, hi, size=(len(q), g1.num_dof))
+    xpos, low = _direct_kinematics(g1, q)
+    rep = replay_with_soles(g1, q)
+    np.testing.assert_array_equal(rep.body_pos_m, xpos)
+    np.testing.assert_allclose(sole_lowest_z_m(g1, rep), low, rtol=0, atol=1e-12)
+    assert np.ptp(low) > 0.05  # the check spans real foot heights, not one resting pose
