@@ -33,7 +33,9 @@ import mujoco
 import numpy as np
 from scipy.linalg.lapack import dposv
 
+from wmlabel.retarget.quality import sole_points_local
 from wmlabel.retarget.targets import Targets
+from wmlabel.rotations import quat_from_matrix
 
 #: frame rate at which ``accel_weight`` / ``velocity_weight`` are given (they scale with fps², fps)
 PRIOR_REFERENCE_FPS = 30.0
@@ -157,8 +159,6 @@ class _Floor:
     (held at z = 0 with the foot's contact weight)."""
 
     def __init__(self, profile, m, weight: float):
-        from wmlabel.retarget.quality import sole_points_local
-
         soles = sole_points_local(profile)
         self.ids = np.array([m.body(profile.feet[s].body).id for s in ("left", "right")])
         self.local = np.stack([soles[s][0] for s in ("left", "right")])  # (2, n, 3), same count per foot
@@ -334,8 +334,6 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
     handful of vectorised operations, the SPD system is solved by LAPACK's Cholesky (``dposv``), and
     the constant-velocity warm start lets most frames converge in one or two steps.
     """
-    from wmlabel.rotations import quat_from_matrix
-
     pb = _Problem(profile, config, fps)
     floor = _Floor(profile, pb.m, config.floor_weight)
     stages = _stages(config, pb.body_ids, pb.nv)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from wmlabel import rotations as rot
+from wmlabel.motion import HumanMotion
 
 
 def resample_times(num_frames: int, fps: float, new_fps: float) -> np.ndarray:
@@ -16,8 +17,6 @@ def resample_times(num_frames: int, fps: float, new_fps: float) -> np.ndarray:
 
 def resample_human(human, new_fps: float):
     """A copy of ``human`` at ``new_fps`` (unchanged object when the rate already matches)."""
-    from wmlabel.motion import HumanMotion
-
     if new_fps is None or abs(new_fps - human.fps) < 1e-9 * human.fps:
         return human
     t = human.time_s

@@ -12,7 +12,13 @@ from scipy.ndimage import median_filter, uniform_filter1d
 
 from wmlabel import rotations as rot
 from wmlabel.geometry import runs_of_true
-from wmlabel.ingest.skeleton import NEUTRAL_ANKLE_HEIGHT_M, NEUTRAL_STATURE_M, NEUTRAL_TOE_HEIGHT_M
+from wmlabel.ingest.skeleton import (
+    NEUTRAL_ANKLE_HEIGHT_M,
+    NEUTRAL_STATURE_M,
+    NEUTRAL_TOE_HEIGHT_M,
+    SMPL_JOINT_NAMES,
+    SMPL_PARENTS,
+)
 from wmlabel.motion import finite_difference
 
 #: ankle_roll_link origin height above the sole bottom when the G1 foot is flat (sole capsules at
@@ -289,8 +295,6 @@ def _present_joint(bt, names: list[str]) -> str:
     """The human joint a body follows. A joint the clip lacks (spine3 of a rig with one spine joint) is
     replaced by its nearest SMPL ancestor that it has, for a body that needs no position from it (its
     position weights are zero); a missing joint whose position is tracked is an error."""
-    from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
-
     j = bt.human
     if j in names:
         return j
