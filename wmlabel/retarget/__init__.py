@@ -23,7 +23,7 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
     from wmlabel.motion import RobotMotion
     from wmlabel.retarget.ik import solve_dls
     from wmlabel.retarget.ik_mink import solve_mink
-    from wmlabel.retarget.quality import quality_report, replay_with_soles, sole_lowest_z_m, sole_points_local
+    from wmlabel.retarget.quality import quality_report, replay_with_soles, sole_points_local
     from wmlabel.retarget.resample import resample_human
     from wmlabel.retarget.targets import build_targets
 
@@ -37,20 +37,7 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
     solver = solve_mink if cfg.method == "mink" else solve_dls
     qpos = solver(profile, cfg, targets, h.fps, st)
     ik_s = time.perf_counter() - t0
-    # ground: lowest sole point over the stance frames at z = 0 (clearance added)
-    feet = [profile.feet[s].body for s in ("left", "right")]
-    solved = replay_with_soles(profile, qpos)
-    fpos = solved.body_pos(feet)
-    lows = sole_lowest_z_m(profile, solved)
-    # stance frames where the foot tracks its target (|Δz| < 3 cm): a pose the robot cannot reach
-    # (a kneel, a deep squat) must not lift the whole clip
-    fb = [next(i for i, b in enumerate(cfg.bodies) if b.frame == f"{s}_foot") for s in ("left", "right")]
-    tracking = np.abs(fpos[..., 2] - targets.pos[:, fb, 2]) < 0.03
-    st_mask = targets.stance & tracking
-    if not st_mask.any():
-        st_mask = targets.stance
-    ref = lows[st_mask] if st_mask.any() else lows.min(axis=1)
-    shift = -(float(ref.min()) - cfg.robot_sole_clearance_m)
+    shift = ground_shift_m(profile, cfg, targets, qpos)
     qpos[:, 2] += shift
     root_quat = rot.quat_continuous(qpos[:, 3:7] / np.linalg.norm(qpos[:, 3:7], axis=1, keepdims=True))
     md = {
@@ -87,3 +74,23 @@ def retarget(human, profile, config: RetargetConfig | None = None, fps: float | 
     if stats is not None:
         stats.update(st, ik_seconds=ik_s)
     return motion, report
+
+
+def ground_shift_m(profile, config: RetargetConfig, targets, qpos: np.ndarray) -> float:
+    """The world-z shift (m) that puts the lowest sole point over the stance frames at ``robot_sole_clearance_m``.
+
+    Only stance frames where the foot tracks its target (|Δz| < 3 cm) count: a pose the robot cannot reach (a
+    kneel, a deep squat) must not lift the whole clip. Without such frames all stance frames count, without stance
+    every frame's lower foot."""
+    from wmlabel.retarget.quality import FEET, replay_with_soles, sole_lowest_z_m
+
+    solved = replay_with_soles(profile, qpos)
+    fpos = solved.body_pos([profile.feet[s].body for s in FEET])
+    lows = sole_lowest_z_m(profile, solved)
+    fb = [next(i for i, b in enumerate(config.bodies) if b.frame == f"{s}_foot") for s in FEET]
+    tracking = np.abs(fpos[..., 2] - targets.pos[:, fb, 2]) < 0.03
+    st_mask = targets.stance & tracking
+    if not st_mask.any():
+        st_mask = targets.stance
+    ref = lows[st_mask] if st_mask.any() else lows.min(axis=1)
+    return -(float(ref.min()) - config.robot_sole_clearance_m)
