@@ -11,7 +11,14 @@ import numpy as np
 from scipy.ndimage import median_filter, uniform_filter1d
 
 from wmlabel import rotations as rot
-from wmlabel.ingest.skeleton import NEUTRAL_ANKLE_HEIGHT_M, NEUTRAL_STATURE_M, NEUTRAL_TOE_HEIGHT_M
+from wmlabel.geometry import runs_of_true
+from wmlabel.ingest.skeleton import (
+    NEUTRAL_ANKLE_HEIGHT_M,
+    NEUTRAL_STATURE_M,
+    NEUTRAL_TOE_HEIGHT_M,
+    SMPL_JOINT_NAMES,
+    SMPL_PARENTS,
+)
 from wmlabel.motion import finite_difference
 
 #: ankle_roll_link origin height above the sole bottom when the G1 foot is flat (sole capsules at
@@ -129,13 +136,6 @@ def human_sole_heights(human, P: np.ndarray | None = None) -> np.ndarray:
     return np.stack(out, axis=1)
 
 
-def runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Half-open ``[start, end)`` frame ranges of the True runs of a 1-D mask."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return list(zip(edges[0::2].tolist(), edges[1::2].tolist()))
-
-
 def hysteresis(on: np.ndarray, off: np.ndarray) -> np.ndarray:
     """(T,) bool contact state: it switches on where ``on`` holds and stays on until ``off`` holds
     (``on`` implies not ``off`` for a proper pair of thresholds)."""
@@ -151,10 +151,10 @@ def min_duration(state: np.ndarray, n: int) -> np.ndarray:
     """(T,) bool with swing gaps shorter than ``n`` frames filled, then stance runs shorter than ``n``
     frames dropped (a contact state lasts at least ``n`` frames, apart from the clip's ends)."""
     out = np.array(state, dtype=bool)
-    for a, b in runs_of(~out):
+    for a, b in runs_of_true(~out):
         if b - a < n and a > 0 and b < len(out):
             out[a:b] = True
-    for a, b in runs_of(out):
+    for a, b in runs_of_true(out):
         if b - a < n:
             out[a:b] = False
     return out
@@ -190,7 +190,7 @@ def lock_stance_xy(xy: np.ndarray, stance: np.ndarray) -> np.ndarray:
     """(T, 2) foot target with every contiguous stance run held at the run's mean position, and the
     swing frames between runs shifted linearly so the track stays continuous (no skate in stance)."""
     out = np.array(xy, dtype=np.float64)
-    runs = runs_of(stance)
+    runs = runs_of_true(stance)
     if not runs:
         return out
     T = len(out)
@@ -295,8 +295,6 @@ def _present_joint(bt, names: list[str]) -> str:
     """The human joint a body follows. A joint the clip lacks (spine3 of a rig with one spine joint) is
     replaced by its nearest SMPL ancestor that it has, for a body that needs no position from it (its
     position weights are zero); a missing joint whose position is tracked is an error."""
-    from wmlabel.ingest.skeleton import SMPL_JOINT_NAMES, SMPL_PARENTS
-
     j = bt.human
     if j in names:
         return j
