@@ -104,3 +104,22 @@ def test_learning_rate_is_the_adaptive_schedules_state(g1, tmp_path):
     assert lr != pytest.approx(1e-3) and all(g["lr"] == pytest.approx(lr) for g in runner.alg.optimizer.param_groups)
     ck = rsl.read_checkpoint(checkpoints(tmp_path / "run")[-1])
     assert rsl.checkpoint_learning_rate(ck) == pytest.approx(lr)
+
+
+def test_ppo_config_from_a_run_json_table_refuses_unknown_keys_and_bad_values(tmp_path):
+    import dataclasses
+    import json
+
+    from wmlabel.errors import InputError
+
+    table = json.loads(json.dumps(dataclasses.asdict(TINY)))  # as run.json stores it: tuples become lists
+    assert PPOConfig.from_dict(table) == TINY and PPOConfig.from_dict(table).actor_hidden_dims == (16,)
+    run_json = tmp_path / "run.json"
+    with pytest.raises(InputError, match=r"unknown key 'learning_rte' in \[PPO config\] \(known: .*learning_rate"):
+        PPOConfig.from_dict({**table, "learning_rte": 1e-3}, run_json)
+    with pytest.raises(InputError, match="num_steps_per_env must be a positive integer") as e:
+        PPOConfig.from_dict({**table, "num_steps_per_env": 0}, run_json)
+    assert e.value.path == run_json
+    with pytest.raises(InputError, match=r"\[PPO config\]: invalid literal") as e:
+        PPOConfig.from_dict({**table, "actor_hidden_dims": ["x"]}, run_json)
+    assert e.value.path == run_json

@@ -99,6 +99,15 @@ def test_interval_shift_shrinks_and_never_vanishes():
     assert ww.interval_segments(new_int) == [(0, 99)]
 
 
+def test_interval_segments_are_inclusive_runs_of_true():
+    from wmlabel.geometry import runs_of_true
+
+    mask = np.array([1, 1, 0, 0, 1, 0, 1, 1, 1], bool)  # runs touching both clip ends and a one-frame run
+    assert ww.interval_segments(mask) == [(0, 1), (4, 4), (6, 8)]
+    assert [(a, b + 1) for a, b in ww.interval_segments(mask)] == runs_of_true(mask)
+    assert ww.interval_segments(np.zeros(5, bool)) == [] and ww.interval_segments(np.ones(5, bool)) == [(0, 4)]
+
+
 def test_no_interval_means_no_change():
     target = np.ones((50, 4), np.float32)
     new, new_int = ww.shift_interval_targets(target, np.zeros(50, bool), 5, -5)

@@ -163,8 +163,13 @@ def test_config_from_toml_and_errors(tmp_path):
     c = WMConfig.from_toml(p)
     assert (c.learning_rate, c.epochs, c.hidden_sizes, c.batch_sequences) == (3e-4, 7, [128, 128, 32], 64)
     assert WMConfig.from_dict(__import__("tomllib").loads(c.to_toml())) == c
-    p.write_text("learnig_rate = 1e-3\n")
-    with pytest.raises(InputError, match="learnig_rate"):
+    p.write_text("[optim]\nlearnig_rate = 1e-3\n")
+    with pytest.raises(InputError, match=r"unknown key 'learnig_rate' in \[WM config\] \(known: .*learning_rate") as e:
         WMConfig.from_toml(p)
+    assert e.value.path == p and "\n" not in str(e.value)
+    p.write_text("dropout = 1.5\n")  # a value the dataclass refuses names the file too
+    with pytest.raises(InputError, match=r"dropout must be in \[0, 1\), got 1.5") as e:
+        WMConfig.from_toml(p)
+    assert e.value.path == p
     with pytest.raises(InputError, match="dropout"):
         WMConfig(dropout=1.5)

@@ -156,7 +156,7 @@ def test_predict_never_writes_into_the_labels_folder(tmp_path, small_dataset):
         (["--set", "hidden_sizes=[32, 0]"], "hidden_sizes must be positive"),
         (["--epochs", "0"], "epochs must be at least 1, got 0"),
         (["--set", "epochs=0"], "epochs must be at least 1, got 0"),
-        (["--set", "learning_rte=1e-3"], "unknown WM config keys ['learning_rte']"),
+        (["--set", "learning_rte=1e-3"], "unknown key 'learning_rte' in [WM config]"),
     ],
 )
 def test_fit_refuses_bad_settings_in_one_line(tmp_path, small_dataset, setting, message):

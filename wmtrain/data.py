@@ -19,6 +19,7 @@ import numpy as np
 
 from wmlabel import dataset as wds
 from wmlabel.errors import InputError, SchemaError
+from wmlabel.retarget.resample import resample_times
 
 #: The control rate the paper's timesteps are counted at.
 TIMESTEP_HZ = 50.0
@@ -45,13 +46,6 @@ class ClipData:
     @property
     def num_joints(self) -> int:
         return self.q_rad.shape[1]
-
-
-def resample_times(num_frames: int, fps: float, target_fps: float) -> np.ndarray:
-    """Times (s) of the ``target_fps`` grid covering a clip of ``num_frames`` at ``fps`` (from 0)."""
-    duration = (num_frames - 1) / fps
-    n = int(np.floor(duration * target_fps + 1e-9)) + 1
-    return np.arange(n) / target_fps
 
 
 def resample_linear(x: np.ndarray, fps: float, times_s: np.ndarray) -> np.ndarray:

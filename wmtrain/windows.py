@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wmlabel.geometry import runs_of_true
+
 
 @dataclass(frozen=True)
 class WindowSpec:
@@ -77,12 +79,9 @@ def sample_offsets(num_frames: int, max_offset_frames: int, rng: np.random.Gener
 
 
 def interval_segments(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Runs of True in a (T,) bool array as inclusive (start, end) frame pairs."""
-    m = np.asarray(mask, dtype=bool).astype(np.int8)
-    d = np.diff(np.concatenate([[0], m, [0]]))
-    starts = np.flatnonzero(d == 1)
-    ends = np.flatnonzero(d == -1) - 1
-    return list(zip(starts.tolist(), ends.tolist()))
+    """Runs of True in a (T,) bool array as **inclusive** (first, last) frame pairs: the half-open runs of
+    :func:`wmlabel.geometry.runs_of_true` with ``stop - 1`` as the end (the interval [a, b] of the ±Δt shift)."""
+    return [(start, stop - 1) for start, stop in runs_of_true(mask)]
 
 
 def shift_interval_targets(

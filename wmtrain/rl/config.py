@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+from wmlabel.configio import config_from_dict
 from wmlabel.errors import InputError
 
 
@@ -57,15 +58,9 @@ class PPOConfig:
 
     @classmethod
     def from_dict(cls, data: dict, path: str | Path | None = None) -> PPOConfig:
-        """From a run.json ``ppo`` table; unknown keys are an error (a typo must not train with a default)."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise InputError(f"unknown PPO config keys {unknown} (known: {', '.join(sorted(known))})", path)
-        try:
-            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"bad PPO config ({exc})", path) from None
+        """From a run.json ``ppo`` table; unknown keys are an error naming ``path`` and the key (a typo must not
+        train with a default)."""
+        return config_from_dict(cls, data, path=path, where="PPO config")
 
 
 def runner_config(cfg: PPOConfig, extra_groups: tuple[str, ...] = ()) -> dict:

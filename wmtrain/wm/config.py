@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from wmlabel.configio import config_from_dict
 from wmlabel.errors import InputError
 from wmlabel.tomlfile import read_toml
 
@@ -105,15 +106,9 @@ class WMConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], path: str | Path | None = None) -> WMConfig:
-        flat = _flatten(data)
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(flat) - known)
-        if unknown:
-            raise InputError(f"unknown WM config keys {unknown} (known: {', '.join(sorted(known))})", path)
-        try:
-            return cls(**flat)
-        except TypeError as exc:
-            raise InputError(f"bad WM config ({exc})", path) from None
+        """From a flat or grouped mapping (a TOML file, a checkpoint's ``config``): tables are flattened, then
+        :func:`wmlabel.configio.config_from_dict` refuses unknown keys naming ``path`` and the key."""
+        return config_from_dict(cls, _flatten(data), path=path, where="WM config")
 
     @classmethod
     def from_toml(cls, path: str | Path) -> WMConfig:
