@@ -123,3 +123,22 @@ def test_ppo_config_from_a_run_json_table_refuses_unknown_keys_and_bad_values(tm
     with pytest.raises(InputError, match=r"\[PPO config\]: invalid literal") as e:
         PPOConfig.from_dict({**table, "actor_hidden_dims": ["x"]}, run_json)
     assert e.value.path == run_json
+
+
+def test_actor_export_without_onnx_warns_and_keeps_torchscript(g1, tmp_path, monkeypatch):
+    import json
+
+    from wmlabel.log import WeightlessWarning
+    from wmtrain.rl.export import export_actor
+
+    runner = _runner(g1)
+
+    def no_onnx(*_args, **_kwargs):
+        raise RuntimeError("no exporter")
+
+    monkeypatch.setattr(runner, "export_policy_to_onnx", no_onnx)
+    with pytest.warns(WeightlessWarning, match=r"ONNX export failed \(no exporter\); TorchScript written"):
+        files = export_actor(runner, runner.env, tmp_path)
+    assert [p.name for p in files] == ["policy.pt", "policy.json"] and not (tmp_path / "exported/policy.onnx").exists()
+    desc = json.loads((tmp_path / "exported/policy.json").read_text())
+    assert desc["joint_names"] == list(g1.joint_names) and len(desc["action_scale_rad"]) == g1.num_dof

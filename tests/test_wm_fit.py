@@ -95,6 +95,23 @@ def test_resume_continues_exactly(tmp_path, small_dataset):
         fit(small_dataset, tmp_path / "resumed", cfg.replace(learning_rate=1e-3, epochs=4))
 
 
+def test_resume_warns_about_clips_added_since_the_run_started(tmp_path, g1):
+    from wmlabel.log import WeightlessWarning
+    from wmlabel.motion import save_labels
+    from wmtrain.testing.synthetic import synthetic_sit_labels
+
+    data = tmp_path / "data"
+    write_synthetic_dataset(data, g1, num_clips=3, num_frames=60, seed=2)
+    cfg = WMConfig(epochs=1, **TINY)
+    fit(data, tmp_path / "run", cfg)
+    split = json.loads((tmp_path / "run" / "split.json").read_text())
+    save_labels(synthetic_sit_labels(g1, "sit_new", num_frames=60, seed=9), data / "sit_new.parquet")
+    with pytest.warns(WeightlessWarning, match=r"1 clip\(s\) added to the dataset .* not used when resuming: sit_new"):
+        again = fit(data, tmp_path / "run", cfg.replace(epochs=2))
+    assert again.resumed_from_epoch == 1
+    assert json.loads((tmp_path / "run" / "split.json").read_text())["train"] == split["train"]
+
+
 def test_predict_writes_prediction_files_on_the_labels_frames(tmp_path, small_dataset, g1):
     from wmlabel import dataset as wds
     from wmlabel.motion import save_labels

@@ -7,6 +7,7 @@ import warnings
 from pathlib import Path
 
 from wmlabel import dataset as wds
+from wmlabel.log import warn
 from wmtrain.env import observations as obs_mod
 
 
@@ -25,7 +26,7 @@ def export_actor(runner, env, run_dir: str | Path) -> list[Path]:
             runner.export_policy_to_onnx(str(out), "policy.onnx")
         files.append(out / "policy.onnx")
     except Exception as exc:  # ONNX export depends on optional exporter pieces; TorchScript is always there
-        warnings.warn(f"ONNX export failed ({exc}); TorchScript written", RuntimeWarning, stacklevel=2)
+        warn(f"ONNX export failed ({exc}); TorchScript written")
     K = env.num_actions
     desc = {
         "input": "concatenation of the actor observation groups " + str(runner.cfg["obs_groups"]["actor"]),

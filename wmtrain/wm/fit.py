@@ -30,6 +30,8 @@ import torch
 from wmlabel import __version__
 from wmlabel.dataset import atomic_write_text
 from wmlabel.errors import InputError
+from wmlabel.log import warn
+from wmlabel.progress import progress_bar
 from wmtrain import data as wdata
 from wmtrain import windows as ww
 from wmtrain.wm import metrics as wmetrics
@@ -39,7 +41,6 @@ from wmtrain.wm.config import WMConfig, resolve_device
 from wmtrain.wm.loss import total_loss
 from wmtrain.wm.model import WMNet, build_model
 from wmtrain.wm.runlog import plain as _plain
-from wmtrain.wm.runlog import progress_bar as _progress
 from wmtrain.wm.runlog import read_metrics, truncate_metrics
 
 #: Config fields that may differ when resuming a run (they do not change what is learnt).
@@ -225,7 +226,7 @@ def _split(ds, by_id: dict, ckpt: dict | None, config: WMConfig, dataset_dir, ru
             raise InputError(f"run's clips {missing[:5]} are not in the dataset {dataset_dir}", run_dir)
         extra = sorted(set(by_id) - set(train_ids) - set(val_ids))
         if extra:
-            say(
+            warn(
                 f"{len(extra)} clip(s) added to the dataset since the run started are not used when resuming: "
                 f"{', '.join(extra[:5])}"
             )
@@ -286,7 +287,10 @@ class _Run:
 
 
 def _epochs(run: _Run, start_epoch: int, say, show_progress: bool) -> dict:
-    """Epochs ``start_epoch + 1 .. config.epochs``: train, validate, checkpoint, log; returns the last line."""
+    """Epochs ``start_epoch + 1 .. config.epochs``: train, validate, checkpoint, log; returns the last line.
+
+    The bar (:func:`wmlabel.progress.progress_bar`, stderr, only on a terminal) counts the epochs left; lines
+    ``say`` writes to stderr while it is live are drawn above it."""
     config = run.config
     writer = None
     if config.tensorboard:
@@ -294,17 +298,13 @@ def _epochs(run: _Run, start_epoch: int, say, show_progress: bool) -> dict:
 
         writer = SummaryWriter(str(run.run_dir / "tb"))
     last_metrics: dict = {}
-    progress = _progress(show_progress, config.epochs, start_epoch)
-    if progress is not None:  # log lines go above the live bar, not through it
-        say = lambda msg: progress.console.print(msg, highlight=False)  # noqa: E731
+    label = "epochs" if start_epoch == 0 else f"epochs {start_epoch + 1}..{config.epochs}"
     try:
-        for epoch in range(start_epoch + 1, config.epochs + 1):
-            last_metrics = _one_epoch(run, epoch, writer, say)
-            if progress is not None:
-                progress.advance(0)
+        with progress_bar(max(config.epochs - start_epoch, 0), label, show=show_progress) as advance:
+            for epoch in range(start_epoch + 1, config.epochs + 1):
+                last_metrics = _one_epoch(run, epoch, writer, say)
+                advance()
     finally:
-        if progress is not None:
-            progress.stop()
         if writer is not None:
             writer.close()
     return last_metrics

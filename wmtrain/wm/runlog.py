@@ -1,4 +1,4 @@
-"""A WM run's log: ``metrics.jsonl`` (one JSON line per epoch), JSON-safe values, the epoch progress bar."""
+"""A WM run's log: ``metrics.jsonl`` (one JSON line per epoch) and JSON-safe values."""
 
 from __future__ import annotations
 
@@ -36,24 +36,3 @@ def plain(obj):
     if isinstance(obj, np.integer):
         return int(obj)
     return obj
-
-
-def progress_bar(enabled: bool, total: int, done: int):
-    """A started rich progress bar over epochs on stderr (None when ``enabled`` is false)."""
-    if not enabled:
-        return None
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
-    p = Progress(
-        TextColumn("epochs"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        transient=True,
-        console=Console(stderr=True, soft_wrap=True),
-    )
-    p.add_task("epochs", total=total, completed=done)
-    p.start()
-    return p
