@@ -18,8 +18,14 @@ from wmtrain.runs import make_runner
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-TINY = PPOConfig(num_steps_per_env=4, num_mini_batches=1, num_learning_epochs=1, save_interval=1,
-                 actor_hidden_dims=(16,), critic_hidden_dims=(16,))
+TINY = PPOConfig(
+    num_steps_per_env=4,
+    num_mini_batches=1,
+    num_learning_epochs=1,
+    save_interval=1,
+    actor_hidden_dims=(16,),
+    critic_hidden_dims=(16,),
+)
 
 
 def _runner(g1, log_dir=None, cfg=TINY):

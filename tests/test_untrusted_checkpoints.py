@@ -37,8 +37,13 @@ class _Payload:
 
 def _craft(path, marker, style: str, extra: dict | None = None):
     """A checkpoint-looking file carrying the payload: torch's zip format or a bare pickle renamed ``.pt``."""
-    doc = {"format": FORMAT, "actor_state_dict": _Payload(marker), "model_state": _Payload(marker), "iter": 0,
-           **(extra or {})}
+    doc = {
+        "format": FORMAT,
+        "actor_state_dict": _Payload(marker),
+        "model_state": _Payload(marker),
+        "iter": 0,
+        **(extra or {}),
+    }
     if style == "torch":
         torch.save(doc, path)
     else:
@@ -69,9 +74,21 @@ def test_the_payload_is_live(tmp_path, style):
 def _tiny_wm(g1, path):
     cfg = WMConfig(hidden_sizes=[8, 8], lstm_layers=1)
     torch.manual_seed(0)
-    save_checkpoint(path, {"config": cfg.to_dict(), "model_state": build_model(cfg, g1.num_dof).state_dict(),
-                           "optimizer_state": None, "epoch": 0, "robot": g1.name, "joint_names": list(g1.joint_names),
-                           "timestep_hz": 50.0, "split": {"train": [], "val": []}, "best": {}, "version": "0"})
+    save_checkpoint(
+        path,
+        {
+            "config": cfg.to_dict(),
+            "model_state": build_model(cfg, g1.num_dof).state_dict(),
+            "optimizer_state": None,
+            "epoch": 0,
+            "robot": g1.name,
+            "joint_names": list(g1.joint_names),
+            "timestep_hz": 50.0,
+            "split": {"train": [], "val": []},
+            "best": {},
+            "version": "0",
+        },
+    )
     return path
 
 
@@ -82,8 +99,9 @@ def stage1(g1, tmp_path_factory):
     labels = d / "labels"
     save_standing_labels(g1, labels, num_frames=20)
     run = d / "run"
-    res = CliRunner().invoke(app, ["ppo", str(labels), "--clip", "stand", "--out", str(run), "--num-envs", "2",
-                                   "--iterations", "1"])
+    res = CliRunner().invoke(
+        app, ["ppo", str(labels), "--clip", "stand", "--out", str(run), "--num-envs", "2", "--iterations", "1"]
+    )
     assert res.exit_code == 0, res.output
     return labels, run, _tiny_wm(g1, d / "wm.pt")
 
@@ -107,15 +125,30 @@ def test_finetune_refuses_a_crafted_stage1_checkpoint_and_a_crafted_wm(tmp_path,
     marker = tmp_path / "ran"
     cli = CliRunner()
     bad_wm = _craft(tmp_path / "wm.pt", marker, "torch")
-    res = cli.invoke(app, ["finetune", str(run), "--wm", str(bad_wm), "--out", str(tmp_path / "ft1"),
-                           "--iterations", "1", "--num-envs", "2"])
+    res = cli.invoke(
+        app,
+        [
+            "finetune",
+            str(run),
+            "--wm",
+            str(bad_wm),
+            "--out",
+            str(tmp_path / "ft1"),
+            "--iterations",
+            "1",
+            "--num-envs",
+            "2",
+        ],
+    )
     _assert_refused(res, marker, bad_wm)
     assert not (tmp_path / "ft1").exists()  # refused before anything was written
     s1 = tmp_path / "s1"
     shutil.copytree(run, s1)
     bad = _craft(checkpoints(s1)[-1], marker, "torch")
-    res = cli.invoke(app, ["finetune", str(s1), "--wm", str(wm), "--out", str(tmp_path / "ft2"), "--iterations", "1",
-                           "--num-envs", "2"])
+    res = cli.invoke(
+        app,
+        ["finetune", str(s1), "--wm", str(wm), "--out", str(tmp_path / "ft2"), "--iterations", "1", "--num-envs", "2"],
+    )
     _assert_refused(res, marker, bad)
     assert not (tmp_path / "ft2").exists()
 
@@ -128,6 +161,8 @@ def test_play_and_resume_refuse_a_crafted_policy_checkpoint(tmp_path, stage1):
     bad = _craft(checkpoints(r)[-1], marker, "pickle")
     cli = CliRunner()
     _assert_refused(cli.invoke(app, ["play", str(r), "--save", str(tmp_path / "p.rrd"), "--steps", "2"]), marker, bad)
-    res = cli.invoke(app, ["ppo", str(labels), "--clip", "stand", "--out", str(r), "--iterations", "1", "--resume",
-                           "--num-envs", "2"])
+    res = cli.invoke(
+        app,
+        ["ppo", str(labels), "--clip", "stand", "--out", str(r), "--iterations", "1", "--resume", "--num-envs", "2"],
+    )
     _assert_refused(res, marker, bad)

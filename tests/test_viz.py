@@ -354,6 +354,42 @@ def test_labels_recording_has_robot_scene_com_and_per_joint_series(dataset, g1, 
     )
 
 
+def test_library_api_records_the_entities_it_documents(dataset, g1, tmp_path):
+    """The low-level API of ``docs/viewer.md`` (all importable from ``wmlabel.viz.rerun``) writes the world,
+    the scene, the robot with its labels, and no time series when ``time_series`` is false."""
+    from wmlabel.viz.rerun import (
+        NORMAL_LENGTH_M,
+        log_human_motion,
+        log_robot_motion,
+        log_scene,
+        log_world,
+        new_recording,
+    )
+    from wmlabel.viz.rerun_base import GREEN, ORANGE
+
+    root, labels = dataset
+    rec = new_recording("sit_demo")
+    rec.save(tmp_path / "api.rrd")
+    with rec:
+        log_world(rec)
+        log_scene(rec, labels.metadata["scene"])
+        log_robot_motion(rec, labels.motion, g1, labels=labels, time_series=False)
+        log_human_motion(rec, human_of(g1, labels.motion), offset_m=(0.0, 1.0, 0.0))
+    del rec
+    ents = read_rrd(tmp_path / "api.rrd")
+    assert {"/world/robot/capsules", "/world/support_polygon", "/states/weightless_interval"} <= set(ents)
+    assert ents["/world/human/joints"]["frames"] == set(range(T_FRAMES)) and ents["/world/scene/seat"]["static"]
+    assert not any(e.startswith("/timeseries/dof_pos_rad") for e in ents)
+    inside = np.asarray(labels.com_in_support, dtype=bool)
+    for t in (int(np.argmax(inside)), int(np.argmin(inside))):  # a frame with P(t) in S(t), one without if any
+        want = GREEN if inside[t] else ORANGE
+        assert rgb_of(component_at(ents["/world/com/projection"], "Points3D:colors", t)[0]) == want
+    # a contact normal is drawn NORMAL_LENGTH_M long along the labels' normal
+    t = next(t for t, n in enumerate(labels.contact_normals) if len(n))
+    vec = component_at(ents["/world/contacts/normals"], "Arrows3D:vectors", t)[0]
+    np.testing.assert_allclose(vec, np.asarray(labels.contact_normals[t][0]) * NORMAL_LENGTH_M, atol=1e-6)
+
+
 def test_capsule_colours_show_label_states(dataset, g1, tmp_path):
     from wmlabel.viz.poses import STATE_ACTIVE, STATE_COLORS_RGB, STATE_WEIGHTLESS
     from wmlabel.viz.rerun import record_file

@@ -30,8 +30,17 @@ def launch(nproc: int, train_kwargs: dict, *, backend_args: list[str] | None = N
     run_dir.mkdir(parents=True, exist_ok=True)
     spec = run_dir / "_launch.json"
     spec.write_text(json.dumps(train_kwargs, default=str, indent=2))
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={int(nproc)}",
-           *(backend_args or []), "-m", "wmtrain.launch", str(spec)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--standalone",
+        f"--nproc_per_node={int(nproc)}",
+        *(backend_args or []),
+        "-m",
+        "wmtrain.launch",
+        str(spec),
+    ]
     rc = 1
     try:
         rc = subprocess.call(cmd)

@@ -99,8 +99,16 @@ def make_runner(env, ppo_cfg: PPOConfig, run_dir: str | Path | None, device: str
     return rsl.new_runner(env, runner_config(ppo_cfg, extra), run_dir, device, quiet=quiet)
 
 
-def load_run_policy(run_dir: str | Path, *, reference=None, num_envs: int = 1, device: str = "cpu",
-                    seed: int | None = None, env_overrides: dict | None = None, labels_dir: str | Path | None = None):
+def load_run_policy(
+    run_dir: str | Path,
+    *,
+    reference=None,
+    num_envs: int = 1,
+    device: str = "cpu",
+    seed: int | None = None,
+    env_overrides: dict | None = None,
+    labels_dir: str | Path | None = None,
+):
     """(policy, env) of any run kind: the latest checkpoint's deterministic actor and an environment for
     ``reference`` (default: the run's own clip), with the WM gate when the run was trained with one.
 

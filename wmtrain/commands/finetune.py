@@ -9,10 +9,12 @@ def main(
     stage1_run: Path = typer.Argument(..., help="A stage-1 run directory written by `wmtrain ppo` (without --wm)."),
     wm: Path = typer.Option(..., "--wm", help="WM checkpoint written by `wmtrain fit` (best.pt or last.pt)."),
     out: Path = typer.Option(..., "--out", help="Run directory of the fine-tuned policy (must not hold checkpoints)."),
-    iterations: int = typer.Option(2000, "--iterations", min=1,
-                                   help="PPO iterations with the WM (paper: 2000 after 5000 of imitation)."),
-    num_envs: int | None = typer.Option(None, "--num-envs", min=1,
-                                        help="Parallel environments (default: the stage-1 run's)."),
+    iterations: int = typer.Option(
+        2000, "--iterations", min=1, help="PPO iterations with the WM (paper: 2000 after 5000 of imitation)."
+    ),
+    num_envs: int | None = typer.Option(
+        None, "--num-envs", min=1, help="Parallel environments (default: the stage-1 run's)."
+    ),
     device: str = typer.Option("cpu", "--device", help="cpu or cuda (networks; physics always on the CPU)."),
     seed: int | None = typer.Option(None, "--seed", help="Random seed (default: the stage-1 run's)."),
     labels_dir: Path | None = typer.Option(None, "--labels", help="Labels directory, if it moved since stage 1."),
@@ -29,11 +31,14 @@ def main(
 
     if device not in ("cpu", "cuda") and not device.startswith("cuda:"):
         raise InputError(f"--device must be cpu or cuda, got '{device}'")
-    res = finetune(stage1_run, wm, out, iterations=iterations, num_envs=num_envs, device=device, seed=seed,
-                   labels_dir=labels_dir)
+    res = finetune(
+        stage1_run, wm, out, iterations=iterations, num_envs=num_envs, device=device, seed=seed, labels_dir=labels_dir
+    )
     i, f = res.initial, res.final
     typer.echo(f"fine-tuned {res.iterations} iterations after {res.stage1_iterations} of stage 1 → {res.run_dir}")
-    typer.echo(f"with WM: mean return {i['mean_return']:.2f} → {f['mean_return']:.2f}; mean episode length "
-               f"{i['mean_length_steps']:.1f} → {f['mean_length_steps']:.1f} steps")
+    typer.echo(
+        f"with WM: mean return {i['mean_return']:.2f} → {f['mean_return']:.2f}; mean episode length "
+        f"{i['mean_length_steps']:.1f} → {f['mean_length_steps']:.1f} steps"
+    )
     for p in res.exported:
         typer.echo(f"exported {p}")

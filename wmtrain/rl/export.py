@@ -21,8 +21,9 @@ def export_actor(runner, env, run_dir: str | Path) -> list[Path]:
         with warnings.catch_warnings():
             # torch.onnx.export traces through torch.export, whose pytree code still calls its own deprecated
             # LeafSpec check; the exported graph is unaffected (tests compare it with the TorchScript actor)
-            warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated",
-                                    category=FutureWarning)
+            warnings.filterwarnings(
+                "ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated", category=FutureWarning
+            )
             runner.export_policy_to_onnx(str(out), "policy.onnx")
         files.append(out / "policy.onnx")
     except Exception as exc:  # ONNX export depends on optional exporter pieces; TorchScript is always there
