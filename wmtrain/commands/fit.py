@@ -49,13 +49,15 @@ def main(
     """
     import sys
 
-    from rich.console import Console
-
     from wmlabel.errors import InputError
     from wmtrain.wm.config import WMConfig
     from wmtrain.wm.fit import fit
 
-    console = Console(stderr=True, soft_wrap=True)  # one line per epoch, also in log files
+    def say(message: str) -> None:
+        # plain lines on stderr, one per epoch (also in log files); while the epoch bar is live, rich routes
+        # sys.stderr above it
+        print(message, file=sys.stderr, flush=True)
+
     resuming = (out / "last.pt").is_file() and not restart
     if config is not None:
         cfg = WMConfig.from_toml(config)
@@ -78,20 +80,17 @@ def main(
         out,
         cfg,
         resume=not restart,
-        log=lambda m: console.print(m, highlight=False),
+        log=say,
         show_progress=sys.stderr.isatty(),
     )
     b = result.best_metrics
     if b:
-        console.print(
+        say(
             f"best epoch {result.best_epoch}: {b.get('clips')} clips, interval IoU "
             f"{b.get('interval_iou', float('nan')):.3f}, "
             f"F1 {b.get('f1') if b.get('f1') is not None else float('nan'):.3f}"
-            f", accuracy {b.get('accuracy', float('nan')):.3f} -> {out / 'best.pt'}",
-            highlight=False,
+            f", accuracy {b.get('accuracy', float('nan')):.3f} -> {out / 'best.pt'}"
         )
     if result.data_errors:
-        console.print(
-            f"{len(result.data_errors)} labels file(s) skipped (see {out / 'data_errors.json'})", highlight=False
-        )
+        say(f"{len(result.data_errors)} labels file(s) skipped (see {out / 'data_errors.json'})")
         raise typer.Exit(1)
