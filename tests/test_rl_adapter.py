@@ -18,8 +18,14 @@ from wmtrain.runs import make_runner
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-TINY = PPOConfig(num_steps_per_env=4, num_mini_batches=1, num_learning_epochs=1, save_interval=1,
-                 actor_hidden_dims=(16,), critic_hidden_dims=(16,))
+TINY = PPOConfig(
+    num_steps_per_env=4,
+    num_mini_batches=1,
+    num_learning_epochs=1,
+    save_interval=1,
+    actor_hidden_dims=(16,),
+    critic_hidden_dims=(16,),
+)
 
 
 def _runner(g1, log_dir=None, cfg=TINY):
@@ -104,3 +110,41 @@ def test_learning_rate_is_the_adaptive_schedules_state(g1, tmp_path):
     assert lr != pytest.approx(1e-3) and all(g["lr"] == pytest.approx(lr) for g in runner.alg.optimizer.param_groups)
     ck = rsl.read_checkpoint(checkpoints(tmp_path / "run")[-1])
     assert rsl.checkpoint_learning_rate(ck) == pytest.approx(lr)
+
+
+def test_ppo_config_from_a_run_json_table_refuses_unknown_keys_and_bad_values(tmp_path):
+    import dataclasses
+    import json
+
+    from wmlabel.errors import InputError
+
+    table = json.loads(json.dumps(dataclasses.asdict(TINY)))  # as run.json stores it: tuples become lists
+    assert PPOConfig.from_dict(table) == TINY and PPOConfig.from_dict(table).actor_hidden_dims == (16,)
+    run_json = tmp_path / "run.json"
+    with pytest.raises(InputError, match=r"unknown key 'learning_rte' in \[PPO config\] \(known: .*learning_rate"):
+        PPOConfig.from_dict({**table, "learning_rte": 1e-3}, run_json)
+    with pytest.raises(InputError, match="num_steps_per_env must be a positive integer") as e:
+        PPOConfig.from_dict({**table, "num_steps_per_env": 0}, run_json)
+    assert e.value.path == run_json
+    with pytest.raises(InputError, match=r"\[PPO config\]: invalid literal") as e:
+        PPOConfig.from_dict({**table, "actor_hidden_dims": ["x"]}, run_json)
+    assert e.value.path == run_json
+
+
+def test_actor_export_without_onnx_warns_and_keeps_torchscript(g1, tmp_path, monkeypatch):
+    import json
+
+    from wmlabel.log import WeightlessWarning
+    from wmtrain.rl.export import export_actor
+
+    runner = _runner(g1)
+
+    def no_onnx(*_args, **_kwargs):
+        raise RuntimeError("no exporter")
+
+    monkeypatch.setattr(runner, "export_policy_to_onnx", no_onnx)
+    with pytest.warns(WeightlessWarning, match=r"ONNX export failed \(no exporter\); TorchScript written"):
+        files = export_actor(runner, runner.env, tmp_path)
+    assert [p.name for p in files] == ["policy.pt", "policy.json"] and not (tmp_path / "exported/policy.onnx").exists()
+    desc = json.loads((tmp_path / "exported/policy.json").read_text())
+    assert desc["joint_names"] == list(g1.joint_names) and len(desc["action_scale_rad"]) == g1.num_dof

@@ -7,6 +7,7 @@ import warnings
 from pathlib import Path
 
 from wmlabel import dataset as wds
+from wmlabel.log import warn
 from wmtrain.env import observations as obs_mod
 
 
@@ -20,12 +21,13 @@ def export_actor(runner, env, run_dir: str | Path) -> list[Path]:
         with warnings.catch_warnings():
             # torch.onnx.export traces through torch.export, whose pytree code still calls its own deprecated
             # LeafSpec check; the exported graph is unaffected (tests compare it with the TorchScript actor)
-            warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated",
-                                    category=FutureWarning)
+            warnings.filterwarnings(
+                "ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated", category=FutureWarning
+            )
             runner.export_policy_to_onnx(str(out), "policy.onnx")
         files.append(out / "policy.onnx")
     except Exception as exc:  # ONNX export depends on optional exporter pieces; TorchScript is always there
-        warnings.warn(f"ONNX export failed ({exc}); TorchScript written", RuntimeWarning, stacklevel=2)
+        warn(f"ONNX export failed ({exc}); TorchScript written")
     K = env.num_actions
     desc = {
         "input": "concatenation of the actor observation groups " + str(runner.cfg["obs_groups"]["actor"]),
