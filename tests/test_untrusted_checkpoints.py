@@ -55,8 +55,9 @@ def _assert_refused(res, marker, path):
     assert res.exit_code == 1, res.output
     assert not marker.exists(), "the payload ran"
     errors = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
-    assert len(errors) == 1 and errors[0].startswith(f"error: {path}: refused: not a plain-data "), res.output
-    assert errors[0].endswith(")") and "()" not in errors[0]  # the unpickler's reason, e.g. "Unsupported global"
+    assert len(errors) == 1 and errors[0].startswith(f"error: {path}: "), res.output
+    # what the reader met: the pickled callable (torch's zip format) or a bare pickle
+    assert "'exec', not only tensors; refused unrun" in errors[0] or "pickles are never loaded" in errors[0]
     assert "Traceback" not in res.output
 
 

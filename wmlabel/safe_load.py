@@ -126,19 +126,22 @@ def _torch_header_problem(path: Path) -> str | None:
     return "is not a torch.save file (neither a zip archive nor the legacy format)"
 
 
-def load_torch(path: str | Path):
-    """A ``.pt`` / ``.pth`` file read with ``torch.load(weights_only=True)``: tensors, numbers,
-    strings and plain containers; a file that needs any other class is refused unrun."""
+def load_torch(path: str | Path, *, what: str = "torch file", device: str = "cpu"):
+    """A ``.pt`` / ``.pth`` file (a ``what``: "GVHMR file", "WM checkpoint", ...) read with
+    ``torch.load(weights_only=True)`` onto ``device``: tensors, numbers, strings and plain containers; a file
+    that needs any other class is refused unrun."""
     import torch
 
     path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{what} not found", path)
     problem = _torch_header_problem(path)
     if problem:
         raise InputError(problem, path)
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Detected pickle protocol", category=UserWarning)
-            return torch.load(path, map_location="cpu", weights_only=True)
+            return torch.load(path, map_location=device, weights_only=True)
     except pickle.UnpicklingError as exc:
         found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", str(exc))
         if found:

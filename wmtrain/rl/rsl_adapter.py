@@ -30,7 +30,7 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 
 from wmlabel.errors import InputError
-from wmtrain.plain_load import load_plain
+from wmlabel.safe_load import load_torch
 
 from .distributed import dist_info
 
@@ -70,7 +70,7 @@ def checkpoint_iteration(path: str | Path) -> int | None:
 
 def read_checkpoint(path: str | Path, device: str = "cpu") -> dict:
     """A runner checkpoint as plain tensors and numbers (``weights_only=True``): anything else is refused."""
-    ck = load_plain(path, "policy checkpoint", device)
+    ck = load_torch(path, what="policy checkpoint", device=device)
     missing = [k for k in (ACTOR_STATE, CRITIC_STATE, ITERATION) if not isinstance(ck, dict) or k not in ck]
     if missing:
         raise InputError(f"not an rsl_rl policy checkpoint (missing {', '.join(missing)})", path)

@@ -18,7 +18,7 @@ import torch
 
 from wmlabel.dataset import atomic_write_bytes
 from wmlabel.errors import InputError
-from wmtrain.plain_load import load_plain
+from wmlabel.safe_load import load_torch
 from wmtrain.wm.config import WMConfig
 from wmtrain.wm.model import WMNet, build_model
 
@@ -33,7 +33,7 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    ckpt = load_plain(path, "WM checkpoint")
+    ckpt = load_torch(path, what="WM checkpoint")
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         found = ckpt.get("format") if isinstance(ckpt, dict) else None
         raise InputError(f"not a WM checkpoint (format {found!r}, expected {FORMAT})", path)
