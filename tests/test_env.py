@@ -105,17 +105,21 @@ def test_task_rewards_match_hand_computed_values():
     assert R.termination(s)[0] == 1.0
 
 
-def test_regularisation_rewards_match_hand_computed_values():
+def test_regularisation_rewards_are_asaps_squared_norms():
     s = reward_state()
     s.dof_acc_rad_s2[0] = [3.0, 4.0, 0.0, 0.0]
-    assert R.joint_acceleration(s)[0] == pytest.approx(5.0)
+    assert R.joint_acceleration(s)[0] == pytest.approx(25.0)  # 3² + 4², not ‖·‖ = 5
     s.dof_vel_rad_s[0] = [0.0, 0.0, 6.0, 8.0]
-    assert R.joint_velocity_penalty(s)[0] == pytest.approx(10.0)
+    assert R.joint_velocity_penalty(s)[0] == pytest.approx(100.0)
     s.action[0] = [1.0, 1.0, 1.0, 1.0]
-    s.prev_action[0] = [0.0, 1.0, 1.0, 1.0]
-    assert R.action_rate(s)[0] == pytest.approx(1.0)
+    s.prev_action[0] = [0.0, 1.0, 0.5, 3.0]
+    assert R.action_rate(s)[0] == pytest.approx(1.0 + 0.25 + 4.0)
     s.torque_nm[0] = [12.0, 0.0, 5.0, 0.0]
-    assert R.torque(s)[0] == pytest.approx(13.0)
+    assert R.torque(s)[0] == pytest.approx(169.0)
+    # Weighted as the paper's table with the control period: −1e−6 · 169 N² m² · 0.02 s.
+    _, terms = R.compute_rewards(s, RewardConfig(), np.ones(4), 0.02)
+    assert terms["torque"][0] == pytest.approx(-1e-6 * 169.0 * 0.02)
+    assert terms["action_rate"][0] == pytest.approx(-0.5 * 5.25 * 0.02)
     # Left foot rolled 0.3 rad, right foot pitched 0.2 rad: |g_xy| = sin of each tilt.
     s.feet_quat_wxyz[0, 0] = quat_x(0.3)
     s.feet_quat_wxyz[0, 1] = np.array([math.cos(0.1), 0.0, math.sin(0.1), 0.0])
@@ -267,9 +271,9 @@ def test_randomised_parameters_fall_inside_the_paper_ranges(g1):
         assert np.all(np.abs(off) <= 0.1 + 1e-12)
         assert np.all(sim.model.geom_friction[:, 0] == env.domain.friction[i])
         kp = sim.model.actuator_gainprm[sim.act, 0]
-        np.testing.assert_allclose(kp, g1.kp_nm_rad * env.domain.kp_scale[i] * env.domain.motor_strength[i])
+        np.testing.assert_allclose(kp, env.kp_nominal * env.domain.kp_scale[i] * env.domain.motor_strength[i])
         kd = -sim.model.actuator_biasprm[sim.act, 2]
-        np.testing.assert_allclose(kd, g1.kd_nm_s_rad * env.domain.kd_scale[i] * env.domain.motor_strength[i])
+        np.testing.assert_allclose(kd, env.kd_nominal * env.domain.kd_scale[i] * env.domain.motor_strength[i])
 
 
 def test_delayed_action_index():

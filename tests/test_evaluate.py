@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from wmtrain.evaluate import Rollout, SuccessCriteria, success, tracking_errors
-from wmtrain.evaluate.metrics import quat_angle_rad
+from wmtrain.env.angles import quat_angle_rad
 
 
 def _rollout(T=100, K=3, B=2, dt=0.02, contacts=None, fell=False, kinds=None):

@@ -24,6 +24,10 @@ import numpy as np
 from .mujoco_env import TrackingSim
 
 BACKENDS = ("cpu", "warp")
+# The C stepping that bench/env.py measured fastest on the 2-core development machine (see docs/env.md).
+AUTO_STEPPING = "rollout"
+# A MuJoCo contact closer than this (m) counts as touching (falls in evaluation, contact sets of trials).
+CONTACT_DISTANCE_M = 0.005
 
 
 class PhysicsBackend(Protocol):
@@ -41,15 +45,18 @@ class PhysicsBackend(Protocol):
     def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
         """Reset those environments' physics (solver warm start, forces) to (qpos, qvel); kinematics updated."""
 
-    def step(self, targets: np.ndarray, push_force_n: np.ndarray) -> None:
+    def step(self, targets: np.ndarray, wrench: np.ndarray) -> None:
         """All environments: ``targets.shape[1]`` physics steps with target angles (N, dec, K) rad and a world
-        force (N, 3) N on the push body; kinematics (xpos, xquat) updated to the final state."""
+        wrench (N, 6) — force N, torque N m — on the push body; kinematics (xpos, xquat) updated to the final state."""
 
     def read(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(qpos (n, nq), qvel (n, nv), xpos (n, nbody, 3) m world, xquat (n, nbody, 4) wxyz world) as numpy."""
 
     def contact_counts(self) -> np.ndarray:
         """(N,) number of contacts MuJoCo currently holds per environment."""
+
+    def ground_contact(self, excluded_bodies: np.ndarray) -> np.ndarray:
+        """(N,) whether a robot body not in the (nbody,) mask ``excluded_bodies`` touches the ground plane now."""
 
     def close(self) -> None:
         """Release threads / device memory."""
@@ -67,11 +74,9 @@ def make_backend(name: str, base_model: mujoco.MjModel, profile, cfg, num_envs: 
 
 
 class CpuBackend:
-    """C MuJoCo, one ``TrackingSim`` per environment (the stepping code that used to live in ``G1TrackingEnv``)."""
+    """C MuJoCo, one ``TrackingSim`` per environment."""
 
     def __init__(self, base_model: mujoco.MjModel, profile, cfg, num_envs: int):
-        from .vec_env import AUTO_STEPPING
-
         self.cfg = cfg
         self.base_model = base_model
         self.sims = [TrackingSim(base_model, profile, cfg) for _ in range(num_envs)]
@@ -108,22 +113,42 @@ class CpuBackend:
     def contact_counts(self) -> np.ndarray:
         return np.array([s.data.ncon for s in self.sims], dtype=np.int64)
 
-    def step(self, targets: np.ndarray, force: np.ndarray) -> None:
+    def ground_contact(self, excluded_bodies: np.ndarray) -> np.ndarray:
+        out = np.zeros(len(self.sims), dtype=bool)
+        ground = self._ground_geom
+        for i, s in enumerate(self.sims):
+            mujoco.mj_collision(s.model, s.data)  # the rollout leaves no contact list for the final state
+            c = s.data.contact
+            n = s.data.ncon
+            if n == 0:
+                continue
+            g1, g2, dist = c.geom1[:n], c.geom2[:n], c.dist[:n]
+            other = np.where(g1 == ground, g2, np.where(g2 == ground, g1, -1))
+            hit = (other >= 0) & (dist <= CONTACT_DISTANCE_M)
+            bodies = s.model.geom_bodyid[other[hit]]
+            out[i] = bool(np.any((bodies > 0) & ~excluded_bodies[bodies]))
+        return out
+
+    @property
+    def _ground_geom(self) -> int:
+        return mujoco.mj_name2id(self.base_model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+
+    def step(self, targets: np.ndarray, wrench: np.ndarray) -> None:
         if self.stepping == "rollout":
-            self._step_rollout(targets, force)
+            self._step_rollout(targets, wrench)
         elif self.stepping == "threads":
             chunks = np.array_split(np.arange(len(self.sims)), self.num_threads)
 
             def run(ids):
                 for i in ids:
-                    self.sims[i].step(targets[i], force[i])
+                    self.sims[i].step(targets[i], wrench[i])
 
             list(self._pool.map(run, [c for c in chunks if len(c)]))
         else:
             for i, sim in enumerate(self.sims):
-                sim.step(targets[i], force[i])
+                sim.step(targets[i], wrench[i])
 
-    def _step_rollout(self, targets: np.ndarray, force: np.ndarray) -> None:
+    def _step_rollout(self, targets: np.ndarray, wrench: np.ndarray) -> None:
         from mujoco import rollout
 
         m = self.base_model
@@ -132,13 +157,13 @@ class CpuBackend:
         warm = np.stack([s.data.qacc_warmstart for s in self.sims])
         ctrl = np.zeros((N, dec, m.nu + 6 * m.nbody))
         ctrl[:, :, self.sims[0].act] = targets
-        ctrl[:, :, self._xfrc_col : self._xfrc_col + 3] = force[:, None, :]
+        ctrl[:, :, self._xfrc_col : self._xfrc_col + 6] = wrench[:, None, :]
         spec = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
         state, _ = rollout.rollout(self._models, self._scratch, init, ctrl, control_spec=spec, nstep=dec, initial_warmstart=warm, persistent_pool=True)
         for i, s in enumerate(self.sims):
             s.load_state(state[i, -1])
             s.data.ctrl[s.act] = targets[i, -1]
-            s.data.xfrc_applied[s.push_body, :3] = force[i]
+            s.data.xfrc_applied[s.push_body] = wrench[i]
             mujoco.mj_kinematics(s.model, s.data)
 
     def close(self) -> None:

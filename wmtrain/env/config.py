@@ -1,13 +1,28 @@
-"""Configuration of the G1 tracking environment: plain dataclasses, units in the field names.
+"""Configuration of the G1 tracking environment: validated dataclasses, units in the field names.
 
-Defaults follow the paper (reward table, domain-randomisation table) and, where the paper is
-silent, the peers named in ``/work/shared/reference/README.md`` §7 (BeyondMimic/mjlab: 0.005 s x 4,
-termination thresholds) and §1 (PBHC: action scale 0.25). See ``docs/env.md``.
+Defaults follow the paper (reward table, domain-randomisation table) and, where the paper is silent,
+the peers named in ``/work/shared/reference/README.md``: ASAP/PBHC for the gains and the 0.25 rad action
+scale (§1), BeyondMimic/mjlab for 0.005 s x 4, termination thresholds and adaptive start sampling (§7).
+The curricula (assistive force, push/randomisation strength, termination thresholds) are training aids
+that change with training progress p ∈ [0, 1] and are off in evaluation. See ``docs/env.md``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass, field
+
+from wmlabel.errors import InputError
+
+GAIN_SETS = ("asap", "beyondmimic")
+CONES = ("pyramidal", "elliptic")
+TERMINATION_MODES = ("tracking", "robot")
+
+
+def _check_range(name: str, lo_hi, lo_ok: float | None = None) -> None:
+    lo, hi = lo_hi
+    if lo > hi or (lo_ok is not None and lo < lo_ok):
+        raise InputError(f"env config: {name} must be an ordered range (low ≤ high{'' if lo_ok is None else f', low ≥ {lo_ok}'}), got {lo_hi}")
 
 
 @dataclass
@@ -46,11 +61,25 @@ class RewardConfig:
 
 @dataclass
 class TerminationConfig:
-    """Fall detection (BeyondMimic's thresholds, README §7)."""
+    """When an episode ends.
 
+    ``mode="tracking"`` (training): BeyondMimic's thresholds on the error against the reference (README §7),
+    loosened linearly from the ``*_start`` values at progress 0 to the final values at ``loosen_end_progress``.
+    ``mode="robot"`` (evaluation, as the paper judges falls): the robot fell when a body other than the feet
+    touches the ground or the pelvis is below ``fall_pelvis_height_m``; tracking errors are only metrics."""
+
+    mode: str = "tracking"
     root_height_error_m: float = 0.25  # |z_root - z_ref| above this ends the episode
     tilt_error_rad: float = 0.8  # angle between the robot's and the reference's gravity directions
+    root_height_error_start_m: float | None = None  # None: no loosening
+    tilt_error_start_rad: float | None = None
+    loosen_end_progress: float = 0.5
     min_episode_steps: int = 0  # terminations are not checked before this many steps (0 = always)
+    fall_pelvis_height_m: float = 0.2  # mode "robot": pelvis origin below this (world z) is a fall
+
+    def __post_init__(self):
+        if self.mode not in TERMINATION_MODES:
+            raise InputError(f"env config: terminations.mode must be one of {', '.join(TERMINATION_MODES)}, got '{self.mode}'")
 
 
 @dataclass
@@ -67,6 +96,10 @@ class RandomizationConfig:
     kd_scale: tuple[float, float] = (0.75, 1.25)
     action_delay_ms: tuple[float, float] = (5.0, 25.0)
 
+    def __post_init__(self):
+        for name in ("link_mass_scale", "com_offset_m", "friction", "motor_strength_scale", "kp_scale", "kd_scale", "action_delay_ms"):
+            _check_range(f"randomization.{name}", getattr(self, name))
+
 
 @dataclass
 class PushConfig:
@@ -78,6 +111,80 @@ class PushConfig:
     force_n: tuple[float, float] = (0.0, 60.0)  # horizontal magnitude
     body: str = "pelvis"
 
+    def __post_init__(self):
+        for name in ("interval_s", "duration_s", "force_n"):
+            _check_range(f"pushes.{name}", getattr(self, name), 0.0)
+
+
+@dataclass
+class AssistConfig:
+    """Assistive wrench on the root (Yu, Turk & Liu 2018): a PD pull toward the reference root pose,
+    F = s(p)·(kp·(p̂ − p) − kd·v), τ = s(p)·(kp_rot·rotvec(q̂ q⁻¹) − kd_rot·ω), world frame, with
+    s(p) = 1 up to ``hold_progress`` then falling linearly to 0 at ``fade_end_progress``. Never in evaluation."""
+
+    enabled: bool = False
+    kp_n_m: float = 2000.0
+    kd_n_s_m: float = 100.0
+    kp_rot_nm_rad: float = 300.0
+    kd_rot_nm_s_rad: float = 20.0
+    max_force_n: float = 400.0
+    max_torque_nm: float = 150.0
+    hold_progress: float = 0.1
+    fade_end_progress: float = 0.5
+
+    def __post_init__(self):
+        if not 0.0 <= self.hold_progress <= self.fade_end_progress:
+            raise InputError("env config: assist needs 0 ≤ hold_progress ≤ fade_end_progress")
+
+
+@dataclass
+class CurriculumConfig:
+    """Training progress p = min(1, control steps per environment / ``steps``); ``steps`` 0 means p = 1
+    (no curriculum: evaluation, play, and runs that do not ask for one). Pushes and randomisation ranges
+    grow linearly from ``*_start_scale`` of their width at p = 0 to the full width at ``ramp_end_progress``."""
+
+    steps: int = 0
+    push_start_scale: float = 1.0
+    randomization_start_scale: float = 1.0
+    ramp_end_progress: float = 0.5
+
+    def __post_init__(self):
+        if self.steps < 0 or not 0.0 < self.ramp_end_progress <= 1.0:
+            raise InputError("env config: curriculum needs steps ≥ 0 and 0 < ramp_end_progress ≤ 1")
+
+
+@dataclass
+class StartSamplingConfig:
+    """Where episodes start. ``mode``: "uniform" (reference state initialisation at a uniform phase),
+    "adaptive" (BeyondMimic: phase bins weighted toward where episodes fail), "start" (the first frame)."""
+
+    mode: str = "adaptive"
+    bin_s: float = 0.2  # phase-bin width
+    uniform_ratio: float = 0.1  # share of the probability mass spread uniformly over the bins
+    kernel_decay: float = 0.8  # a failure in bin b also raises bins b−1, b−2, … by decay^k
+    kernel_size: int = 3
+    ema_alpha: float = 0.05  # weight of the newest failure counts in the running count
+
+    def __post_init__(self):
+        if self.mode not in ("uniform", "adaptive", "start"):
+            raise InputError(f"env config: start.mode must be uniform, adaptive or start, got '{self.mode}'")
+
+
+@dataclass
+class PhysicsConfig:
+    """MuJoCo solver settings (``mjOption``); the task (model, contacts, step) is the same for every setting.
+    ``foot_box_contacts`` False drops the sole capsules' contacts with scene boxes (they still touch the ground)."""
+
+    iterations: int = 100
+    ls_iterations: int = 50
+    tolerance: float = 1e-8
+    cone: str = "pyramidal"
+    foot_box_contacts: bool = True
+
+    def __post_init__(self):
+        if self.cone not in CONES:
+            raise InputError(f"env config: physics.cone must be one of {', '.join(CONES)}, got '{self.cone}'")
+
 
 @dataclass
 class EnvConfig:
@@ -86,26 +193,38 @@ class EnvConfig:
     robot: str = "g1_23dof"
     sim_dt_s: float = 0.005
     decimation: int = 4  # control period = sim_dt_s * decimation = 0.02 s (50 Hz)
-    # q_target = q_default + scale_j * a_j with scale_j = action_scale * effort_j / Kp_j when
-    # action_scale_by_effort (BeyondMimic's rule for these soft 10 Hz gains: a = 1 asks for a quarter of the
-    # motor's effort), else scale_j = action_scale (PBHC's 0.25 rad, meant for stiffer gains).
+    # Gain set (wmtrain/env/gains.py): "asap" = ASAP/PBHC's stiff gains with a flat 0.25 rad action scale,
+    # "beyondmimic" = the profile's 10 Hz gains with BeyondMimic's scale 0.25 · effort / Kp.
+    gains: str = "asap"
     action_scale: float = 0.25
-    action_scale_by_effort: bool = True
+    action_scale_by_effort: bool | None = None  # None: the gain set's rule
     action_clip: float = 100.0
-    # Kp of the profile (README §1: armature · (2π·10 Hz)², ζ = 2) times this; Kd times its square root
-    # (same damping ratio). 1 in training; the open-loop replay test stiffens the servos (docs/env.md).
+    # Residual actions (a deviation from the paper, off by default): q* = q̂_t + scale·a (the reference's
+    # pose at the current phase) instead of q* = q_default + scale·a.
+    residual_actions: bool = False
+    # Kp of the gain set times this; Kd times its square root (same damping ratio).
     pd_gain_scale: float = 1.0
     history_steps: int = 4  # n of the paper's o_{t-n:t-1}
     height_grid_m: float = 0.5  # side of the square of terrain samples
     height_ray_max_m: float = 2.0  # a sample with no hit reads this
-    reference_state_init: bool = True  # start at a random phase of the clip
+    reference_state_init: bool = True  # False: every episode starts at the clip's first frame
     init_noise_joint_rad: float = 0.0
     rewards: RewardConfig = field(default_factory=RewardConfig)
     terminations: TerminationConfig = field(default_factory=TerminationConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     pushes: PushConfig = field(default_factory=PushConfig)
-    stepping: str = "auto"  # "rollout" | "threads" | "loop" | "auto" (see vec_env.py)
+    assist: AssistConfig = field(default_factory=AssistConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    start: StartSamplingConfig = field(default_factory=StartSamplingConfig)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    stepping: str = "auto"  # "rollout" | "threads" | "loop" | "auto" (see backend.py)
     num_threads: int = 0  # 0 = all cores
+
+    def __post_init__(self):
+        if self.gains not in GAIN_SETS:
+            raise InputError(f"env config: gains must be one of {', '.join(GAIN_SETS)}, got '{self.gains}'")
+        if self.sim_dt_s <= 0 or self.decimation < 1 or self.action_scale <= 0:
+            raise InputError("env config: sim_dt_s, decimation and action_scale must be positive")
 
     @property
     def control_dt_s(self) -> float:
@@ -116,15 +235,38 @@ class EnvConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "EnvConfig":
-        d = dict(d)
-        rw = dict(d.pop("rewards", {}))
-        weights = RewardWeights(**rw.pop("weights", {}))
-        rewards = RewardConfig(weights=weights, **{k: tuple(v) if isinstance(v, list) else v for k, v in rw.items()})
-        tup = lambda sub: {k: tuple(v) if isinstance(v, list) else v for k, v in sub.items()}  # noqa: E731
-        return cls(
-            rewards=rewards,
-            terminations=TerminationConfig(**d.pop("terminations", {})),
-            randomization=RandomizationConfig(**tup(d.pop("randomization", {}))),
-            pushes=PushConfig(**tup(d.pop("pushes", {}))),
-            **d,
+        """Inverse of :meth:`to_dict` (lists become tuples); an unknown key is an error."""
+        return _from_dict(cls, d, "env")
+
+    def evaluation(self) -> "EnvConfig":
+        """This configuration as evaluation runs it: episodes from the first frame, falls judged by the robot,
+        no assistance, no curriculum (full randomisation and pushes when enabled)."""
+        return dataclasses.replace(
+            self, reference_state_init=False, init_noise_joint_rad=0.0,
+            terminations=dataclasses.replace(self.terminations, mode="robot"),
+            assist=dataclasses.replace(self.assist, enabled=False), curriculum=CurriculumConfig(),
+            start=dataclasses.replace(self.start, mode="start"),
         )
+
+
+def _from_dict(cls, d: dict, where: str):
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = set(d) - set(known)
+    if unknown:
+        raise InputError(f"{where} config: unknown setting(s) {', '.join(sorted(unknown))}")
+    kw = {}
+    for k, v in d.items():
+        sub = _NESTED.get((cls, k))
+        if sub is not None:
+            kw[k] = _from_dict(sub, dict(v), f"{where}.{k}")
+        else:
+            kw[k] = tuple(v) if isinstance(v, list) else v
+    return cls(**kw)
+
+
+_NESTED = {
+    (EnvConfig, "rewards"): RewardConfig, (RewardConfig, "weights"): RewardWeights,
+    (EnvConfig, "terminations"): TerminationConfig, (EnvConfig, "randomization"): RandomizationConfig,
+    (EnvConfig, "pushes"): PushConfig, (EnvConfig, "assist"): AssistConfig, (EnvConfig, "curriculum"): CurriculumConfig,
+    (EnvConfig, "start"): StartSamplingConfig, (EnvConfig, "physics"): PhysicsConfig,
+}

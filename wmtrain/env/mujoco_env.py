@@ -18,16 +18,36 @@ from .config import EnvConfig
 
 
 def build_sim_model(profile, scene: Scene | None, cfg: EnvConfig) -> mujoco.MjModel:
-    """The robot in ``scene`` with PD-servo actuators, timestep ``cfg.sim_dt_s``, integrator implicitfast."""
+    """The robot in ``scene`` with PD-servo actuators, timestep ``cfg.sim_dt_s``, integrator implicitfast,
+    solver settings of ``cfg.physics``."""
     model = build_spec(profile, scene).compile()
     model.opt.timestep = cfg.sim_dt_s
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    ph = cfg.physics
+    model.opt.iterations = ph.iterations
+    model.opt.ls_iterations = ph.ls_iterations
+    model.opt.tolerance = ph.tolerance
+    model.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if ph.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
+    if not ph.foot_box_contacts:
+        _feet_touch_ground_only(model, profile)
     act = actuator_ids(model, profile)
     model.actuator_gaintype[act] = mujoco.mjtGain.mjGAIN_FIXED
     model.actuator_biastype[act] = mujoco.mjtBias.mjBIAS_AFFINE
     model.actuator_ctrllimited[act] = 0  # ctrl is an angle now; the effort clamp is the joint's actuatorfrcrange
     set_pd_gains(model, act, profile.kp_nm_rad, profile.kd_nm_s_rad)
     return model
+
+
+def _feet_touch_ground_only(model: mujoco.MjModel, profile) -> None:
+    """Collision bits so that the foot geoms touch the ground plane but no scene box: robot geoms have
+    contype 1 / conaffinity 2, world geoms 2 / 1; feet become 4 / 0 and the ground's conaffinity gains 4
+    (MuJoCo collides a pair when contype_a & conaffinity_b or contype_b & conaffinity_a)."""
+    feet = [model.body(b).id for b in profile.foot_bodies]
+    fg = np.isin(model.geom_bodyid, feet) & (model.geom_contype > 0)
+    model.geom_contype[fg] = 4
+    model.geom_conaffinity[fg] = 0
+    ground = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+    model.geom_conaffinity[ground] |= 4
 
 
 def actuator_ids(model: mujoco.MjModel, profile) -> np.ndarray:
@@ -151,10 +171,11 @@ class TrackingSim:
     def load_state(self, state: np.ndarray) -> None:
         mujoco.mj_setState(self.model, self.data, state, self.state_spec)
 
-    def step(self, targets: np.ndarray, push_force_n: np.ndarray) -> None:
-        """``len(targets)`` physics steps, target angles (rad, profile order) per step; then kinematics."""
+    def step(self, targets: np.ndarray, wrench: np.ndarray) -> None:
+        """``len(targets)`` physics steps, target angles (rad, profile order) per step, a world wrench (6,)
+        (force N, torque N m) on the push body; then kinematics."""
         d = self.data
-        d.xfrc_applied[self.push_body, :3] = push_force_n
+        d.xfrc_applied[self.push_body] = wrench
         for k in range(len(targets)):
             d.ctrl[self.act] = targets[k]
             mujoco.mj_step(self.model, d)

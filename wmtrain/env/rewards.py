@@ -2,8 +2,9 @@
 
 Each function returns the unweighted term, shape (N,); :func:`compute_rewards` multiplies by the
 weights of :class:`~wmtrain.env.config.RewardWeights` (and by the control period when
-``scale_by_dt``, as legged_gym / HumanoidVerse do). Norms are written as in the table: task terms
-use ‖·‖₂² or ‖·‖₂ inside the exponential exactly as printed, the regularisers use the plain ‖·‖₂.
+``scale_by_dt``, as legged_gym / HumanoidVerse do). Task terms use ‖·‖₂² or ‖·‖₂ inside the exponential
+exactly as printed; the regularisers are squared norms Σ x², as ASAP (whose weights the table takes)
+computes them — with plain norms the torque weight −1e−6 would be about 100× weaker than the paper's.
 Hatted quantities are the reference's. Frames: positions and velocities world, metres, seconds.
 """
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from wmlabel import rotations as rot
 
+from .angles import quat_angle_rad, wrap_angle
 from .config import RewardConfig
 
 
@@ -45,15 +47,9 @@ def keypoint_position(s: RewardState, sigma: float = 0.1) -> np.ndarray:
     return np.exp(-sigma * np.sum((s.body_pos_m - s.ref_body_pos_m) ** 2, axis=(1, 2)))
 
 
-def rotation_error_rad(q_wxyz: np.ndarray, ref_wxyz: np.ndarray) -> np.ndarray:
-    """Angle (rad, in [0, π]) of the relative rotation θ ⊖ θ̂ = q̂^{-1} ⊗ q."""
-    rel = rot.quat_mul(rot.quat_conj(ref_wxyz), q_wxyz)
-    return 2.0 * np.arctan2(np.linalg.norm(rel[..., 1:], axis=-1), np.abs(rel[..., 0]))
-
-
 def root_rotation(s: RewardState, sigma: float = 1.0) -> np.ndarray:
     """exp(−1.0 ‖θ^root_t ⊖ θ̂^root_t‖)."""
-    return np.exp(-sigma * rotation_error_rad(s.root_quat_wxyz, s.ref_root_quat_wxyz))
+    return np.exp(-sigma * quat_angle_rad(s.root_quat_wxyz, s.ref_root_quat_wxyz))
 
 
 def root_velocity(s: RewardState, sigma: float = 1.0) -> np.ndarray:
@@ -77,33 +73,29 @@ def termination(s: RewardState) -> np.ndarray:
 
 
 def joint_acceleration(s: RewardState) -> np.ndarray:
-    """‖q̈_t‖₂."""
-    return np.linalg.norm(s.dof_acc_rad_s2, axis=1)
+    """Σ_j q̈_j² (rad²/s⁴)."""
+    return np.sum(s.dof_acc_rad_s2**2, axis=1)
 
 
 def joint_velocity_penalty(s: RewardState) -> np.ndarray:
-    """‖q̇_t‖₂ (the regulariser; the table's second "joint velocity")."""
-    return np.linalg.norm(s.dof_vel_rad_s, axis=1)
+    """Σ_j q̇_j² (the regulariser; the table's second "joint velocity")."""
+    return np.sum(s.dof_vel_rad_s**2, axis=1)
 
 
 def action_rate(s: RewardState) -> np.ndarray:
-    """‖a_t − a_{t−1}‖₂."""
-    return np.linalg.norm(s.action - s.prev_action, axis=1)
+    """Σ_j (a_t − a_{t−1})_j²."""
+    return np.sum((s.action - s.prev_action) ** 2, axis=1)
 
 
 def torque(s: RewardState) -> np.ndarray:
-    """‖τ_t‖₂ (N m)."""
-    return np.linalg.norm(s.torque_nm, axis=1)
+    """Σ_j τ_j² (N² m²)."""
+    return np.sum(s.torque_nm**2, axis=1)
 
 
 def feet_orientation(s: RewardState) -> np.ndarray:
     """‖g_xy‖₂ per foot, summed: gravity in each foot frame has no horizontal part when the sole is level."""
     g = rot.quat_rotate(rot.quat_conj(s.feet_quat_wxyz), np.array([0.0, 0.0, -1.0]))
     return np.sum(np.linalg.norm(g[..., :2], axis=-1), axis=1)
-
-
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def feet_heading(s: RewardState) -> np.ndarray:

@@ -1,27 +1,18 @@
 """N tracking environments behind rsl_rl's ``VecEnv`` (rsl-rl-lib 5.x: TensorDict observation groups).
 
-Physics runs on the CPU, one MuJoCo model copy per environment (domain randomisation changes model
-parameters). Three stepping back ends, chosen by ``EnvConfig.stepping``:
+The task lives here — observations, rewards, terminations, randomisation draws, action delay, pushes,
+start sampling, curricula, the stage-2 torque gate — and physics behind ``backend.PhysicsBackend``:
+``backend="cpu"`` (default) steps one C MuJoCo model copy per environment (``backend.CpuBackend``),
+``backend="warp"`` every environment in one batched MuJoCo Warp model on ``device``
+(``warp_backend.WarpBackend``, docs/scale.md). The back end is a constructor argument, not part of
+``EnvConfig``: it changes how, not what, is simulated.
 
-* ``"rollout"`` — MuJoCo's threaded ``mujoco.rollout`` (C++ thread pool, no GIL) steps every
-  environment ``decimation`` physics steps per call with per-step controls (delay) and pushes;
-* ``"threads"`` — a Python thread pool, each thread looping ``mj_step`` over a slice of environments
-  (the bindings release the GIL inside ``mj_step``);
-* ``"loop"`` — a plain loop in the calling thread.
+Clips: ``reference`` is one :class:`Reference` or several (a :class:`MotionLibrary`); each environment
+draws its clip at every reset and runs a global frame index ``ref_step`` on the library's timeline.
 
-``"auto"`` picks the back end that ``bench/env.py`` measured fastest on this machine (see docs/env.md).
-Everything else (observations, rewards, terminations) is vectorised numpy over environments.
-
-[warp backend] Physics sits behind ``backend.PhysicsBackend`` (issue 13): ``backend="cpu"`` (default) is the
-C MuJoCo stepping above (``backend.CpuBackend``), ``backend="warp"`` puts every environment in one batched
-MuJoCo Warp model on ``device`` (``warp_backend.WarpBackend``, docs/scale.md); the task code here is shared.
-The back end is a constructor argument, not part of ``EnvConfig``: it changes how, not what, is simulated,
-so a run trained on Warp is evaluated and played with the C back end (per-environment ``MjData``) by default.
-
-Stage-2 hooks (issue 11): ``torque_gate(env) -> (N, K)`` multiplies the PD torques, τ = τ_PD(a) ⊙ w,
-each control step (applied as a gain factor on the servo with the effort range scaled by w too, so
-τ = w ⊙ clip(τ_PD, ±effort): the gate acts after the effort clip);
-``extra_obs(env) -> (N, extra_obs_dim)`` adds the observation group ``"wm"``.
+Stage-2 hooks: ``torque_gate(env) -> (N, K)`` multiplies the PD torques, τ = clip(τ_PD(a)) ⊙ w, each
+control step (a gain factor on the servo with the effort range scaled by w too, so the gate acts after
+the effort clip); ``extra_obs(env) -> (N, extra_obs_dim)`` adds the observation group ``"wm"``.
 """
 
 from __future__ import annotations
@@ -34,28 +25,30 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from wmlabel import rotations as rot
+from wmlabel.errors import InputError
 from wmlabel.robots import get_profile
 
+from . import curriculum as cur
+from . import gains as gains_mod
 from . import observations as obs_mod
 from . import terminations as term
+from .backend import make_backend
 from .config import EnvConfig
-from .backend import make_backend  # [warp backend]
+from .motion_library import MotionLibrary, as_library, check_same_scene_layout, scene_geom_params
 from .mujoco_env import HeightMap, build_sim_model
 from .randomization import PushState, delayed_action_index, sample_domain
-from .reference import Reference
 from .rewards import TERMS, RewardState, compute_rewards
+from .start_sampler import StartSampler
 
-# Measured by bench/env.py on the 2-core development machine (see docs/env.md).
-AUTO_STEPPING = "rollout"
 MAX_DELAY_ACTIONS = 3  # delay ≤ 25 ms = 5 physics steps < 2 control steps: a_t, a_{t−1}, a_{t−2}
 
 
 class G1TrackingEnv(VecEnv):
-    """Tracking of one reference clip by ``num_envs`` simulated robots."""
+    """Tracking of one reference clip, or of a library of clips, by ``num_envs`` simulated robots."""
 
     def __init__(
         self,
-        reference: Reference,
+        reference,
         cfg: EnvConfig | None = None,
         num_envs: int = 16,
         device: str = "cpu",
@@ -64,14 +57,15 @@ class G1TrackingEnv(VecEnv):
         torque_gate: Callable[["G1TrackingEnv"], np.ndarray] | None = None,
         extra_obs: Callable[["G1TrackingEnv"], np.ndarray] | None = None,
         extra_obs_dim: int = 0,
-        backend: str = "cpu",  # [warp backend] "cpu" | "warp"
+        backend: str = "cpu",
     ):
         self.cfg = cfg or EnvConfig()
         self.profile = profile or get_profile(self.cfg.robot)
-        self.reference = reference
+        self.library: MotionLibrary = as_library(reference)
+        self.reference = self.library.reference
         self.num_envs = int(num_envs)
         self.num_actions = self.profile.num_dof
-        self.max_episode_length = int(reference.num_steps)
+        self.max_episode_length = int(self.library.lengths.max())
         self.device = device
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=device)
         self.torque_gate = torque_gate
@@ -79,44 +73,44 @@ class G1TrackingEnv(VecEnv):
         self.extra_obs_dim = int(extra_obs_dim) if extra_obs is not None else 0
         self.rng = np.random.default_rng(seed)
         self.dt = self.cfg.control_dt_s
-        c = self.cfg
-        p = self.profile
+        c, p, lib = self.cfg, self.profile, self.library
         K, N = p.num_dof, self.num_envs
+        if c.assist.enabled and c.pushes.body != p.root_body:
+            raise InputError(f"env config: the assistive wrench acts on the root '{p.root_body}', so pushes.body must be it too")
 
-        self.base_model = build_sim_model(p, reference.scene, c)
-        # [warp backend] physics behind one interface: C MuJoCo per environment, or one batched MuJoCo Warp model.
+        models = [build_sim_model(p, r.scene, c) for r in lib.clips]
+        self.base_model = models[0]
+        self.scene_params = [scene_geom_params(mm) for mm in models]
+        check_same_scene_layout(self.scene_params, lib.clip_ids)
         self.physics = make_backend(backend, self.base_model, p, c, N, device=device)
+        if backend != "cpu" and lib.num_clips > 1:
+            raise InputError("a motion library of several clips needs the cpu back end (per-environment scenes)")
         self.sims = getattr(self.physics, "sims", [])  # the C back end's per-environment TrackingSim
         m = self.base_model
         self.qpos_adr = np.array([m.joint(n).qposadr[0] for n in p.joint_names])
         self.dof_adr = np.array([m.joint(n).dofadr[0] for n in p.joint_names])
-        self._jnt_ids = np.array([m.joint(n).id for n in p.joint_names])  # for the gated effort range
-        self.keypoint_ids = np.array([m.body(n).id for n in reference.body_names])
+        self.keypoint_ids = np.array([m.body(n).id for n in self.reference.body_names])
         self.feet_ids = np.array([m.body(b).id for b in p.foot_bodies])
         self.root_id = m.body(p.root_body).id
         self.com_ids = np.array([m.body(b).id for b in c.randomization.com_offset_bodies], dtype=np.int64)
         self.non_feet_mask = np.array([not any(k in n for k in c.rewards.feet_joint_keywords) for n in p.joint_names], dtype=np.float64)
         self.default_dof = p.default_pose_rad.copy()
-        self.kp_nominal = p.kp_nm_rad * c.pd_gain_scale
-        self.kd_nominal = p.kd_nm_s_rad * np.sqrt(c.pd_gain_scale)
+        self.kp_nominal, self.kd_nominal = gains_mod.gain_set(c.gains, p, c.pd_gain_scale)
         self.effort = p.effort_limit_nm.copy()
-        self.action_scale = c.action_scale * (self.effort / self.kp_nominal if c.action_scale_by_effort else np.ones(K))
-        self.scene_friction = reference.scene.friction if reference.scene is not None else 1.0
-
-        # Terrain: cast once over the clip's reach (root path ± 1 m) plus every box.
-        xy = reference.root_pos_m[:, :2]
-        lo, hi = xy.min(axis=0) - 1.0, xy.max(axis=0) + 1.0
-        if reference.scene is not None and reference.scene.boxes:
-            corners = np.concatenate([b.corners_m()[:, :2] for b in reference.scene.boxes])
-            lo, hi = np.minimum(lo, corners.min(axis=0)), np.maximum(hi, corners.max(axis=0))
-        self.heightmap = HeightMap(reference.scene, (lo[0], hi[0], lo[1], hi[1]))
+        self.action_scale = gains_mod.action_scale(c.gains, c.action_scale, self.effort, self.kp_nominal, c.action_scale_by_effort)
+        self.scene_friction = lib.clips[0].scene.friction if lib.clips[0].scene is not None else 1.0
+        self.heightmaps = [_heightmap(r) for r in lib.clips]
+        self.heightmap = self.heightmaps[0]  # the first clip's terrain (the only one for a single clip)
         self.height_offsets = obs_mod.height_sample_offsets(c.height_grid_m)
-
-        # Reference-derived constants.
-        self.ref_proj_gravity = obs_mod.projected_gravity(reference.root_quat_wxyz)
+        self.ref_proj_gravity = obs_mod.projected_gravity(self.reference.root_quat_wxyz)
+        self.foot_body = np.zeros(m.nbody, dtype=bool)
+        self.foot_body[self.feet_ids] = True
+        self.start_sampler = StartSampler(c.start, lib.lengths, self.dt)
 
         # Buffers.
+        self.clip = np.zeros(N, dtype=np.int64)
         self.ref_step = np.zeros(N, dtype=np.int64)
+        self.ref_last = np.zeros(N, dtype=np.int64)
         self.action_hist = np.zeros((N, MAX_DELAY_ACTIONS, K))
         self.prev_action = np.zeros((N, K))
         self.last_dof_vel = np.zeros((N, K))
@@ -130,48 +124,56 @@ class G1TrackingEnv(VecEnv):
         self.history = np.zeros((N, c.history_steps, self.frame_size))
         self.pushes = PushState(c.pushes, N, self.rng)
         self.domain = sample_domain(c.randomization, self.rng, N, m.nbody, K, len(self.com_ids), c.sim_dt_s, self.scene_friction)
-
-        # Stepping back end.
-        self.stepping = self.physics.stepping  # [warp backend] "rollout" | "threads" | "loop" | "warp"
+        self.common_step = 0  # control steps taken by every environment: the curricula's clock
+        self.assist = np.zeros((N, 6))
+        self.stepping = self.physics.stepping
         self._obs: TensorDict | None = None
         self.reset()
 
     # ================================================================ public
+    @property
+    def progress(self) -> float:
+        """Training progress p ∈ [0, 1] of the curricula (1 without a curriculum)."""
+        return cur.progress(self.cfg.curriculum, self.common_step)
+
     def get_observations(self) -> TensorDict:
         return self._obs
 
     def reset(self) -> TensorDict:
-        """Reset every environment (new randomisation, new start phase)."""
+        """Reset every environment (new clip, randomisation and start phase)."""
         self._reset_ids(np.arange(self.num_envs))
         self._obs = self._observe(np.arange(self.num_envs))
         return self._obs
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        c = self.cfg
+        c, r = self.cfg, self.reference
         N = self.num_envs
         a = np.clip(actions.detach().to("cpu").numpy().astype(np.float64), -c.action_clip, c.action_clip)
         self.action_hist[:, 1:] = self.action_hist[:, :-1]
         self.action_hist[:, 0] = a
         idx = delayed_action_index(self.domain.delay_steps, c.decimation)  # (N, dec)
         applied = self.action_hist[np.arange(N)[:, None], idx]  # (N, dec, K)
-        targets = self.default_dof + self.action_scale * applied
+        targets = self._targets(applied)
         self.applied_targets = targets
         if self.torque_gate is not None:
             self.gate = np.clip(np.asarray(self.torque_gate(self), dtype=np.float64).reshape(N, -1), 0.0, 1.0)
             self._write_gains(np.arange(N))
-        force = self.pushes.advance(self.dt).copy()
-        self.physics.step(targets, force)  # [warp backend]
+        self.pushes.cfg = cur.scaled_pushes(c.pushes, c.curriculum, self.progress)
+        wrench = np.zeros((N, 6))
+        wrench[:, :3] = self.pushes.advance(self.dt)
+        self.assist = self._assist_wrench()
+        self.physics.step(targets, wrench + self.assist)
         self._read_state(np.arange(N))
         self.ref_step += 1
         self.episode_length_buf += 1
+        self.common_step += 1
 
         dof_pos, dof_vel = self.qpos[:, self.qpos_adr], self.qvel[:, self.dof_adr]
         dof_acc = (dof_vel - self.last_dof_vel) / self.dt
         torque = self.pd_torque(targets[:, -1], dof_pos, dof_vel)
         terminated = self._terminated()
-        time_out = term.clip_end(self.ref_step, self.reference.num_steps) & ~terminated
-        r = self.reference
-        k = np.minimum(self.ref_step, r.num_steps - 1)
+        time_out = (self.ref_step >= self.ref_last) & ~terminated
+        k = np.minimum(self.ref_step, self.ref_last)
         state = RewardState(
             body_pos_m=self.body_pos, ref_body_pos_m=r.body_pos_m[k],
             root_quat_wxyz=self.qpos[:, 3:7], ref_root_quat_wxyz=r.root_quat_wxyz[k],
@@ -188,12 +190,16 @@ class G1TrackingEnv(VecEnv):
         self.last_torque = torque
         dones = terminated | time_out
 
+        local = k - self.library.first_frame(self.clip)
         log = {f"Reward/{name}": float(np.nan_to_num(terms[name]).mean()) for name in TERMS}
         log["Episode/terminated_frac"] = float(terminated.mean())
-        log["Episode/mean_phase"] = float(k.mean() / max(r.num_steps - 1, 1))
+        log["Episode/mean_phase"] = float(np.mean(local / np.maximum(self.library.lengths[self.clip] - 1, 1)))
+        log["Curriculum/progress"] = self.progress
+        log["Curriculum/assist_scale"] = cur.assist_scale(c.assist, self.progress)
         extras = {"time_outs": torch.as_tensor(time_out, device=self.device), "log": log}
 
         done_ids = np.nonzero(dones)[0]
+        self.start_sampler.record_failures(self.clip[done_ids], local[done_ids], terminated[done_ids])
         if len(done_ids):
             self._reset_ids(done_ids)
         self._obs = self._observe(done_ids)
@@ -205,9 +211,7 @@ class G1TrackingEnv(VecEnv):
         )
 
     def pd_torque(self, target: np.ndarray, dof_pos: np.ndarray, dof_vel: np.ndarray) -> np.ndarray:
-        """τ = w ⊙ clip(s ⊙ (Kp·(q* − q) − Kd·q̇), ±effort): what the servo applies (N m).
-
-        The gate comes after the effort clip (issue 11: τ_t = clip(τ_PD(a_t)) ⊙ w_t)."""
+        """τ = w ⊙ clip(s ⊙ (Kp·(q* − q) − Kd·q̇), ±effort): what the servo applies (N m), the gate after the clip."""
         d = self.domain
         kp = self.kp_nominal * d.kp_scale
         kd = self.kd_nominal * d.kd_scale
@@ -215,9 +219,26 @@ class G1TrackingEnv(VecEnv):
         return self.gate * np.clip(tau, -self.effort, self.effort)
 
     def close(self) -> None:
-        self.physics.close()  # [warp backend]
+        self.physics.close()
 
     # =============================================================== internals
+    def _targets(self, applied: np.ndarray) -> np.ndarray:
+        """(N, dec, K) joint targets q* of the applied actions: around the default pose, or (residual actions)
+        around the reference's pose at the current phase."""
+        if self.cfg.residual_actions:
+            base = self.reference.dof_pos_rad[np.minimum(self.ref_step, self.ref_last)][:, None, :]
+        else:
+            base = self.default_dof
+        return base + self.action_scale * applied
+
+    def _assist_wrench(self) -> np.ndarray:
+        s = cur.assist_scale(self.cfg.assist, self.progress)
+        k = np.minimum(self.ref_step + 1, self.ref_last)  # where the reference is at the end of this step
+        r = self.reference
+        w_world = rot.quat_rotate(self.qpos[:, 3:7], self.qvel[:, 3:6])
+        return cur.assist_wrench(self.cfg.assist, s, self.qpos[:, 0:3], r.root_pos_m[k], self.qvel[:, 0:3],
+                                 self.qpos[:, 3:7], r.root_quat_wxyz[k], w_world)
+
     def _write_gains(self, ids: np.ndarray) -> None:
         d = self.domain
         g = self.gate * d.motor_strength
@@ -226,30 +247,35 @@ class G1TrackingEnv(VecEnv):
         # Gate after the effort clip: clip(w·s·τ, ±w·e) = w·clip(s·τ, ±e) for w ≥ 0, so the joint's
         # actuator force range is scaled by w too (w = 0: range [0, 0], no torque at all).
         frc = self.gate * self.effort
-        self.physics.set_gains(ids, kp[ids], kd[ids], frc[ids])  # [warp backend]
+        self.physics.set_gains(ids, kp[ids], kd[ids], frc[ids])
 
     def _reset_ids(self, ids: np.ndarray) -> None:
-        c, r = self.cfg, self.reference
+        c, r, lib = self.cfg, self.reference, self.library
         n = len(ids)
-        new = sample_domain(c.randomization, self.rng, n, self.base_model.nbody, self.num_actions, len(self.com_ids), c.sim_dt_s, self.scene_friction)
+        rand = cur.scaled_randomization(c.randomization, c.curriculum, self.progress)
+        new = sample_domain(rand, self.rng, n, self.base_model.nbody, self.num_actions, len(self.com_ids), c.sim_dt_s, self.scene_friction)
         for f in ("mass_scale", "com_offset_m", "friction", "motor_strength", "kp_scale", "kd_scale", "delay_steps", "delay_ms"):
             getattr(self.domain, f)[ids] = getattr(new, f)
         self.gate[ids] = 1.0
-        if c.reference_state_init and r.num_steps > 2:
-            phase = self.rng.integers(0, r.num_steps - 1, size=n)
+        clips = lib.sample_clips(self.rng, n) if lib.num_clips > 1 else np.zeros(n, dtype=np.int64)
+        if c.reference_state_init:
+            local = self.start_sampler.sample(self.rng, clips)
         else:
-            phase = np.zeros(n, dtype=np.int64)
+            local = np.zeros(n, dtype=np.int64)
+        phase = lib.first_frame(clips) + local
+        self.clip[ids] = clips
         self.ref_step[ids] = phase
-        qpos = self.profile.qpos_from(r.root_pos_m[phase], r.root_quat_wxyz[phase], r.dof_pos_rad[phase])
-        qpos = np.atleast_2d(qpos)
-        # Build full-model qpos (the scene adds no joints, so the layouts agree).
-        qvel = np.zeros((n, self.base_model.nv))
+        self.ref_last[ids] = lib.last_frame(clips)
+        if lib.num_clips > 1:
+            self._set_scenes(ids, clips)
+        qpos = np.atleast_2d(self.profile.qpos_from(r.root_pos_m[phase], r.root_quat_wxyz[phase], r.dof_pos_rad[phase]))
+        qvel = np.zeros((n, self.base_model.nv))  # the scene adds no joints, so the layouts agree
         qvel[:, 0:3] = r.root_lin_vel_m_s[phase]
         qvel[:, 3:6] = rot.quat_rotate(rot.quat_conj(r.root_quat_wxyz[phase]), r.root_ang_vel_rad_s[phase])  # free joint: local frame
         qvel[:, self.dof_adr] = r.dof_vel_rad_s[phase]
         if c.init_noise_joint_rad > 0:
             qpos[:, self.qpos_adr] += self.rng.uniform(-c.init_noise_joint_rad, c.init_noise_joint_rad, size=(n, self.num_actions))
-        d = self.domain  # [warp backend]
+        d = self.domain
         self.physics.set_domain(ids, d.mass_scale[ids], d.com_offset_m[ids], self.com_ids, d.friction[ids])
         self.physics.set_state(ids, qpos, qvel)
         self._write_gains(ids)
@@ -260,8 +286,16 @@ class G1TrackingEnv(VecEnv):
         self.episode_length_buf[torch.as_tensor(ids, dtype=torch.long)] = 0
         self._read_state(ids)
 
+    def _set_scenes(self, ids: np.ndarray, clips: np.ndarray) -> None:
+        """Each environment's scene geoms become those of its clip's scene (same layout, other sizes/poses)."""
+        for i, cl in zip(ids, clips):
+            sp, mm = self.scene_params[cl], self.sims[i].model
+            g = sp["ids"]
+            for f in ("size", "pos", "quat", "rbound", "aabb"):
+                getattr(mm, f"geom_{f}")[g] = sp[f]
+
     def _read_state(self, ids: np.ndarray) -> None:
-        qpos, qvel, xpos, xquat = self.physics.read(ids)  # [warp backend]
+        qpos, qvel, xpos, xquat = self.physics.read(ids)
         self.qpos[ids] = qpos
         self.qvel[ids] = qvel
         self.body_pos[ids] = xpos[:, self.keypoint_ids]
@@ -269,21 +303,35 @@ class G1TrackingEnv(VecEnv):
 
     def _terminated(self) -> np.ndarray:
         tc, r = self.cfg.terminations, self.reference
-        k = np.minimum(self.ref_step, r.num_steps - 1)
-        g = obs_mod.projected_gravity(self.qpos[:, 3:7])
-        out = term.root_height_error(self.qpos[:, 2], r.root_pos_m[k, 2], tc.root_height_error_m)
-        out |= term.tilt_error(g, self.ref_proj_gravity[k], tc.tilt_error_rad)
+        if tc.mode == "robot":
+            out = self.qpos[:, 2] < tc.fall_pelvis_height_m
+            out |= self.physics.ground_contact(self.foot_body)
+        else:
+            h_err, tilt = cur.termination_thresholds(tc, self.progress)
+            k = np.minimum(self.ref_step, self.ref_last)
+            g = obs_mod.projected_gravity(self.qpos[:, 3:7])
+            out = term.root_height_error(self.qpos[:, 2], r.root_pos_m[k, 2], h_err)
+            out |= term.tilt_error(g, self.ref_proj_gravity[k], tilt)
         if tc.min_episode_steps:
             out &= self.episode_length_buf.cpu().numpy() >= tc.min_episode_steps
         out |= term.non_finite(self.qpos, self.qvel)
         return out
 
+    def _terrain_heights(self, root_pos: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        if len(self.heightmaps) == 1:
+            return self.heightmaps[0](pts)
+        out = np.empty(pts.shape[:-1])
+        for cl in np.unique(self.clip):
+            sel = self.clip == cl
+            out[sel] = self.heightmaps[cl](pts[sel])
+        return out
+
     def _actor_frame(self) -> np.ndarray:
         r = self.reference
-        k = np.minimum(self.ref_step, r.num_steps - 1)
+        k = np.minimum(self.ref_step, self.ref_last)
         root_pos, root_quat = self.qpos[:, 0:3], self.qpos[:, 3:7]
         pts = obs_mod.height_sample_points(root_pos, root_quat, self.height_offsets)
-        heights = obs_mod.terrain_heights(root_pos, self.heightmap(pts), self.cfg.height_ray_max_m)
+        heights = obs_mod.terrain_heights(root_pos, self._terrain_heights(root_pos, pts), self.cfg.height_ray_max_m)
         return obs_mod.actor_frame(
             self.qpos[:, self.qpos_adr], self.qvel[:, self.dof_adr], self.qvel[:, 3:6],
             obs_mod.projected_gravity(root_quat), self.prev_action, r.dof_pos_rad[k], r.dof_vel_rad_s[k], heights,
@@ -308,4 +356,13 @@ class G1TrackingEnv(VecEnv):
             groups["wm"] = torch.as_tensor(extra, device=self.device)
         return TensorDict(groups, batch_size=[self.num_envs], device=self.device)
 
-    # [warp backend] the C stepping (rollout / threads / loop) moved to backend.CpuBackend.
+
+def _heightmap(ref) -> HeightMap:
+    """Terrain of one clip's scene, cast once over the clip's reach (root path ± 1 m) plus every box."""
+    xy = ref.root_pos_m[:, :2]
+    lo, hi = xy.min(axis=0) - 1.0, xy.max(axis=0) + 1.0
+    if ref.scene is not None and ref.scene.boxes:
+        corners = np.concatenate([b.corners_m()[:, :2] for b in ref.scene.boxes])
+        lo, hi = np.minimum(lo, corners.min(axis=0)), np.maximum(hi, corners.max(axis=0))
+    return HeightMap(ref.scene, (lo[0], hi[0], lo[1], hi[1]))
+

@@ -19,7 +19,7 @@ field                  shape                written by
 =====================  ===================  =====================================================
 
 Action delay and pushes need nothing from the engine: the environment hands per-physics-step targets
-(N, decimation, K) and a push force (N, 3), written into ``ctrl`` and ``xfrc_applied`` before each of the
+(N, decimation, K) and a wrench (N, 6) on the push body, written into ``ctrl`` and ``xfrc_applied`` before each of the
 ``decimation`` ``mujoco_warp.step`` calls.
 
 Every Warp array the environment touches is viewed as a torch tensor with ``wp.to_torch`` (no copy; on a
@@ -157,9 +157,9 @@ class WarpBackend:
             # Kinematics of every world: a pure function of qpos, so the others' xpos are unchanged.
             self.mjw.kinematics(self.m, self.d)
 
-    def step(self, targets: np.ndarray, push_force_n: np.ndarray) -> None:
+    def step(self, targets: np.ndarray, wrench: np.ndarray) -> None:
         tg = self._t(targets)
-        self.xfrc[:, self.push_body, :3] = self._t(push_force_n)
+        self.xfrc[:, self.push_body] = self._t(wrench)
         a = self.act
         with self._on_stream():
             for k in range(tg.shape[1]):
@@ -176,6 +176,9 @@ class WarpBackend:
         n = int(self.d.nacon.numpy()[0])
         world = self.wp.to_torch(self.d.contact.worldid)[:n].long()
         return torch.bincount(world, minlength=self.num_envs).cpu().numpy().astype(np.int64)
+
+    def ground_contact(self, excluded_bodies: np.ndarray) -> np.ndarray:
+        raise NotImplementedError("falls judged by ground contact (evaluation) run on the cpu back end")
 
     def close(self) -> None:
         self.m = self.d = None

@@ -8,7 +8,7 @@ All are means over the trial's control steps (and over joints or bodies where pe
 | E_mpjae | mean over steps and joints of \\|q_j − q̂_j\\| | rad |
 | E_mpjve | mean over steps and joints of \\|q̇_j − q̂̇_j\\| | rad/s |
 | E_root,p | mean over steps of ‖p_root − p̂_root‖₂ | m |
-| E_root,r | mean over steps of the geodesic angle between root orientations, 2·acos(\\|⟨q, q̂⟩\\|) | rad |
+| E_root,r | mean over steps of the geodesic angle between root orientations (``env.angles.quat_angle_rad``) | rad |
 | E_root,v | mean over steps of ‖v_root − v̂_root‖₂, world linear velocity | m/s |
 """
 
@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from wmtrain.env.angles import quat_angle_rad
 from wmtrain.evaluate.rollout import Rollout
 
 METRIC_UNITS = {"E_mpjpe": "m", "E_mpjae": "rad", "E_mpjve": "rad/s", "E_root_p": "m", "E_root_r": "rad", "E_root_v": "m/s"}
@@ -34,16 +35,6 @@ class TrackingErrors:
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
-
-
-def quat_angle_rad(q_wxyz: np.ndarray, q_ref_wxyz: np.ndarray) -> np.ndarray:
-    """Geodesic angle between unit quaternions, 2·acos(|⟨q, q̂⟩|) ∈ [0, π] (sign-invariant)."""
-    q = np.asarray(q_wxyz, dtype=np.float64)
-    r = np.asarray(q_ref_wxyz, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    r = r / np.linalg.norm(r, axis=-1, keepdims=True)
-    dot = np.clip(np.abs(np.sum(q * r, axis=-1)), 0.0, 1.0)
-    return 2.0 * np.arccos(dot)
 
 
 def tracking_errors(r: Rollout) -> TrackingErrors:
