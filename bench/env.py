@@ -1,96 +1,162 @@
-"""Environment steps/s of the G1 tracking environment on this machine's cores, per stepping back end.
+"""Environment steps/s of the G1 tracking environment, physics settings before/after, and the evidence
+that the faster settings leave the dynamics unchanged where the task needs them.
 
-    /work/venv/bin/python bench/env.py [--num-envs 64] [--steps 100] [--backend cpu|warp] [--device cpu|cuda]
+    /work/venv/bin/python bench/env.py [--num-envs 64] [--steps 100] [--repeats 3] [--labels DIR]
+    /work/venv/bin/python bench/env.py --backend warp --device cuda --num-envs 4096
 
-Prints, for each back end (MuJoCo's threaded rollout, a thread pool over mj_step, a plain loop):
-control steps/s (all environments together), physics-only µs per 5 ms step, and peak memory.
-Domain randomisation and pushes are on (as in training); actions are small random offsets.
-``--backend warp`` (issue 13) measures the MuJoCo Warp back end instead (all environments one batched
-model; ``--device cuda`` on a GPU, Warp's CPU device otherwise) and prints device memory on a GPU.
+CPU back end: for each physics setting (``legacy`` = MuJoCo's solver defaults with the MJCF's 7 sole
+capsules per foot; the shipped ``EnvConfig().physics``; any variant below) it prints control steps/s of
+the whole vectorised environment (domain randomisation and pushes on, random actions, MuJoCo's threaded
+rollout), measured in interleaved repeats within one run so that a loaded machine slows all alike.
+Then it rolls two scenarios with each setting from the same start and prints how far the trajectories
+drift apart (root position, joint angles): *standing* (the default pose held by the servos with the root
+steadied by the assistive wrench, feet loaded) and *sitting onto the chair* (the demo's sit clip replayed
+as residual targets with the same root assistance, pelvis landing on the 0.25 m chair), when ``--labels``
+holds ``demo_sit_025cm``. ``--backend warp`` measures the MuJoCo Warp back end instead.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import resource
 import sys
 import time
 from pathlib import Path
 
-import mujoco
 import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+SETTINGS = {
+    "legacy": dict(iterations=100, ls_iterations=50, tolerance=1e-8, cone="pyramidal", foot_geoms="capsules", foot_box_contacts=True),
+    "box_feet": dict(foot_geoms="box"),
+    "box_feet_tol1e-6": dict(foot_geoms="box", tolerance=1e-6, iterations=20, ls_iterations=10),
+}
 
-def physics_only_us(profile, n: int = 2000) -> float:
-    """µs per bare mj_step of the robot on flat ground, PD servo holding the default pose."""
+
+def physics(name: str):
+    from wmtrain.env.config import PhysicsConfig
+
+    if name == "shipped":
+        return PhysicsConfig()
+    return PhysicsConfig(**SETTINGS[name])
+
+
+def throughput(ref, profile, phys, num_envs: int, steps: int, stepping: str = "rollout") -> float:
     from wmtrain.env.config import EnvConfig
-    from wmtrain.env.mujoco_env import actuator_ids, build_sim_model
+    from wmtrain.env.vec_env import G1TrackingEnv
 
-    m = build_sim_model(profile, None, EnvConfig())
-    d = mujoco.MjData(m)
-    d.qpos[:] = profile.default_qpos()
-    d.ctrl[actuator_ids(m, profile)] = profile.default_pose_rad
-    for _ in range(200):
-        mujoco.mj_step(m, d)
+    env = G1TrackingEnv(ref, EnvConfig(physics=phys, stepping=stepping), num_envs=num_envs, seed=0, profile=profile)
+    rng = np.random.default_rng(0)
+    acts = [torch.as_tensor(rng.normal(0, 0.3, (num_envs, profile.num_dof)), dtype=torch.float32) for _ in range(steps)]
+    for a in acts[:10]:
+        env.step(a)
     t = time.perf_counter()
-    for _ in range(n):
-        mujoco.mj_step(m, d)
-    return (time.perf_counter() - t) / n * 1e6
+    for a in acts:
+        env.step(a)
+    dt = time.perf_counter() - t
+    env.close()
+    return num_envs * steps / dt
+
+
+def held_rollout(ref, profile, phys, steps: int, residual: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(root positions (S, 3) m, joint angles (S, K) rad) of one quiet environment with zero actions and the
+    root assistance at full strength; ``residual`` True tracks the reference pose, False holds the default."""
+    from wmtrain.env.config import AssistConfig, CurriculumConfig, EnvConfig, PushConfig, RandomizationConfig
+    from wmtrain.env.vec_env import G1TrackingEnv
+
+    cfg = EnvConfig(physics=phys, stepping="loop", randomization=RandomizationConfig(enabled=False), pushes=PushConfig(enabled=False),
+                    reference_state_init=False, residual_actions=residual, assist=AssistConfig(enabled=True),
+                    curriculum=CurriculumConfig(steps=10**9))
+    cfg = dataclasses.replace(cfg, terminations=dataclasses.replace(cfg.terminations, root_height_error_m=10.0, tilt_error_rad=10.0))
+    env = G1TrackingEnv(ref, cfg, num_envs=1, seed=0, profile=profile)
+    root, q = [], []
+    for _ in range(min(steps, ref.num_steps - 2)):
+        env.step(torch.zeros(1, profile.num_dof))
+        root.append(env.qpos[0, :3].copy())
+        q.append(env.qpos[0, env.qpos_adr].copy())
+    env.close()
+    return np.array(root), np.array(q)
+
+
+def compare_dynamics(name: str, ref, profile, settings: list[str], residual: bool, chair_box: str | None = None) -> None:
+    base_root, base_q = held_rollout(ref, profile, physics("legacy"), 10**6, residual)
+    print(f"  {name} ({len(base_root)} control steps; final pelvis z {base_root[-1, 2]:.3f} m with legacy settings):")
+    for s in settings:
+        root, q = held_rollout(ref, profile, physics(s), 10**6, residual)
+        d_root = np.linalg.norm(root - base_root, axis=1)
+        d_q = np.abs(q - base_q)
+        print(f"    {s:>18} vs legacy: root max {d_root.max() * 1000:6.2f} mm, mean {d_root.mean() * 1000:6.2f} mm; "
+              f"joints max {np.degrees(d_q.max()):5.2f}°, mean {np.degrees(d_q.mean()):5.3f}°; final pelvis z {root[-1, 2]:.3f} m")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--num-envs", type=int, default=64)
     ap.add_argument("--steps", type=int, default=100)
-    ap.add_argument("--backend", choices=("cpu", "warp"), default="cpu")  # [warp backend]
-    ap.add_argument("--device", default="cpu")  # [warp backend] torch/Warp device of the warp back end
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--labels", type=Path, default=None, help="A labels directory with demo_sit_025cm (for the sit comparison).")
+    ap.add_argument("--backend", choices=("cpu", "warp"), default="cpu")
+    ap.add_argument("--device", default="cpu", help="torch/Warp device of the warp back end")
     args = ap.parse_args()
 
     from conftest import standing_motion
     from wmlabel.robots import get_profile
+    from wmlabel.scene import preset
     from wmtrain.env.config import EnvConfig
-    from wmtrain.env.reference import reference_from_motion
-    from wmtrain.env.vec_env import G1TrackingEnv
+    from wmtrain.env.reference import load_reference, reference_from_motion
 
     torch.set_num_threads(1)
     profile = get_profile("g1_23dof")
-    ref = reference_from_motion(standing_motion(profile, 500, 50.0), profile, 0.02)
-    cores = os.cpu_count()
-    us = physics_only_us(profile)
-    print(f"cores: {cores}; physics alone: {us:.1f} µs per 5 ms step (one core) → ceiling {1e6 / (4 * us):.0f} control steps/s per core")
-    rng = np.random.default_rng(0)
-    results = {}
-    steppings = ("rollout", "threads", "loop") if args.backend == "cpu" else ("warp",)  # [warp backend]
-    for backend in steppings:
-        if backend == "warp":  # [warp backend]
-            t0 = time.perf_counter()
-            env = G1TrackingEnv(ref, EnvConfig(), num_envs=args.num_envs, seed=0, profile=profile, device=args.device, backend="warp")
-            print(f"warp: model upload + first kernels {time.perf_counter() - t0:.1f} s (device {env.physics.device})")
-        else:
-            env = G1TrackingEnv(ref, EnvConfig(stepping=backend), num_envs=args.num_envs, seed=0, profile=profile)
-        acts = [torch.as_tensor(rng.normal(0, 0.3, (args.num_envs, profile.num_dof)), dtype=torch.float32, device=args.device if backend == "warp" else "cpu") for _ in range(args.steps)]
-        for a in acts[:10]:
-            env.step(a)
-        t = time.perf_counter()
-        for a in acts:
-            env.step(a)
-        dt = time.perf_counter() - t
-        sps = args.num_envs * args.steps / dt
-        results[backend] = sps
-        env.close()
-        print(f"{backend:>8}: {sps:8.0f} env steps/s ({args.num_envs} envs, {args.steps} steps, {dt / args.steps * 1e3:.2f} ms per vector step)")
-        if backend == "warp" and env.physics.device.startswith("cuda"):  # [warp backend] device memory in use
-            import warp as wp
-
-            dev = wp.get_device(env.physics.device)
-            print(f"    GPU memory in use: {(dev.total_memory - dev.free_memory) / 2**30:.2f} GiB of {dev.total_memory / 2**30:.1f} GiB")
-    best = max(results, key=results.get)
-    print(f"fastest: {best}")
+    stand = reference_from_motion(standing_motion(profile, 500, 50.0), profile, 0.02, preset("chair"))
+    print(f"cores: {os.cpu_count()}; load average {os.getloadavg()[0]:.2f} (the machine may be shared: compare figures within this run)")
+    if args.backend == "warp":
+        warp_throughput(stand, profile, args)
+        return
+    shipped = EnvConfig().physics
+    print(f"shipped physics: {shipped}")
+    names = ["legacy", "shipped"] + [s for s in SETTINGS if s != "legacy" and physics(s) != shipped]
+    sps = {n: [] for n in names}
+    for _ in range(args.repeats):
+        for n in names:
+            sps[n].append(throughput(stand, profile, physics(n), args.num_envs, args.steps))
+    for n in names:
+        v = np.array(sps[n])
+        print(f"{n:>18}: {np.median(v):7.0f} env steps/s (median of {len(v)}; min {v.min():.0f}, max {v.max():.0f}; {args.num_envs} envs)")
+    print(f"speed-up shipped/legacy: {np.median(sps['shipped']) / np.median(sps['legacy']):.2f}x")
+    print("dynamics against legacy (quiet, root assisted, zero actions):")
+    compare_dynamics("standing", stand, profile, names[1:], residual=False)
+    if args.labels is not None:
+        sit = load_reference(args.labels, "demo_sit_025cm", profile, 0.02)
+        compare_dynamics("sitting onto the 0.25 m chair", sit, profile, names[1:], residual=True)
     print(f"peak memory (ru_maxrss): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+
+
+def warp_throughput(ref, profile, args) -> None:
+    from wmtrain.env.config import EnvConfig
+    from wmtrain.env.vec_env import G1TrackingEnv
+
+    t0 = time.perf_counter()
+    env = G1TrackingEnv(ref, EnvConfig(), num_envs=args.num_envs, seed=0, profile=profile, device=args.device, backend="warp")
+    print(f"warp: model upload + first kernels {time.perf_counter() - t0:.1f} s (device {env.physics.device})")
+    rng = np.random.default_rng(0)
+    acts = [torch.as_tensor(rng.normal(0, 0.3, (args.num_envs, profile.num_dof)), dtype=torch.float32, device=args.device) for _ in range(args.steps)]
+    for a in acts[:10]:
+        env.step(a)
+    t = time.perf_counter()
+    for a in acts:
+        env.step(a)
+    dt = time.perf_counter() - t
+    print(f"warp: {args.num_envs * args.steps / dt:8.0f} env steps/s ({args.num_envs} envs, {dt / args.steps * 1e3:.2f} ms per vector step)")
+    if env.physics.device.startswith("cuda"):
+        import warp as wp
+
+        dev = wp.get_device(env.physics.device)
+        print(f"    GPU memory in use: {(dev.total_memory - dev.free_memory) / 2**30:.2f} GiB of {dev.total_memory / 2**30:.1f} GiB")
+    env.close()
 
 
 if __name__ == "__main__":

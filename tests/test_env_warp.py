@@ -71,9 +71,9 @@ def test_warp_rollout_matches_the_c_backend_with_contacts(pair, g1):
     traj = []
     for s in range(STEPS):
         targets = g1.default_pose_rad + 0.1 * np.sin(0.3 * s + np.arange(g1.num_dof))[None, None, :] * np.ones((N, 4, 1))
-        force = np.zeros((N, 3))
+        force = np.zeros((N, 6))  # world wrench on the push body: force, torque
         if 10 <= s < 20:
-            force[2] = [15.0, -10.0, 0.0]  # a push on env 2 only
+            force[2, :3] = [15.0, -10.0, 0.0]  # a push on env 2 only
         cpu.step(targets, force)
         warp.step(targets, force)
         (qa, va, xa, _), (qb, vb, xb, _) = cpu.read(ids), warp.read(ids)

@@ -113,8 +113,9 @@ def make_env(labels_dir, clip_id: str, env_cfg: EnvConfig, num_envs: int, device
     from .env.vec_env import G1TrackingEnv
 
     profile = get_profile(env_cfg.robot)
-    ref = load_reference(labels_dir, clip_id, profile, env_cfg.control_dt_s)
-    return G1TrackingEnv(ref, env_cfg, num_envs=num_envs, device=device, seed=seed, profile=profile, **hooks)
+    clips = [clip_id] if isinstance(clip_id, str) else list(clip_id)  # several clips: a motion library
+    refs = [load_reference(labels_dir, c, profile, env_cfg.control_dt_s) for c in clips]
+    return G1TrackingEnv(refs if len(refs) > 1 else refs[0], env_cfg, num_envs=num_envs, device=device, seed=seed, profile=profile, **hooks)
 
 
 def make_runner(env, ppo_cfg: PPOConfig, run_dir: str | Path | None, device: str):
@@ -162,10 +163,9 @@ def evaluate(env, policy, num_steps: int) -> dict:
 
 
 def _eval_cfg(env_cfg: EnvConfig) -> EnvConfig:
-    """Evaluation: every episode starts at the clip's first frame (so length measures survival); DR stays on."""
-    d = env_cfg.to_dict()
-    d["reference_state_init"] = False
-    return EnvConfig.from_dict(d)
+    """Evaluation: every episode starts at the clip's first frame (so length measures survival), falls judged by
+    the robot, no assistance or curriculum; DR stays on."""
+    return env_cfg.evaluation()
 
 
 @dataclass
@@ -235,7 +235,8 @@ def train(
     if rank == 0:  # [warp backend]
         run_dir.mkdir(parents=True, exist_ok=True)
         wds.atomic_write_text(run_dir / "run.json", json.dumps({
-            "labels": str(Path(labels_dir).resolve()), "clip_id": clip_id, "num_envs": num_envs, "seed": seed, "device": device,
+            "labels": str(Path(labels_dir).resolve()), "clip_id": clip_id if isinstance(clip_id, str) else clip_id[0],
+            "clips": [clip_id] if isinstance(clip_id, str) else list(clip_id), "num_envs": num_envs, "seed": seed, "device": device,
             "backend": backend, "nproc": world,  # [warp backend]
             "env": env_cfg.to_dict(), "ppo": asdict(ppo_cfg),
             **({"kind": "wm_no_ft", "wm": str(Path(wm_checkpoint).resolve())} if wm_checkpoint else {"kind": "baseline"}),  # [wm hook]

@@ -1,14 +1,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional  # [wm hook]
+from typing import List, Optional  # [wm hook]
 
 import typer
 
 
 def main(
     labels_dir: Path = typer.Argument(..., help="A labels dataset directory (or one labels file)."),
-    clip: str = typer.Option(..., "--clip", help="Clip id to track."),
+    clip: List[str] = typer.Option(..., "--clip", help="Clip id to track; repeat for a motion library (each environment draws a clip)."),
     out: Path = typer.Option(..., "--out", help="Run directory: checkpoints, TensorBoard logs, exported actor."),
     num_envs: int = typer.Option(64, "--num-envs", min=1, help="Parallel environments."),
     iterations: int = typer.Option(500, "--iterations", min=1, help="PPO iterations (each: 24 steps per environment)."),
@@ -17,6 +17,9 @@ def main(
     resume: bool = typer.Option(False, "--resume", help="Continue from the run directory's latest checkpoint."),
     save_interval: int = typer.Option(50, "--save-interval", min=1, help="Checkpoint every N iterations."),
     no_randomization: bool = typer.Option(False, "--no-randomization", help="Switch domain randomisation and pushes off."),
+    gains: str = typer.Option("asap", "--gains", help="PD gain set: asap (ASAP/PBHC stiff gains, 0.25 rad action scale) or beyondmimic (10 Hz gains, effort-scaled actions); see docs/env.md."),
+    aids: bool = typer.Option(False, "--aids/--no-aids", help="Learning aids over the run: root assistance fading to zero, push/randomisation and termination curricula, adaptive start sampling (docs/env.md)."),
+    residual: bool = typer.Option(False, "--residual", help="Actions as offsets from the reference pose (a documented deviation from the paper)."),
     wm: Optional[Path] = typer.Option(None, "--wm", help="WM checkpoint (wmtrain fit): gate torques with the WM from the start (the paper's 'WM w/o ft')."),  # [wm hook]
     backend: Optional[str] = typer.Option(None, "--backend", help="Physics: cpu (C MuJoCo, default) or warp (MuJoCo Warp, all environments batched on --device); --resume keeps the run's."),  # [warp backend]
     nproc: int = typer.Option(1, "--nproc", min=1, help="Processes (GPUs) for distributed PPO via torchrun, each with its own --num-envs environments."),  # [warp backend]
@@ -24,14 +27,21 @@ def main(
     """Train a G1 tracking policy for one clip with rsl_rl PPO (stage-1 imitation)."""
     from wmlabel.errors import InputError
 
-    from wmtrain.env.config import EnvConfig, PushConfig, RandomizationConfig
+    import dataclasses
+
+    from wmtrain.env.config import GAIN_SETS, EnvConfig, PushConfig, RandomizationConfig
     from wmtrain.ppo import PPOConfig, train
 
     if device not in ("cpu", "cuda") and not device.startswith("cuda:"):
         raise InputError(f"--device must be cpu or cuda, got '{device}'")
-    env_cfg = EnvConfig()
+    if gains not in GAIN_SETS:
+        raise InputError(f"--gains must be one of {', '.join(GAIN_SETS)}, got '{gains}'")
+    env_cfg = EnvConfig(gains=gains, residual_actions=residual)
     if no_randomization:
-        env_cfg = EnvConfig(randomization=RandomizationConfig(enabled=False), pushes=PushConfig(enabled=False))
+        env_cfg = dataclasses.replace(env_cfg, randomization=RandomizationConfig(enabled=False), pushes=PushConfig(enabled=False))
+    if aids:
+        env_cfg = env_cfg.with_training_aids(iterations * PPOConfig().num_steps_per_env)
+    clip = clip[0] if len(clip) == 1 else list(clip)
     if backend is not None and backend not in ("cpu", "warp"):  # [warp backend]
         raise InputError(f"--backend must be cpu or warp, got '{backend}'")
     if nproc > 1:  # [warp backend]

@@ -172,18 +172,23 @@ class StartSamplingConfig:
 
 @dataclass
 class PhysicsConfig:
-    """MuJoCo solver settings (``mjOption``); the task (model, contacts, step) is the same for every setting.
-    ``foot_box_contacts`` False drops the sole capsules' contacts with scene boxes (they still touch the ground)."""
+    """MuJoCo solver settings (``mjOption``) and the feet's collision geometry. ``foot_geoms``: "capsules"
+    (the MJCF's 7 sole capsules per foot) or "box" (one box spanning them, same footprint); ``foot_box_contacts``
+    False drops the feet's contacts with scene boxes (they still touch the ground). ``bench/env.py`` compares
+    trajectories and speed of these settings against MuJoCo's defaults (docs/env.md)."""
 
     iterations: int = 100
     ls_iterations: int = 50
     tolerance: float = 1e-8
     cone: str = "pyramidal"
+    foot_geoms: str = "capsules"
     foot_box_contacts: bool = True
 
     def __post_init__(self):
         if self.cone not in CONES:
             raise InputError(f"env config: physics.cone must be one of {', '.join(CONES)}, got '{self.cone}'")
+        if self.foot_geoms not in ("capsules", "box"):
+            raise InputError(f"env config: physics.foot_geoms must be capsules or box, got '{self.foot_geoms}'")
 
 
 @dataclass
@@ -238,15 +243,37 @@ class EnvConfig:
         """Inverse of :meth:`to_dict` (lists become tuples); an unknown key is an error."""
         return _from_dict(cls, d, "env")
 
-    def evaluation(self) -> "EnvConfig":
-        """This configuration as evaluation runs it: episodes from the first frame, falls judged by the robot,
-        no assistance, no curriculum (full randomisation and pushes when enabled)."""
+    def with_training_aids(self, curriculum_steps: int) -> "EnvConfig":
+        """This configuration with the single-machine learning aids of docs/env.md on: root assistance fading
+        to zero by mid-training, pushes and randomisation growing from a quarter of their width, termination
+        thresholds loosening from tight ones, adaptive start sampling; ``curriculum_steps`` control steps per
+        environment make progress run from 0 to 1 (the run's length)."""
         return dataclasses.replace(
-            self, reference_state_init=False, init_noise_joint_rad=0.0,
-            terminations=dataclasses.replace(self.terminations, mode="robot"),
-            assist=dataclasses.replace(self.assist, enabled=False), curriculum=CurriculumConfig(),
-            start=dataclasses.replace(self.start, mode="start"),
+            self, assist=dataclasses.replace(self.assist, enabled=True),
+            curriculum=dataclasses.replace(self.curriculum, steps=int(curriculum_steps), push_start_scale=0.25, randomization_start_scale=0.25),
+            terminations=dataclasses.replace(self.terminations, root_height_error_start_m=0.15, tilt_error_start_rad=0.5),
+            start=dataclasses.replace(self.start, mode="adaptive"),
         )
+
+    def evaluation(self) -> "EnvConfig":
+        """This configuration as evaluation runs it (:func:`evaluation_overrides`)."""
+        return EnvConfig.from_dict(merge_overrides(self.to_dict(), evaluation_overrides()))
+
+
+def evaluation_overrides() -> dict:
+    """How evaluation, play and the training run's own evaluation change a run's configuration: episodes from the
+    clip's first frame, falls judged by the robot (not by tracking error), no assistance, no curriculum (so
+    randomisation and pushes at full strength when enabled)."""
+    return {"reference_state_init": False, "init_noise_joint_rad": 0.0, "terminations": {"mode": "robot"},
+            "assist": {"enabled": False}, "curriculum": {"steps": 0}, "start": {"mode": "start"}}
+
+
+def merge_overrides(d: dict, overrides: dict) -> dict:
+    """``d`` with ``overrides`` applied, nested dicts merged one level deep."""
+    out = dict(d)
+    for k, v in overrides.items():
+        out[k] = {**out.get(k, {}), **v} if isinstance(v, dict) else v
+    return out
 
 
 def _from_dict(cls, d: dict, where: str):

@@ -20,7 +20,10 @@ from .config import EnvConfig
 def build_sim_model(profile, scene: Scene | None, cfg: EnvConfig) -> mujoco.MjModel:
     """The robot in ``scene`` with PD-servo actuators, timestep ``cfg.sim_dt_s``, integrator implicitfast,
     solver settings of ``cfg.physics``."""
-    model = build_spec(profile, scene).compile()
+    spec = build_spec(profile, scene)
+    if cfg.physics.foot_geoms == "box":
+        _feet_as_boxes(spec, profile)
+    model = spec.compile()
     model.opt.timestep = cfg.sim_dt_s
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     ph = cfg.physics
@@ -36,6 +39,38 @@ def build_sim_model(profile, scene: Scene | None, cfg: EnvConfig) -> mujoco.MjMo
     model.actuator_ctrllimited[act] = 0  # ctrl is an angle now; the effort clamp is the joint's actuatorfrcrange
     set_pd_gains(model, act, profile.kp_nm_rad, profile.kd_nm_s_rad)
     return model
+
+
+def _feet_as_boxes(spec: mujoco.MjSpec, profile) -> None:
+    """Replace each foot's sole capsules by one box spanning them (same footprint and sole height).
+
+    Seven capsules flat on the ground make up to 14 contacts per foot (two per capsule), a box at most 4
+    (its corners), so the constraint solver handles ~3x fewer rows while the support polygon — what
+    balance and the sit depend on — stays the capsules' outline. The feet's masses and inertias are the
+    bodies' ``inertial`` elements, not derived from the geoms, so they do not change."""
+    compiled = spec.compile()
+    for foot in profile.foot_bodies:
+        bid = compiled.body(foot).id
+        caps = [g for g in range(compiled.ngeom) if compiled.geom_bodyid[g] == bid and compiled.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
+                and compiled.geom_contype[g] > 0]
+        if not caps:
+            continue
+        pts = []
+        for g in caps:
+            axis = np.zeros(3)
+            mujoco.mju_rotVecQuat(axis, np.array([0.0, 0.0, compiled.geom_size[g, 1]]), compiled.geom_quat[g])
+            r = compiled.geom_size[g, 0]
+            for end in (compiled.geom_pos[g] + axis, compiled.geom_pos[g] - axis):
+                pts += [end - r, end + r]
+        lo, hi = np.min(pts, axis=0), np.max(pts, axis=0)
+        template = spec.geom(compiled.geom(caps[0]).name)
+        body = spec.body(foot)
+        for g in caps:
+            spec.delete(spec.geom(compiled.geom(g).name))
+        body.add_geom(name=f"{foot}_sole_box", type=mujoco.mjtGeom.mjGEOM_BOX, pos=(lo + hi) / 2, size=(hi - lo) / 2,
+                      contype=template.contype, conaffinity=template.conaffinity, condim=template.condim,
+                      friction=template.friction, priority=template.priority, solref=template.solref, solimp=template.solimp,
+                      margin=template.margin, group=template.group, rgba=template.rgba, mass=0.0)
 
 
 def _feet_touch_ground_only(model: mujoco.MjModel, profile) -> None:

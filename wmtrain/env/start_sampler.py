@@ -4,10 +4,11 @@ Adaptive sampling (BeyondMimic, "adaptive sampling" of the start phase): each cl
 ``bin_s``; when an episode fails in bin b, a running failure count c_b (exponential moving average with
 weight α of the newest batch) rises. Starts are drawn from
 
-    P(b) ∝ Σ_{k=0}^{K−1} λ^k · (c_{b+k} + u / B)
+    P(b) ∝ Σ_{k=0}^{K−1} λ^k · c_{b+k} + u / B
 
 (K = ``kernel_size``, λ = ``kernel_decay``, u = ``uniform_ratio``, B bins): a failure in bin b also raises
-the bins just before it, where the recovery has to start; the uniform share keeps every bin alive. The
+the bins just before it, where the recovery has to start; the uniform floor keeps every bin alive (and makes
+the distribution uniform before any failure). The
 frame is then uniform inside the bin. Falls concentrate samples where the policy cannot yet go on.
 """
 
@@ -35,10 +36,9 @@ class StartSampler:
     def probabilities(self, clip: int) -> np.ndarray:
         """P(bin) of one clip (sums to 1)."""
         c, B = self.cfg, int(self.num_bins[clip])
-        w = self.failures[clip] + c.uniform_ratio / B
         kernel = c.kernel_decay ** np.arange(c.kernel_size)
-        padded = np.concatenate([w, np.zeros(c.kernel_size - 1)])
-        p = np.array([np.dot(kernel, padded[b : b + c.kernel_size]) for b in range(B)])
+        padded = np.concatenate([self.failures[clip], np.zeros(c.kernel_size - 1)])
+        p = np.array([np.dot(kernel, padded[b : b + c.kernel_size]) for b in range(B)]) + c.uniform_ratio / B
         return p / p.sum()
 
     def sample(self, rng: np.random.Generator, clips: np.ndarray) -> np.ndarray:

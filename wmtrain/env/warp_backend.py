@@ -78,6 +78,8 @@ class WarpBackend:
         self.act = torch.as_tensor(actuator_ids(base_model, profile), dtype=torch.long)
         self.jnt = torch.as_tensor([base_model.joint(n).id for n in profile.joint_names], dtype=torch.long)
         self.push_body = base_model.body(cfg.pushes.body).id
+        self.geom_bodyid = base_model.geom_bodyid.copy()
+        self.ground_geom = mujoco.mj_name2id(base_model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
         njmax = int(njmax or DEFAULT_NJMAX)
         nconmax = int(nconmax or DEFAULT_NCONMAX)
         self.nominal = {
@@ -178,7 +180,24 @@ class WarpBackend:
         return torch.bincount(world, minlength=self.num_envs).cpu().numpy().astype(np.int64)
 
     def ground_contact(self, excluded_bodies: np.ndarray) -> np.ndarray:
-        raise NotImplementedError("falls judged by ground contact (evaluation) run on the cpu back end")
+        """From the contact list of the last physics step's collision pass (5 ms before the read state)."""
+        from .backend import CONTACT_DISTANCE_M
+
+        n = int(self.d.nacon.numpy()[0])
+        out = np.zeros(self.num_envs, dtype=bool)
+        if n == 0:
+            return out
+        c = self.d.contact
+        geom = self.wp.to_torch(c.geom)[:n].cpu().numpy()
+        dist = self.wp.to_torch(c.dist)[:n].cpu().numpy()
+        world = self.wp.to_torch(c.worldid)[:n].cpu().numpy()
+        ground = self.ground_geom
+        other = np.where(geom[:, 0] == ground, geom[:, 1], np.where(geom[:, 1] == ground, geom[:, 0], -1))
+        hit = (other >= 0) & (dist <= CONTACT_DISTANCE_M)
+        bodies = self.geom_bodyid[other[hit]]
+        fell = (bodies > 0) & ~excluded_bodies[bodies]
+        out[world[hit][fell]] = True
+        return out
 
     def close(self) -> None:
         self.m = self.d = None

@@ -15,8 +15,10 @@ free leg swings), which the scene cannot express, so each condition's reference 
 generated with that raise height (``wmlabel.demo``, labelled by the demo pipeline), with the disturbance
 pushes applied to the free leg's knee instead of the pelvis.
 
-Each trial starts at the clip's first frame (``reference_state_init`` off) and runs until the clip ends or the
-robot falls (the environment's termination); domain randomisation (the paper's table) and pushes stay on, as
+Each trial starts at the clip's first frame and runs until the clip ends or the robot falls, judged as the paper
+does by the robot, not by tracking error: a body other than the feet touches the ground, or the pelvis drops
+below ``TerminationConfig.fall_pelvis_height_m`` (``env.config.evaluation_overrides``: no assistance, no
+curriculum, tracking terminations off; tracking errors are metrics only); domain randomisation (the paper's table) and pushes stay on, as
 in training. Trials run in parallel batches of ``num_envs`` environments; batch b uses environment seed
 ``seed + b`` and each trial keeps its (seed, trial) in the records, so a rerun with the same settings
 reproduces every trial.
@@ -34,7 +36,10 @@ import numpy as np
 import torch
 
 from wmlabel.errors import InputError
+from wmtrain.env.backend import CONTACT_DISTANCE_M
+from wmtrain.env.config import evaluation_overrides
 from wmtrain.evaluate.metrics import METRIC_UNITS, tracking_errors
+from wmtrain.evaluate.record import record_rerun
 from wmtrain.evaluate.rollout import Rollout
 from wmtrain.evaluate.success import TASKS, SuccessCriteria, success
 
@@ -45,7 +50,6 @@ CONDITIONS: dict[str, tuple[tuple[float, ...], str, str]] = {
     "lean-shoulder": ((0.1, 0.2, 0.3), "m", "leg raised {:.1f} m"),
     "lean-elbow": ((0.1, 0.2, 0.3), "m", "leg raised {:.1f} m"),
 }
-CONTACT_DISTANCE_M = 0.005  # a MuJoCo contact closer than this counts as touching
 
 
 @dataclass
@@ -186,11 +190,6 @@ def demo_references(task: str, out_dir: str | Path, profile, dt_s: float) -> dic
     return refs
 
 
-def lean_references(task: str, out_dir: str | Path, profile, dt_s: float) -> dict:
-    """The generated demo lean clip of every lean condition → {raise_m: Reference} (see ``demo_references``)."""
-    return demo_references(task, out_dir, profile, dt_s)
-
-
 def free_leg_side(ref) -> str:
     """'left' or 'right': the leg whose ankle rises highest in the reference (the free, non-supporting leg)."""
     hi = {}
@@ -324,10 +323,15 @@ def evaluate_run(run_dir: str | Path, task: str, cfg: ProtocolConfig, *, experim
     base_ref = load_reference(saved["labels"], saved["clip_id"], profile, env_cfg.control_dt_s)
     if lean_refs is None and (task.startswith("lean") or cfg.condition_source == "demo"):
         lean_refs = demo_references(task, Path(work_dir or run_dir / "eval") / "conditions", profile, env_cfg.control_dt_s)
+    trained = {c: None for c in saved.get("clips", [saved["clip_id"]])}
     records: list[TrialRecord] = []
     for cond in conditions(task):
-        ref = condition_reference(base_ref, cond, lean_refs)
-        overrides: dict = {"reference_state_init": False, "init_noise_joint_rad": 0.0}
+        own = _demo_clip(task, cond.value)[1]
+        if lean_refs is None and own in trained and len(trained) > 1:  # a motion-library run trained on this condition's clip
+            ref = load_reference(saved["labels"], own, profile, env_cfg.control_dt_s)
+        else:
+            ref = condition_reference(base_ref, cond, lean_refs)
+        overrides: dict = evaluation_overrides()
         if not cfg.randomization:
             overrides.update(randomization={"enabled": False}, pushes={"enabled": False})
         else:
@@ -350,8 +354,6 @@ def evaluate_run(run_dir: str | Path, task: str, cfg: ProtocolConfig, *, experim
                                            done + j, seed, bool(ok), bool(ro.fell), ro.num_steps, **e.to_dict(), details=_json_safe(detail),
                                            reference=f"{ref.clip_id} in {ref.scene.name if ref.scene is not None else 'flat'}"))
             for j, tr in enumerate(traces):
-                from wmtrain.commands.play import record_rerun
-
                 name = f"{_slug(experiment)}_{task}_E{cond.index + 1}_trial{done + j:03d}.rrd"
                 record_rerun(env, tr, Path(record_dir) / name)
             env.close()

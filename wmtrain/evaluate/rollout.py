@@ -38,11 +38,3 @@ class Rollout:
     @property
     def num_steps(self) -> int:
         return len(self.root_pos_m)
-
-    def contact_fraction(self, body: str, element: str | None = None, start: int = 0, stop: int | None = None) -> float:
-        """Fraction of steps in [start, stop) where ``body`` touches ``element`` (any scene element if None)."""
-        window = self.contacts[start:stop]
-        if not window:
-            return 0.0
-        hits = sum(any(b == body and (element is None or e == element) for b, e in c) for c in window)
-        return hits / len(window)

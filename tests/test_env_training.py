@@ -1,0 +1,244 @@
+"""Training aids and fidelity settings of the tracking environment: gain sets, the motion library, adaptive
+start sampling, the assistive-force curriculum, other curricula, and falls judged by the robot."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import standing_motion
+from test_env import make_labels, quiet_cfg
+from wmlabel.errors import InputError
+from wmtrain.env import curriculum as cur
+from wmtrain.env.config import AssistConfig, CurriculumConfig, EnvConfig, StartSamplingConfig, TerminationConfig
+from wmtrain.env.gains import action_scale, asap_gains, gain_set
+from wmtrain.env.start_sampler import StartSampler
+
+
+def _ref(profile, num_frames=40, scene=None, clip_id="stand", cfg=None):
+    from wmtrain.env.reference import reference_from_labels
+
+    cfg = cfg or quiet_cfg()
+    m = standing_motion(profile, num_frames, 50.0, clip_id)
+    return reference_from_labels(make_labels(profile, motion=m, scene=scene), profile, cfg.control_dt_s)
+
+
+def _env(profile, refs, cfg, num_envs=2, seed=0):
+    from wmtrain.env.vec_env import G1TrackingEnv
+
+    return G1TrackingEnv(refs, cfg, num_envs=num_envs, seed=seed, profile=profile)
+
+
+# ---------------------------------------------------------------- gain sets
+
+
+def test_asap_gain_set_is_the_papers_table(g1):
+    kp, kd = asap_gains(g1.joint_names)
+    j = {n: i for i, n in enumerate(g1.joint_names)}
+    expect = {"left_hip_pitch": (100, 2), "right_hip_roll": (100, 2), "left_knee": (150, 4), "right_ankle_pitch": (40, 2),
+              "waist_yaw": (400, 5), "waist_pitch": (400, 5), "left_shoulder_pitch": (100, 2), "right_shoulder_roll": (100, 2),
+              "left_shoulder_yaw": (50, 2), "right_elbow": (50, 2)}
+    for name, (p, d) in expect.items():
+        assert (kp[j[name]], kd[j[name]]) == (p, d), name
+    # ASAP: flat 0.25 rad; BeyondMimic: 0.25 · effort / Kp with the profile's 10 Hz gains.
+    np.testing.assert_allclose(action_scale("asap", 0.25, g1.effort_limit_nm, kp), 0.25)
+    kp_bm, kd_bm = gain_set("beyondmimic", g1)
+    np.testing.assert_allclose(kp_bm, g1.kp_nm_rad)
+    np.testing.assert_allclose(action_scale("beyondmimic", 0.25, g1.effort_limit_nm, kp_bm), 0.25 * g1.effort_limit_nm / g1.kp_nm_rad)
+    kp4, kd4 = gain_set("asap", g1, pd_gain_scale=4.0)
+    np.testing.assert_allclose(kp4, 4 * kp)
+    np.testing.assert_allclose(kd4, 2 * kd)
+    with pytest.raises(InputError, match="gains must be one of"):
+        EnvConfig(gains="soft")
+
+
+def test_environment_writes_the_chosen_gain_set_into_the_servos(g1):
+    for name in ("asap", "beyondmimic"):
+        env = _env(g1, _ref(g1, 10), quiet_cfg(gains=name, stepping="loop"), num_envs=1)
+        kp, _ = gain_set(name, g1)
+        act = env.sims[0].act
+        np.testing.assert_allclose(env.sims[0].model.actuator_gainprm[act, 0], kp)
+        env.close()
+    # The gain set is part of the run's configuration (run.json) and survives the round trip.
+    d = EnvConfig(gains="beyondmimic").to_dict()
+    assert d["gains"] == "beyondmimic" and EnvConfig.from_dict(d).gains == "beyondmimic"
+    with pytest.raises(InputError, match="unknown setting"):
+        EnvConfig.from_dict({**d, "gain": "asap"})
+
+
+# ---------------------------------------------------------------- motion library
+
+
+def test_motion_library_gives_each_environment_its_clip_and_scene(g1):
+    from wmlabel.scene import preset
+
+    refs = [_ref(g1, n, preset("chair", seat_height_m=h), f"sit{int(h * 100)}") for n, h in ((30, 0.20), (45, 0.30))]
+    env = _env(g1, refs, quiet_cfg(stepping="loop"), num_envs=16, seed=3)
+    lib = env.library
+    assert lib.num_clips == 2 and env.reference.num_steps == 75 and env.max_episode_length == 45
+    assert set(env.clip.tolist()) == {0, 1}  # 16 draws: both clips appear
+    seat = env.base_model.geom("scene/seat").id
+    for i in range(env.num_envs):
+        c = env.clip[i]
+        assert env.ref_step[i] == lib.starts[c] and env.ref_last[i] == lib.starts[c] + lib.lengths[c] - 1
+        top = env.sims[i].model.geom_pos[seat, 2] + env.sims[i].model.geom_size[seat, 2]
+        assert top == pytest.approx((0.20, 0.30)[c])
+    # An environment on the short clip times out at its clip's end, not at the library's.
+    i = int(np.nonzero(env.clip == 0)[0][0])
+    for k in range(29):
+        _, _, dones, extras = env.step(torch.zeros(env.num_envs, g1.num_dof))
+        if k < 28:
+            assert not dones[i]
+    assert dones[i] and extras["time_outs"][i]
+    env.close()
+
+
+def test_motion_library_refuses_scenes_of_other_boxes(g1):
+    from wmlabel.scene import preset
+
+    with pytest.raises(InputError, match="scene of other boxes"):
+        _env(g1, [_ref(g1, 20, preset("chair"), "a"), _ref(g1, 20, preset("bed"), "b")], quiet_cfg(stepping="loop"))
+
+
+# ---------------------------------------------------------------- adaptive start sampling
+
+
+def test_adaptive_start_sampler_moves_starts_toward_failures():
+    cfg = StartSamplingConfig(mode="adaptive", bin_s=0.2, uniform_ratio=0.1, kernel_decay=0.5, kernel_size=3, ema_alpha=0.5)
+    s = StartSampler(cfg, np.array([101]), 0.02)  # 100 steps = 10 bins of 10 frames
+    assert s.num_bins[0] == 10
+    np.testing.assert_allclose(s.probabilities(0), 0.1)  # no failure yet: uniform
+    s.record_failures(np.zeros(4, int), np.array([75, 72, 79, 10]), np.array([True, True, True, False]))
+    # Three falls in bin 7 (count 0.5·3 = 1.5): bins 7, 6, 5 get 1.5·(1, 0.5, 0.25) on top of the 0.01 floor.
+    w = np.full(10, 0.01)
+    w[[7, 6, 5]] += 1.5 * np.array([1.0, 0.5, 0.25])
+    np.testing.assert_allclose(s.probabilities(0), w / w.sum())
+    starts = s.sample(np.random.default_rng(0), np.zeros(4000, int))
+    assert starts.min() >= 0 and starts.max() <= 99
+    frac = np.mean((starts >= 50) & (starts < 80))
+    assert frac == pytest.approx(w[5:8].sum() / w.sum(), abs=0.03)
+    # The running count decays: batches without falls bring the sampler back toward uniform.
+    for _ in range(20):
+        s.record_failures(np.zeros(1, int), np.array([5]), np.array([False]))
+    assert s.probabilities(0).max() < 0.11
+
+
+def test_uniform_and_first_frame_start_modes():
+    rng = np.random.default_rng(1)
+    u = StartSampler(StartSamplingConfig(mode="uniform"), np.array([50, 8]), 0.02)
+    st = u.sample(rng, np.array([0] * 500 + [1] * 500))
+    assert st[:500].max() == 48 and st[500:].max() == 6 and st.min() == 0
+    f = StartSampler(StartSamplingConfig(mode="start"), np.array([50]), 0.02)
+    assert not f.sample(rng, np.zeros(10, int)).any()
+
+
+# ---------------------------------------------------------------- assistance and curricula
+
+
+def test_assist_fades_to_zero_and_evaluation_never_gets_it(g1):
+    a = AssistConfig(enabled=True, hold_progress=0.2, fade_end_progress=0.6)
+    assert [cur.assist_scale(a, p) for p in (0.0, 0.2, 0.4, 0.6, 1.0)] == pytest.approx([1.0, 1.0, 0.5, 0.0, 0.0])
+    assert cur.assist_scale(dataclasses.replace(a, enabled=False), 0.0) == 0.0
+    # The wrench pulls a sagging, tilted root back toward the reference (force up, torque about −y).
+    tilt = np.array([[math.cos(0.05), 0.0, math.sin(0.05), 0.0]])
+    w = cur.assist_wrench(a, 1.0, np.array([[0.0, 0.0, 0.6]]), np.array([[0.0, 0.0, 0.7]]), np.zeros((1, 3)),
+                          tilt, np.array([[1.0, 0, 0, 0]]), np.zeros((1, 3)))
+    assert w[0, 2] == pytest.approx(200.0) and w[0, 4] == pytest.approx(-300.0 * 0.1, rel=1e-3)
+    assert cur.assist_wrench(a, 0.0, np.zeros((1, 3)), np.ones((1, 3)), np.zeros((1, 3)), tilt, tilt, np.zeros((1, 3))).any() == np.False_
+
+    cfg = EnvConfig(stepping="loop").with_training_aids(curriculum_steps=10)
+    env = _env(g1, _ref(g1, 40), cfg, num_envs=2)
+    env.qpos[:, 2] -= 0.1  # sagging root: the assist pushes up at progress 0
+    assert env._assist_wrench()[:, 2].min() > 100.0
+    scales = []
+    for _ in range(12):
+        env.step(torch.zeros(2, g1.num_dof))
+        scales.append(cur.assist_scale(cfg.assist, env.progress))
+    assert scales[0] == 1.0 and scales[-1] == 0.0 and np.all(np.diff(scales) <= 0)
+    env.close()
+    ev = cfg.evaluation()
+    assert not ev.assist.enabled and ev.curriculum.steps == 0 and ev.terminations.mode == "robot" and not ev.reference_state_init
+    env = _env(g1, _ref(g1, 40), ev, num_envs=1)
+    env.qpos[:, 2] -= 0.1
+    assert not env._assist_wrench().any()
+    env.close()
+
+
+def test_push_randomisation_and_termination_curricula():
+    c = CurriculumConfig(steps=100, push_start_scale=0.25, randomization_start_scale=0.0, ramp_end_progress=0.5)
+    from wmtrain.env.config import PushConfig, RandomizationConfig
+
+    assert cur.scaled_pushes(PushConfig(), c, 0.0).force_n == pytest.approx((0.0, 15.0))
+    assert cur.scaled_pushes(PushConfig(), c, 0.5).force_n == pytest.approx((0.0, 60.0))
+    r0 = cur.scaled_randomization(RandomizationConfig(), c, 0.0)
+    assert r0.kp_scale == (1.0, 1.0) and r0.com_offset_m == (0.0, 0.0) and r0.action_delay_ms == (5.0, 5.0)
+    assert cur.scaled_randomization(RandomizationConfig(), c, 0.25).link_mass_scale == pytest.approx((0.9, 1.1))
+    t = TerminationConfig(root_height_error_start_m=0.15, tilt_error_start_rad=0.5, loosen_end_progress=0.5)
+    assert cur.termination_thresholds(t, 0.0) == pytest.approx((0.15, 0.5))
+    assert cur.termination_thresholds(t, 0.25) == pytest.approx((0.20, 0.65))
+    assert cur.termination_thresholds(t, 1.0) == pytest.approx((0.25, 0.8))
+    assert cur.progress(c, 30) == 0.3 and cur.progress(CurriculumConfig(), 0) == 1.0
+
+
+def test_residual_actions_target_the_reference_pose(g1):
+    from wmtrain.env.reference import reference_from_labels
+
+    m = standing_motion(g1, 20, 50.0)
+    m.dof_pos_rad[:, 3] += np.linspace(0.0, 0.5, 20)  # the knee bends along the clip
+    ref = reference_from_labels(make_labels(g1, motion=m), g1, 0.02)
+    env = _env(g1, ref, quiet_cfg(residual_actions=True, stepping="loop"), num_envs=1)
+    env.step(torch.zeros(1, g1.num_dof))
+    np.testing.assert_allclose(env.applied_targets[0, -1], ref.dof_pos_rad[0])  # the phase the action was issued at
+    a = torch.zeros(1, g1.num_dof)
+    a[0, 3] = 1.0
+    env.step(a)
+    assert env.applied_targets[0, -1, 3] == pytest.approx(ref.dof_pos_rad[1, 3] + env.action_scale[3])
+    env.close()
+
+
+# ---------------------------------------------------------------- falls judged by the robot
+
+
+def _lying(g1, x_m: float, z_m: float) -> np.ndarray:
+    """qpos of the robot lying on its back, head toward −x, pelvis at (x, 0, z)."""
+    from wmlabel import rotations as rot
+
+    q = rot.quat_from_rotvec(np.array([0.0, -math.pi / 2, 0.0]))
+    return np.atleast_2d(g1.qpos_from(np.array([x_m, 0.0, z_m]), q, g1.default_pose_rad))
+
+
+def test_lying_flat_on_a_flat_bed_after_a_45_degree_reference_is_not_a_fall(g1):
+    from wmlabel import rotations as rot
+    from wmlabel.scene import preset
+    from wmtrain.env.reference import reference_from_labels
+
+    m = standing_motion(g1, 20, 50.0, "lie45")
+    m.root_quat_wxyz[:] = rot.quat_from_rotvec(np.array([0.0, -math.pi / 4, 0.0]))  # the trained 45° lie
+    m.root_pos_m[:] = [-0.6, 0.0, 0.9]
+    ref = reference_from_labels(make_labels(g1, motion=m, scene=preset("bed", incline_deg=0.0)), g1, 0.02)
+    train_cfg = quiet_cfg(stepping="loop")
+    flat = _lying(g1, -0.9, 0.38)  # torso on the 0° bed (top at 0.30 m), 0.5 m below the reference's pelvis
+    for cfg, fell in ((train_cfg.evaluation(), False), (train_cfg, True)):
+        env = _env(g1, ref, cfg, num_envs=1)
+        env.physics.set_state(np.array([0]), flat, np.zeros((1, env.base_model.nv)))
+        env._read_state(np.array([0]))
+        assert bool(env._terminated()[0]) is fell  # the tracking threshold fails it, the robot rule does not
+        env.close()
+    # The same pose on the ground is a fall for the robot rule: torso on the ground, pelvis low.
+    env = _env(g1, _ref(g1, 20), train_cfg.evaluation(), num_envs=1)
+    env.physics.set_state(np.array([0]), _lying(g1, -0.5, 0.08), np.zeros((1, env.base_model.nv)))
+    env._read_state(np.array([0]))
+    assert env.physics.ground_contact(env.foot_body)[0] and env._terminated()[0]
+    env.close()
+
+
+def test_standing_on_the_feet_is_not_a_fall(g1):
+    env = _env(g1, _ref(g1, 20), quiet_cfg(stepping="loop").evaluation(), num_envs=1)
+    for _ in range(3):
+        _, _, dones, _ = env.step(torch.zeros(1, g1.num_dof))
+    assert not dones[0] and not env.physics.ground_contact(env.foot_body)[0]
+    env.close()
