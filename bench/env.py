@@ -31,7 +31,14 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 SETTINGS = {
-    "legacy": dict(iterations=100, ls_iterations=50, tolerance=1e-8, cone="pyramidal", foot_geoms="capsules", foot_box_contacts=True),
+    "legacy": dict(
+        iterations=100,
+        ls_iterations=50,
+        tolerance=1e-8,
+        cone="pyramidal",
+        foot_geoms="capsules",
+        foot_box_contacts=True,
+    ),
     "box_feet": dict(foot_geoms="box"),
     "box_feet_tol1e-6": dict(foot_geoms="box", tolerance=1e-6, iterations=20, ls_iterations=10),
 }
@@ -68,10 +75,19 @@ def held_rollout(ref, profile, phys, steps: int, residual: bool) -> tuple[np.nda
     from wmtrain.env.config import AssistConfig, CurriculumConfig, EnvConfig, PushConfig, RandomizationConfig
     from wmtrain.env.vec_env import G1TrackingEnv
 
-    cfg = EnvConfig(physics=phys, stepping="loop", randomization=RandomizationConfig(enabled=False), pushes=PushConfig(enabled=False),
-                    reference_state_init=False, residual_actions=residual, assist=AssistConfig(enabled=True),
-                    curriculum=CurriculumConfig(steps=10**9))
-    cfg = dataclasses.replace(cfg, terminations=dataclasses.replace(cfg.terminations, root_height_error_m=10.0, tilt_error_rad=10.0))
+    cfg = EnvConfig(
+        physics=phys,
+        stepping="loop",
+        randomization=RandomizationConfig(enabled=False),
+        pushes=PushConfig(enabled=False),
+        reference_state_init=False,
+        residual_actions=residual,
+        assist=AssistConfig(enabled=True),
+        curriculum=CurriculumConfig(steps=10**9),
+    )
+    cfg = dataclasses.replace(
+        cfg, terminations=dataclasses.replace(cfg.terminations, root_height_error_m=10.0, tilt_error_rad=10.0)
+    )
     env = G1TrackingEnv(ref, cfg, num_envs=1, seed=0, profile=profile)
     root, q = [], []
     for _ in range(min(steps, ref.num_steps - 2)):
@@ -82,15 +98,20 @@ def held_rollout(ref, profile, phys, steps: int, residual: bool) -> tuple[np.nda
     return np.array(root), np.array(q)
 
 
-def compare_dynamics(name: str, ref, profile, settings: list[str], residual: bool, chair_box: str | None = None) -> None:
+def compare_dynamics(
+    name: str, ref, profile, settings: list[str], residual: bool, chair_box: str | None = None
+) -> None:
     base_root, base_q = held_rollout(ref, profile, physics("legacy"), 10**6, residual)
     print(f"  {name} ({len(base_root)} control steps; final pelvis z {base_root[-1, 2]:.3f} m with legacy settings):")
     for s in settings:
         root, q = held_rollout(ref, profile, physics(s), 10**6, residual)
         d_root = np.linalg.norm(root - base_root, axis=1)
         d_q = np.abs(q - base_q)
-        print(f"    {s:>18} vs legacy: root max {d_root.max() * 1000:6.2f} mm, mean {d_root.mean() * 1000:6.2f} mm; "
-              f"joints max {np.degrees(d_q.max()):5.2f}°, mean {np.degrees(d_q.mean()):5.3f}°; final pelvis z {root[-1, 2]:.3f} m")
+        print(
+            f"    {s:>18} vs legacy: root max {d_root.max() * 1000:6.2f} mm, mean {d_root.mean() * 1000:6.2f} mm; "
+            f"joints max {np.degrees(d_q.max()):5.2f}°, mean {np.degrees(d_q.mean()):5.3f}°; "
+            f"final pelvis z {root[-1, 2]:.3f} m"
+        )
 
 
 def main() -> None:
@@ -98,12 +119,15 @@ def main() -> None:
     ap.add_argument("--num-envs", type=int, default=64)
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--labels", type=Path, default=None, help="A labels directory with demo_sit_025cm (for the sit comparison).")
+    ap.add_argument(
+        "--labels", type=Path, default=None, help="A labels directory with demo_sit_025cm (for the sit comparison)."
+    )
     ap.add_argument("--backend", choices=("cpu", "warp"), default="cpu")
     ap.add_argument("--device", default="cpu", help="torch/Warp device of the warp back end")
     args = ap.parse_args()
 
     from conftest import standing_motion
+
     from wmlabel.robots import get_profile
     from wmlabel.scene import preset
     from wmtrain.env.config import EnvConfig
@@ -112,7 +136,10 @@ def main() -> None:
     torch.set_num_threads(1)
     profile = get_profile("g1_23dof")
     stand = reference_from_motion(standing_motion(profile, 500, 50.0), profile, 0.02, preset("chair"))
-    print(f"cores: {os.cpu_count()}; load average {os.getloadavg()[0]:.2f} (the machine may be shared: compare figures within this run)")
+    print(
+        f"cores: {os.cpu_count()}; load average {os.getloadavg()[0]:.2f} "
+        "(the machine may be shared: compare figures within this run)"
+    )
     if args.backend == "warp":
         warp_throughput(stand, profile, args)
         return
@@ -125,7 +152,10 @@ def main() -> None:
             sps[n].append(throughput(stand, profile, physics(n), args.num_envs, args.steps))
     for n in names:
         v = np.array(sps[n])
-        print(f"{n:>18}: {np.median(v):7.0f} env steps/s (median of {len(v)}; min {v.min():.0f}, max {v.max():.0f}; {args.num_envs} envs)")
+        print(
+            f"{n:>18}: {np.median(v):7.0f} env steps/s (median of {len(v)}; min {v.min():.0f}, max {v.max():.0f}; "
+            f"{args.num_envs} envs)"
+        )
     print(f"speed-up shipped/legacy: {np.median(sps['shipped']) / np.median(sps['legacy']):.2f}x")
     print("dynamics against legacy (quiet, root assisted, zero actions):")
     compare_dynamics("standing", stand, profile, names[1:], residual=False)
@@ -140,22 +170,33 @@ def warp_throughput(ref, profile, args) -> None:
     from wmtrain.env.vec_env import G1TrackingEnv
 
     t0 = time.perf_counter()
-    env = G1TrackingEnv(ref, EnvConfig(), num_envs=args.num_envs, seed=0, profile=profile, device=args.device, backend="warp")
+    env = G1TrackingEnv(
+        ref, EnvConfig(), num_envs=args.num_envs, seed=0, profile=profile, device=args.device, backend="warp"
+    )
     print(f"warp: model upload + first kernels {time.perf_counter() - t0:.1f} s (device {env.physics.device})")
     rng = np.random.default_rng(0)
-    acts = [torch.as_tensor(rng.normal(0, 0.3, (args.num_envs, profile.num_dof)), dtype=torch.float32, device=args.device) for _ in range(args.steps)]
+    acts = [
+        torch.as_tensor(rng.normal(0, 0.3, (args.num_envs, profile.num_dof)), dtype=torch.float32, device=args.device)
+        for _ in range(args.steps)
+    ]
     for a in acts[:10]:
         env.step(a)
     t = time.perf_counter()
     for a in acts:
         env.step(a)
     dt = time.perf_counter() - t
-    print(f"warp: {args.num_envs * args.steps / dt:8.0f} env steps/s ({args.num_envs} envs, {dt / args.steps * 1e3:.2f} ms per vector step)")
+    print(
+        f"warp: {args.num_envs * args.steps / dt:8.0f} env steps/s ({args.num_envs} envs, "
+        f"{dt / args.steps * 1e3:.2f} ms per vector step)"
+    )
     if env.physics.device.startswith("cuda"):
         import warp as wp
 
         dev = wp.get_device(env.physics.device)
-        print(f"    GPU memory in use: {(dev.total_memory - dev.free_memory) / 2**30:.2f} GiB of {dev.total_memory / 2**30:.1f} GiB")
+        print(
+            f"    GPU memory in use: {(dev.total_memory - dev.free_memory) / 2**30:.2f} GiB "
+            f"of {dev.total_memory / 2**30:.1f} GiB"
+        )
     env.close()
 
 

@@ -9,15 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from conftest import REPO, standing_motion
+
 from wmlabel import rotations as rot
 from wmtrain.env import observations as O
 from wmtrain.env import rewards as R
 from wmtrain.env import terminations as T
 from wmtrain.env.config import EnvConfig, PushConfig, RandomizationConfig, RewardConfig
 from wmtrain.env.randomization import PushState, delayed_action_index, sample_domain
-
 
 # ---------------------------------------------------------------- helpers (also used by test_ppo.py)
 
@@ -31,11 +30,19 @@ def make_labels(profile, num_frames: int = 100, fps: float = 50.0, clip_id: str 
     n, K = m.num_frames, profile.num_dof
     empty3 = [np.zeros((0, 3)) for _ in range(n)]
     return Labels(
-        motion=m, contact_bodies=[[] for _ in range(n)], contact_points_m=empty3, contact_normals=[np.zeros((0, 3)) for _ in range(n)],
-        contact_point_bodies=[[] for _ in range(n)], supporting_bodies=[[] for _ in range(n)],
-        com_pos_m=np.tile([0.0, 0.0, 0.6], (n, 1)), support_polygon_xy_m=[np.zeros((0, 2)) for _ in range(n)],
-        com_in_support=np.ones(n, bool), weightless_interval=np.zeros(n, bool), joint_active=np.ones((n, K), bool),
-        wm_target=np.ones((n, K)), metadata={"scene": (scene or Scene()).to_dict(), "params": {}},
+        motion=m,
+        contact_bodies=[[] for _ in range(n)],
+        contact_points_m=empty3,
+        contact_normals=[np.zeros((0, 3)) for _ in range(n)],
+        contact_point_bodies=[[] for _ in range(n)],
+        supporting_bodies=[[] for _ in range(n)],
+        com_pos_m=np.tile([0.0, 0.0, 0.6], (n, 1)),
+        support_polygon_xy_m=[np.zeros((0, 2)) for _ in range(n)],
+        com_in_support=np.ones(n, bool),
+        weightless_interval=np.zeros(n, bool),
+        joint_active=np.ones((n, K), bool),
+        wm_target=np.ones((n, K)),
+        metadata={"scene": (scene or Scene()).to_dict(), "params": {}},
     )
 
 
@@ -48,7 +55,9 @@ def save_standing_labels(profile, out_dir: Path, num_frames: int = 100, clip_id:
 
 def quiet_cfg(**kw) -> EnvConfig:
     """No randomisation, no pushes, episodes from the first frame: deterministic physics."""
-    base = dict(randomization=RandomizationConfig(enabled=False), pushes=PushConfig(enabled=False), reference_state_init=False)
+    base = dict(
+        randomization=RandomizationConfig(enabled=False), pushes=PushConfig(enabled=False), reference_state_init=False
+    )
     base.update(kw)
     return EnvConfig(**base)
 
@@ -75,10 +84,22 @@ def reward_state(N=1, B=3, K=4, F=2) -> R.RewardState:
     ident = np.tile([1.0, 0.0, 0.0, 0.0], (N, 1))
     z = lambda *s: np.zeros(s)  # noqa: E731
     return R.RewardState(
-        body_pos_m=z(N, B, 3), ref_body_pos_m=z(N, B, 3), root_quat_wxyz=ident.copy(), ref_root_quat_wxyz=ident.copy(),
-        root_lin_vel_m_s=z(N, 3), ref_root_lin_vel_m_s=z(N, 3), dof_pos_rad=z(N, K), ref_dof_pos_rad=z(N, K),
-        dof_vel_rad_s=z(N, K), ref_dof_vel_rad_s=z(N, K), dof_acc_rad_s2=z(N, K), action=z(N, K), prev_action=z(N, K),
-        torque_nm=z(N, K), feet_quat_wxyz=np.tile([1.0, 0.0, 0.0, 0.0], (N, F, 1)), terminated=np.zeros(N, bool),
+        body_pos_m=z(N, B, 3),
+        ref_body_pos_m=z(N, B, 3),
+        root_quat_wxyz=ident.copy(),
+        ref_root_quat_wxyz=ident.copy(),
+        root_lin_vel_m_s=z(N, 3),
+        ref_root_lin_vel_m_s=z(N, 3),
+        dof_pos_rad=z(N, K),
+        ref_dof_pos_rad=z(N, K),
+        dof_vel_rad_s=z(N, K),
+        ref_dof_vel_rad_s=z(N, K),
+        dof_acc_rad_s2=z(N, K),
+        action=z(N, K),
+        prev_action=z(N, K),
+        torque_nm=z(N, K),
+        feet_quat_wxyz=np.tile([1.0, 0.0, 0.0, 0.0], (N, F, 1)),
+        terminated=np.zeros(N, bool),
     )
 
 
@@ -154,7 +175,7 @@ def test_compute_rewards_weights_every_term_and_scales_by_dt():
 
 def test_env_excludes_ankles_from_joint_terms(g1):
     env = make_env(g1, num_envs=1, num_frames=20)
-    excluded = [n for n, m in zip(g1.joint_names, env.non_feet_mask) if m == 0]
+    excluded = [n for n, m in zip(g1.joint_names, env.non_feet_mask, strict=True) if m == 0]
     assert excluded == ["left_ankle_pitch", "left_ankle_roll", "right_ankle_pitch", "right_ankle_roll"]
 
 
@@ -239,7 +260,9 @@ def test_extra_observation_group_and_torque_gate_hooks(g1):
         calls.append(env.ref_step.copy())
         return np.zeros((env.num_envs, env.num_actions))  # all motors off
 
-    env = make_env(g1, num_envs=2, num_frames=20, torque_gate=gate, extra_obs=lambda e: np.ones((e.num_envs, 5)), extra_obs_dim=5)
+    env = make_env(
+        g1, num_envs=2, num_frames=20, torque_gate=gate, extra_obs=lambda e: np.ones((e.num_envs, 5)), extra_obs_dim=5
+    )
     obs = env.get_observations()
     assert tuple(obs["wm"].shape) == (2, 5)
     env.step(torch.ones(2, g1.num_dof))
@@ -254,9 +277,15 @@ def test_extra_observation_group_and_torque_gate_hooks(g1):
 def test_randomised_parameters_fall_inside_the_paper_ranges(g1):
     cfg = RandomizationConfig()
     p = sample_domain(cfg, np.random.default_rng(1), 500, 31, 23, 1, 0.005)
-    for arr, (lo, hi) in ((p.mass_scale[:, 1:], cfg.link_mass_scale), (p.com_offset_m, cfg.com_offset_m), (p.friction, cfg.friction),
-                          (p.motor_strength, cfg.motor_strength_scale), (p.kp_scale, cfg.kp_scale), (p.kd_scale, cfg.kd_scale),
-                          (p.delay_ms, cfg.action_delay_ms)):
+    for arr, (lo, hi) in (
+        (p.mass_scale[:, 1:], cfg.link_mass_scale),
+        (p.com_offset_m, cfg.com_offset_m),
+        (p.friction, cfg.friction),
+        (p.motor_strength, cfg.motor_strength_scale),
+        (p.kp_scale, cfg.kp_scale),
+        (p.kd_scale, cfg.kd_scale),
+        (p.delay_ms, cfg.action_delay_ms),
+    ):
         assert arr.min() >= lo and arr.max() <= hi
         assert arr.max() - arr.min() > 0.8 * (hi - lo)  # the whole range is used
     assert set(np.unique(p.delay_steps)) == {1, 2, 3, 4, 5}
@@ -297,7 +326,9 @@ def test_action_delay_really_delays(g1):
 
 
 def test_pushes_start_hold_and_stop():
-    ps = PushState(PushConfig(interval_s=(0.1, 0.1), duration_s=(0.1, 0.1), force_n=(50.0, 50.0)), 2, np.random.default_rng(0))
+    ps = PushState(
+        PushConfig(interval_s=(0.1, 0.1), duration_s=(0.1, 0.1), force_n=(50.0, 50.0)), 2, np.random.default_rng(0)
+    )
     forces = [np.linalg.norm(ps.advance(0.02)[0]) for _ in range(30)]
     on = np.array(forces) > 0
     assert on.any() and (~on).any()

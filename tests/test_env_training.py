@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 import torch
-
 from conftest import standing_motion
 from test_env import make_labels, quiet_cfg
+
 from wmlabel.errors import InputError
 from wmtrain.env import curriculum as cur
 from wmtrain.env.config import AssistConfig, CurriculumConfig, EnvConfig, StartSamplingConfig, TerminationConfig
@@ -39,16 +39,27 @@ def _env(profile, refs, cfg, num_envs=2, seed=0):
 def test_asap_gain_set_is_the_papers_table(g1):
     kp, kd = asap_gains(g1.joint_names)
     j = {n: i for i, n in enumerate(g1.joint_names)}
-    expect = {"left_hip_pitch": (100, 2), "right_hip_roll": (100, 2), "left_knee": (150, 4), "right_ankle_pitch": (40, 2),
-              "waist_yaw": (400, 5), "waist_pitch": (400, 5), "left_shoulder_pitch": (100, 2), "right_shoulder_roll": (100, 2),
-              "left_shoulder_yaw": (50, 2), "right_elbow": (50, 2)}
+    expect = {
+        "left_hip_pitch": (100, 2),
+        "right_hip_roll": (100, 2),
+        "left_knee": (150, 4),
+        "right_ankle_pitch": (40, 2),
+        "waist_yaw": (400, 5),
+        "waist_pitch": (400, 5),
+        "left_shoulder_pitch": (100, 2),
+        "right_shoulder_roll": (100, 2),
+        "left_shoulder_yaw": (50, 2),
+        "right_elbow": (50, 2),
+    }
     for name, (p, d) in expect.items():
         assert (kp[j[name]], kd[j[name]]) == (p, d), name
     # ASAP: flat 0.25 rad; BeyondMimic: 0.25 · effort / Kp with the profile's 10 Hz gains.
     np.testing.assert_allclose(action_scale("asap", 0.25, g1.effort_limit_nm, kp), 0.25)
     kp_bm, kd_bm = gain_set("beyondmimic", g1)
     np.testing.assert_allclose(kp_bm, g1.kp_nm_rad)
-    np.testing.assert_allclose(action_scale("beyondmimic", 0.25, g1.effort_limit_nm, kp_bm), 0.25 * g1.effort_limit_nm / g1.kp_nm_rad)
+    np.testing.assert_allclose(
+        action_scale("beyondmimic", 0.25, g1.effort_limit_nm, kp_bm), 0.25 * g1.effort_limit_nm / g1.kp_nm_rad
+    )
     kp4, kd4 = gain_set("asap", g1, pd_gain_scale=4.0)
     np.testing.assert_allclose(kp4, 4 * kp)
     np.testing.assert_allclose(kd4, 2 * kd)
@@ -108,7 +119,9 @@ def test_motion_library_refuses_scenes_of_other_boxes(g1):
 
 
 def test_adaptive_start_sampler_moves_starts_toward_failures():
-    cfg = StartSamplingConfig(mode="adaptive", bin_s=0.2, uniform_ratio=0.1, kernel_decay=0.5, kernel_size=3, ema_alpha=0.5)
+    cfg = StartSamplingConfig(
+        mode="adaptive", bin_s=0.2, uniform_ratio=0.1, kernel_decay=0.5, kernel_size=3, ema_alpha=0.5
+    )
     s = StartSampler(cfg, np.array([101]), 0.02)  # 100 steps = 10 bins of 10 frames
     assert s.num_bins[0] == 10
     np.testing.assert_allclose(s.probabilities(0), 0.1)  # no failure yet: uniform
@@ -145,10 +158,23 @@ def test_assist_fades_to_zero_and_evaluation_never_gets_it(g1):
     assert cur.assist_scale(dataclasses.replace(a, enabled=False), 0.0) == 0.0
     # The wrench pulls a sagging, tilted root back toward the reference (force up, torque about −y).
     tilt = np.array([[math.cos(0.05), 0.0, math.sin(0.05), 0.0]])
-    w = cur.assist_wrench(a, 1.0, np.array([[0.0, 0.0, 0.6]]), np.array([[0.0, 0.0, 0.7]]), np.zeros((1, 3)),
-                          tilt, np.array([[1.0, 0, 0, 0]]), np.zeros((1, 3)))
+    w = cur.assist_wrench(
+        a,
+        1.0,
+        np.array([[0.0, 0.0, 0.6]]),
+        np.array([[0.0, 0.0, 0.7]]),
+        np.zeros((1, 3)),
+        tilt,
+        np.array([[1.0, 0, 0, 0]]),
+        np.zeros((1, 3)),
+    )
     assert w[0, 2] == pytest.approx(200.0) and w[0, 4] == pytest.approx(-300.0 * 0.1, rel=1e-3)
-    assert cur.assist_wrench(a, 0.0, np.zeros((1, 3)), np.ones((1, 3)), np.zeros((1, 3)), tilt, tilt, np.zeros((1, 3))).any() == np.False_
+    assert (
+        cur.assist_wrench(
+            a, 0.0, np.zeros((1, 3)), np.ones((1, 3)), np.zeros((1, 3)), tilt, tilt, np.zeros((1, 3))
+        ).any()
+        == np.False_
+    )
 
     cfg = EnvConfig(stepping="loop").with_training_aids(curriculum_steps=10)
     env = _env(g1, _ref(g1, 40), cfg, num_envs=2)
@@ -161,7 +187,12 @@ def test_assist_fades_to_zero_and_evaluation_never_gets_it(g1):
     assert scales[0] == 1.0 and scales[-1] == 0.0 and np.all(np.diff(scales) <= 0)
     env.close()
     ev = cfg.evaluation()
-    assert not ev.assist.enabled and ev.curriculum.steps == 0 and ev.terminations.mode == "robot" and not ev.reference_state_init
+    assert (
+        not ev.assist.enabled
+        and ev.curriculum.steps == 0
+        and ev.terminations.mode == "robot"
+        and not ev.reference_state_init
+    )
     env = _env(g1, _ref(g1, 40), ev, num_envs=1)
     env.qpos[:, 2] -= 0.1
     assert not env._assist_wrench().any()

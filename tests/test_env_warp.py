@@ -15,11 +15,10 @@ import json
 import numpy as np
 import pytest
 import torch
+from test_env import make_env, quiet_cfg, save_standing_labels
 from typer.testing import CliRunner
 
-from test_env import make_env, quiet_cfg, save_standing_labels
 from wmtrain.env.config import EnvConfig
-
 
 QPOS_TOL = 1e-3  # m / rad (root position, quaternion, joint angles)
 QVEL_TOL = 3e-2  # m/s, rad/s
@@ -64,13 +63,15 @@ def test_warp_rollout_matches_the_c_backend_with_contacts(pair, g1):
     m, cpu, warp = pair
     _randomise(m, g1, (cpu, warp), np.random.default_rng(0))
     ids = np.arange(N)
-    for a, b in zip(cpu.read(ids), warp.read(ids)):
+    for a, b in zip(cpu.read(ids), warp.read(ids), strict=True):
         np.testing.assert_allclose(a, b, atol=1e-5)  # reset: same state, same kinematics
     worst = np.zeros(3)
     contact_mismatch = 0
     traj = []
     for s in range(STEPS):
-        targets = g1.default_pose_rad + 0.1 * np.sin(0.3 * s + np.arange(g1.num_dof))[None, None, :] * np.ones((N, 4, 1))
+        targets = g1.default_pose_rad + 0.1 * np.sin(0.3 * s + np.arange(g1.num_dof))[None, None, :] * np.ones(
+            (N, 4, 1)
+        )
         force = np.zeros((N, 6))  # world wrench on the push body: force, torque
         if 10 <= s < 20:
             force[2, :3] = [15.0, -10.0, 0.0]  # a push on env 2 only
@@ -107,7 +108,10 @@ def test_randomisation_lands_in_the_batched_model_fields(pair, g1):
 def test_env_on_warp_gives_the_same_observations_and_rewards(g1):
     """The whole task (delay, pushes, randomisation, rewards) on both back ends, same seed and actions."""
     cfg = EnvConfig(stepping="loop", reference_state_init=False)
-    env_c, env_w = make_env(g1, cfg, num_envs=2, num_frames=60), make_env(g1, cfg, num_envs=2, num_frames=60, backend="warp")
+    env_c, env_w = (
+        make_env(g1, cfg, num_envs=2, num_frames=60),
+        make_env(g1, cfg, num_envs=2, num_frames=60, backend="warp"),
+    )
     assert env_w.stepping == "warp" and env_c.stepping == "loop"
     np.testing.assert_allclose(env_c.domain.friction, env_w.domain.friction)
     torch.testing.assert_close(env_c.get_observations()["actor"], env_w.get_observations()["actor"], atol=1e-4, rtol=0)
@@ -135,8 +139,23 @@ def test_ppo_trains_one_iteration_on_the_warp_backend(g1, tmp_path):
     labels = tmp_path / "labels"
     save_standing_labels(g1, labels, num_frames=20)
     run = tmp_path / "run"
-    res = CliRunner().invoke(app, ["ppo", str(labels), "--clip", "stand", "--out", str(run), "--num-envs", "2",
-                                   "--iterations", "1", "--backend", "warp"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "ppo",
+            str(labels),
+            "--clip",
+            "stand",
+            "--out",
+            str(run),
+            "--num-envs",
+            "2",
+            "--iterations",
+            "1",
+            "--backend",
+            "warp",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert [p.name for p in checkpoints(run)] == ["model_0.pt"]
     assert json.loads((run / "run.json").read_text())["backend"] == "warp"
@@ -156,8 +175,23 @@ def test_two_process_gloo_training_keeps_the_ranks_in_sync(g1, tmp_path):
     labels = tmp_path / "labels"
     save_standing_labels(g1, labels, num_frames=20)
     run = tmp_path / "run"
-    res = CliRunner().invoke(app, ["ppo", str(labels), "--clip", "stand", "--out", str(run), "--num-envs", "2",
-                                   "--iterations", "1", "--nproc", "2"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "ppo",
+            str(labels),
+            "--clip",
+            "stand",
+            "--out",
+            str(run),
+            "--num-envs",
+            "2",
+            "--iterations",
+            "1",
+            "--nproc",
+            "2",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert [p.name for p in checkpoints(run)] == ["model_0.pt"]
     summary = json.loads((run / "summary.json").read_text())

@@ -9,13 +9,20 @@ import mujoco
 import numpy as np
 import pytest
 import torch
+from test_env import make_env, make_labels, quiet_cfg
 from typer.testing import CliRunner
 
-from test_env import make_env, make_labels, quiet_cfg
 from wmtrain.evaluate.protocol import (
-    ProtocolConfig, bed_scene, chair_scene, conditions, contact_pairs, free_leg_side, run_trials, summarize, TrialRecord,
+    ProtocolConfig,
+    TrialRecord,
+    bed_scene,
+    chair_scene,
+    conditions,
+    contact_pairs,
+    free_leg_side,
+    run_trials,
+    summarize,
 )
-
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -23,7 +30,9 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 def test_conditions_are_the_papers():
     assert [c.value for c in conditions("sit")] == [0.20, 0.25, 0.30]
     assert [c.value for c in conditions("lie")] == [0.0, 45.0, 90.0]
-    assert [c.value for c in conditions("lean-elbow")] == [0.1, 0.2, 0.3] == [c.value for c in conditions("lean-shoulder")]
+    assert (
+        [c.value for c in conditions("lean-elbow")] == [0.1, 0.2, 0.3] == [c.value for c in conditions("lean-shoulder")]
+    )
     assert conditions("sit")[0].label == "chair 0.20 m"
     assert ProtocolConfig().trials == 50
 
@@ -36,7 +45,9 @@ def test_chair_scene_changes_only_the_seat_height():
     out = chair_scene(base, 0.20)
     seat0, seat = base.boxes[0], out.boxes[0]
     assert seat.top_height_m() == pytest.approx(0.20)
-    assert seat.center_m[:2] == pytest.approx(seat0.center_m[:2]) and seat.half_size_m[:2] == pytest.approx(seat0.half_size_m[:2])
+    assert seat.center_m[:2] == pytest.approx(seat0.center_m[:2]) and seat.half_size_m[:2] == pytest.approx(
+        seat0.half_size_m[:2]
+    )
     assert out.boxes[1].center_m == base.boxes[1].center_m  # the wall is untouched
     assert base.boxes[0].top_height_m() == pytest.approx(0.25)  # the input scene is not modified
     assert chair_scene(None, 0.3).boxes[0].top_height_m() == pytest.approx(0.3)  # no chair → the preset
@@ -64,7 +75,9 @@ def test_contact_pairs_name_robot_bodies_and_scene_elements(g1):
     m = build_model(g1, preset("chair", seat_height_m=0.25))
     d = mujoco.MjData(m)
     names = [m.body(i).name for i in range(m.nbody)]
-    d.qpos[:] = g1.qpos_from(np.array([0.0, 0.0, g1.default_root_height_m - 0.02]), np.array([1.0, 0, 0, 0]), g1.default_pose_rad)
+    d.qpos[:] = g1.qpos_from(
+        np.array([0.0, 0.0, g1.default_root_height_m - 0.02]), np.array([1.0, 0, 0, 0]), g1.default_pose_rad
+    )
     mujoco.mj_forward(m, d)
     pairs = contact_pairs(m, d, names, scene_geom_ids(m))
     assert {b for b, e in pairs if e == "ground"} <= {"left_ankle_roll_link", "right_ankle_roll_link"}
@@ -120,8 +133,21 @@ def _save_tiny_wm(g1, path):
     cfg = WMConfig(hidden_sizes=[8, 8], lstm_layers=1)
     torch.manual_seed(0)
     model = build_model(cfg, g1.num_dof)
-    save_checkpoint(path, {"config": cfg.to_dict(), "model_state": model.state_dict(), "optimizer_state": None, "epoch": 0,
-                           "robot": "g1_23dof", "joint_names": list(g1.joint_names), "timestep_hz": 50.0, "split": {}, "best": {}, "version": 1})
+    save_checkpoint(
+        path,
+        {
+            "config": cfg.to_dict(),
+            "model_state": model.state_dict(),
+            "optimizer_state": None,
+            "epoch": 0,
+            "robot": "g1_23dof",
+            "joint_names": list(g1.joint_names),
+            "timestep_hz": 50.0,
+            "split": {},
+            "best": {},
+            "version": 1,
+        },
+    )
     return path
 
 
@@ -135,24 +161,66 @@ def test_tiny_finetune_and_eval_end_to_end(g1, tmp_path):
     from wmtrain.ppo import checkpoints
 
     labels = tmp_path / "labels"
-    save_labels(make_labels(g1, 30, clip_id="sitclip", scene=preset("chair", seat_height_m=0.25)), wds.clip_path(labels, "sitclip"))
+    save_labels(
+        make_labels(g1, 30, clip_id="sitclip", scene=preset("chair", seat_height_m=0.25)),
+        wds.clip_path(labels, "sitclip"),
+    )
     wm = _save_tiny_wm(g1, tmp_path / "wm.pt")
     cli = CliRunner()
     s1, ft, noft, ev = tmp_path / "s1", tmp_path / "ft", tmp_path / "noft", tmp_path / "ev"
-    res = cli.invoke(app, ["ppo", str(labels), "--clip", "sitclip", "--out", str(s1), "--num-envs", "2", "--iterations", "1"])
+    res = cli.invoke(
+        app, ["ppo", str(labels), "--clip", "sitclip", "--out", str(s1), "--num-envs", "2", "--iterations", "1"]
+    )
     assert res.exit_code == 0, res.output
-    res = cli.invoke(app, ["ppo", str(labels), "--clip", "sitclip", "--out", str(noft), "--num-envs", "2", "--iterations", "1", "--wm", str(wm)])
+    res = cli.invoke(
+        app,
+        [
+            "ppo",
+            str(labels),
+            "--clip",
+            "sitclip",
+            "--out",
+            str(noft),
+            "--num-envs",
+            "2",
+            "--iterations",
+            "1",
+            "--wm",
+            str(wm),
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert json.loads((noft / "run.json").read_text())["kind"] == "wm_no_ft"
-    res = cli.invoke(app, ["finetune", str(s1), "--wm", str(wm), "--out", str(ft), "--iterations", "1", "--num-envs", "2"])
+    res = cli.invoke(
+        app, ["finetune", str(s1), "--wm", str(wm), "--out", str(ft), "--iterations", "1", "--num-envs", "2"]
+    )
     assert res.exit_code == 0, res.output
     saved = json.loads((ft / "run.json").read_text())
     assert saved["kind"] == "wm_ft" and saved["stage1_run"] == str(s1.resolve())
     assert [p.name for p in checkpoints(ft)][-1] == "model_1.pt"  # numbering continues after stage 1's model_0
     ck = torch.load(checkpoints(ft)[-1], weights_only=False)
-    assert ck["actor_state_dict"]["mlp.0.weight"].shape[1] == torch.load(checkpoints(s1)[-1], weights_only=False)["actor_state_dict"]["mlp.0.weight"].shape[1] + g1.num_dof
+    assert (
+        ck["actor_state_dict"]["mlp.0.weight"].shape[1]
+        == torch.load(checkpoints(s1)[-1], weights_only=False)["actor_state_dict"]["mlp.0.weight"].shape[1] + g1.num_dof
+    )
 
-    res = cli.invoke(app, ["eval", str(s1), "--task", "sit", "--trials", "2", "--compare", str(noft), "--compare", str(ft), "--out", str(ev)])
+    res = cli.invoke(
+        app,
+        [
+            "eval",
+            str(s1),
+            "--task",
+            "sit",
+            "--trials",
+            "2",
+            "--compare",
+            str(noft),
+            "--compare",
+            str(ft),
+            "--out",
+            str(ev),
+        ],
+    )
     assert res.exit_code == 0, res.output
     rows = list(csv.reader((ev / "tracking.csv").open()))
     assert rows[0][1] == "E_mpjpe (m)" and [r[0] for r in rows[1:]] == ["baseline", "WM w/o ft", "WM+ft"]
@@ -160,12 +228,16 @@ def test_tiny_finetune_and_eval_end_to_end(g1, tmp_path):
     assert srows[0][1:] == ["E1_succ (chair 0.20 m)", "E2_succ (chair 0.25 m)", "E3_succ (chair 0.30 m)"]
     t = pq.read_table(ev / "trials.parquet").to_pydict()
     assert len(t["trial"]) == 3 * 3 * 2 and set(t["condition_value"]) == {0.20, 0.25, 0.30}
-    for name, row in zip(["baseline", "WM w/o ft", "WM+ft"], rows[1:]):
-        vals = [v for e, v in zip(t["experiment"], t["E_mpjpe"]) if e == name]
+    for name, row in zip(["baseline", "WM w/o ft", "WM+ft"], rows[1:], strict=True):
+        vals = [v for e, v in zip(t["experiment"], t["E_mpjpe"], strict=True) if e == name]
         assert float(row[1]) == pytest.approx(np.mean(vals))
         rates = [float(x) for x in next(r for r in srows if r[0] == name)[1:]]
         for ci in range(3):
-            oks = [s for e, c, s in zip(t["experiment"], t["condition_index"], t["success"]) if e == name and c == ci]
+            oks = [
+                s
+                for e, c, s in zip(t["experiment"], t["condition_index"], t["success"], strict=True)
+                if e == name and c == ci
+            ]
             assert rates[ci] == pytest.approx(np.mean(oks))
     assert all("pelvis_chair_fraction" in json.loads(d) for d in t["details"])
     assert len(list((ev / "recordings").glob("*.rrd"))) == 3 * 3

@@ -5,17 +5,29 @@ import math
 import numpy as np
 import pytest
 
-from wmtrain.evaluate import Rollout, SuccessCriteria, success, tracking_errors
 from wmtrain.env.angles import quat_angle_rad
+from wmtrain.evaluate import Rollout, SuccessCriteria, success, tracking_errors
 
 
 def _rollout(T=100, K=3, B=2, dt=0.02, contacts=None, fell=False, kinds=None):
     z = np.zeros
     q = np.tile([1.0, 0, 0, 0], (T, 1))
     return Rollout(
-        dt_s=dt, root_pos_m=z((T, 3)), root_quat_wxyz=q.copy(), root_lin_vel_m_s=z((T, 3)), dof_pos_rad=z((T, K)), dof_vel_rad_s=z((T, K)),
-        body_pos_m=z((T, B, 3)), ref_root_pos_m=z((T, 3)), ref_root_quat_wxyz=q.copy(), ref_root_lin_vel_m_s=z((T, 3)), ref_dof_pos_rad=z((T, K)),
-        ref_dof_vel_rad_s=z((T, K)), ref_body_pos_m=z((T, B, 3)), contacts=contacts or [set() for _ in range(T)], fell=fell,
+        dt_s=dt,
+        root_pos_m=z((T, 3)),
+        root_quat_wxyz=q.copy(),
+        root_lin_vel_m_s=z((T, 3)),
+        dof_pos_rad=z((T, K)),
+        dof_vel_rad_s=z((T, K)),
+        body_pos_m=z((T, B, 3)),
+        ref_root_pos_m=z((T, 3)),
+        ref_root_quat_wxyz=q.copy(),
+        ref_root_lin_vel_m_s=z((T, 3)),
+        ref_dof_pos_rad=z((T, K)),
+        ref_dof_vel_rad_s=z((T, K)),
+        ref_body_pos_m=z((T, B, 3)),
+        contacts=contacts or [set() for _ in range(T)],
+        fell=fell,
         info={"scene_kinds": kinds or {"seat": "chair", "bed_seat": "bed", "bed_back": "bed", "wall": "wall"}},
     )
 
@@ -79,7 +91,9 @@ def test_lie_jitter_threshold():
 
 def test_lean_hold():
     T = 100
-    base = [set() for _ in range(20)] + [{("left_elbow_link", "wall"), ("left_ankle_roll_link", "ground")} for _ in range(80)]
+    base = [set() for _ in range(20)] + [
+        {("left_elbow_link", "wall"), ("left_ankle_roll_link", "ground")} for _ in range(80)
+    ]
     ok, d = success("lean-elbow", _rollout(T, contacts=base))
     assert ok and d["first_contact_step"] == 20 and d["lean_hold_fraction"] == 1.0
     lost = base[:60] + [{("left_ankle_roll_link", "ground")}] * 40  # contact lost for half the hold
@@ -94,8 +108,24 @@ def test_lean_hold():
 def test_tables_markdown_and_csv():
     from wmtrain.evaluate import tables
 
-    rows = tables.tracking_table_rows({"baseline-Sit": {"E_mpjpe": 0.1642, "E_mpjae": 0.0357, "E_mpjve": 1.78, "E_root_p": 0.1468, "E_root_r": 1.49, "E_root_v": 0.335}})
+    rows = tables.tracking_table_rows(
+        {
+            "baseline-Sit": {
+                "E_mpjpe": 0.1642,
+                "E_mpjae": 0.0357,
+                "E_mpjve": 1.78,
+                "E_root_p": 0.1468,
+                "E_root_r": 1.49,
+                "E_root_v": 0.335,
+            }
+        }
+    )
     md = tables.to_markdown(tables.tracking_header(), rows)
     assert "| experiment | E_mpjpe (m) | E_mpjae (rad) | E_mpjve (rad/s) |" in md and "| baseline-Sit | 0.1642 |" in md
-    csv_text = tables.to_csv(tables.success_header(["0.20 m", "0.25 m", "0.30 m"]), tables.success_table_rows({"WM+ft": [0.78, 0.92, 0.84]}))
-    assert csv_text.splitlines() == ["experiment,E1_succ (0.20 m),E2_succ (0.25 m),E3_succ (0.30 m)", "WM+ft,0.78,0.92,0.84"]
+    csv_text = tables.to_csv(
+        tables.success_header(["0.20 m", "0.25 m", "0.30 m"]), tables.success_table_rows({"WM+ft": [0.78, 0.92, 0.84]})
+    )
+    assert csv_text.splitlines() == [
+        "experiment,E1_succ (0.20 m),E2_succ (0.25 m),E3_succ (0.30 m)",
+        "WM+ft,0.78,0.92,0.84",
+    ]

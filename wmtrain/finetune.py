@@ -279,6 +279,7 @@ def finetune(
         raise InputError("CUDA is not available on this machine; use --device cpu", device)
     wm_checkpoint = Path(wm_checkpoint).resolve()
     env_cfg, ppo_cfg = _configs(saved)
+    env_cfg = env_cfg.after_curriculum()  # stage 2 continues where stage 1's curricula ended (no assistance)
     num_envs = int(num_envs or saved.get("num_envs", 64))
     seed = int(saved.get("seed", 0)) if seed is None else int(seed)
     torch.manual_seed(seed)
@@ -288,7 +289,7 @@ def finetune(
 
     labels = labels_dir or saved["labels"]
     profile = get_profile(env_cfg.robot)
-    ref = load_reference(labels, saved["clip_id"], profile, env_cfg.control_dt_s)
+    ref = [load_reference(labels, c, profile, env_cfg.control_dt_s) for c in saved.get("clips", [saved["clip_id"]])]  # all stage-1 clips
     run = {**saved, "kind": KIND_WM_FT, "wm": str(wm_checkpoint), "stage1_run": str(stage1_run.resolve()), "stage1_checkpoint": cks[-1].name,
            "labels": str(Path(labels).resolve()), "num_envs": num_envs, "seed": seed, "device": device}
     env = make_run_env(run, ref, env_cfg, num_envs, device, seed)

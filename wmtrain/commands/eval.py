@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -12,14 +11,25 @@ def main(
     run_dir: Path = typer.Argument(..., help="A run directory (wmtrain ppo, wmtrain ppo --wm, or wmtrain finetune)."),
     task: str = typer.Option(..., "--task", help="sit, lie, lean-shoulder or lean-elbow."),
     trials: int = typer.Option(50, "--trials", min=1, help="Trials per condition (paper: 50)."),
-    compare: Optional[List[Path]] = typer.Option(None, "--compare", help="More run directories to evaluate alike (repeatable); rows are named by run kind."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output directory (default: RUN_DIR/eval/TASK)."),
+    compare: list[Path] | None = typer.Option(
+        None, "--compare", help="More run directories to evaluate alike (repeatable); rows are named by run kind."
+    ),
+    out: Path | None = typer.Option(None, "--out", help="Output directory (default: RUN_DIR/eval/TASK)."),
     device: str = typer.Option("cpu", "--device", help="cpu or cuda (networks; physics always on the CPU)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the first trial batch (batch b uses seed + b)."),
     num_envs: int = typer.Option(50, "--num-envs", min=1, help="Trials simulated in parallel."),
-    record: int = typer.Option(1, "--record", min=0, help="Rerun recordings of the first N trials of every condition and run."),
-    no_randomization: bool = typer.Option(False, "--no-randomization", help="Switch domain randomisation and pushes off (the paper keeps them on)."),
-    condition_source: str = typer.Option("scene", "--conditions", help="sit/lie: 'scene' (the trained clip, the condition's chair/bed) or 'demo' (a generated demo clip per condition); lean always uses demo clips."),
+    record: int = typer.Option(
+        1, "--record", min=0, help="Rerun recordings of the first N trials of every condition and run."
+    ),
+    no_randomization: bool = typer.Option(
+        False, "--no-randomization", help="Switch domain randomisation and pushes off (the paper keeps them on)."
+    ),
+    condition_source: str = typer.Option(
+        "scene",
+        "--conditions",
+        help="sit/lie: 'scene' (the trained clip, the condition's chair/bed) or 'demo' (a generated demo clip per "
+        "condition); lean always uses demo clips.",
+    ),
 ) -> None:
     """Run the paper's evaluation protocol and write its two tables (tracking errors; success rates).
 
@@ -29,14 +39,13 @@ def main(
     trial), OUT/eval.json and OUT/recordings/*.rrd. See docs/evaluation.md.
     """
     import json
+    import sys
     import time
 
-    import sys
-
     from rich.progress import Progress
+
     from wmlabel.dataset import atomic_write_text
     from wmlabel.errors import InputError
-
     from wmtrain.evaluate import tables as tb
     from wmtrain.evaluate.protocol import ProtocolConfig, conditions, evaluate_run, summarize, write_records
     from wmtrain.evaluate.success import TASKS
@@ -61,25 +70,38 @@ def main(
     out.mkdir(parents=True, exist_ok=True)
     if condition_source not in ("scene", "demo"):
         raise InputError(f"--conditions must be scene or demo, got '{condition_source}'")
-    cfg = ProtocolConfig(trials=trials, seed=seed, num_envs=min(num_envs, trials), randomization=not no_randomization, record_trials=record,
-                         condition_source=condition_source)
+    cfg = ProtocolConfig(
+        trials=trials,
+        seed=seed,
+        num_envs=min(num_envs, trials),
+        randomization=not no_randomization,
+        record_trials=record,
+        condition_source=condition_source,
+    )
     conds = conditions(task)
     t0 = time.time()
     records = []
     lean_refs = None
     with Progress(transient=True, disable=not sys.stderr.isatty()) as bar:
         job = bar.add_task(f"eval {task}", total=len(runs) * len(conds) * trials)
-        for r, name in zip(runs, names):
+        for r, name in zip(runs, names, strict=True):
             if lean_refs is None and (task.startswith("lean") or condition_source == "demo"):
                 from wmlabel.robots import get_profile
-
                 from wmtrain.env.config import EnvConfig
                 from wmtrain.evaluate.protocol import demo_references
 
                 ec = EnvConfig.from_dict(read_run(r)["env"])
                 lean_refs = demo_references(task, out / "conditions", get_profile(ec.robot), ec.control_dt_s)
-            records += evaluate_run(r, task, cfg, experiment=name, device=device, record_dir=out / "recordings" if record else None,
-                                    progress=lambda n: bar.advance(job, n), lean_refs=lean_refs)
+            records += evaluate_run(
+                r,
+                task,
+                cfg,
+                experiment=name,
+                device=device,
+                record_dir=out / "recordings" if record else None,
+                progress=lambda n: bar.advance(job, n),
+                lean_refs=lean_refs,
+            )
     wall = time.time() - t0
     tracking, rates = summarize(records, task)
     track_rows = tb.tracking_table_rows(tracking)
@@ -90,11 +112,23 @@ def main(
     atomic_write_text(out / "success.md", tb.to_markdown(sh, succ_rows, digits=2))
     atomic_write_text(out / "success.csv", tb.to_csv(sh, succ_rows))
     title = task.replace("-", " ")
-    md = (f"# Evaluation: {title}\n\n{trials} trials per condition, seed {seed}, domain randomisation {'off' if no_randomization else 'on'}; "
-          f"{wall:.0f} s wall.\n\n## Tracking errors (mean over all trials of the three conditions)\n\n" + tb.to_markdown(th, track_rows)
-          + "\n## Success rates\n\n" + tb.to_markdown(sh, succ_rows, digits=2))
+    md = (
+        f"# Evaluation: {title}\n\n{trials} trials per condition, seed {seed}, "
+        f"domain randomisation {'off' if no_randomization else 'on'}; "
+        f"{wall:.0f} s wall.\n\n## Tracking errors (mean over all trials of the three conditions)\n\n"
+        + tb.to_markdown(th, track_rows)
+        + "\n## Success rates\n\n"
+        + tb.to_markdown(sh, succ_rows, digits=2)
+    )
     atomic_write_text(out / "tables.md", md)
-    meta = {"task": task, "trials": trials, "runs": {n: str(r.resolve()) for n, r in zip(names, runs)}, "protocol": cfg.to_dict(), "wall_s": wall, "device": device}
+    meta = {
+        "task": task,
+        "trials": trials,
+        "runs": {n: str(r.resolve()) for n, r in zip(names, runs, strict=True)},
+        "protocol": cfg.to_dict(),
+        "wall_s": wall,
+        "device": device,
+    }
     write_records(records, out / "trials.parquet", meta)
     atomic_write_text(out / "eval.json", json.dumps(meta, indent=2, default=str))
     typer.echo(md)

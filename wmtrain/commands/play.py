@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -9,9 +8,13 @@ import typer
 def main(
     run_dir: Path = typer.Argument(..., help="A run directory written by `wmtrain ppo`."),
     save: Path = typer.Option(..., "--save", help="Rerun recording to write (.rrd)."),
-    steps: Optional[int] = typer.Option(None, "--steps", min=1, help="Control steps to roll out (default: to the clip's end)."),
-    labels_dir: Optional[Path] = typer.Option(None, "--labels", help="Labels directory, if it moved since training."),
-    randomize: bool = typer.Option(False, "--randomize", help="Keep domain randomisation and pushes on (off by default)."),
+    steps: int | None = typer.Option(
+        None, "--steps", min=1, help="Control steps to roll out (default: to the clip's end)."
+    ),
+    labels_dir: Path | None = typer.Option(None, "--labels", help="Labels directory, if it moved since training."),
+    randomize: bool = typer.Option(
+        False, "--randomize", help="Keep domain randomisation and pushes on (off by default)."
+    ),
     seed: int = typer.Option(0, "--seed", help="Random seed of the environment."),
 ) -> None:
     """Roll a trained policy out from the clip's start and record robot, reference and scene for rerun."""

@@ -4,6 +4,14 @@ from .config import EnvConfig, PushConfig, RandomizationConfig, RewardConfig, Re
 from .reference import Reference, load_reference, reference_from_labels, reference_from_motion
 
 __all__ = [
-    "EnvConfig", "PushConfig", "RandomizationConfig", "RewardConfig", "RewardWeights", "TerminationConfig",
-    "Reference", "load_reference", "reference_from_labels", "reference_from_motion",
+    "EnvConfig",
+    "PushConfig",
+    "RandomizationConfig",
+    "RewardConfig",
+    "RewardWeights",
+    "TerminationConfig",
+    "Reference",
+    "load_reference",
+    "reference_from_labels",
+    "reference_from_motion",
 ]

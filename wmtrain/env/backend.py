@@ -39,8 +39,16 @@ class PhysicsBackend(Protocol):
         """Servo gains (len(ids), K): force = clip(kp·(q* − q) − kd·q̇, ±effort_nm) (N m/rad, N m s/rad, N m);
         ``effort_nm`` None keeps the joints' current actuator force range."""
 
-    def set_domain(self, ids: np.ndarray, mass_scale: np.ndarray, com_offset_m: np.ndarray, com_bodies: np.ndarray, friction: np.ndarray) -> None:
-        """Per-environment masses (len(ids), nbody) ×, CoM offsets (len(ids), C, 3) m on ``com_bodies``, friction (len(ids),)."""
+    def set_domain(
+        self,
+        ids: np.ndarray,
+        mass_scale: np.ndarray,
+        com_offset_m: np.ndarray,
+        com_bodies: np.ndarray,
+        friction: np.ndarray,
+    ) -> None:
+        """Per-environment masses (len(ids), nbody) ×, CoM offsets (len(ids), C, 3) m on ``com_bodies``,
+        friction (len(ids),)."""
 
     def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
         """Reset those environments' physics (solver warm start, forces) to (qpos, qvel); kinematics updated."""
@@ -62,7 +70,9 @@ class PhysicsBackend(Protocol):
         """Release threads / device memory."""
 
 
-def make_backend(name: str, base_model: mujoco.MjModel, profile, cfg, num_envs: int, device: str = "cpu") -> PhysicsBackend:
+def make_backend(
+    name: str, base_model: mujoco.MjModel, profile, cfg, num_envs: int, device: str = "cpu"
+) -> PhysicsBackend:
     """The back end called ``name`` ("cpu" or "warp") for ``num_envs`` copies of ``base_model``."""
     if name == "cpu":
         return CpuBackend(base_model, profile, cfg, num_envs)
@@ -107,8 +117,12 @@ class CpuBackend:
 
     def read(self, ids):
         ds = [self.sims[i].data for i in ids]
-        return (np.array([d.qpos for d in ds]), np.array([d.qvel for d in ds]),
-                np.array([d.xpos for d in ds]), np.array([d.xquat for d in ds]))
+        return (
+            np.array([d.qpos for d in ds]),
+            np.array([d.qvel for d in ds]),
+            np.array([d.xpos for d in ds]),
+            np.array([d.xquat for d in ds]),
+        )
 
     def contact_counts(self) -> np.ndarray:
         return np.array([s.data.ncon for s in self.sims], dtype=np.int64)
@@ -159,7 +173,16 @@ class CpuBackend:
         ctrl[:, :, self.sims[0].act] = targets
         ctrl[:, :, self._xfrc_col : self._xfrc_col + 6] = wrench[:, None, :]
         spec = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
-        state, _ = rollout.rollout(self._models, self._scratch, init, ctrl, control_spec=spec, nstep=dec, initial_warmstart=warm, persistent_pool=True)
+        state, _ = rollout.rollout(
+            self._models,
+            self._scratch,
+            init,
+            ctrl,
+            control_spec=spec,
+            nstep=dec,
+            initial_warmstart=warm,
+            persistent_pool=True,
+        )
         for i, s in enumerate(self.sims):
             s.load_state(state[i, -1])
             s.data.ctrl[s.act] = targets[i, -1]

@@ -22,7 +22,10 @@ TERMINATION_MODES = ("tracking", "robot")
 def _check_range(name: str, lo_hi, lo_ok: float | None = None) -> None:
     lo, hi = lo_hi
     if lo > hi or (lo_ok is not None and lo < lo_ok):
-        raise InputError(f"env config: {name} must be an ordered range (low ≤ high{'' if lo_ok is None else f', low ≥ {lo_ok}'}), got {lo_hi}")
+        raise InputError(
+            f"env config: {name} must be an ordered range (low ≤ high"
+            f"{'' if lo_ok is None else f', low ≥ {lo_ok}'}), got {lo_hi}"
+        )
 
 
 @dataclass
@@ -79,7 +82,9 @@ class TerminationConfig:
 
     def __post_init__(self):
         if self.mode not in TERMINATION_MODES:
-            raise InputError(f"env config: terminations.mode must be one of {', '.join(TERMINATION_MODES)}, got '{self.mode}'")
+            raise InputError(
+                f"env config: terminations.mode must be one of {', '.join(TERMINATION_MODES)}, got '{self.mode}'"
+            )
 
 
 @dataclass
@@ -97,7 +102,15 @@ class RandomizationConfig:
     action_delay_ms: tuple[float, float] = (5.0, 25.0)
 
     def __post_init__(self):
-        for name in ("link_mass_scale", "com_offset_m", "friction", "motor_strength_scale", "kp_scale", "kd_scale", "action_delay_ms"):
+        for name in (
+            "link_mass_scale",
+            "com_offset_m",
+            "friction",
+            "motor_strength_scale",
+            "kp_scale",
+            "kd_scale",
+            "action_delay_ms",
+        ):
             _check_range(f"randomization.{name}", getattr(self, name))
 
 
@@ -239,23 +252,35 @@ class EnvConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "EnvConfig":
+    def from_dict(cls, d: dict) -> EnvConfig:
         """Inverse of :meth:`to_dict` (lists become tuples); an unknown key is an error."""
         return _from_dict(cls, d, "env")
 
-    def with_training_aids(self, curriculum_steps: int) -> "EnvConfig":
+    def with_training_aids(self, curriculum_steps: int) -> EnvConfig:
         """This configuration with the single-machine learning aids of docs/env.md on: root assistance fading
         to zero by mid-training, pushes and randomisation growing from a quarter of their width, termination
         thresholds loosening from tight ones, adaptive start sampling; ``curriculum_steps`` control steps per
         environment make progress run from 0 to 1 (the run's length)."""
         return dataclasses.replace(
-            self, assist=dataclasses.replace(self.assist, enabled=True),
-            curriculum=dataclasses.replace(self.curriculum, steps=int(curriculum_steps), push_start_scale=0.25, randomization_start_scale=0.25),
-            terminations=dataclasses.replace(self.terminations, root_height_error_start_m=0.15, tilt_error_start_rad=0.5),
+            self,
+            assist=dataclasses.replace(self.assist, enabled=True),
+            curriculum=dataclasses.replace(
+                self.curriculum, steps=int(curriculum_steps), push_start_scale=0.25, randomization_start_scale=0.25
+            ),
+            terminations=dataclasses.replace(
+                self.terminations, root_height_error_start_m=0.15, tilt_error_start_rad=0.5
+            ),
             start=dataclasses.replace(self.start, mode="adaptive"),
         )
 
-    def evaluation(self) -> "EnvConfig":
+    def after_curriculum(self) -> EnvConfig:
+        """The training configuration where the curricula end (progress 1: no assistance, full pushes and
+        randomisation, final thresholds): what a later stage (WM fine-tuning) continues with."""
+        return dataclasses.replace(
+            self, assist=dataclasses.replace(self.assist, enabled=False), curriculum=CurriculumConfig()
+        )
+
+    def evaluation(self) -> EnvConfig:
         """This configuration as evaluation runs it (:func:`evaluation_overrides`)."""
         return EnvConfig.from_dict(merge_overrides(self.to_dict(), evaluation_overrides()))
 
@@ -264,8 +289,14 @@ def evaluation_overrides() -> dict:
     """How evaluation, play and the training run's own evaluation change a run's configuration: episodes from the
     clip's first frame, falls judged by the robot (not by tracking error), no assistance, no curriculum (so
     randomisation and pushes at full strength when enabled)."""
-    return {"reference_state_init": False, "init_noise_joint_rad": 0.0, "terminations": {"mode": "robot"},
-            "assist": {"enabled": False}, "curriculum": {"steps": 0}, "start": {"mode": "start"}}
+    return {
+        "reference_state_init": False,
+        "init_noise_joint_rad": 0.0,
+        "terminations": {"mode": "robot"},
+        "assist": {"enabled": False},
+        "curriculum": {"steps": 0},
+        "start": {"mode": "start"},
+    }
 
 
 def merge_overrides(d: dict, overrides: dict) -> dict:
@@ -292,8 +323,13 @@ def _from_dict(cls, d: dict, where: str):
 
 
 _NESTED = {
-    (EnvConfig, "rewards"): RewardConfig, (RewardConfig, "weights"): RewardWeights,
-    (EnvConfig, "terminations"): TerminationConfig, (EnvConfig, "randomization"): RandomizationConfig,
-    (EnvConfig, "pushes"): PushConfig, (EnvConfig, "assist"): AssistConfig, (EnvConfig, "curriculum"): CurriculumConfig,
-    (EnvConfig, "start"): StartSamplingConfig, (EnvConfig, "physics"): PhysicsConfig,
+    (EnvConfig, "rewards"): RewardConfig,
+    (RewardConfig, "weights"): RewardWeights,
+    (EnvConfig, "terminations"): TerminationConfig,
+    (EnvConfig, "randomization"): RandomizationConfig,
+    (EnvConfig, "pushes"): PushConfig,
+    (EnvConfig, "assist"): AssistConfig,
+    (EnvConfig, "curriculum"): CurriculumConfig,
+    (EnvConfig, "start"): StartSamplingConfig,
+    (EnvConfig, "physics"): PhysicsConfig,
 }

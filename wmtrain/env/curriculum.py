@@ -31,7 +31,9 @@ def assist_scale(cfg: AssistConfig, p: float) -> float:
     return 1.0 - (p - cfg.hold_progress) / (cfg.fade_end_progress - cfg.hold_progress)
 
 
-def assist_wrench(cfg: AssistConfig, scale: float, pos_m, ref_pos_m, vel_m_s, quat_wxyz, ref_quat_wxyz, ang_vel_world_rad_s) -> np.ndarray:
+def assist_wrench(
+    cfg: AssistConfig, scale: float, pos_m, ref_pos_m, vel_m_s, quat_wxyz, ref_quat_wxyz, ang_vel_world_rad_s
+) -> np.ndarray:
     """(N, 6) world force (N) and torque (N m) on the root: s·PD toward the reference root pose (Yu et al. 2018)."""
     n = len(pos_m)
     if scale <= 0.0:
@@ -66,18 +68,25 @@ def scaled_randomization(cfg: RandomizationConfig, cur: CurriculumConfig, p: flo
         return (c + s * (r[0] - c), c + s * (r[1] - c))
 
     return dataclasses.replace(
-        cfg, link_mass_scale=around(cfg.link_mass_scale, 1.0), com_offset_m=around(cfg.com_offset_m, 0.0),
-        friction=around(cfg.friction, 0.5 * sum(cfg.friction)), motor_strength_scale=around(cfg.motor_strength_scale, 1.0),
-        kp_scale=around(cfg.kp_scale, 1.0), kd_scale=around(cfg.kd_scale, 1.0),
+        cfg,
+        link_mass_scale=around(cfg.link_mass_scale, 1.0),
+        com_offset_m=around(cfg.com_offset_m, 0.0),
+        friction=around(cfg.friction, 0.5 * sum(cfg.friction)),
+        motor_strength_scale=around(cfg.motor_strength_scale, 1.0),
+        kp_scale=around(cfg.kp_scale, 1.0),
+        kd_scale=around(cfg.kd_scale, 1.0),
         action_delay_ms=around(cfg.action_delay_ms, cfg.action_delay_ms[0]),
     )
 
 
 def termination_thresholds(cfg: TerminationConfig, p: float) -> tuple[float, float]:
     """(root height error m, tilt error rad) at progress p: from the ``*_start`` values to the final ones."""
+
     def interp(start, final):
         if start is None:
             return final
         return start + (final - start) * min(1.0, p / max(cfg.loosen_end_progress, 1e-9))
 
-    return interp(cfg.root_height_error_start_m, cfg.root_height_error_m), interp(cfg.tilt_error_start_rad, cfg.tilt_error_rad)
+    return interp(cfg.root_height_error_start_m, cfg.root_height_error_m), interp(
+        cfg.tilt_error_start_rad, cfg.tilt_error_rad
+    )

@@ -52,7 +52,9 @@ def gain_set(name: str, profile, pd_gain_scale: float = 1.0) -> tuple[np.ndarray
     return kp * pd_gain_scale, kd * np.sqrt(pd_gain_scale)
 
 
-def action_scale(name: str, scale: float, effort_nm: np.ndarray, kp: np.ndarray, by_effort: bool | None = None) -> np.ndarray:
+def action_scale(
+    name: str, scale: float, effort_nm: np.ndarray, kp: np.ndarray, by_effort: bool | None = None
+) -> np.ndarray:
     """Per-joint action scale (rad per unit action): flat ``scale`` for "asap", ``scale·effort/Kp`` for
     "beyondmimic"; ``by_effort`` True/False overrides the set's rule."""
     use_effort = (name == "beyondmimic") if by_effort is None else by_effort

@@ -18,7 +18,15 @@ from wmlabel.errors import InputError
 
 from .reference import Reference
 
-_ARRAYS = ("dof_pos_rad", "dof_vel_rad_s", "root_pos_m", "root_quat_wxyz", "root_lin_vel_m_s", "root_ang_vel_rad_s", "body_pos_m")
+_ARRAYS = (
+    "dof_pos_rad",
+    "dof_vel_rad_s",
+    "root_pos_m",
+    "root_quat_wxyz",
+    "root_lin_vel_m_s",
+    "root_ang_vel_rad_s",
+    "body_pos_m",
+)
 
 
 class MotionLibrary:
@@ -76,13 +84,19 @@ def scene_geom_params(model) -> dict[str, np.ndarray]:
     """The world body's geoms (ground and scene boxes): type, size, pose (wxyz) and the compiled bounding
     sphere and box the collision broad phase uses."""
     g = np.nonzero(model.geom_bodyid == 0)[0]
-    return {"ids": g, "type": model.geom_type[g].copy(), **{f: getattr(model, f"geom_{f}")[g].copy() for f in ("size", "pos", "quat", "rbound", "aabb")}}
+    return {
+        "ids": g,
+        "type": model.geom_type[g].copy(),
+        **{f: getattr(model, f"geom_{f}")[g].copy() for f in ("size", "pos", "quat", "rbound", "aabb")},
+    }
 
 
 def check_same_scene_layout(params: list[dict], clip_ids: list[str]) -> None:
     """Clips whose scenes cannot share one model layout are refused (one-line reason)."""
     p0 = params[0]
-    for p, cid in zip(params[1:], clip_ids[1:]):
+    for p, cid in zip(params[1:], clip_ids[1:], strict=True):
         if len(p["ids"]) != len(p0["ids"]) or np.any(p["ids"] != p0["ids"]) or np.any(p["type"] != p0["type"]):
-            raise InputError(f"clip '{cid}' has a scene of other boxes than clip '{clip_ids[0]}'; a motion library needs "
-                             "scenes of the same boxes (sizes and places may differ)")
+            raise InputError(
+                f"clip '{cid}' has a scene of other boxes than clip '{clip_ids[0]}'; a motion library needs "
+                "scenes of the same boxes (sizes and places may differ)"
+            )

@@ -51,8 +51,13 @@ def _feet_as_boxes(spec: mujoco.MjSpec, profile) -> None:
     compiled = spec.compile()
     for foot in profile.foot_bodies:
         bid = compiled.body(foot).id
-        caps = [g for g in range(compiled.ngeom) if compiled.geom_bodyid[g] == bid and compiled.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
-                and compiled.geom_contype[g] > 0]
+        caps = [
+            g
+            for g in range(compiled.ngeom)
+            if compiled.geom_bodyid[g] == bid
+            and compiled.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
+            and compiled.geom_contype[g] > 0
+        ]
         if not caps:
             continue
         pts = []
@@ -67,10 +72,23 @@ def _feet_as_boxes(spec: mujoco.MjSpec, profile) -> None:
         body = spec.body(foot)
         for g in caps:
             spec.delete(spec.geom(compiled.geom(g).name))
-        body.add_geom(name=f"{foot}_sole_box", type=mujoco.mjtGeom.mjGEOM_BOX, pos=(lo + hi) / 2, size=(hi - lo) / 2,
-                      contype=template.contype, conaffinity=template.conaffinity, condim=template.condim,
-                      friction=template.friction, priority=template.priority, solref=template.solref, solimp=template.solimp,
-                      margin=template.margin, group=template.group, rgba=template.rgba, mass=0.0)
+        body.add_geom(
+            name=f"{foot}_sole_box",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=(lo + hi) / 2,
+            size=(hi - lo) / 2,
+            contype=template.contype,
+            conaffinity=template.conaffinity,
+            condim=template.condim,
+            friction=template.friction,
+            priority=template.priority,
+            solref=template.solref,
+            solimp=template.solimp,
+            margin=template.margin,
+            group=template.group,
+            rgba=template.rgba,
+            mass=0.0,
+        )
 
 
 def _feet_touch_ground_only(model: mujoco.MjModel, profile) -> None:
@@ -131,7 +149,9 @@ class HeightMap:
     def cast(self, x: float, y: float) -> float:
         """One vertical ray from above the scene: the height of the first surface hit (m), -inf if none."""
         gid = np.zeros(1, dtype=np.int32)
-        d = mujoco.mj_ray(self.model, self.data, np.array([x, y, self.top_m]), np.array([0.0, 0.0, -1.0]), None, 1, -1, gid)
+        d = mujoco.mj_ray(
+            self.model, self.data, np.array([x, y, self.top_m]), np.array([0.0, 0.0, -1.0]), None, 1, -1, gid
+        )
         return self.top_m - d if d >= 0 else -np.inf
 
     def __call__(self, xy_m: np.ndarray) -> np.ndarray:
@@ -178,7 +198,9 @@ class TrackingSim:
         self.state_size = mujoco.mj_stateSize(self.model, self.state_spec)
 
     # ----------------------------------------------------------- parameters
-    def apply_randomization(self, mass_scale: np.ndarray, com_offset_m: np.ndarray, com_bodies: np.ndarray, friction: float) -> None:
+    def apply_randomization(
+        self, mass_scale: np.ndarray, com_offset_m: np.ndarray, com_bodies: np.ndarray, friction: float
+    ) -> None:
         """Link masses (and inertias) scaled, CoM of ``com_bodies`` shifted, every geom's sliding friction set."""
         m, nom = self.model, self.nominal
         m.body_mass[:] = nom["body_mass"] * mass_scale

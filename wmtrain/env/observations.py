@@ -88,9 +88,13 @@ def terrain_heights(root_pos_m: np.ndarray, terrain_z_m: np.ndarray, max_m: floa
     return np.clip(np.nan_to_num(h, nan=max_m, posinf=max_m, neginf=-max_m), -max_m, max_m)
 
 
-def actor_frame(dof_pos, dof_vel, root_ang_vel_body, proj_gravity, prev_action, ref_dof_pos, ref_dof_vel, heights) -> np.ndarray:
+def actor_frame(
+    dof_pos, dof_vel, root_ang_vel_body, proj_gravity, prev_action, ref_dof_pos, ref_dof_vel, heights
+) -> np.ndarray:
     """One (N, frame) actor frame, terms in :func:`actor_terms` order."""
-    return np.concatenate([dof_pos, dof_vel, root_ang_vel_body, proj_gravity, prev_action, ref_dof_pos, ref_dof_vel, heights], axis=1)
+    return np.concatenate(
+        [dof_pos, dof_vel, root_ang_vel_body, proj_gravity, prev_action, ref_dof_pos, ref_dof_vel, heights], axis=1
+    )
 
 
 def privileged(root_lin_vel_body, friction, external_force) -> np.ndarray:

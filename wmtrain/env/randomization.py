@@ -35,7 +35,16 @@ def delay_ms_to_steps(delay_ms: np.ndarray, sim_dt_s: float) -> np.ndarray:
     return np.rint(np.asarray(delay_ms) / (sim_dt_s * 1000.0)).astype(np.int64)
 
 
-def sample_domain(cfg: RandomizationConfig, rng: np.random.Generator, n: int, nbody: int, num_dof: int, num_com_bodies: int, sim_dt_s: float, nominal_friction: float = 1.0) -> DomainParams:
+def sample_domain(
+    cfg: RandomizationConfig,
+    rng: np.random.Generator,
+    n: int,
+    nbody: int,
+    num_dof: int,
+    num_com_bodies: int,
+    sim_dt_s: float,
+    nominal_friction: float = 1.0,
+) -> DomainParams:
     """Draw ``n`` environments' parameters."""
     if not cfg.enabled:
         return DomainParams(

@@ -82,7 +82,20 @@ def reference_from_motion(motion: RobotMotion, profile, dt_s: float, scene: Scen
         data.qpos[:] = qpos[k]
         mujoco.mj_kinematics(model, data)
         body_pos[k] = data.xpos[1:]
-    return Reference(motion.clip_id, dt_s, list(motion.joint_names), dof, dof_vel, root, quat, lin_vel, ang_vel, names, body_pos, scene)
+    return Reference(
+        motion.clip_id,
+        dt_s,
+        list(motion.joint_names),
+        dof,
+        dof_vel,
+        root,
+        quat,
+        lin_vel,
+        ang_vel,
+        names,
+        body_pos,
+        scene,
+    )
 
 
 def reference_from_labels(labels: Labels, profile, dt_s: float) -> Reference:

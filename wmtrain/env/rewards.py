@@ -138,7 +138,9 @@ def raw_terms(s: RewardState, cfg: RewardConfig, non_feet_mask: np.ndarray) -> d
     }
 
 
-def compute_rewards(s: RewardState, cfg: RewardConfig, non_feet_mask: np.ndarray, dt_s: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def compute_rewards(
+    s: RewardState, cfg: RewardConfig, non_feet_mask: np.ndarray, dt_s: float
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Total reward (N,) and each weighted term."""
     scale = dt_s if cfg.scale_by_dt else 1.0
     raw = raw_terms(s, cfg, non_feet_mask)

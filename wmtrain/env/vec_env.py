@@ -17,7 +17,7 @@ the effort clip); ``extra_obs(env) -> (N, extra_obs_dim)`` adds the observation 
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import torch
@@ -54,8 +54,8 @@ class G1TrackingEnv(VecEnv):
         device: str = "cpu",
         seed: int = 0,
         profile=None,
-        torque_gate: Callable[["G1TrackingEnv"], np.ndarray] | None = None,
-        extra_obs: Callable[["G1TrackingEnv"], np.ndarray] | None = None,
+        torque_gate: Callable[[G1TrackingEnv], np.ndarray] | None = None,
+        extra_obs: Callable[[G1TrackingEnv], np.ndarray] | None = None,
         extra_obs_dim: int = 0,
         backend: str = "cpu",
     ):
@@ -76,7 +76,9 @@ class G1TrackingEnv(VecEnv):
         c, p, lib = self.cfg, self.profile, self.library
         K, N = p.num_dof, self.num_envs
         if c.assist.enabled and c.pushes.body != p.root_body:
-            raise InputError(f"env config: the assistive wrench acts on the root '{p.root_body}', so pushes.body must be it too")
+            raise InputError(
+                f"env config: the assistive wrench acts on the root '{p.root_body}', so pushes.body must be it too"
+            )
 
         models = [build_sim_model(p, r.scene, c) for r in lib.clips]
         self.base_model = models[0]
@@ -93,11 +95,15 @@ class G1TrackingEnv(VecEnv):
         self.feet_ids = np.array([m.body(b).id for b in p.foot_bodies])
         self.root_id = m.body(p.root_body).id
         self.com_ids = np.array([m.body(b).id for b in c.randomization.com_offset_bodies], dtype=np.int64)
-        self.non_feet_mask = np.array([not any(k in n for k in c.rewards.feet_joint_keywords) for n in p.joint_names], dtype=np.float64)
+        self.non_feet_mask = np.array(
+            [not any(k in n for k in c.rewards.feet_joint_keywords) for n in p.joint_names], dtype=np.float64
+        )
         self.default_dof = p.default_pose_rad.copy()
         self.kp_nominal, self.kd_nominal = gains_mod.gain_set(c.gains, p, c.pd_gain_scale)
         self.effort = p.effort_limit_nm.copy()
-        self.action_scale = gains_mod.action_scale(c.gains, c.action_scale, self.effort, self.kp_nominal, c.action_scale_by_effort)
+        self.action_scale = gains_mod.action_scale(
+            c.gains, c.action_scale, self.effort, self.kp_nominal, c.action_scale_by_effort
+        )
         self.scene_friction = lib.clips[0].scene.friction if lib.clips[0].scene is not None else 1.0
         self.heightmaps = [_heightmap(r) for r in lib.clips]
         self.heightmap = self.heightmaps[0]  # the first clip's terrain (the only one for a single clip)
@@ -123,7 +129,9 @@ class G1TrackingEnv(VecEnv):
         self.frame_size = obs_mod.actor_frame_size(K)
         self.history = np.zeros((N, c.history_steps, self.frame_size))
         self.pushes = PushState(c.pushes, N, self.rng)
-        self.domain = sample_domain(c.randomization, self.rng, N, m.nbody, K, len(self.com_ids), c.sim_dt_s, self.scene_friction)
+        self.domain = sample_domain(
+            c.randomization, self.rng, N, m.nbody, K, len(self.com_ids), c.sim_dt_s, self.scene_friction
+        )
         self.common_step = 0  # control steps taken by every environment: the curricula's clock
         self.assist = np.zeros((N, 6))
         self.stepping = self.physics.stepping
@@ -175,16 +183,27 @@ class G1TrackingEnv(VecEnv):
         time_out = (self.ref_step >= self.ref_last) & ~terminated
         k = np.minimum(self.ref_step, self.ref_last)
         state = RewardState(
-            body_pos_m=self.body_pos, ref_body_pos_m=r.body_pos_m[k],
-            root_quat_wxyz=self.qpos[:, 3:7], ref_root_quat_wxyz=r.root_quat_wxyz[k],
-            root_lin_vel_m_s=self.qvel[:, 0:3], ref_root_lin_vel_m_s=r.root_lin_vel_m_s[k],
-            dof_pos_rad=dof_pos, ref_dof_pos_rad=r.dof_pos_rad[k],
-            dof_vel_rad_s=dof_vel, ref_dof_vel_rad_s=r.dof_vel_rad_s[k],
-            dof_acc_rad_s2=dof_acc, action=a, prev_action=self.prev_action, torque_nm=torque,
-            feet_quat_wxyz=self.feet_quat, terminated=terminated,
+            body_pos_m=self.body_pos,
+            ref_body_pos_m=r.body_pos_m[k],
+            root_quat_wxyz=self.qpos[:, 3:7],
+            ref_root_quat_wxyz=r.root_quat_wxyz[k],
+            root_lin_vel_m_s=self.qvel[:, 0:3],
+            ref_root_lin_vel_m_s=r.root_lin_vel_m_s[k],
+            dof_pos_rad=dof_pos,
+            ref_dof_pos_rad=r.dof_pos_rad[k],
+            dof_vel_rad_s=dof_vel,
+            ref_dof_vel_rad_s=r.dof_vel_rad_s[k],
+            dof_acc_rad_s2=dof_acc,
+            action=a,
+            prev_action=self.prev_action,
+            torque_nm=torque,
+            feet_quat_wxyz=self.feet_quat,
+            terminated=terminated,
         )
         reward, terms = compute_rewards(state, c.rewards, self.non_feet_mask, self.dt)
-        reward = np.nan_to_num(reward, nan=c.rewards.weights.termination, posinf=0.0, neginf=c.rewards.weights.termination)
+        reward = np.nan_to_num(
+            reward, nan=c.rewards.weights.termination, posinf=0.0, neginf=c.rewards.weights.termination
+        )
         self.prev_action = a
         self.last_dof_vel = dof_vel
         self.last_torque = torque
@@ -236,8 +255,16 @@ class G1TrackingEnv(VecEnv):
         k = np.minimum(self.ref_step + 1, self.ref_last)  # where the reference is at the end of this step
         r = self.reference
         w_world = rot.quat_rotate(self.qpos[:, 3:7], self.qvel[:, 3:6])
-        return cur.assist_wrench(self.cfg.assist, s, self.qpos[:, 0:3], r.root_pos_m[k], self.qvel[:, 0:3],
-                                 self.qpos[:, 3:7], r.root_quat_wxyz[k], w_world)
+        return cur.assist_wrench(
+            self.cfg.assist,
+            s,
+            self.qpos[:, 0:3],
+            r.root_pos_m[k],
+            self.qvel[:, 0:3],
+            self.qpos[:, 3:7],
+            r.root_quat_wxyz[k],
+            w_world,
+        )
 
     def _write_gains(self, ids: np.ndarray) -> None:
         d = self.domain
@@ -253,8 +280,26 @@ class G1TrackingEnv(VecEnv):
         c, r, lib = self.cfg, self.reference, self.library
         n = len(ids)
         rand = cur.scaled_randomization(c.randomization, c.curriculum, self.progress)
-        new = sample_domain(rand, self.rng, n, self.base_model.nbody, self.num_actions, len(self.com_ids), c.sim_dt_s, self.scene_friction)
-        for f in ("mass_scale", "com_offset_m", "friction", "motor_strength", "kp_scale", "kd_scale", "delay_steps", "delay_ms"):
+        new = sample_domain(
+            rand,
+            self.rng,
+            n,
+            self.base_model.nbody,
+            self.num_actions,
+            len(self.com_ids),
+            c.sim_dt_s,
+            self.scene_friction,
+        )
+        for f in (
+            "mass_scale",
+            "com_offset_m",
+            "friction",
+            "motor_strength",
+            "kp_scale",
+            "kd_scale",
+            "delay_steps",
+            "delay_ms",
+        ):
             getattr(self.domain, f)[ids] = getattr(new, f)
         self.gate[ids] = 1.0
         clips = lib.sample_clips(self.rng, n) if lib.num_clips > 1 else np.zeros(n, dtype=np.int64)
@@ -271,10 +316,14 @@ class G1TrackingEnv(VecEnv):
         qpos = np.atleast_2d(self.profile.qpos_from(r.root_pos_m[phase], r.root_quat_wxyz[phase], r.dof_pos_rad[phase]))
         qvel = np.zeros((n, self.base_model.nv))  # the scene adds no joints, so the layouts agree
         qvel[:, 0:3] = r.root_lin_vel_m_s[phase]
-        qvel[:, 3:6] = rot.quat_rotate(rot.quat_conj(r.root_quat_wxyz[phase]), r.root_ang_vel_rad_s[phase])  # free joint: local frame
+        qvel[:, 3:6] = rot.quat_rotate(
+            rot.quat_conj(r.root_quat_wxyz[phase]), r.root_ang_vel_rad_s[phase]
+        )  # free joint: local frame
         qvel[:, self.dof_adr] = r.dof_vel_rad_s[phase]
         if c.init_noise_joint_rad > 0:
-            qpos[:, self.qpos_adr] += self.rng.uniform(-c.init_noise_joint_rad, c.init_noise_joint_rad, size=(n, self.num_actions))
+            qpos[:, self.qpos_adr] += self.rng.uniform(
+                -c.init_noise_joint_rad, c.init_noise_joint_rad, size=(n, self.num_actions)
+            )
         d = self.domain
         self.physics.set_domain(ids, d.mass_scale[ids], d.com_offset_m[ids], self.com_ids, d.friction[ids])
         self.physics.set_state(ids, qpos, qvel)
@@ -288,7 +337,7 @@ class G1TrackingEnv(VecEnv):
 
     def _set_scenes(self, ids: np.ndarray, clips: np.ndarray) -> None:
         """Each environment's scene geoms become those of its clip's scene (same layout, other sizes/poses)."""
-        for i, cl in zip(ids, clips):
+        for i, cl in zip(ids, clips, strict=True):
             sp, mm = self.scene_params[cl], self.sims[i].model
             g = sp["ids"]
             for f in ("size", "pos", "quat", "rbound", "aabb"):
@@ -333,8 +382,14 @@ class G1TrackingEnv(VecEnv):
         pts = obs_mod.height_sample_points(root_pos, root_quat, self.height_offsets)
         heights = obs_mod.terrain_heights(root_pos, self._terrain_heights(root_pos, pts), self.cfg.height_ray_max_m)
         return obs_mod.actor_frame(
-            self.qpos[:, self.qpos_adr], self.qvel[:, self.dof_adr], self.qvel[:, 3:6],
-            obs_mod.projected_gravity(root_quat), self.prev_action, r.dof_pos_rad[k], r.dof_vel_rad_s[k], heights,
+            self.qpos[:, self.qpos_adr],
+            self.qvel[:, self.dof_adr],
+            self.qvel[:, 3:6],
+            obs_mod.projected_gravity(root_quat),
+            self.prev_action,
+            r.dof_pos_rad[k],
+            r.dof_vel_rad_s[k],
+            heights,
         )
 
     def _observe(self, reset_ids: np.ndarray) -> TensorDict:
@@ -365,4 +420,3 @@ def _heightmap(ref) -> HeightMap:
         corners = np.concatenate([b.corners_m()[:, :2] for b in ref.scene.boxes])
         lo, hi = np.minimum(lo, corners.min(axis=0)), np.maximum(hi, corners.max(axis=0))
     return HeightMap(ref.scene, (lo[0], hi[0], lo[1], hi[1]))
-

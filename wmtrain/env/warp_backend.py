@@ -45,7 +45,15 @@ import torch
 
 from .mujoco_env import actuator_ids
 
-BATCHED_FIELDS = ("body_mass", "body_inertia", "body_ipos", "geom_friction", "actuator_gainprm", "actuator_biasprm", "jnt_actfrcrange")
+BATCHED_FIELDS = (
+    "body_mass",
+    "body_inertia",
+    "body_ipos",
+    "geom_friction",
+    "actuator_gainprm",
+    "actuator_biasprm",
+    "jnt_actfrcrange",
+)
 DEFAULT_NJMAX = 512
 DEFAULT_NCONMAX = 96
 
@@ -63,7 +71,16 @@ class WarpBackend:
 
     stepping = "warp"
 
-    def __init__(self, base_model, profile, cfg, num_envs: int, device: str = "cpu", njmax: int | None = None, nconmax: int | None = None):
+    def __init__(
+        self,
+        base_model,
+        profile,
+        cfg,
+        num_envs: int,
+        device: str = "cpu",
+        njmax: int | None = None,
+        nconmax: int | None = None,
+    ):
         import mujoco
         import warp as wp
 

@@ -21,7 +21,14 @@ import numpy as np
 from wmtrain.env.angles import quat_angle_rad
 from wmtrain.evaluate.rollout import Rollout
 
-METRIC_UNITS = {"E_mpjpe": "m", "E_mpjae": "rad", "E_mpjve": "rad/s", "E_root_p": "m", "E_root_r": "rad", "E_root_v": "m/s"}
+METRIC_UNITS = {
+    "E_mpjpe": "m",
+    "E_mpjae": "rad",
+    "E_mpjve": "rad/s",
+    "E_root_p": "m",
+    "E_root_r": "rad",
+    "E_root_v": "m/s",
+}
 
 
 @dataclass

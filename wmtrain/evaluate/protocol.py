@@ -4,9 +4,9 @@ Conditions (paper, "Metrics"; reference README §6):
 
 | task | E¹ / E² / E³ condition | what changes |
 |---|---|---|
-| sit | chair seat 0.20 / 0.25 / 0.30 m | the SCENE: the trained clip's chair box gets that seat height (same footprint) |
-| lie | bed incline 0° / 45° / 90° | the SCENE: the trained clip's bed boxes replaced by ``bed(incline_deg)``, same seat place |
-| lean-shoulder / lean-elbow | free leg raised 0.1 / 0.2 / 0.3 m, pushed | the REFERENCE: a demo lean clip generated for that raise (and its wall) |
+| sit | chair seat 0.20 / 0.25 / 0.30 m | the SCENE: the trained clip's chair box gets that seat height |
+| lie | bed incline 0° / 45° / 90° | the SCENE: the trained clip's bed boxes become ``bed(incline_deg)`` |
+| lean-shoulder / lean-elbow | free leg raised 0.1 / 0.2 / 0.3 m, pushed | the REFERENCE: a demo lean clip per raise |
 
 Why: a policy is trained on one clip, and the paper's point is that the baseline "learns a fixed motion
 trajectory" and fails when the chair height or bed incline changes — so for sit and lie the reference stays
@@ -18,8 +18,8 @@ pushes applied to the free leg's knee instead of the pelvis.
 Each trial starts at the clip's first frame and runs until the clip ends or the robot falls, judged as the paper
 does by the robot, not by tracking error: a body other than the feet touches the ground, or the pelvis drops
 below ``TerminationConfig.fall_pelvis_height_m`` (``env.config.evaluation_overrides``: no assistance, no
-curriculum, tracking terminations off; tracking errors are metrics only); domain randomisation (the paper's table) and pushes stay on, as
-in training. Trials run in parallel batches of ``num_envs`` environments; batch b uses environment seed
+curriculum, tracking terminations off; tracking errors are metrics only); domain randomisation (the paper's table)
+and pushes stay on, as in training. Trials run in parallel batches of ``num_envs`` environments; batch b uses environment seed
 ``seed + b`` and each trial keeps its (seed, trial) in the records, so a rerun with the same settings
 reproduces every trial.
 """
@@ -77,9 +77,12 @@ class ProtocolConfig:
     seed: int = 0
     num_envs: int = 50  # trials simulated in parallel
     randomization: bool = True  # the paper's domain randomisation (and pushes) on
-    lean_push_body: str = "{side}_knee_link"  # disturbances on the free leg ({side}: left/right, found from the reference)
+    lean_push_body: str = (
+        "{side}_knee_link"  # disturbances on the free leg ({side}: left/right, found from the reference)
+    )
     record_trials: int = 1  # rerun recordings of the first N trials of every condition (0: none)
-    condition_source: str = "scene"  # sit/lie: "scene" = trained clip + condition scene; "demo" = a demo clip per condition (lean: always demo)
+    # sit/lie: "scene" = trained clip + condition scene; "demo" = a demo clip per condition (lean: always demo)
+    condition_source: str = "scene"
     criteria: SuccessCriteria = field(default_factory=SuccessCriteria)
 
     def to_dict(self) -> dict:
@@ -128,7 +131,9 @@ def bed_scene(scene, incline_deg: float):
     shift = np.asarray(old_seat.center_m, dtype=float) - np.asarray(new_seat.center_m, dtype=float)
     shift[2] = 0.0
     out = copy.deepcopy(scene)
-    out.boxes = [b for b in out.boxes if b.kind != "bed"] + [_box_like(b, center_m=(np.asarray(b.center_m) + shift).tolist()) for b in new.boxes]
+    out.boxes = [b for b in out.boxes if b.kind != "bed"] + [
+        _box_like(b, center_m=(np.asarray(b.center_m) + shift).tolist()) for b in new.boxes
+    ]
     out.name = f"{scene.name}_bed{int(round(incline_deg)):02d}deg"
     return out
 
@@ -159,18 +164,20 @@ def _demo_clip(task: str, value: float) -> tuple[dict, str]:
     if task == "lie":
         return {"task": "lie", "incline_deg": float(value)}, f"demo_lie_{int(round(value)):02d}deg"
     contact = task.split("-", 1)[1]
-    return {"task": "lean", "contact": contact, "raise_m": float(value)}, f"demo_lean_{contact}_{int(round(value * 100)):02d}cm"
+    return {
+        "task": "lean",
+        "contact": contact,
+        "raise_m": float(value),
+    }, f"demo_lean_{contact}_{int(round(value * 100)):02d}cm"
 
 
 def demo_references(task: str, out_dir: str | Path, profile, dt_s: float) -> dict:
     """Generate and label the demo clip of every condition of ``task`` (``wmlabel.demo`` through the demo
     pipeline, cached in ``out_dir``: a rerun skips what is up to date) → {condition value: Reference}."""
-    from wmlabel.tomlfile import read_toml
-
     from wmlabel.motion import load_labels
     from wmlabel.pipeline import pipelines_dir, run_pipeline
     from wmlabel.pipeline.config import pipeline_from_dict
-
+    from wmlabel.tomlfile import read_toml
     from wmtrain.env.reference import reference_from_labels
 
     path = pipelines_dir() / "demo.toml"
@@ -200,7 +207,9 @@ def free_leg_side(ref) -> str:
 
 
 # ============================================================ trials
-def contact_pairs(model, data, body_names: list[str], element_of_geom: dict[int, str], max_dist_m: float = CONTACT_DISTANCE_M) -> set[tuple[str, str]]:
+def contact_pairs(
+    model, data, body_names: list[str], element_of_geom: dict[int, str], max_dist_m: float = CONTACT_DISTANCE_M
+) -> set[tuple[str, str]]:
     """(robot body, scene element) pairs touching in ``data`` (its contact list must be current)."""
     out = set()
     for i in range(data.ncon):
@@ -226,6 +235,7 @@ def run_trials(policy, env, task: str, record: int = 0) -> tuple[list[Rollout], 
     element_of_geom = scene_geom_ids(m)
     body_names = [m.body(i).name for i in range(m.nbody)]
     kinds = {b.name: b.kind for b in (r.scene.boxes if r.scene is not None else [])}
+
     def snapshot(ids):
         k = np.minimum(env.ref_step, r.num_steps - 1)
         for i in ids:
@@ -259,16 +269,34 @@ def run_trials(policy, env, task: str, record: int = 0) -> tuple[list[Rollout], 
     qa, da = env.qpos_adr, env.dof_adr
     for i in range(N):
         q, v, k = np.array(buf[i]["qpos"]), np.array(buf[i]["qvel"]), np.array(buf[i]["k"])
-        rollouts.append(Rollout(
-            dt_s=env.dt, root_pos_m=q[:, 0:3], root_quat_wxyz=q[:, 3:7], root_lin_vel_m_s=v[:, 0:3],
-            dof_pos_rad=q[:, qa], dof_vel_rad_s=v[:, da], body_pos_m=np.array(buf[i]["body"]),
-            ref_root_pos_m=r.root_pos_m[k], ref_root_quat_wxyz=r.root_quat_wxyz[k], ref_root_lin_vel_m_s=r.root_lin_vel_m_s[k],
-            ref_dof_pos_rad=r.dof_pos_rad[k], ref_dof_vel_rad_s=r.dof_vel_rad_s[k], ref_body_pos_m=r.body_pos_m[k],
-            contacts=buf[i]["contacts"], fell=bool(fell[i]), body_names=list(r.body_names), joint_names=list(r.joint_names),
-            info={"scene_kinds": kinds, "clip_id": r.clip_id, "steps_reference": r.num_steps},
-        ))
+        rollouts.append(
+            Rollout(
+                dt_s=env.dt,
+                root_pos_m=q[:, 0:3],
+                root_quat_wxyz=q[:, 3:7],
+                root_lin_vel_m_s=v[:, 0:3],
+                dof_pos_rad=q[:, qa],
+                dof_vel_rad_s=v[:, da],
+                body_pos_m=np.array(buf[i]["body"]),
+                ref_root_pos_m=r.root_pos_m[k],
+                ref_root_quat_wxyz=r.root_quat_wxyz[k],
+                ref_root_lin_vel_m_s=r.root_lin_vel_m_s[k],
+                ref_dof_pos_rad=r.dof_pos_rad[k],
+                ref_dof_vel_rad_s=r.dof_vel_rad_s[k],
+                ref_body_pos_m=r.body_pos_m[k],
+                contacts=buf[i]["contacts"],
+                fell=bool(fell[i]),
+                body_names=list(r.body_names),
+                joint_names=list(r.joint_names),
+                info={"scene_kinds": kinds, "clip_id": r.clip_id, "steps_reference": r.num_steps},
+            )
+        )
         if i < record:
-            traces.append(SimpleNamespace(qpos=q, ref_step=k, rewards=np.array(buf[i]["rewards"][: max(len(q) - 1, 0)]), fell_at=None))
+            traces.append(
+                SimpleNamespace(
+                    qpos=q, ref_step=k, rewards=np.array(buf[i]["rewards"][: max(len(q) - 1, 0)]), fell_at=None
+                )
+            )
     return rollouts, traces
 
 
@@ -303,13 +331,22 @@ def _json_safe(d: dict) -> str:
     return json.dumps({k: (float(v) if isinstance(v, (np.floating,)) else v) for k, v in d.items()}, sort_keys=True)
 
 
-def evaluate_run(run_dir: str | Path, task: str, cfg: ProtocolConfig, *, experiment: str | None = None, device: str = "cpu",
-                 work_dir: str | Path | None = None, record_dir: str | Path | None = None, progress=None, lean_refs: dict | None = None) -> list[TrialRecord]:
+def evaluate_run(
+    run_dir: str | Path,
+    task: str,
+    cfg: ProtocolConfig,
+    *,
+    experiment: str | None = None,
+    device: str = "cpu",
+    work_dir: str | Path | None = None,
+    record_dir: str | Path | None = None,
+    progress=None,
+    lean_refs: dict | None = None,
+) -> list[TrialRecord]:
     """Run the protocol for one run directory (any kind: baseline, WM w/o ft, WM+ft) → one record per trial.
 
     ``work_dir`` caches generated lean condition clips; ``record_dir`` receives the rerun recordings."""
     from wmlabel.robots import get_profile
-
     from wmtrain.env.reference import load_reference
     from wmtrain.finetune import load_run_policy, read_run
 
@@ -322,12 +359,16 @@ def evaluate_run(run_dir: str | Path, task: str, cfg: ProtocolConfig, *, experim
     profile = get_profile(env_cfg.robot)
     base_ref = load_reference(saved["labels"], saved["clip_id"], profile, env_cfg.control_dt_s)
     if lean_refs is None and (task.startswith("lean") or cfg.condition_source == "demo"):
-        lean_refs = demo_references(task, Path(work_dir or run_dir / "eval") / "conditions", profile, env_cfg.control_dt_s)
+        lean_refs = demo_references(
+            task, Path(work_dir or run_dir / "eval") / "conditions", profile, env_cfg.control_dt_s
+        )
     trained = {c: None for c in saved.get("clips", [saved["clip_id"]])}
     records: list[TrialRecord] = []
     for cond in conditions(task):
         own = _demo_clip(task, cond.value)[1]
-        if lean_refs is None and own in trained and len(trained) > 1:  # a motion-library run trained on this condition's clip
+        if (
+            lean_refs is None and own in trained and len(trained) > 1
+        ):  # a motion-library run trained on this condition's clip
             ref = load_reference(saved["labels"], own, profile, env_cfg.control_dt_s)
         else:
             ref = condition_reference(base_ref, cond, lean_refs)
@@ -344,15 +385,34 @@ def evaluate_run(run_dir: str | Path, task: str, cfg: ProtocolConfig, *, experim
         while done < cfg.trials:
             n = min(cfg.num_envs, cfg.trials - done)
             seed = cfg.seed + batch
-            policy, env = load_run_policy(run_dir, reference=ref, num_envs=n, device=device, seed=seed, env_overrides=overrides)
+            policy, env = load_run_policy(
+                run_dir, reference=ref, num_envs=n, device=device, seed=seed, env_overrides=overrides
+            )
             rec_n = max(0, min(cfg.record_trials - done, n)) if record_dir is not None else 0
             rollouts, traces = run_trials(policy, env, task, record=rec_n)
             for j, ro in enumerate(rollouts):
                 ok, detail = success(task, ro, cfg.criteria)
                 e = tracking_errors(ro)
-                records.append(TrialRecord(experiment, saved["kind"], str(run_dir), task, cond.label, cond.index, float(cond.value), cond.unit,
-                                           done + j, seed, bool(ok), bool(ro.fell), ro.num_steps, **e.to_dict(), details=_json_safe(detail),
-                                           reference=f"{ref.clip_id} in {ref.scene.name if ref.scene is not None else 'flat'}"))
+                records.append(
+                    TrialRecord(
+                        experiment,
+                        saved["kind"],
+                        str(run_dir),
+                        task,
+                        cond.label,
+                        cond.index,
+                        float(cond.value),
+                        cond.unit,
+                        done + j,
+                        seed,
+                        bool(ok),
+                        bool(ro.fell),
+                        ro.num_steps,
+                        **e.to_dict(),
+                        details=_json_safe(detail),
+                        reference=f"{ref.clip_id} in {ref.scene.name if ref.scene is not None else 'flat'}",
+                    )
+                )
             for j, tr in enumerate(traces):
                 name = f"{_slug(experiment)}_{task}_E{cond.index + 1}_trial{done + j:03d}.rrd"
                 record_rerun(env, tr, Path(record_dir) / name)
@@ -379,8 +439,12 @@ def summarize(records: list[TrialRecord], task: str) -> tuple[dict, dict]:
     for name in names:
         rows = [r for r in records if r.experiment == name]
         tracking[name] = {m: float(np.mean([getattr(r, m) for r in rows])) for m in METRIC_UNITS}
-        rates[name] = [float(np.mean([r.success for r in rows if r.condition_index == i])) if any(r.condition_index == i for r in rows) else float("nan")
-                       for i in range(n_cond)]
+        rates[name] = [
+            float(np.mean([r.success for r in rows if r.condition_index == i]))
+            if any(r.condition_index == i for r in rows)
+            else float("nan")
+            for i in range(n_cond)
+        ]
     return tracking, rates
 
 

@@ -32,10 +32,22 @@ def record_rerun(env, ro, path: Path) -> None:
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     scene = env.reference.scene
     if scene is not None and scene.boxes:
-        rec.log("world/scene", rr.Boxes3D(centers=[b.center_m for b in scene.boxes], half_sizes=[b.half_size_m for b in scene.boxes],
-                                          quaternions=[rr.Quaternion(xyzw=rot.wxyz_to_xyzw(np.asarray(b.quat_wxyz))) for b in scene.boxes],
-                                          labels=[b.name for b in scene.boxes], colors=[190, 150, 100]), static=True)
-    rec.log("world/ground", rr.Boxes3D(centers=[[0, 0, -0.005]], half_sizes=[[3, 3, 0.005]], colors=[140, 140, 140]), static=True)
+        rec.log(
+            "world/scene",
+            rr.Boxes3D(
+                centers=[b.center_m for b in scene.boxes],
+                half_sizes=[b.half_size_m for b in scene.boxes],
+                quaternions=[rr.Quaternion(xyzw=rot.wxyz_to_xyzw(np.asarray(b.quat_wxyz))) for b in scene.boxes],
+                labels=[b.name for b in scene.boxes],
+                colors=[190, 150, 100],
+            ),
+            static=True,
+        )
+    rec.log(
+        "world/ground",
+        rr.Boxes3D(centers=[[0, 0, -0.005]], half_sizes=[[3, 3, 0.005]], colors=[140, 140, 140]),
+        static=True,
+    )
     dt = env.cfg.control_dt_s
     for k, q in enumerate(ro.qpos):
         rec.set_time("step", sequence=k)
@@ -46,12 +58,25 @@ def record_rerun(env, ro, path: Path) -> None:
         half = m.geom_size[caps, 1]
         start = d.geom_xpos[caps] - R[:, :, 2] * half[:, None]  # rerun capsules grow from one end along local +z
         quats = rot.quat_from_matrix(R)
-        rec.log("world/robot/capsules", rr.Capsules3D(lengths=2 * half, radii=m.geom_size[caps, 0], translations=start,
-                                                       quaternions=[rr.Quaternion(xyzw=rot.wxyz_to_xyzw(qq)) for qq in quats], colors=[60, 130, 220]))
+        rec.log(
+            "world/robot/capsules",
+            rr.Capsules3D(
+                lengths=2 * half,
+                radii=m.geom_size[caps, 0],
+                translations=start,
+                quaternions=[rr.Quaternion(xyzw=rot.wxyz_to_xyzw(qq)) for qq in quats],
+                colors=[60, 130, 220],
+            ),
+        )
         if spheres:
-            rec.log("world/robot/spheres", rr.Points3D(d.geom_xpos[spheres], radii=m.geom_size[spheres, 0], colors=[60, 130, 220]))
+            rec.log(
+                "world/robot/spheres",
+                rr.Points3D(d.geom_xpos[spheres], radii=m.geom_size[spheres, 0], colors=[60, 130, 220]),
+            )
         ref_k = min(int(ro.ref_step[k]), env.reference.num_steps - 1)
-        rec.log("world/reference/bodies", rr.Points3D(env.reference.body_pos_m[ref_k], radii=0.02, colors=[230, 120, 40]))
+        rec.log(
+            "world/reference/bodies", rr.Points3D(env.reference.body_pos_m[ref_k], radii=0.02, colors=[230, 120, 40])
+        )
         if k > 0:
             rec.log("reward", rr.Scalars(float(ro.rewards[k - 1])))
     rec.flush()

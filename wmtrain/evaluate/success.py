@@ -59,7 +59,9 @@ def _elements_of_kind(r: Rollout, kind: str) -> set[str]:
     return {name for name, k in kinds.items() if k == kind}
 
 
-def _fraction_touching(r: Rollout, bodies: tuple[str, ...], elements: set[str], start: int, stop: int | None = None) -> float:
+def _fraction_touching(
+    r: Rollout, bodies: tuple[str, ...], elements: set[str], start: int, stop: int | None = None
+) -> float:
     window = r.contacts[start:stop]
     if not window:
         return 0.0
@@ -93,7 +95,10 @@ def success(task: str, r: Rollout, c: SuccessCriteria | None = None) -> tuple[bo
         bed = _elements_of_kind(r, "bed")
         detail["torso_bed_fraction"] = _fraction_touching(r, ("torso_link",), bed, start)
         detail["joint_vel_rms_rad_s"] = float(np.sqrt(np.mean(r.dof_vel_rad_s[start:] ** 2)))
-        ok = detail["torso_bed_fraction"] >= c.contact_fraction_min and detail["joint_vel_rms_rad_s"] < c.jitter_rms_max_rad_s
+        ok = (
+            detail["torso_bed_fraction"] >= c.contact_fraction_min
+            and detail["joint_vel_rms_rad_s"] < c.jitter_rms_max_rad_s
+        )
     else:
         wall = _elements_of_kind(r, "wall")
         bodies = LEAN_SUPPORT_BODY[task]

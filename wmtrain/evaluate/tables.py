@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 from wmtrain.evaluate.metrics import METRIC_UNITS
 
