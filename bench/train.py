@@ -278,7 +278,7 @@ def tables_md(
     return "\n".join(lines)
 
 
-def main() -> None:
+def parse_args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--minutes", type=float, default=60.0, help="wall-clock budget of the whole recipe")
     ap.add_argument("--work", type=Path, default=Path("runs/train_bench"))
@@ -296,15 +296,14 @@ def main() -> None:
         "--threads", type=int, default=2, help="torch threads (PyTorch and MuJoCo's rollout pool share the cores)"
     )
     ap.add_argument("--docs", type=Path, default=None)
-    a = ap.parse_args()
+    return ap.parse_args()
 
-    clock = Clock(a.minutes)
-    work = a.work.resolve()
-    work.mkdir(parents=True, exist_ok=True)
+
+def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, dict, float]:
+    """Every training and evaluation command of the recipe, sized to the budget → (labels, iterations, s/iteration)."""
     env = {**os.environ, "OMP_NUM_THREADS": str(a.threads), "MPLBACKEND": "Agg"}
     bindir = Path(sys.executable).parent
     wmtrain, wmlabel = [str(bindir / "wmtrain")], [str(bindir / "wmlabel")]
-    commands: list[str] = []
 
     def run(name, cmd):
         commands.append(" ".join(Path(c).name if i == 0 else str(c) for i, c in enumerate(cmd)))
@@ -319,9 +318,7 @@ def main() -> None:
     wm = work / "wm" / "best.pt"
 
     per_it = seconds_per_iteration(labels, a.clips, a.num_envs, work, a.threads)
-    fixed_s = (
-        240.0 + 0.25 * a.trials * 3 * 3
-    )  # final evaluation (3 runs x 3 chairs) and checkpoint evaluations, estimated
+    fixed_s = 240.0 + 0.25 * a.trials * 3 * 3  # final evaluation (3 runs x 3 chairs) + checkpoint evaluations
     train_s = max(clock.left_s() - fixed_s, 60.0)
     iters = {
         k: max(5, int(train_s * s / per_it))
@@ -337,52 +334,39 @@ def main() -> None:
     save = max(1, iters["stage 1"] // a.checkpoints)
     for d in ("baseline", "wm_no_ft", "wm_ft", "eval", "ckpt_eval"):
         shutil.rmtree(work / d, ignore_errors=True)
-    run(
-        "stage 1",
-        wmtrain
-        + ["ppo", *common, "--out", work / "baseline", "--iterations", iters["stage 1"], "--save-interval", save],
-    )
+    out = {k: work / k for k in ("baseline", "wm_no_ft", "wm_ft", "eval")}
+    stage1 = ["ppo", *common, "--out", out["baseline"], "--iterations", iters["stage 1"], "--save-interval", save]
+    run("stage 1", wmtrain + stage1)
+    n2 = iters["WM w/o ft"]
     run(
         "WM w/o ft",
-        wmtrain
-        + [
-            "ppo",
-            *common,
-            "--out",
-            work / "wm_no_ft",
-            "--iterations",
-            iters["WM w/o ft"],
-            "--wm",
-            wm,
-            "--save-interval",
-            iters["WM w/o ft"],
-        ],
+        wmtrain + ["ppo", *common, "--out", out["wm_no_ft"], "--iterations", n2, "--wm", wm, "--save-interval", n2],
     )
-    run(
-        "fine-tune",
-        wmtrain
-        + ["finetune", work / "baseline", "--wm", wm, "--out", work / "wm_ft", "--iterations", iters["fine-tune"]],
-    )
+    n3 = iters["fine-tune"]
+    run("fine-tune", wmtrain + ["finetune", out["baseline"], "--wm", wm, "--out", out["wm_ft"], "--iterations", n3])
+    compare = ["--compare", out["wm_no_ft"], "--compare", out["wm_ft"]]
     run(
         "eval",
         wmtrain
         + [
             "eval",
-            work / "baseline",
-            "--compare",
-            work / "wm_no_ft",
-            "--compare",
-            work / "wm_ft",
+            out["baseline"],
+            *compare,
             "--task",
             "sit",
             "--trials",
             a.trials,
             "--out",
-            work / "eval",
+            out["eval"],
             "--record",
             0,
         ],
     )
+    return labels, iters, per_it
+
+
+def write_report(a, clock: Clock, work: Path, commands: list[str], labels: Path, iters: dict, per_it: float) -> None:
+    """Checkpoint evaluations, the figure, the tables and recipe.json (copied to --docs)."""
     t = time.time()
     ckpt = checkpoint_success(work / "baseline", a.checkpoint_trials, work)
     clock.steps["checkpoint evaluations"] = time.time() - t
@@ -417,6 +401,16 @@ def main() -> None:
         (a.docs / "train_tables.md").write_text(md)
     print("\n" + md)
     print(f"recipe wall {time.time() - clock.t0:.0f} s of a {a.minutes * 60:.0f} s budget → {work}")
+
+
+def main() -> None:
+    a = parse_args()
+    clock = Clock(a.minutes)
+    work = a.work.resolve()
+    work.mkdir(parents=True, exist_ok=True)
+    commands: list[str] = []
+    labels, iters, per_it = run_steps(a, clock, work, commands)
+    write_report(a, clock, work, commands, labels, iters, per_it)
 
 
 if __name__ == "__main__":

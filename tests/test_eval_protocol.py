@@ -14,15 +14,14 @@ from typer.testing import CliRunner
 
 from wmtrain.evaluate.protocol import (
     ProtocolConfig,
-    TrialRecord,
     bed_scene,
     chair_scene,
     conditions,
     contact_pairs,
     free_leg_side,
     run_trials,
-    summarize,
 )
+from wmtrain.evaluate.records import TrialRecord, summarize
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

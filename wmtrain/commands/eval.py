@@ -7,6 +7,7 @@ import typer
 KIND_LABELS = {"baseline": "baseline", "wm_no_ft": "WM w/o ft", "wm_ft": "WM+ft"}
 
 
+# main is long only through its eleven typer options (one per line); the work is in _evaluate and records.write_tables.
 def main(
     run_dir: Path = typer.Argument(..., help="A run directory (wmtrain ppo, wmtrain ppo --wm, or wmtrain finetune)."),
     task: str = typer.Option(..., "--task", help="sit, lie, lean-shoulder or lean-elbow."),
@@ -39,15 +40,12 @@ def main(
     trial), OUT/eval.json and OUT/recordings/*.rrd. See docs/evaluation.md.
     """
     import json
-    import sys
     import time
-
-    from rich.progress import Progress
 
     from wmlabel.dataset import atomic_write_text
     from wmlabel.errors import InputError
-    from wmtrain.evaluate import tables as tb
-    from wmtrain.evaluate.protocol import ProtocolConfig, conditions, evaluate_run, summarize, write_records
+    from wmtrain.evaluate.protocol import ProtocolConfig
+    from wmtrain.evaluate.records import write_records, write_tables
     from wmtrain.evaluate.success import TASKS
     from wmtrain.finetune import read_run
 
@@ -78,14 +76,46 @@ def main(
         record_trials=record,
         condition_source=condition_source,
     )
-    conds = conditions(task)
     t0 = time.time()
+    records = _evaluate(runs, names, task, cfg, out, device, record)
+    wall = time.time() - t0
+    md = write_tables(
+        out,
+        records,
+        task,
+        f"{trials} trials per condition, seed {seed}, domain randomisation "
+        f"{'off' if no_randomization else 'on'}; {wall:.0f} s wall.",
+    )
+    meta = {
+        "task": task,
+        "trials": trials,
+        "runs": {n: str(r.resolve()) for n, r in zip(names, runs, strict=True)},
+        "protocol": cfg.to_dict(),
+        "wall_s": wall,
+        "device": device,
+    }
+    write_records(records, out / "trials.parquet", meta)
+    atomic_write_text(out / "eval.json", json.dumps(meta, indent=2, default=str))
+    typer.echo(md)
+    typer.echo(f"→ {out} ({len(records)} trials, {wall:.0f} s)")
+
+
+def _evaluate(runs, names, task, cfg, out, device, record) -> list:
+    """Every run through the protocol, with a progress bar on a terminal (demo clips generated once)."""
+    import sys
+
+    from rich.progress import Progress
+
+    from wmtrain.evaluate.protocol import conditions, evaluate_run
+    from wmtrain.finetune import read_run
+
+    conds = conditions(task)
     records = []
     lean_refs = None
     with Progress(transient=True, disable=not sys.stderr.isatty()) as bar:
-        job = bar.add_task(f"eval {task}", total=len(runs) * len(conds) * trials)
+        job = bar.add_task(f"eval {task}", total=len(runs) * len(conds) * cfg.trials)
         for r, name in zip(runs, names, strict=True):
-            if lean_refs is None and (task.startswith("lean") or condition_source == "demo"):
+            if lean_refs is None and (task.startswith("lean") or cfg.condition_source == "demo"):
                 from wmlabel.robots import get_profile
                 from wmtrain.env.config import EnvConfig
                 from wmtrain.evaluate.protocol import demo_references
@@ -102,34 +132,4 @@ def main(
                 progress=lambda n: bar.advance(job, n),
                 lean_refs=lean_refs,
             )
-    wall = time.time() - t0
-    tracking, rates = summarize(records, task)
-    track_rows = tb.tracking_table_rows(tracking)
-    succ_rows = tb.success_table_rows(rates)
-    th, sh = tb.tracking_header(), tb.success_header([c.label for c in conds])
-    atomic_write_text(out / "tracking.md", tb.to_markdown(th, track_rows))
-    atomic_write_text(out / "tracking.csv", tb.to_csv(th, track_rows))
-    atomic_write_text(out / "success.md", tb.to_markdown(sh, succ_rows, digits=2))
-    atomic_write_text(out / "success.csv", tb.to_csv(sh, succ_rows))
-    title = task.replace("-", " ")
-    md = (
-        f"# Evaluation: {title}\n\n{trials} trials per condition, seed {seed}, "
-        f"domain randomisation {'off' if no_randomization else 'on'}; "
-        f"{wall:.0f} s wall.\n\n## Tracking errors (mean over all trials of the three conditions)\n\n"
-        + tb.to_markdown(th, track_rows)
-        + "\n## Success rates\n\n"
-        + tb.to_markdown(sh, succ_rows, digits=2)
-    )
-    atomic_write_text(out / "tables.md", md)
-    meta = {
-        "task": task,
-        "trials": trials,
-        "runs": {n: str(r.resolve()) for n, r in zip(names, runs, strict=True)},
-        "protocol": cfg.to_dict(),
-        "wall_s": wall,
-        "device": device,
-    }
-    write_records(records, out / "trials.parquet", meta)
-    atomic_write_text(out / "eval.json", json.dumps(meta, indent=2, default=str))
-    typer.echo(md)
-    typer.echo(f"→ {out} ({len(records)} trials, {wall:.0f} s)")
+    return records

@@ -74,7 +74,7 @@ class G1TrackingEnv(VecEnv):
         self.rng = np.random.default_rng(seed)
         self.dt = self.cfg.control_dt_s
         c, p, lib = self.cfg, self.profile, self.library
-        K, N = p.num_dof, self.num_envs
+        N = self.num_envs
         if c.assist.enabled and c.pushes.body != p.root_body:
             raise InputError(
                 f"env config: the assistive wrench acts on the root '{p.root_body}', so pushes.body must be it too"
@@ -113,27 +113,7 @@ class G1TrackingEnv(VecEnv):
         self.foot_body[self.feet_ids] = True
         self.start_sampler = StartSampler(c.start, lib.lengths, self.dt)
 
-        # Buffers.
-        self.clip = np.zeros(N, dtype=np.int64)
-        self.ref_step = np.zeros(N, dtype=np.int64)
-        self.ref_last = np.zeros(N, dtype=np.int64)
-        self.action_hist = np.zeros((N, MAX_DELAY_ACTIONS, K))
-        self.prev_action = np.zeros((N, K))
-        self.last_dof_vel = np.zeros((N, K))
-        self.gate = np.ones((N, K))
-        self.applied_targets = np.tile(self.default_dof, (N, c.decimation, 1))
-        self.qpos = np.zeros((N, m.nq))
-        self.qvel = np.zeros((N, m.nv))
-        self.body_pos = np.zeros((N, len(self.keypoint_ids), 3))
-        self.feet_quat = np.zeros((N, len(self.feet_ids), 4))
-        self.frame_size = obs_mod.actor_frame_size(K)
-        self.history = np.zeros((N, c.history_steps, self.frame_size))
-        self.pushes = PushState(c.pushes, N, self.rng)
-        self.domain = sample_domain(
-            c.randomization, self.rng, N, m.nbody, K, len(self.com_ids), c.sim_dt_s, self.scene_friction
-        )
-        self.common_step = 0  # control steps taken by every environment: the curricula's clock
-        self.assist = np.zeros((N, 6))
+        self._init_buffers()
         self.stepping = self.physics.stepping
         self._obs: TensorDict | None = None
         self.reset()
@@ -241,6 +221,30 @@ class G1TrackingEnv(VecEnv):
         self.physics.close()
 
     # =============================================================== internals
+    def _init_buffers(self) -> None:
+        """Per-environment state: clip and phase, action history, last readings, observation history, draws."""
+        c, m, K, N = self.cfg, self.base_model, self.profile.num_dof, self.num_envs
+        self.clip = np.zeros(N, dtype=np.int64)
+        self.ref_step = np.zeros(N, dtype=np.int64)
+        self.ref_last = np.zeros(N, dtype=np.int64)
+        self.action_hist = np.zeros((N, MAX_DELAY_ACTIONS, K))
+        self.prev_action = np.zeros((N, K))
+        self.last_dof_vel = np.zeros((N, K))
+        self.gate = np.ones((N, K))
+        self.applied_targets = np.tile(self.default_dof, (N, c.decimation, 1))
+        self.qpos = np.zeros((N, m.nq))
+        self.qvel = np.zeros((N, m.nv))
+        self.body_pos = np.zeros((N, len(self.keypoint_ids), 3))
+        self.feet_quat = np.zeros((N, len(self.feet_ids), 4))
+        self.frame_size = obs_mod.actor_frame_size(K)
+        self.history = np.zeros((N, c.history_steps, self.frame_size))
+        self.pushes = PushState(c.pushes, N, self.rng)
+        self.domain = sample_domain(
+            c.randomization, self.rng, N, m.nbody, K, len(self.com_ids), c.sim_dt_s, self.scene_friction
+        )
+        self.common_step = 0  # control steps taken by every environment: the curricula's clock
+        self.assist = np.zeros((N, 6))
+
     def _targets(self, applied: np.ndarray) -> np.ndarray:
         """(N, dec, K) joint targets q* of the applied actions: around the default pose, or (residual actions)
         around the reference's pose at the current phase."""

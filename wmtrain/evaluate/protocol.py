@@ -19,15 +19,15 @@ Each trial starts at the clip's first frame and runs until the clip ends or the 
 does by the robot, not by tracking error: a body other than the feet touches the ground, or the pelvis drops
 below ``TerminationConfig.fall_pelvis_height_m`` (``env.config.evaluation_overrides``: no assistance, no
 curriculum, tracking terminations off; tracking errors are metrics only); domain randomisation (the paper's table)
-and pushes stay on, as in training. Trials run in parallel batches of ``num_envs`` environments; batch b uses environment seed
-``seed + b`` and each trial keeps its (seed, trial) in the records, so a rerun with the same settings
-reproduces every trial.
+and pushes stay on, as in training. Trials run in parallel batches of ``num_envs`` environments; batch b uses
+environment seed ``seed + b`` and each trial keeps its (seed, trial) in the records, so a rerun with the same
+settings reproduces every trial. A motion-library run (several training clips) meets each condition on its own
+clip when it trained on it.
 """
 
 from __future__ import annotations
 
 import copy
-import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
@@ -38,37 +38,12 @@ import torch
 from wmlabel.errors import InputError
 from wmtrain.env.backend import CONTACT_DISTANCE_M
 from wmtrain.env.config import evaluation_overrides
-from wmtrain.evaluate.metrics import METRIC_UNITS, tracking_errors
+from wmtrain.evaluate.conditions import CONDITIONS, Condition, conditions
+from wmtrain.evaluate.metrics import tracking_errors
 from wmtrain.evaluate.record import record_rerun
+from wmtrain.evaluate.records import TrialRecord, json_safe
 from wmtrain.evaluate.rollout import Rollout
-from wmtrain.evaluate.success import TASKS, SuccessCriteria, success
-
-# task → (condition values, unit, label format)
-CONDITIONS: dict[str, tuple[tuple[float, ...], str, str]] = {
-    "sit": ((0.20, 0.25, 0.30), "m", "chair {:.2f} m"),
-    "lie": ((0.0, 45.0, 90.0), "deg", "bed {:g}°"),
-    "lean-shoulder": ((0.1, 0.2, 0.3), "m", "leg raised {:.1f} m"),
-    "lean-elbow": ((0.1, 0.2, 0.3), "m", "leg raised {:.1f} m"),
-}
-
-
-@dataclass
-class Condition:
-    task: str
-    index: int  # 0, 1, 2 → E¹, E², E³
-    value: float
-    unit: str
-
-    @property
-    def label(self) -> str:
-        return CONDITIONS[self.task][2].format(self.value)
-
-
-def conditions(task: str) -> list[Condition]:
-    if task not in CONDITIONS:
-        raise InputError(f"unknown task '{task}' (known: {', '.join(TASKS)})")
-    values, unit, _ = CONDITIONS[task]
-    return [Condition(task, i, v, unit) for i, v in enumerate(values)]
+from wmtrain.evaluate.success import SuccessCriteria, success
 
 
 @dataclass
@@ -300,37 +275,6 @@ def run_trials(policy, env, task: str, record: int = 0) -> tuple[list[Rollout], 
     return rollouts, traces
 
 
-@dataclass
-class TrialRecord:
-    """One row of ``trials.parquet``."""
-
-    experiment: str
-    kind: str
-    run_dir: str
-    task: str
-    condition: str
-    condition_index: int
-    condition_value: float
-    condition_unit: str
-    trial: int
-    seed: int
-    success: bool
-    fell: bool
-    steps: int
-    E_mpjpe: float
-    E_mpjae: float
-    E_mpjve: float
-    E_root_p: float
-    E_root_r: float
-    E_root_v: float
-    details: str  # JSON: the quantities the success decision used
-    reference: str = ""  # the condition's reference: "<clip_id> in <scene name>"
-
-
-def _json_safe(d: dict) -> str:
-    return json.dumps({k: (float(v) if isinstance(v, (np.floating,)) else v) for k, v in d.items()}, sort_keys=True)
-
-
 def evaluate_run(
     run_dir: str | Path,
     task: str,
@@ -348,7 +292,7 @@ def evaluate_run(
     ``work_dir`` caches generated lean condition clips; ``record_dir`` receives the rerun recordings."""
     from wmlabel.robots import get_profile
     from wmtrain.env.reference import load_reference
-    from wmtrain.finetune import load_run_policy, read_run
+    from wmtrain.finetune import read_run
 
     run_dir = Path(run_dir)
     saved = read_run(run_dir)
@@ -362,106 +306,80 @@ def evaluate_run(
         lean_refs = demo_references(
             task, Path(work_dir or run_dir / "eval") / "conditions", profile, env_cfg.control_dt_s
         )
-    trained = {c: None for c in saved.get("clips", [saved["clip_id"]])}
+    trained = saved.get("clips", [saved["clip_id"]])
     records: list[TrialRecord] = []
     for cond in conditions(task):
         own = _demo_clip(task, cond.value)[1]
-        if (
-            lean_refs is None and own in trained and len(trained) > 1
-        ):  # a motion-library run trained on this condition's clip
+        if lean_refs is None and own in trained and len(trained) > 1:  # a motion-library run trained on this clip
             ref = load_reference(saved["labels"], own, profile, env_cfg.control_dt_s)
         else:
             ref = condition_reference(base_ref, cond, lean_refs)
-        overrides: dict = evaluation_overrides()
-        if not cfg.randomization:
-            overrides.update(randomization={"enabled": False}, pushes={"enabled": False})
-        else:
-            overrides.update(randomization={"enabled": True})
-        if task.startswith("lean"):
-            overrides.setdefault("pushes", {})
-            overrides["pushes"] = {**overrides["pushes"], "body": cfg.lean_push_body.format(side=free_leg_side(ref))}
-        done = 0
-        batch = 0
-        while done < cfg.trials:
-            n = min(cfg.num_envs, cfg.trials - done)
-            seed = cfg.seed + batch
-            policy, env = load_run_policy(
-                run_dir, reference=ref, num_envs=n, device=device, seed=seed, env_overrides=overrides
-            )
-            rec_n = max(0, min(cfg.record_trials - done, n)) if record_dir is not None else 0
-            rollouts, traces = run_trials(policy, env, task, record=rec_n)
-            for j, ro in enumerate(rollouts):
-                ok, detail = success(task, ro, cfg.criteria)
-                e = tracking_errors(ro)
-                records.append(
-                    TrialRecord(
-                        experiment,
-                        saved["kind"],
-                        str(run_dir),
-                        task,
-                        cond.label,
-                        cond.index,
-                        float(cond.value),
-                        cond.unit,
-                        done + j,
-                        seed,
-                        bool(ok),
-                        bool(ro.fell),
-                        ro.num_steps,
-                        **e.to_dict(),
-                        details=_json_safe(detail),
-                        reference=f"{ref.clip_id} in {ref.scene.name if ref.scene is not None else 'flat'}",
-                    )
+        records += _condition_trials(run_dir, saved, experiment, task, cond, ref, cfg, device, record_dir, progress)
+    return records
+
+
+def _condition_overrides(task: str, ref, cfg: ProtocolConfig) -> dict:
+    """Environment overrides of one condition: evaluation settings, randomisation on/off, lean pushes on the knee."""
+    overrides: dict = evaluation_overrides()
+    if not cfg.randomization:
+        overrides.update(randomization={"enabled": False}, pushes={"enabled": False})
+    else:
+        overrides.update(randomization={"enabled": True})
+    if task.startswith("lean"):
+        overrides["pushes"] = {
+            **overrides.get("pushes", {}),
+            "body": cfg.lean_push_body.format(side=free_leg_side(ref)),
+        }
+    return overrides
+
+
+def _condition_trials(run_dir, saved, experiment, task, cond, ref, cfg: ProtocolConfig, device, record_dir, progress):
+    """``cfg.trials`` trials of one condition in batches of ``cfg.num_envs`` → their records (and recordings)."""
+    from wmtrain.finetune import load_run_policy
+
+    overrides = _condition_overrides(task, ref, cfg)
+    where = f"{ref.clip_id} in {ref.scene.name if ref.scene is not None else 'flat'}"
+    records, done, batch = [], 0, 0
+    while done < cfg.trials:
+        n = min(cfg.num_envs, cfg.trials - done)
+        seed = cfg.seed + batch
+        policy, env = load_run_policy(
+            run_dir, reference=ref, num_envs=n, device=device, seed=seed, env_overrides=overrides
+        )
+        rec_n = max(0, min(cfg.record_trials - done, n)) if record_dir is not None else 0
+        rollouts, traces = run_trials(policy, env, task, record=rec_n)
+        for j, ro in enumerate(rollouts):
+            ok, detail = success(task, ro, cfg.criteria)
+            records.append(
+                TrialRecord(
+                    experiment,
+                    saved["kind"],
+                    str(run_dir),
+                    task,
+                    cond.label,
+                    cond.index,
+                    float(cond.value),
+                    cond.unit,
+                    done + j,
+                    seed,
+                    bool(ok),
+                    bool(ro.fell),
+                    ro.num_steps,
+                    **tracking_errors(ro).to_dict(),
+                    details=json_safe(detail),
+                    reference=where,
                 )
-            for j, tr in enumerate(traces):
-                name = f"{_slug(experiment)}_{task}_E{cond.index + 1}_trial{done + j:03d}.rrd"
-                record_rerun(env, tr, Path(record_dir) / name)
-            env.close()
-            done += n
-            batch += 1
-            if progress is not None:
-                progress(n)
+            )
+        for j, tr in enumerate(traces):
+            name = f"{_slug(experiment)}_{task}_E{cond.index + 1}_trial{done + j:03d}.rrd"
+            record_rerun(env, tr, Path(record_dir) / name)
+        env.close()
+        done += n
+        batch += 1
+        if progress is not None:
+            progress(n)
     return records
 
 
 def _slug(s: str) -> str:
     return "".join(ch if ch.isalnum() else "_" for ch in s).strip("_").lower()
-
-
-# ============================================================ tables
-def summarize(records: list[TrialRecord], task: str) -> tuple[dict, dict]:
-    """(tracking, success): experiment → {metric: mean over all trials of all conditions}, and
-    experiment → [success rate of E¹, E², E³] (experiments in first-seen order)."""
-    tracking: dict[str, dict[str, float]] = {}
-    rates: dict[str, list[float]] = {}
-    names = list(dict.fromkeys(r.experiment for r in records))
-    n_cond = len(conditions(task))
-    for name in names:
-        rows = [r for r in records if r.experiment == name]
-        tracking[name] = {m: float(np.mean([getattr(r, m) for r in rows])) for m in METRIC_UNITS}
-        rates[name] = [
-            float(np.mean([r.success for r in rows if r.condition_index == i]))
-            if any(r.condition_index == i for r in rows)
-            else float("nan")
-            for i in range(n_cond)
-        ]
-    return tracking, rates
-
-
-def write_records(records: list[TrialRecord], path: str | Path, metadata: dict | None = None) -> Path:
-    """Per-trial records → one Parquet file (atomic)."""
-    import io
-
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from wmlabel.dataset import atomic_write_bytes
-
-    cols = {f: [getattr(r, f) for r in records] for f in TrialRecord.__dataclass_fields__}
-    table = pa.table(cols)
-    if metadata:
-        table = table.replace_schema_metadata({b"wmtrain.eval": json.dumps(metadata, default=str).encode()})
-    buf = io.BytesIO()
-    pq.write_table(table, buf)
-    atomic_write_bytes(path, buf.getvalue())
-    return Path(path)
