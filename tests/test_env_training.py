@@ -273,3 +273,13 @@ def test_standing_on_the_feet_is_not_a_fall(g1):
         _, _, dones, _ = env.step(torch.zeros(1, g1.num_dof))
     assert not dones[0] and not env.physics.ground_contact(env.foot_body)[0]
     env.close()
+
+
+def test_ppo_command_refuses_an_unknown_gain_set(tmp_path):
+    from typer.testing import CliRunner
+
+    from wmtrain.cli import app
+
+    res = CliRunner().invoke(app, ["ppo", str(tmp_path), "--clip", "x", "--out", str(tmp_path / "r"), "--gains", "soft"])
+    assert res.exit_code != 0 and "--gains must be one of asap, beyondmimic" in res.output
+    assert not (tmp_path / "r").exists()
