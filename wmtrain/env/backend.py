@@ -22,12 +22,11 @@ import mujoco
 import numpy as np
 
 from .mujoco_env import TrackingSim
+from .terminations import CONTACT_DISTANCE_M
 
 BACKENDS = ("cpu", "warp")
 # The C stepping that bench/env.py measured fastest on the 2-core development machine (see docs/env.md).
 AUTO_STEPPING = "rollout"
-# A MuJoCo contact closer than this (m) counts as touching (falls in evaluation, contact sets of trials).
-CONTACT_DISTANCE_M = 0.005
 
 
 class PhysicsBackend(Protocol):

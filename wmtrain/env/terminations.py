@@ -1,8 +1,12 @@
-"""Episode ends: falls (BeyondMimic's thresholds, README §7), broken physics, and the clip's end."""
+"""Episode ends: tracking falls (BeyondMimic's thresholds, README §7), broken physics, the clip's end; the contact
+distance of falls judged by the robot."""
 
 from __future__ import annotations
 
 import numpy as np
+
+# A MuJoCo contact closer than this (m) counts as touching (falls judged by the robot, contact sets of trials).
+CONTACT_DISTANCE_M = 0.005
 
 
 def root_height_error(root_z_m: np.ndarray, ref_root_z_m: np.ndarray, threshold_m: float) -> np.ndarray:

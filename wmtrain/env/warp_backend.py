@@ -44,6 +44,7 @@ import numpy as np
 import torch
 
 from .mujoco_env import actuator_ids
+from .terminations import CONTACT_DISTANCE_M
 
 BATCHED_FIELDS = (
     "body_mass",
@@ -198,8 +199,6 @@ class WarpBackend:
 
     def ground_contact(self, excluded_bodies: np.ndarray) -> np.ndarray:
         """From the contact list of the last physics step's collision pass (5 ms before the read state)."""
-        from .backend import CONTACT_DISTANCE_M
-
         n = int(self.d.nacon.numpy()[0])
         out = np.zeros(self.num_envs, dtype=bool)
         if n == 0:

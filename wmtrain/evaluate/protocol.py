@@ -36,8 +36,8 @@ import numpy as np
 import torch
 
 from wmlabel.errors import InputError
-from wmtrain.env.backend import CONTACT_DISTANCE_M
 from wmtrain.env.config import evaluation_overrides
+from wmtrain.env.terminations import CONTACT_DISTANCE_M
 from wmtrain.evaluate.conditions import CONDITIONS, Condition, conditions
 from wmtrain.evaluate.metrics import tracking_errors
 from wmtrain.evaluate.record import record_rerun
