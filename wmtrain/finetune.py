@@ -115,12 +115,15 @@ def finetune(
     saved, ck, stage1_state = _check_start(stage1_run, run_dir, device)
     wm_checkpoint = Path(wm_checkpoint).resolve()
     env_cfg, ppo_cfg = runs.run_configs(saved)
+    env_cfg = env_cfg.after_curriculum()  # stage 2 continues where stage 1's curricula ended (no assistance)
     num_envs = int(num_envs or saved.get("num_envs", 64))
     seed = int(saved.get("seed", 0)) if seed is None else int(seed)
     seed_everything(seed, device, torch_threads)
 
     labels = labels_dir or saved["labels"]
-    ref = load_reference(labels, saved["clip_id"], get_profile(env_cfg.robot), env_cfg.control_dt_s)
+    profile = get_profile(env_cfg.robot)
+    clips = saved.get("clips", [saved["clip_id"]])  # every stage-1 clip
+    ref = [load_reference(labels, c, profile, env_cfg.control_dt_s) for c in clips]
     run = {**saved, "kind": KIND_WM_FT, "wm": str(wm_checkpoint), "stage1_run": str(stage1_run.resolve()),
            "stage1_checkpoint": ck.name, "labels": str(Path(labels).resolve()), "num_envs": num_envs, "seed": seed,
            "device": device}

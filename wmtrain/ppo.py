@@ -42,7 +42,7 @@ class TrainResult:
 
 def train(
     labels_dir: str | Path,
-    clip_id: str,
+    clip_id: str | list[str],
     run_dir: str | Path,
     *,
     num_envs: int = 64,
@@ -91,7 +91,8 @@ def train(
         kind = {"kind": runs.KIND_WM_NO_FT, "wm": str(Path(wm_checkpoint).resolve())} if wm_checkpoint \
             else {"kind": runs.KIND_BASELINE}
         runs.write_run(run_dir, {
-            "labels": str(Path(labels_dir).resolve()), "clip_id": clip_id, "num_envs": num_envs, "seed": seed,
+            "labels": str(Path(labels_dir).resolve()), "clip_id": runs.clip_list(clip_id)[0],
+            "clips": runs.clip_list(clip_id), "num_envs": num_envs, "seed": seed,
             "device": device, "backend": backend, "nproc": world, "env": env_cfg.to_dict(), "ppo": asdict(ppo_cfg),
             **kind})
     runner = make_runner(env, ppo_cfg, run_dir, device)

@@ -60,10 +60,9 @@ def run_configs(saved: dict, env_overrides: dict | None = None) -> tuple[EnvConf
 
 
 def eval_env_config(env_cfg: EnvConfig) -> EnvConfig:
-    """Evaluation: every episode starts at the clip's first frame (so length measures survival); DR stays on."""
-    d = env_cfg.to_dict()
-    d["reference_state_init"] = False
-    return EnvConfig.from_dict(d)
+    """Evaluation: every episode starts at the clip's first frame (so length measures survival), falls judged by
+    the robot, no assistance or curriculum; DR stays on."""
+    return env_cfg.evaluation()
 
 
 def check_device(device: str) -> None:
@@ -72,11 +71,19 @@ def check_device(device: str) -> None:
         raise InputError("CUDA is not available on this machine; use --device cpu", device)
 
 
-def make_env(labels_dir, clip_id: str, env_cfg: EnvConfig, num_envs: int, device: str, seed: int, **hooks):
-    """The tracking environment of clip ``clip_id`` of a labels dataset; ``hooks`` go to ``G1TrackingEnv``."""
+def clip_list(clip_id: str | list[str]) -> list[str]:
+    """One clip id or several (a motion library) as a list."""
+    return [clip_id] if isinstance(clip_id, str) else list(clip_id)
+
+
+def make_env(labels_dir, clip_id: str | list[str], env_cfg: EnvConfig, num_envs: int, device: str, seed: int,
+             **hooks):
+    """The tracking environment of clip ``clip_id`` of a labels dataset, or of a motion library when several ids
+    are given (each environment draws a clip); ``hooks`` go to ``G1TrackingEnv``."""
     profile = get_profile(env_cfg.robot)
-    ref = load_reference(labels_dir, clip_id, profile, env_cfg.control_dt_s)
-    return G1TrackingEnv(ref, env_cfg, num_envs=num_envs, device=device, seed=seed, profile=profile, **hooks)
+    refs = [load_reference(labels_dir, c, profile, env_cfg.control_dt_s) for c in clip_list(clip_id)]
+    return G1TrackingEnv(refs if len(refs) > 1 else refs[0], env_cfg, num_envs=num_envs, device=device, seed=seed,
+                         profile=profile, **hooks)
 
 
 def gate_hooks(wm_checkpoint, env_cfg: EnvConfig, num_envs: int, device: str) -> dict:

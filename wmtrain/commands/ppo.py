@@ -7,7 +7,8 @@ import typer
 
 def main(
     labels_dir: Path = typer.Argument(..., help="A labels dataset directory (or one labels file)."),
-    clip: str = typer.Option(..., "--clip", help="Clip id to track."),
+    clip: list[str] = typer.Option(..., "--clip", help="Clip id to track; repeat it for a motion library (each "
+                                   "environment draws a clip)."),
     out: Path = typer.Option(..., "--out", help="Run directory: checkpoints, TensorBoard logs, exported actor."),
     num_envs: int = typer.Option(64, "--num-envs", min=1, help="Parallel environments."),
     iterations: int = typer.Option(500, "--iterations", min=1, help="PPO iterations (each: 24 steps per environment)."),
@@ -18,6 +19,13 @@ def main(
     save_interval: int = typer.Option(50, "--save-interval", min=1, help="Checkpoint every N iterations."),
     no_randomization: bool = typer.Option(False, "--no-randomization",
                                           help="Switch domain randomisation and pushes off."),
+    gains: str = typer.Option("asap", "--gains", help="PD gain set: asap (ASAP/PBHC stiff gains, 0.25 rad action "
+                              "scale) or beyondmimic (10 Hz gains, effort-scaled actions); see docs/env.md."),
+    aids: bool = typer.Option(False, "--aids/--no-aids", help="Learning aids over the run: root assistance fading "
+                              "to zero, push/randomisation and termination curricula, adaptive start sampling "
+                              "(docs/env.md)."),
+    residual: bool = typer.Option(False, "--residual", help="Actions as offsets from the reference pose (a "
+                                  "documented deviation from the paper)."),
     wm: Path | None = typer.Option(None, "--wm", help="WM checkpoint (wmtrain fit): gate torques with the WM from "
                                       "the start (the paper's 'WM w/o ft')."),
     backend: str | None = typer.Option(None, "--backend", help="Physics: cpu (C MuJoCo, default) or warp (MuJoCo "
@@ -25,16 +33,25 @@ def main(
     nproc: int = typer.Option(1, "--nproc", min=1, help="Processes (GPUs) for distributed PPO via torchrun, each "
                               "with its own --num-envs environments."),
 ) -> None:
-    """Train a G1 tracking policy for one clip with rsl_rl PPO (stage-1 imitation)."""
+    """Train a G1 tracking policy for one clip, or a motion library of several, with rsl_rl PPO (stage-1
+    imitation)."""
+    import dataclasses
+
     from wmlabel.errors import InputError
-    from wmtrain.env.config import EnvConfig, PushConfig, RandomizationConfig
+    from wmtrain.env.config import GAIN_SETS, EnvConfig, PushConfig, RandomizationConfig
     from wmtrain.ppo import PPOConfig, train
 
     if device not in ("cpu", "cuda") and not device.startswith("cuda:"):
         raise InputError(f"--device must be cpu or cuda, got '{device}'")
-    env_cfg = EnvConfig()
+    if gains not in GAIN_SETS:
+        raise InputError(f"--gains must be one of {', '.join(GAIN_SETS)}, got '{gains}'")
+    env_cfg = EnvConfig(gains=gains, residual_actions=residual)
     if no_randomization:
-        env_cfg = EnvConfig(randomization=RandomizationConfig(enabled=False), pushes=PushConfig(enabled=False))
+        env_cfg = dataclasses.replace(env_cfg, randomization=RandomizationConfig(enabled=False),
+                                      pushes=PushConfig(enabled=False))
+    if aids:
+        env_cfg = env_cfg.with_training_aids(iterations * PPOConfig().num_steps_per_env)
+    clip = clip[0] if len(clip) == 1 else list(clip)
     if backend is not None and backend not in ("cpu", "warp"):
         raise InputError(f"--backend must be cpu or warp, got '{backend}'")
     if nproc > 1:

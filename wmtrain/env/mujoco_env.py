@@ -18,16 +18,89 @@ from .config import EnvConfig
 
 
 def build_sim_model(profile, scene: Scene | None, cfg: EnvConfig) -> mujoco.MjModel:
-    """The robot in ``scene`` with PD-servo actuators, timestep ``cfg.sim_dt_s``, integrator implicitfast."""
-    model = build_spec(profile, scene).compile()
+    """The robot in ``scene`` with PD-servo actuators, timestep ``cfg.sim_dt_s``, integrator implicitfast,
+    solver settings of ``cfg.physics``."""
+    spec = build_spec(profile, scene)
+    if cfg.physics.foot_geoms == "box":
+        _feet_as_boxes(spec, profile)
+    model = spec.compile()
     model.opt.timestep = cfg.sim_dt_s
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    ph = cfg.physics
+    model.opt.iterations = ph.iterations
+    model.opt.ls_iterations = ph.ls_iterations
+    model.opt.tolerance = ph.tolerance
+    model.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if ph.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
+    if not ph.foot_box_contacts:
+        _feet_touch_ground_only(model, profile)
     act = actuator_ids(model, profile)
     model.actuator_gaintype[act] = mujoco.mjtGain.mjGAIN_FIXED
     model.actuator_biastype[act] = mujoco.mjtBias.mjBIAS_AFFINE
     model.actuator_ctrllimited[act] = 0  # ctrl is an angle now; the effort clamp is the joint's actuatorfrcrange
     set_pd_gains(model, act, profile.kp_nm_rad, profile.kd_nm_s_rad)
     return model
+
+
+def _feet_as_boxes(spec: mujoco.MjSpec, profile) -> None:
+    """Replace each foot's sole capsules by one box spanning them (same footprint and sole height).
+
+    Seven capsules flat on the ground make up to 14 contacts per foot (two per capsule), a box at most 4
+    (its corners), so the constraint solver handles ~3x fewer rows while the support polygon — what
+    balance and the sit depend on — stays the capsules' outline. The feet's masses and inertias are the
+    bodies' ``inertial`` elements, not derived from the geoms, so they do not change."""
+    compiled = spec.compile()
+    for foot in profile.foot_bodies:
+        bid = compiled.body(foot).id
+        caps = [
+            g
+            for g in range(compiled.ngeom)
+            if compiled.geom_bodyid[g] == bid
+            and compiled.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
+            and compiled.geom_contype[g] > 0
+        ]
+        if not caps:
+            continue
+        pts = []
+        for g in caps:
+            axis = np.zeros(3)
+            mujoco.mju_rotVecQuat(axis, np.array([0.0, 0.0, compiled.geom_size[g, 1]]), compiled.geom_quat[g])
+            r = compiled.geom_size[g, 0]
+            for end in (compiled.geom_pos[g] + axis, compiled.geom_pos[g] - axis):
+                pts += [end - r, end + r]
+        lo, hi = np.min(pts, axis=0), np.max(pts, axis=0)
+        template = spec.geom(compiled.geom(caps[0]).name)
+        body = spec.body(foot)
+        for g in caps:
+            spec.delete(spec.geom(compiled.geom(g).name))
+        body.add_geom(
+            name=f"{foot}_sole_box",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=(lo + hi) / 2,
+            size=(hi - lo) / 2,
+            contype=template.contype,
+            conaffinity=template.conaffinity,
+            condim=template.condim,
+            friction=template.friction,
+            priority=template.priority,
+            solref=template.solref,
+            solimp=template.solimp,
+            margin=template.margin,
+            group=template.group,
+            rgba=template.rgba,
+            mass=0.0,
+        )
+
+
+def _feet_touch_ground_only(model: mujoco.MjModel, profile) -> None:
+    """Collision bits so that the foot geoms touch the ground plane but no scene box: robot geoms have
+    contype 1 / conaffinity 2, world geoms 2 / 1; feet become 4 / 0 and the ground's conaffinity gains 4
+    (MuJoCo collides a pair when contype_a & conaffinity_b or contype_b & conaffinity_a)."""
+    feet = [model.body(b).id for b in profile.foot_bodies]
+    fg = np.isin(model.geom_bodyid, feet) & (model.geom_contype > 0)
+    model.geom_contype[fg] = 4
+    model.geom_conaffinity[fg] = 0
+    ground = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+    model.geom_conaffinity[ground] |= 4
 
 
 def actuator_ids(model: mujoco.MjModel, profile) -> np.ndarray:
@@ -76,7 +149,9 @@ class HeightMap:
     def cast(self, x: float, y: float) -> float:
         """One vertical ray from above the scene: the height of the first surface hit (m), -inf if none."""
         gid = np.zeros(1, dtype=np.int32)
-        d = mujoco.mj_ray(self.model, self.data, np.array([x, y, self.top_m]), np.array([0.0, 0.0, -1.0]), None, 1, -1, gid)
+        d = mujoco.mj_ray(
+            self.model, self.data, np.array([x, y, self.top_m]), np.array([0.0, 0.0, -1.0]), None, 1, -1, gid
+        )
         return self.top_m - d if d >= 0 else -np.inf
 
     def __call__(self, xy_m: np.ndarray) -> np.ndarray:
@@ -123,7 +198,9 @@ class TrackingSim:
         self.state_size = mujoco.mj_stateSize(self.model, self.state_spec)
 
     # ----------------------------------------------------------- parameters
-    def apply_randomization(self, mass_scale: np.ndarray, com_offset_m: np.ndarray, com_bodies: np.ndarray, friction: float) -> None:
+    def apply_randomization(
+        self, mass_scale: np.ndarray, com_offset_m: np.ndarray, com_bodies: np.ndarray, friction: float
+    ) -> None:
         """Link masses (and inertias) scaled, CoM of ``com_bodies`` shifted, every geom's sliding friction set."""
         m, nom = self.model, self.nominal
         m.body_mass[:] = nom["body_mass"] * mass_scale
@@ -151,10 +228,11 @@ class TrackingSim:
     def load_state(self, state: np.ndarray) -> None:
         mujoco.mj_setState(self.model, self.data, state, self.state_spec)
 
-    def step(self, targets: np.ndarray, push_force_n: np.ndarray) -> None:
-        """``len(targets)`` physics steps, target angles (rad, profile order) per step; then kinematics."""
+    def step(self, targets: np.ndarray, wrench: np.ndarray) -> None:
+        """``len(targets)`` physics steps, target angles (rad, profile order) per step, a world wrench (6,)
+        (force N, torque N m) on the push body; then kinematics."""
         d = self.data
-        d.xfrc_applied[self.push_body, :3] = push_force_n
+        d.xfrc_applied[self.push_body] = wrench
         for k in range(len(targets)):
             d.ctrl[self.act] = targets[k]
             mujoco.mj_step(self.model, d)

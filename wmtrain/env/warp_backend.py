@@ -19,7 +19,7 @@ field                  shape                written by
 =====================  ===================  =====================================================
 
 Action delay and pushes need nothing from the engine: the environment hands per-physics-step targets
-(N, decimation, K) and a push force (N, 3), written into ``ctrl`` and ``xfrc_applied`` before each of the
+(N, decimation, K) and a wrench (N, 6) on the push body, written into ``ctrl`` and ``xfrc_applied`` before each of the
 ``decimation`` ``mujoco_warp.step`` calls.
 
 Every Warp array the environment touches is viewed as a torch tensor with ``wp.to_torch`` (no copy; on a
@@ -44,8 +44,17 @@ import numpy as np
 import torch
 
 from .mujoco_env import actuator_ids
+from .terminations import CONTACT_DISTANCE_M
 
-BATCHED_FIELDS = ("body_mass", "body_inertia", "body_ipos", "geom_friction", "actuator_gainprm", "actuator_biasprm", "jnt_actfrcrange")
+BATCHED_FIELDS = (
+    "body_mass",
+    "body_inertia",
+    "body_ipos",
+    "geom_friction",
+    "actuator_gainprm",
+    "actuator_biasprm",
+    "jnt_actfrcrange",
+)
 DEFAULT_NJMAX = 512
 DEFAULT_NCONMAX = 96
 
@@ -63,7 +72,16 @@ class WarpBackend:
 
     stepping = "warp"
 
-    def __init__(self, base_model, profile, cfg, num_envs: int, device: str = "cpu", njmax: int | None = None, nconmax: int | None = None):
+    def __init__(
+        self,
+        base_model,
+        profile,
+        cfg,
+        num_envs: int,
+        device: str = "cpu",
+        njmax: int | None = None,
+        nconmax: int | None = None,
+    ):
         import mujoco
         import warp as wp
 
@@ -78,6 +96,8 @@ class WarpBackend:
         self.act = torch.as_tensor(actuator_ids(base_model, profile), dtype=torch.long)
         self.jnt = torch.as_tensor([base_model.joint(n).id for n in profile.joint_names], dtype=torch.long)
         self.push_body = base_model.body(cfg.pushes.body).id
+        self.geom_bodyid = base_model.geom_bodyid.copy()
+        self.ground_geom = mujoco.mj_name2id(base_model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
         njmax = int(njmax or DEFAULT_NJMAX)
         nconmax = int(nconmax or DEFAULT_NCONMAX)
         self.nominal = {
@@ -157,9 +177,9 @@ class WarpBackend:
             # Kinematics of every world: a pure function of qpos, so the others' xpos are unchanged.
             self.mjw.kinematics(self.m, self.d)
 
-    def step(self, targets: np.ndarray, push_force_n: np.ndarray) -> None:
+    def step(self, targets: np.ndarray, wrench: np.ndarray) -> None:
         tg = self._t(targets)
-        self.xfrc[:, self.push_body, :3] = self._t(push_force_n)
+        self.xfrc[:, self.push_body] = self._t(wrench)
         a = self.act
         with self._on_stream():
             for k in range(tg.shape[1]):
@@ -176,6 +196,24 @@ class WarpBackend:
         n = int(self.d.nacon.numpy()[0])
         world = self.wp.to_torch(self.d.contact.worldid)[:n].long()
         return torch.bincount(world, minlength=self.num_envs).cpu().numpy().astype(np.int64)
+
+    def ground_contact(self, excluded_bodies: np.ndarray) -> np.ndarray:
+        """From the contact list of the last physics step's collision pass (5 ms before the read state)."""
+        n = int(self.d.nacon.numpy()[0])
+        out = np.zeros(self.num_envs, dtype=bool)
+        if n == 0:
+            return out
+        c = self.d.contact
+        geom = self.wp.to_torch(c.geom)[:n].cpu().numpy()
+        dist = self.wp.to_torch(c.dist)[:n].cpu().numpy()
+        world = self.wp.to_torch(c.worldid)[:n].cpu().numpy()
+        ground = self.ground_geom
+        other = np.where(geom[:, 0] == ground, geom[:, 1], np.where(geom[:, 1] == ground, geom[:, 0], -1))
+        hit = (other >= 0) & (dist <= CONTACT_DISTANCE_M)
+        bodies = self.geom_bodyid[other[hit]]
+        fell = (bodies > 0) & ~excluded_bodies[bodies]
+        out[world[hit][fell]] = True
+        return out
 
     def close(self) -> None:
         self.m = self.d = None
