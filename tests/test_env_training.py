@@ -280,6 +280,8 @@ def test_ppo_command_refuses_an_unknown_gain_set(tmp_path):
 
     from wmtrain.cli import app
 
-    res = CliRunner().invoke(app, ["ppo", str(tmp_path), "--clip", "x", "--out", str(tmp_path / "r"), "--gains", "soft"])
+    res = CliRunner().invoke(
+        app, ["ppo", str(tmp_path), "--clip", "x", "--out", str(tmp_path / "r"), "--gains", "soft"]
+    )
     assert res.exit_code != 0 and "--gains must be one of asap, beyondmimic" in res.output
     assert not (tmp_path / "r").exists()
