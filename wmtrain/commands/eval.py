@@ -7,7 +7,6 @@ import typer
 KIND_LABELS = {"baseline": "baseline", "wm_no_ft": "WM w/o ft", "wm_ft": "WM+ft"}
 
 
-# main is long only through its eleven typer options (one per line); the work is in _evaluate and records.write_tables.
 def main(
     run_dir: Path = typer.Argument(..., help="A run directory (wmtrain ppo, wmtrain ppo --wm, or wmtrain finetune)."),
     task: str = typer.Option(..., "--task", help="sit, lie, lean-shoulder or lean-elbow."),
@@ -39,35 +38,15 @@ def main(
     Writes OUT/tracking.{md,csv}, OUT/success.{md,csv}, OUT/tables.md, OUT/trials.parquet (one row per
     trial), OUT/eval.json and OUT/recordings/*.rrd. See docs/evaluation.md.
     """
-    import json
     import time
 
-    from wmlabel.dataset import atomic_write_text
-    from wmlabel.errors import InputError
     from wmtrain.evaluate.protocol import ProtocolConfig
-    from wmtrain.evaluate.records import write_records, write_tables
-    from wmtrain.evaluate.success import TASKS
-    from wmtrain.finetune import read_run
 
-    if task not in TASKS:
-        raise InputError(f"--task must be one of {', '.join(TASKS)}, got '{task}'")
-    if device not in ("cpu", "cuda") and not device.startswith("cuda:"):
-        raise InputError(f"--device must be cpu or cuda, got '{device}'")
-    if device.startswith("cuda"):
-        import torch
-
-        if not torch.cuda.is_available():
-            raise InputError("CUDA is not available on this machine; use --device cpu", device)
+    _check_options(task, device, condition_source)
     runs = [run_dir] + list(compare or [])
-    kinds = [read_run(r)["kind"] for r in runs]  # fails early on a bad run directory
-    names = [KIND_LABELS.get(k, k) for k in kinds]
-    for i, n in enumerate(names):
-        if names.count(n) > 1:
-            names[i] = f"{n} ({runs[i].name})"
+    names = _row_names(runs)
     out = out or run_dir / "eval" / task
     out.mkdir(parents=True, exist_ok=True)
-    if condition_source not in ("scene", "demo"):
-        raise InputError(f"--conditions must be scene or demo, got '{condition_source}'")
     cfg = ProtocolConfig(
         trials=trials,
         seed=seed,
@@ -79,6 +58,42 @@ def main(
     t0 = time.time()
     records = _evaluate(runs, names, task, cfg, out, device, record)
     wall = time.time() - t0
+    _write_results(out, records, task, names, runs, cfg, seed, trials, no_randomization, wall, device)
+
+
+def _check_options(task: str, device: str, condition_source: str) -> None:
+    """One-line errors for a bad --task, --device or --conditions, before any work."""
+    from wmlabel.errors import InputError
+    from wmtrain.evaluate.success import TASKS
+
+    if task not in TASKS:
+        raise InputError(f"--task must be one of {', '.join(TASKS)}, got '{task}'")
+    if device not in ("cpu", "cuda") and not device.startswith("cuda:"):
+        raise InputError(f"--device must be cpu or cuda, got '{device}'")
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise InputError("CUDA is not available on this machine; use --device cpu", device)
+    if condition_source not in ("scene", "demo"):
+        raise InputError(f"--conditions must be scene or demo, got '{condition_source}'")
+
+
+def _row_names(runs: list[Path]) -> list[str]:
+    """Table row names by run kind (fails early on a bad run directory); repeated kinds get the folder name."""
+    from wmtrain.runs import read_run
+
+    names = [KIND_LABELS.get(k, k) for k in (read_run(r)["kind"] for r in runs)]
+    return [f"{n} ({runs[i].name})" if names.count(n) > 1 else n for i, n in enumerate(names)]
+
+
+def _write_results(out, records, task, names, runs, cfg, seed, trials, no_randomization, wall, device) -> None:
+    """The two tables (Markdown and CSV), the per-trial Parquet and eval.json; the tables are echoed."""
+    import json
+
+    from wmlabel.dataset import atomic_write_text
+    from wmtrain.evaluate.records import write_records, write_tables
+
     md = write_tables(
         out,
         records,
@@ -102,18 +117,14 @@ def main(
 
 def _evaluate(runs, names, task, cfg, out, device, record) -> list:
     """Every run through the protocol, with a progress bar on a terminal (demo clips generated once)."""
-    import sys
-
-    from rich.progress import Progress
-
+    from wmlabel.progress import progress_bar
     from wmtrain.evaluate.protocol import conditions, evaluate_run
-    from wmtrain.finetune import read_run
+    from wmtrain.runs import read_run
 
     conds = conditions(task)
     records = []
     lean_refs = None
-    with Progress(transient=True, disable=not sys.stderr.isatty()) as bar:
-        job = bar.add_task(f"eval {task}", total=len(runs) * len(conds) * cfg.trials)
+    with progress_bar(len(runs) * len(conds) * cfg.trials, f"eval {task}") as advance:
         for r, name in zip(runs, names, strict=True):
             if lean_refs is None and (task.startswith("lean") or cfg.condition_source == "demo"):
                 from wmlabel.robots import get_profile
@@ -129,7 +140,7 @@ def _evaluate(runs, names, task, cfg, out, device, record) -> list:
                 experiment=name,
                 device=device,
                 record_dir=out / "recordings" if record else None,
-                progress=lambda n: bar.advance(job, n),
+                progress=advance,
                 lean_refs=lean_refs,
             )
     return records

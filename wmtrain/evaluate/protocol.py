@@ -292,7 +292,7 @@ def evaluate_run(
     ``work_dir`` caches generated lean condition clips; ``record_dir`` receives the rerun recordings."""
     from wmlabel.robots import get_profile
     from wmtrain.env.reference import load_reference
-    from wmtrain.finetune import read_run
+    from wmtrain.runs import read_run
 
     run_dir = Path(run_dir)
     saved = read_run(run_dir)
@@ -335,7 +335,7 @@ def _condition_overrides(task: str, ref, cfg: ProtocolConfig) -> dict:
 
 def _condition_trials(run_dir, saved, experiment, task, cond, ref, cfg: ProtocolConfig, device, record_dir, progress):
     """``cfg.trials`` trials of one condition in batches of ``cfg.num_envs`` → their records (and recordings)."""
-    from wmtrain.finetune import load_run_policy
+    from wmtrain.runs import load_run_policy
 
     overrides = _condition_overrides(task, ref, cfg)
     where = f"{ref.clip_id} in {ref.scene.name if ref.scene is not None else 'flat'}"
