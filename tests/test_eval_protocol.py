@@ -197,10 +197,10 @@ def test_tiny_finetune_and_eval_end_to_end(g1, tmp_path):
     saved = json.loads((ft / "run.json").read_text())
     assert saved["kind"] == "wm_ft" and saved["stage1_run"] == str(s1.resolve())
     assert [p.name for p in checkpoints(ft)][-1] == "model_1.pt"  # numbering continues after stage 1's model_0
-    ck = torch.load(checkpoints(ft)[-1], weights_only=False)
+    ck = torch.load(checkpoints(ft)[-1], weights_only=True)
     assert (
         ck["actor_state_dict"]["mlp.0.weight"].shape[1]
-        == torch.load(checkpoints(s1)[-1], weights_only=False)["actor_state_dict"]["mlp.0.weight"].shape[1] + g1.num_dof
+        == torch.load(checkpoints(s1)[-1], weights_only=True)["actor_state_dict"]["mlp.0.weight"].shape[1] + g1.num_dof
     )
 
     res = cli.invoke(

@@ -7,7 +7,7 @@ Only the rest joints are taken from the model: ``J = J_regressor · (v_template 
 joints 22/23 are taken at the middle-finger base (``left/right_middle1``), the nearest equivalent.
 
 Model files are downloaded from mirrors too, and ``smplx`` opens them with ``pickle.load`` /
-``np.load(allow_pickle=True)``; here they are read through :mod:`wmlabel.safe_load` instead, so a
+``np.load`` with pickles allowed; here they are read through :mod:`wmlabel.safe_load` instead, so a
 crafted model file cannot run code. :func:`choose_skeleton` picks a reader's skeleton: the body model's when a
 model directory is given, else the bundled neutral one.
 """

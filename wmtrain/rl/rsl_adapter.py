@@ -15,7 +15,7 @@ file and that test, loudly:
 - checkpoint files ``model_<it>.pt``, written by ``learn`` every ``save_interval`` iterations and at the end;
 - ``PPO.learning_rate`` and ``PPO.optimizer`` (the adaptive schedule's current value);
 - ``PPO.load(checkpoint_dict, load_cfg, strict)``: used instead of ``OnPolicyRunner.load``, which unpickles
-  with ``weights_only=False`` (a checkpoint from elsewhere could run code); ours reads plain tensors only.
+  with arbitrary objects allowed (a checkpoint from elsewhere could run code); ours reads plain tensors only.
 """
 
 from __future__ import annotations
