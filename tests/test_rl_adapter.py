@@ -112,6 +112,53 @@ def test_learning_rate_is_the_adaptive_schedules_state(g1, tmp_path):
     assert rsl.checkpoint_learning_rate(ck) == pytest.approx(lr)
 
 
+def test_normaliser_is_fixed_between_rollout_and_update(g1, monkeypatch):
+    """rsl_rl 6 updates the observation normaliser once per iteration, after the PPO epochs: the update's first
+    mini-batch sees the rollout's policy exactly (KL 0), so the adaptive schedule's KL measures gradient steps
+    only (docs/results.md, "Why the learning rate sits at its floor")."""
+    from rsl_rl.models import MLPModel
+
+    kls = []
+    original = MLPModel.get_kl_divergence
+
+    def recording(model, old, new):
+        out = original(model, old, new)
+        kls.append(float(out.mean()))
+        return out
+
+    monkeypatch.setattr(MLPModel, "get_kl_divergence", recording)
+    runner = _runner(g1)  # 2 environments x 4 steps, one mini-batch per update
+    norm = rsl.model_modules(runner.alg)[0].obs_normalizer
+    runner.learn(1)
+    assert int(norm.count) == 2 * TINY.num_steps_per_env  # one update of the statistics per iteration
+    std_after_first = norm.std.clone()
+    runner.learn(1)
+    assert kls == [0.0, 0.0]  # neither the first (identity) nor a fitted normaliser moves the rollout policy
+    assert not torch.equal(norm.std, std_after_first)  # ... and it is updated, after the update
+
+
+@pytest.mark.parametrize("lr", [None, 1e-3])
+def test_default_learning_rate_keeps_the_first_update_near_the_kl_target(g1, monkeypatch, lr):
+    """The first update (normaliser not yet fitted, 765 raw inputs) at the default learning rate stays within
+    10x the adaptive schedule's KL target; at BeyondMimic's 1e-3 it overshoots it (docs/results.md)."""
+    from rsl_rl.models import MLPModel
+
+    kls = []
+    original = MLPModel.get_kl_divergence
+
+    def recording(model, old, new):
+        out = original(model, old, new)
+        kls.append(float(out.mean()))
+        return out
+
+    monkeypatch.setattr(MLPModel, "get_kl_divergence", recording)
+    torch.manual_seed(0)
+    cfg = PPOConfig() if lr is None else PPOConfig(learning_rate=lr)
+    runner = make_runner(make_env(g1, quiet_cfg(), num_envs=8, num_frames=40), cfg, None, "cpu", quiet=True)
+    runner.learn(1)
+    assert (max(kls) < 10 * cfg.desired_kl) == (lr is None)
+
+
 def test_ppo_config_from_a_run_json_table_refuses_unknown_keys_and_bad_values(tmp_path):
     import dataclasses
     import json

@@ -21,7 +21,7 @@ class PPOConfig:
     activation: str = "elu"
     obs_normalization: bool = True  # absolute angles and heights of different scales → empirical normalisation
     init_std: float = 0.5  # BeyondMimic: 1.0; see docs/env.md "PPO" for why smaller on CPU budgets
-    learning_rate: float = 1e-3
+    learning_rate: float = 1e-4  # BeyondMimic: 1e-3; docs/results.md "PPO step size" for why smaller here
     schedule: str = "adaptive"
     desired_kl: float = 0.01
     num_learning_epochs: int = 5
