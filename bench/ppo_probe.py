@@ -2,10 +2,11 @@
 
     /work/venv/bin/python bench/ppo_probe.py LABELS --out RUN [--clip demo_sit_025cm] [--iterations 120]
         [--num-envs 64] [--seed 0] [--schedule adaptive|fixed] [--lr 1e-3] [--init-std 0.5] [--desired-kl 0.01]
-        [--epochs 5] [--mini-batches 4]
+        [--epochs 5] [--mini-batches 4] [--fade time|performance]
 
 Trains like ``wmtrain ppo LABELS --clip ID --aids --residual --gains asap`` (same environment and learning aids)
-with the PPO settings given, and records, per iteration:
+with the PPO settings given (``--fade`` picks the assistance schedule, ``AssistConfig.fade``), and records,
+per iteration:
 
 - ``kl_update``: KL(rollout policy ‖ updated policy) on the rollout's observations, measured for any schedule
   (rsl_rl computes a KL only under the adaptive one);
@@ -25,6 +26,7 @@ no assistance, from the clip's first frame); writes RUN/probe.json with every se
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -50,6 +52,8 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--desired-kl", type=float, default=None)
     p.add_argument("--epochs", type=int, default=None)
     p.add_argument("--mini-batches", type=int, default=None)
+    p.add_argument("--fade", choices=("time", "performance"), default="time",
+                   help="assistance schedule: fade by training progress or by episode success")
     return p.parse_args(argv)
 
 
@@ -167,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     from wmtrain.ppo import train
 
     env_cfg = EnvConfig(gains="asap", residual_actions=True).with_training_aids(args.iterations * 24)
+    env_cfg = dataclasses.replace(env_cfg, assist=dataclasses.replace(env_cfg.assist, fade=args.fade))
     ppo_cfg = _ppo_cfg(args)
     rec = Recorder()
     t0 = time.perf_counter()

@@ -199,6 +199,55 @@ def test_assist_fades_to_zero_and_evaluation_never_gets_it(g1):
     env.close()
 
 
+def test_performance_fade_lowers_on_success_holds_or_rises_on_failure_and_reaches_zero():
+    a = AssistConfig(enabled=True, fade="performance", success_steps=100, window_episodes=4,
+                     success_up=0.75, success_down=0.5, fade_step=0.25, rise_step=0.1)
+    f = cur.PerformanceFade(a)
+    assert f.scale == 1.0
+    f.record(np.array([120, 150, 100]), np.zeros(3, bool))  # 3 < window: no decision yet
+    assert f.scale == 1.0
+    f.record(np.array([20]), np.array([True]))  # short but reached the clip's end: a success (4/4)
+    assert f.scale == pytest.approx(0.75) and f.last_success_frac == 1.0
+    f.record(np.array([150, 150, 150, 30]), np.zeros(4, bool))  # 3/4 = success_up: lower
+    assert f.scale == pytest.approx(0.5)
+    f.record(np.array([150, 150, 30, 30]), np.zeros(4, bool))  # 2/4: between the thresholds, hold
+    assert f.scale == pytest.approx(0.5)
+    f.record(np.array([150, 30, 30, 30]), np.zeros(4, bool))  # 1/4 < success_down: rise a little
+    assert f.scale == pytest.approx(0.6)
+    for _ in range(5):
+        f.record(np.full(4, 200), np.zeros(4, bool))
+    assert f.scale == 0.0  # reaches zero and stays there while episodes succeed
+    f.record(np.full(4, 200), np.zeros(4, bool))
+    assert f.scale == 0.0
+    with pytest.raises(InputError, match="assist.fade"):
+        AssistConfig(fade="sometimes")
+    with pytest.raises(InputError, match="success_down"):
+        AssistConfig(success_up=0.4, success_down=0.6)
+
+
+def test_performance_fade_in_the_env_follows_falls_and_is_absent_in_evaluation(g1):
+    base = EnvConfig(stepping="loop").with_training_aids(curriculum_steps=10_000)
+    assist = dataclasses.replace(base.assist, fade="performance", success_steps=1_000, window_episodes=2,
+                                 fade_step=0.5, rise_step=0.25, success_down=0.5)
+    cfg = dataclasses.replace(base, assist=assist)
+    env = _env(g1, _ref(g1, 12), cfg, num_envs=2)
+    assert env.assist_scale == 1.0
+    for _ in range(40):  # 12-frame clip: every episode times out at its end, a success
+        env.step(torch.zeros(2, g1.num_dof))
+    assert env.assist_scale == 0.0 and env.assist_fade.last_success_frac == 1.0
+    env.qpos[:, 2] -= 0.1
+    assert not env._assist_wrench().any()  # scale 0: no wrench although progress is still ≈ 0
+    assert env.progress < 0.01 and cur.assist_scale(cfg.assist, env.progress) == 1.0  # the time fade would assist
+    env.assist_fade.record(np.array([5, 5]), np.zeros(2, bool))  # two falls short of success_steps: rise
+    assert env.assist_scale == pytest.approx(0.25)
+    env.close()
+    ev = _env(g1, _ref(g1, 12), cfg.evaluation(), num_envs=1)
+    assert ev.assist_fade is None and ev.assist_scale == 0.0
+    ev.qpos[:, 2] -= 0.1
+    assert not ev._assist_wrench().any()
+    ev.close()
+
+
 def test_push_randomisation_and_termination_curricula():
     c = CurriculumConfig(steps=100, push_start_scale=0.25, randomization_start_scale=0.0, ramp_end_progress=0.5)
     from wmtrain.env.config import PushConfig, RandomizationConfig

@@ -132,8 +132,13 @@ class PushConfig:
 @dataclass
 class AssistConfig:
     """Assistive wrench on the root (Yu, Turk & Liu 2018): a PD pull toward the reference root pose,
-    F = s(p)·(kp·(p̂ − p) − kd·v), τ = s(p)·(kp_rot·rotvec(q̂ q⁻¹) − kd_rot·ω), world frame, with
-    s(p) = 1 up to ``hold_progress`` then falling linearly to 0 at ``fade_end_progress``. Never in evaluation."""
+    F = s·(kp·(p̂ − p) − kd·v), τ = s·(kp_rot·rotvec(q̂ q⁻¹) − kd_rot·ω),
+    world frame. ``fade`` picks the schedule of the scale s: ``"time"`` holds s = 1 up to ``hold_progress`` then
+    falls linearly to 0 at ``fade_end_progress``; ``"performance"`` starts at s = 1 and, every ``window_episodes``
+    finished training episodes, lowers s by ``fade_step`` when at least ``success_up`` of them succeeded (lasted
+    ``success_steps`` control steps or reached their clip's end) and raises it by ``rise_step`` when fewer than
+    ``success_down`` did (Yu, Turk & Liu lower the assistance when a success threshold is met). Never in
+    evaluation."""
 
     enabled: bool = False
     kp_n_m: float = 2000.0
@@ -144,10 +149,25 @@ class AssistConfig:
     max_torque_nm: float = 150.0
     hold_progress: float = 0.1
     fade_end_progress: float = 0.5
+    fade: str = "time"
+    success_steps: int = 150
+    window_episodes: int = 64
+    success_up: float = 0.8
+    success_down: float = 0.5
+    fade_step: float = 0.1
+    rise_step: float = 0.05
 
     def __post_init__(self):
         if not 0.0 <= self.hold_progress <= self.fade_end_progress:
             raise InputError("env config: assist needs 0 ≤ hold_progress ≤ fade_end_progress")
+        if self.fade not in ("time", "performance"):
+            raise InputError(f"env config: assist.fade must be 'time' or 'performance', not {self.fade!r}")
+        if not 0.0 <= self.success_down <= self.success_up <= 1.0:
+            raise InputError("env config: assist needs 0 ≤ success_down ≤ success_up ≤ 1")
+        steps_ok = 0 < self.fade_step <= 1 and 0 <= self.rise_step <= 1
+        if self.success_steps < 1 or self.window_episodes < 1 or not steps_ok:
+            raise InputError("env config: assist needs success_steps, window_episodes ≥ 1, 0 < fade_step ≤ 1, "
+                             "0 ≤ rise_step ≤ 1")
 
 
 @dataclass

@@ -23,12 +23,41 @@ def ramp(p: float, start: float, end_progress: float) -> float:
 
 
 def assist_scale(cfg: AssistConfig, p: float) -> float:
-    """s(p): 1 until ``hold_progress``, linear to 0 at ``fade_end_progress``, 0 after (and when disabled)."""
+    """s(p) of the time fade: 1 until ``hold_progress``, linear to 0 at ``fade_end_progress``, 0 after (and when
+    disabled)."""
     if not cfg.enabled or p >= cfg.fade_end_progress:
         return 0.0
     if p <= cfg.hold_progress:
         return 1.0
     return 1.0 - (p - cfg.hold_progress) / (cfg.fade_end_progress - cfg.hold_progress)
+
+
+class PerformanceFade:
+    """The assistance scale of ``AssistConfig.fade == "performance"``: starts at 1 and moves by the success of
+    finished training episodes, one decision per ``window_episodes`` of them (see :class:`AssistConfig`)."""
+
+    def __init__(self, cfg: AssistConfig):
+        self.cfg = cfg
+        self.scale = 1.0
+        self.last_success_frac = float("nan")
+        self._n = 0
+        self._ok = 0
+
+    def record(self, length_steps: np.ndarray, reached_end: np.ndarray) -> None:
+        """Count finished episodes: ``length_steps`` control steps each, ``reached_end`` true where the episode
+        ran to its clip's end (a time-out, not a fall)."""
+        c = self.cfg
+        ok = (np.asarray(length_steps) >= c.success_steps) | np.asarray(reached_end, dtype=bool)
+        self._n += ok.size
+        self._ok += int(ok.sum())
+        if self._n < c.window_episodes:
+            return
+        self.last_success_frac = self._ok / self._n
+        if self.last_success_frac >= c.success_up:
+            self.scale = max(0.0, self.scale - c.fade_step)
+        elif self.last_success_frac < c.success_down:
+            self.scale = min(1.0, self.scale + c.rise_step)
+        self._n = self._ok = 0
 
 
 def assist_wrench(

@@ -112,6 +112,8 @@ class G1TrackingEnv(VecEnv):
         self.foot_body = np.zeros(m.nbody, dtype=bool)
         self.foot_body[self.feet_ids] = True
         self.start_sampler = StartSampler(c.start, lib.lengths, self.dt)
+        by_success = c.assist.enabled and c.assist.fade == "performance"
+        self.assist_fade = cur.PerformanceFade(c.assist) if by_success else None
 
         self._init_buffers()
         self.stepping = self.physics.stepping
@@ -123,6 +125,13 @@ class G1TrackingEnv(VecEnv):
     def progress(self) -> float:
         """Training progress p ∈ [0, 1] of the curricula (1 without a curriculum)."""
         return cur.progress(self.cfg.curriculum, self.common_step)
+
+    @property
+    def assist_scale(self) -> float:
+        """Scale s of the assistive wrench now: the time fade's s(p), or the performance fade's state."""
+        if self.assist_fade is not None:
+            return self.assist_fade.scale
+        return cur.assist_scale(self.cfg.assist, self.progress)
 
     def get_observations(self) -> TensorDict:
         return self._obs
@@ -194,11 +203,13 @@ class G1TrackingEnv(VecEnv):
         log["Episode/terminated_frac"] = float(terminated.mean())
         log["Episode/mean_phase"] = float(np.mean(local / np.maximum(self.library.lengths[self.clip] - 1, 1)))
         log["Curriculum/progress"] = self.progress
-        log["Curriculum/assist_scale"] = cur.assist_scale(c.assist, self.progress)
+        log["Curriculum/assist_scale"] = self.assist_scale
         extras = {"time_outs": torch.as_tensor(time_out, device=self.device), "log": log}
 
         done_ids = np.nonzero(dones)[0]
         self.start_sampler.record_failures(self.clip[done_ids], local[done_ids], terminated[done_ids])
+        if self.assist_fade is not None and len(done_ids):
+            self.assist_fade.record(self.episode_length_buf.cpu().numpy()[done_ids], time_out[done_ids])
         if len(done_ids):
             self._reset_ids(done_ids)
         self._obs = self._observe(done_ids)
@@ -255,7 +266,7 @@ class G1TrackingEnv(VecEnv):
         return base + self.action_scale * applied
 
     def _assist_wrench(self) -> np.ndarray:
-        s = cur.assist_scale(self.cfg.assist, self.progress)
+        s = self.assist_scale
         k = np.minimum(self.ref_step + 1, self.ref_last)  # where the reference is at the end of this step
         r = self.reference
         w_world = rot.quat_rotate(self.qpos[:, 3:7], self.qvel[:, 3:6])
