@@ -54,6 +54,8 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--mini-batches", type=int, default=None)
     p.add_argument("--fade", choices=("time", "performance"), default="time",
                    help="assistance schedule: fade by training progress or by episode success")
+    p.add_argument("--assist-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override an AssistConfig field, e.g. success_up=0.95 (repeatable)")
     return p.parse_args(argv)
 
 
@@ -63,6 +65,16 @@ def _ppo_cfg(args):
     over = {"schedule": args.schedule, "learning_rate": args.lr, "init_std": args.init_std,
             "desired_kl": args.desired_kl, "num_learning_epochs": args.epochs, "num_mini_batches": args.mini_batches}
     return PPOConfig(save_interval=max(args.iterations, 1), **{k: v for k, v in over.items() if v is not None})
+
+
+def _assist_cfg(cfg, fade: str, settings: list[str]):
+    """``cfg`` with ``fade`` and the ``KEY=VALUE`` overrides, each value parsed as its field's default's type."""
+    over = {"fade": fade}
+    for item in settings:
+        key, _, value = item.partition("=")
+        old = getattr(cfg, key)
+        over[key] = value.lower() in ("1", "true", "yes") if isinstance(old, bool) else type(old)(value)
+    return dataclasses.replace(cfg, **over)
 
 
 class Recorder:
@@ -171,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     from wmtrain.ppo import train
 
     env_cfg = EnvConfig(gains="asap", residual_actions=True).with_training_aids(args.iterations * 24)
-    env_cfg = dataclasses.replace(env_cfg, assist=dataclasses.replace(env_cfg.assist, fade=args.fade))
+    env_cfg = dataclasses.replace(env_cfg, assist=_assist_cfg(env_cfg.assist, args.fade, args.assist_set))
     ppo_cfg = _ppo_cfg(args)
     rec = Recorder()
     t0 = time.perf_counter()

@@ -219,6 +219,9 @@ def test_performance_fade_lowers_on_success_holds_or_rises_on_failure_and_reache
     assert f.scale == 0.0  # reaches zero and stays there while episodes succeed
     f.record(np.full(4, 200), np.zeros(4, bool))
     assert f.scale == 0.0
+    strict = cur.PerformanceFade(dataclasses.replace(a, time_out_success=False))
+    strict.record(np.array([20, 20, 20, 150]), np.array([True, True, True, False]))  # time-outs are not enough
+    assert strict.scale == pytest.approx(1.0) and strict.last_success_frac == 0.25
     with pytest.raises(InputError, match="assist.fade"):
         AssistConfig(fade="sometimes")
     with pytest.raises(InputError, match="success_down"):

@@ -136,9 +136,9 @@ class AssistConfig:
     world frame. ``fade`` picks the schedule of the scale s: ``"time"`` holds s = 1 up to ``hold_progress`` then
     falls linearly to 0 at ``fade_end_progress``; ``"performance"`` starts at s = 1 and, every ``window_episodes``
     finished training episodes, lowers s by ``fade_step`` when at least ``success_up`` of them succeeded (lasted
-    ``success_steps`` control steps or reached their clip's end) and raises it by ``rise_step`` when fewer than
-    ``success_down`` did (Yu, Turk & Liu lower the assistance when a success threshold is met). Never in
-    evaluation."""
+    ``success_steps`` control steps, or reached their clip's end when ``time_out_success``) and raises it by
+    ``rise_step`` when fewer than ``success_down`` did (Yu, Turk & Liu lower the assistance when a success
+    threshold is met). Never in evaluation."""
 
     enabled: bool = False
     kp_n_m: float = 2000.0
@@ -151,6 +151,7 @@ class AssistConfig:
     fade_end_progress: float = 0.5
     fade: str = "time"
     success_steps: int = 150
+    time_out_success: bool = True
     window_episodes: int = 64
     success_up: float = 0.8
     success_down: float = 0.5

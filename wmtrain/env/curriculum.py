@@ -47,7 +47,9 @@ class PerformanceFade:
         """Count finished episodes: ``length_steps`` control steps each, ``reached_end`` true where the episode
         ran to its clip's end (a time-out, not a fall)."""
         c = self.cfg
-        ok = (np.asarray(length_steps) >= c.success_steps) | np.asarray(reached_end, dtype=bool)
+        ok = np.asarray(length_steps) >= c.success_steps
+        if c.time_out_success:
+            ok |= np.asarray(reached_end, dtype=bool)
         self._n += ok.size
         self._ok += int(ok.sum())
         if self._n < c.window_episodes:
