@@ -85,28 +85,9 @@ FAMILIES: dict[str, dict[str, str]] = {
 }
 # Mixamo (``mixamorig:`` prefixed names, matched after the prefix is stripped): LAFAN1-like, toe = ToeBase
 FAMILIES["mixamo"] = {
-    "Hips": "pelvis",
-    "LeftUpLeg": "left_hip",
-    "LeftLeg": "left_knee",
-    "LeftFoot": "left_ankle",
+    **{k: v for k, v in FAMILIES["lafan1"].items() if not k.endswith("Toe")},
     "LeftToeBase": "left_foot",
-    "RightUpLeg": "right_hip",
-    "RightLeg": "right_knee",
-    "RightFoot": "right_ankle",
     "RightToeBase": "right_foot",
-    "Spine": "spine1",
-    "Spine1": "spine2",
-    "Spine2": "spine3",
-    "Neck": "neck",
-    "Head": "head",
-    "LeftShoulder": "left_collar",
-    "LeftArm": "left_shoulder",
-    "LeftForeArm": "left_elbow",
-    "LeftHand": "left_wrist",
-    "RightShoulder": "right_collar",
-    "RightArm": "right_shoulder",
-    "RightForeArm": "right_elbow",
-    "RightHand": "right_wrist",
 }
 # 3ds Max Biped ("Bip01 L Thigh", ...; the "Bip01 " prefix is matched as a name prefix)
 FAMILIES["biped"] = {
