@@ -73,6 +73,14 @@ class SmplBody:
         return pos
 
 
+
+def ankles_anchor(body: SmplBody, ankles: dict[str, np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:
+    """A :func:`pose_clip` anchor that keeps the midpoint of the two ankles at the midpoint of ``ankles``
+    ("left"/"right" positions, m): the root offset per frame that plants both feet."""
+    li, ri = body.idx("left_ankle"), body.idx("right_ankle")
+    target = 0.5 * (ankles["left"] + ankles["right"])
+    return lambda pos: target - 0.5 * (pos[:, li] + pos[:, ri])
+
 def pose_clip(
     body: SmplBody,
     clip_id: str,

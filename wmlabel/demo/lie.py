@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from wmlabel import rotations as rot
-from wmlabel.demo.body import SmplBody, pose_clip, ramp, time_grid
+from wmlabel.demo.body import SmplBody, ankles_anchor, pose_clip, ramp, time_grid
 from wmlabel.demo.clip import provenance
 from wmlabel.demo.design import (
     DEFAULT_FPS,
@@ -91,15 +91,13 @@ def make_lie(incline_deg: float = 45.0, duration_s: float = 8.0, fps: float = DE
     )
     for side in ("left", "right"):
         R[f"{side}_collar"] = R["spine3"]
-    li, ri = body.idx("left_ankle"), body.idx("right_ankle")
-    target = 0.5 * (ankles["left"] + ankles["right"])
     clip = pose_clip(
         body,
         clip_id or f"demo_lie_{int(round(incline_deg)):02d}deg",
         fps,
         R,
         pelvis,
-        lambda pos: target - 0.5 * (pos[:, li] + pos[:, ri]),
+        ankles_anchor(body, ankles),
         provenance("lie", params),
     )
     return clip, scene

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from wmlabel import rotations as rot
-from wmlabel.demo.body import SmplBody, pose_clip, ramp, time_grid
+from wmlabel.demo.body import SmplBody, ankles_anchor, pose_clip, ramp, time_grid
 from wmlabel.demo.clip import provenance
 from wmlabel.demo.design import (
     DEFAULT_FPS,
@@ -47,15 +47,13 @@ def make_sit(
         leg_chain(body, side, pelvis, R_pelvis, np.broadcast_to(ankles[side], (T, 3)), R)
     # hands come forward onto the thighs as the body goes down (not onto the seat beside the pelvis)
     arms_relaxed(R, T, R["spine3"], forward_rad=0.25 * ramp(t, 1.0, 2.0), elbow_rad=0.3 + 1.0 * ramp(t, 1.0, 2.5))
-    li, ri = body.idx("left_ankle"), body.idx("right_ankle")
-    target = 0.5 * (ankles["left"] + ankles["right"])
     clip = pose_clip(
         body,
         clip_id or f"demo_sit_{int(round(seat_height_m * 100)):03d}cm",
         fps,
         R,
         pelvis,
-        lambda pos: target - 0.5 * (pos[:, li] + pos[:, ri]),
+        ankles_anchor(body, ankles),
         provenance("sit", params),
     )
     return clip, scene
