@@ -12,7 +12,12 @@ Then it rolls two scenarios with each setting from the same start and prints how
 drift apart (root position, joint angles): *standing* (the default pose held by the servos with the root
 steadied by the assistive wrench, feet loaded) and *sitting onto the chair* (the demo's sit clip replayed
 as residual targets with the same root assistance, pelvis landing on the 0.25 m chair), when ``--labels``
-holds ``demo_sit_025cm``. ``--backend warp`` measures the MuJoCo Warp back end instead.
+holds ``demo_sit_025cm``. Trajectories of a held humanoid are sensitive: the first row of each scenario is the
+legacy settings again with every start joint angle nudged by at most 1e-4 rad, the drift that alone causes.
+Last, closed loop on the sit clip (randomisation on as drawn in training, no pushes, 48 seeded environments):
+how long the robot stands with zero residual actions, and with a two-term ankle feedback (ankle pitch target
++= 0.25 rad × 10 × the root tilt error g_x − ĝ_x, hip pitch −0.12 rad) — a balance task the physics settings
+must not change. ``--backend warp`` measures the MuJoCo Warp back end instead.
 """
 
 from __future__ import annotations
@@ -41,7 +46,11 @@ SETTINGS = {
     ),
     "box_feet": dict(foot_geoms="box"),
     "box_feet_tol1e-6": dict(foot_geoms="box", tolerance=1e-6, iterations=20, ls_iterations=10),
+    "capsules_elliptic": dict(foot_geoms="capsules", cone="elliptic"),
 }
+
+
+NOISE_FLOOR = "legacy, start ±1e-4 rad"
 
 
 def physics(name: str):
@@ -69,9 +78,13 @@ def throughput(ref, profile, phys, num_envs: int, steps: int, stepping: str = "r
     return num_envs * steps / dt
 
 
-def held_rollout(ref, profile, phys, steps: int, residual: bool) -> tuple[np.ndarray, np.ndarray]:
+def held_rollout(
+    ref, profile, phys, steps: int, residual: bool, init_noise_rad: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """(root positions (S, 3) m, joint angles (S, K) rad) of one quiet environment with zero actions and the
-    root assistance at full strength; ``residual`` True tracks the reference pose, False holds the default."""
+    root assistance at full strength; ``residual`` True tracks the reference pose, False holds the default;
+    ``init_noise_rad`` perturbs the start's joint angles (uniform, seeded) to measure how sensitive the
+    trajectory itself is."""
     from wmtrain.env.config import AssistConfig, CurriculumConfig, EnvConfig, PushConfig, RandomizationConfig
     from wmtrain.env.vec_env import G1TrackingEnv
 
@@ -81,6 +94,7 @@ def held_rollout(ref, profile, phys, steps: int, residual: bool) -> tuple[np.nda
         randomization=RandomizationConfig(enabled=False),
         pushes=PushConfig(enabled=False),
         reference_state_init=False,
+        init_noise_joint_rad=init_noise_rad,
         residual_actions=residual,
         assist=AssistConfig(enabled=True),
         curriculum=CurriculumConfig(steps=10**9),
@@ -103,15 +117,50 @@ def compare_dynamics(
 ) -> None:
     base_root, base_q = held_rollout(ref, profile, physics("legacy"), 10**6, residual)
     print(f"  {name} ({len(base_root)} control steps; final pelvis z {base_root[-1, 2]:.3f} m with legacy settings):")
-    for s in settings:
-        root, q = held_rollout(ref, profile, physics(s), 10**6, residual)
+    # The noise floor: legacy settings again, every start joint angle moved by at most 1e-4 rad (0.006°).
+    for s in [NOISE_FLOOR] + settings:
+        floor = s == NOISE_FLOOR
+        phys = physics("legacy" if floor else s)
+        root, q = held_rollout(ref, profile, phys, 10**6, residual, init_noise_rad=1e-4 if floor else 0.0)
         d_root = np.linalg.norm(root - base_root, axis=1)
         d_q = np.abs(q - base_q)
         print(
-            f"    {s:>18} vs legacy: root max {d_root.max() * 1000:6.2f} mm, mean {d_root.mean() * 1000:6.2f} mm; "
+            f"    {s:>22} vs legacy: root max {d_root.max() * 1000:6.2f} mm, mean {d_root.mean() * 1000:6.2f} mm; "
             f"joints max {np.degrees(d_q.max()):5.2f}°, mean {np.degrees(d_q.mean()):5.3f}°; "
             f"final pelvis z {root[-1, 2]:.3f} m"
         )
+
+
+def closed_loop(ref, profile, phys, num_envs: int = 48) -> list[tuple[float, float]]:
+    """(mean survival in control steps, share that stood the whole clip) with zero residual actions and with the
+    ankle feedback of the module docstring: randomisation on, pushes off, falls judged by the robot."""
+    from wmtrain.env.config import EnvConfig, PushConfig
+    from wmtrain.env.observations import projected_gravity
+    from wmtrain.env.vec_env import G1TrackingEnv
+
+    cfg = dataclasses.replace(
+        EnvConfig(residual_actions=True, physics=phys).evaluation(), pushes=PushConfig(enabled=False)
+    )
+    env = G1TrackingEnv(ref, cfg, num_envs=num_envs, seed=3, profile=profile)
+    names = profile.joint_names
+    ankle = [i for i, n in enumerate(names) if "ankle_pitch" in n]
+    hip = [i for i, n in enumerate(names) if "hip_pitch" in n]
+    out = []
+    for gain, hip_action in ((0.0, 0.0), (10.0, -0.47)):
+        env.reset()
+        alive, life = np.ones(num_envs, bool), np.zeros(num_envs)
+        for _ in range(ref.num_steps - 1):
+            k = np.minimum(env.ref_step, env.ref_last)
+            tilt = projected_gravity(env.qpos[:, 3:7])[:, 0] - env.ref_proj_gravity[k][:, 0]
+            a = np.zeros((num_envs, profile.num_dof))
+            a[:, ankle] = gain * tilt[:, None]
+            a[:, hip] = hip_action
+            _, _, done, extras = env.step(torch.as_tensor(a, dtype=torch.float32))
+            life += alive
+            alive &= ~(done.numpy().astype(bool) & ~extras["time_outs"].numpy().astype(bool))
+        out.append((float(life.mean()), float(alive.mean())))
+    env.close()
+    return out
 
 
 def main() -> None:
@@ -162,6 +211,13 @@ def main() -> None:
     if args.labels is not None:
         sit = load_reference(args.labels, "demo_sit_025cm", profile, 0.02)
         compare_dynamics("sitting onto the 0.25 m chair", sit, profile, names[1:], residual=True)
+        print("closed loop on the sit clip (randomisation on, no pushes, 48 environments):")
+        for n in ["legacy"] + names[1:]:
+            (z_life, z_full), (f_life, f_full) = closed_loop(sit, profile, physics(n))
+            print(
+                f"    {n:>22}: zero actions stand {z_life:5.1f} steps (whole clip {z_full:.2f}); ankle feedback "
+                f"{f_life:5.1f} steps (whole clip {f_full:.2f})"
+            )
     print(f"peak memory (ru_maxrss): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
 

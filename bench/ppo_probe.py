@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     from wmtrain.env.config import EnvConfig
     from wmtrain.ppo import train
 
-    env_cfg = EnvConfig(gains="asap", residual_actions=True).with_training_aids(args.iterations * 24)
+    env_cfg = EnvConfig(gains="asap", residual_actions=True).with_training_aids(args.iterations * 24, assist=True)
     env_cfg = dataclasses.replace(env_cfg, assist=_assist_cfg(env_cfg.assist, args.fade, args.assist_set))
     ppo_cfg = _ppo_cfg(args)
     rec = Recorder()

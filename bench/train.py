@@ -8,8 +8,8 @@ Every step is the ``wmtrain`` command a user would type (printed before it runs)
     wmlabel demo --out WORK/demo                                   (only without --labels)
     wmtrain fit LABELS --out WORK/wm --epochs E
     wmtrain ppo LABELS --clip demo_sit_025cm --clip demo_sit_020cm --clip demo_sit_030cm \\
-        --out WORK/baseline --iterations N1 --aids --residual --gains asap
-    wmtrain ppo ... --out WORK/wm_no_ft --iterations N2 --aids --residual --wm WORK/wm/best.pt
+        --out WORK/baseline --iterations N1 --aids --residual --gains asap --ankle-feedback 2.5
+    wmtrain ppo ... --out WORK/wm_no_ft --iterations N2 --wm WORK/wm/best.pt
     wmtrain finetune WORK/baseline --wm WORK/wm/best.pt --out WORK/wm_ft --iterations N3
     wmtrain eval WORK/baseline --compare WORK/wm_no_ft --compare WORK/wm_ft --task sit --trials 50 --out WORK/eval
 
@@ -58,7 +58,9 @@ class Clock:
         print(f"[{name}: {self.steps[name]:.0f} s; {self.left_s() / 60:.1f} min of the budget left]", flush=True)
 
 
-def seconds_per_iteration(labels: Path, clips: list[str], num_envs: int, work: Path, threads: int) -> float:
+def seconds_per_iteration(
+    labels: Path, clips: list[str], num_envs: int, work: Path, threads: int, ankle_feedback: float
+) -> float:
     """Seconds per PPO iteration (collection + update) of stage 1 on this machine now: 3 iterations timed."""
     import contextlib
     import io
@@ -69,7 +71,7 @@ def seconds_per_iteration(labels: Path, clips: list[str], num_envs: int, work: P
     from wmtrain.ppo import PPOConfig, make_env, make_runner
 
     torch.set_num_threads(threads)
-    cfg = EnvConfig(residual_actions=True).with_training_aids(1000)
+    cfg = EnvConfig(residual_actions=True, ankle_tilt_feedback=ankle_feedback).with_training_aids(1000)
     env = make_env(labels, clips if len(clips) > 1 else clips[0], cfg, num_envs, "cpu", 0)
     with contextlib.redirect_stdout(io.StringIO()):
         runner = make_runner(env, PPOConfig(save_interval=10**6), work / "calibration", "cpu")
@@ -291,7 +293,8 @@ def parse_args() -> argparse.Namespace:
     ap.add_argument("--checkpoint-trials", type=int, default=10)
     ap.add_argument("--checkpoints", type=int, default=6, help="baseline checkpoints to evaluate along the run")
     ap.add_argument("--wm-epochs", type=int, default=15)
-    ap.add_argument("--shares", type=float, nargs=3, default=(0.6, 0.22, 0.18), help="stage 1, WM w/o ft, fine-tuning")
+    ap.add_argument("--ankle-feedback", type=float, default=2.5, help="wmtrain ppo --ankle-feedback (0: off)")
+    ap.add_argument("--shares", type=float, nargs=3, default=(0.65, 0.17, 0.18), help="stage 1, WM w/o ft, fine-tuning")
     ap.add_argument(
         "--threads", type=int, default=2, help="torch threads (PyTorch and MuJoCo's rollout pool share the cores)"
     )
@@ -317,8 +320,8 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
     run("WM fit", wmtrain + ["fit", labels, "--out", work / "wm", "--epochs", a.wm_epochs, "--restart"])
     wm = work / "wm" / "best.pt"
 
-    per_it = seconds_per_iteration(labels, a.clips, a.num_envs, work, a.threads)
-    fixed_s = 240.0 + 0.25 * a.trials * 3 * 3  # final evaluation (3 runs x 3 chairs) + checkpoint evaluations
+    per_it = seconds_per_iteration(labels, a.clips, a.num_envs, work, a.threads, a.ankle_feedback)
+    fixed_s = 240.0 + 0.25 * a.trials * 3 * 5  # evaluations (3 runs + 2 more of the baseline, 3 chairs each)
     train_s = max(clock.left_s() - fixed_s, 60.0)
     iters = {
         k: max(5, int(train_s * s / per_it))
@@ -330,7 +333,8 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
         flush=True,
     )
     clip_args = [x for c in a.clips for x in ("--clip", c)]
-    common = [labels, *clip_args, "--num-envs", a.num_envs, "--aids", "--residual", "--gains", "asap"]
+    common = [labels, *clip_args, "--num-envs", a.num_envs, "--aids", "--residual", "--gains", "asap",
+              "--ankle-feedback", a.ankle_feedback]
     save = max(1, iters["stage 1"] // a.checkpoints)
     for d in ("baseline", "wm_no_ft", "wm_ft", "eval", "ckpt_eval"):
         shutil.rmtree(work / d, ignore_errors=True)
@@ -362,7 +366,26 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
             0,
         ],
     )
+    # Two more readings of the baseline: with the training pushes on top of the paper's randomisation, and the
+    # nominal robot (no randomisation, no pushes).
+    for name, extra in (("eval_pushes", ["--pushes"]), ("eval_nominal", ["--no-randomization"])):
+        shutil.rmtree(work / name, ignore_errors=True)
+        run(name, wmtrain + ["eval", out["baseline"], "--task", "sit", "--trials", a.trials, "--out", work / name,
+                             "--record", 0, *extra])
     return labels, iters, per_it
+
+
+def extra_readings(work: Path) -> dict[str, list[float]]:
+    """Baseline success per chair of the extra evaluations (name → [E1, E2, E3])."""
+    import pyarrow.parquet as pq
+
+    out = {}
+    for name in ("eval_pushes", "eval_nominal"):
+        f = work / name / "trials.parquet"
+        if f.is_file():
+            t = pq.read_table(f).to_pylist()
+            out[name] = [float(np.mean([r["success"] for r in t if r["condition_index"] == i])) for i in range(3)]
+    return out
 
 
 def write_report(a, clock: Clock, work: Path, commands: list[str], labels: Path, iters: dict, per_it: float) -> None:
@@ -380,6 +403,15 @@ def write_report(a, clock: Clock, work: Path, commands: list[str], labels: Path,
     plot(work / "curves.png", runs, ckpt, falls, clip_steps, a.num_envs)
     slope = slope_note(ckpt, clip_steps, a.num_envs)
     md = tables_md(work / "eval", clock, iters, commands, slope, ckpt, a.minutes)
+    extra = extra_readings(work)
+    labels_of = {"eval_pushes": "with the training pushes (`--pushes`)",
+                 "eval_nominal": "nominal robot (`--no-randomization`)"}
+    if extra:
+        rows = [f"| baseline, {labels_of[k]} | {v[0]:.2f} | {v[1]:.2f} | {v[2]:.2f} |" for k, v in extra.items()]
+        md = md.replace("## Per condition", "\n".join(
+            ["## The baseline under other evaluation settings", "",
+             "| evaluation | E1_succ (0.20 m) | E2_succ (0.25 m) | E3_succ (0.30 m) |", "|---|---|---|---|", *rows,
+             "", "## Per condition"]), 1)
     (work / "tables.md").write_text(md)
     rec = {
         "budget_min": a.minutes,
@@ -390,6 +422,7 @@ def write_report(a, clock: Clock, work: Path, commands: list[str], labels: Path,
         "num_envs": a.num_envs,
         "clips": a.clips,
         "checkpoints": ckpt,
+        "baseline_other_evaluations": extra,
         "slope": slope,
         "commands": commands,
         "load_average_1min": os.getloadavg()[0],

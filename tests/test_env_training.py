@@ -10,11 +10,18 @@ import numpy as np
 import pytest
 import torch
 from conftest import standing_motion
-from test_env import make_labels, quiet_cfg
+from test_env import make_env, make_labels, quiet_cfg
 
 from wmlabel.errors import InputError
 from wmtrain.env import curriculum as cur
-from wmtrain.env.config import AssistConfig, CurriculumConfig, EnvConfig, StartSamplingConfig, TerminationConfig
+from wmtrain.env.config import (
+    AssistConfig,
+    CurriculumConfig,
+    EnvConfig,
+    RandomizationConfig,
+    StartSamplingConfig,
+    TerminationConfig,
+)
 from wmtrain.env.gains import action_scale, asap_gains, gain_set
 from wmtrain.env.start_sampler import StartSampler
 
@@ -149,6 +156,16 @@ def test_uniform_and_first_frame_start_modes():
     assert not f.sample(rng, np.zeros(10, int)).any()
 
 
+
+def test_first_frame_ratio_mixes_first_frame_starts_into_any_mode():
+    rng = np.random.default_rng(2)
+    m = StartSampler(StartSamplingConfig(mode="uniform", first_frame_ratio=0.4), np.array([101]), 0.02)
+    st = m.sample(rng, np.zeros(4000, int))
+    assert abs(np.mean(st == 0) - (0.4 + 0.6 / 100)) < 0.03  # 40 % forced, plus uniform's own 1 in 100
+    assert st.max() > 90
+    with pytest.raises(InputError, match="first_frame_ratio"):
+        StartSamplingConfig(first_frame_ratio=1.5)
+
 # ---------------------------------------------------------------- assistance and curricula
 
 
@@ -176,7 +193,9 @@ def test_assist_fades_to_zero_and_evaluation_never_gets_it(g1):
         == np.False_
     )
 
-    cfg = EnvConfig(stepping="loop").with_training_aids(curriculum_steps=10)
+    assert not EnvConfig().with_training_aids(curriculum_steps=10).assist.enabled  # not one of --aids' aids
+    cfg = EnvConfig(stepping="loop").with_training_aids(curriculum_steps=10, assist=True)
+    assert cfg.start.mode == "adaptive" and cfg.start.first_frame_ratio == 0.5
     env = _env(g1, _ref(g1, 40), cfg, num_envs=2)
     env.qpos[:, 2] -= 0.1  # sagging root: the assist pushes up at progress 0
     assert env._assist_wrench()[:, 2].min() > 100.0
@@ -229,7 +248,7 @@ def test_performance_fade_lowers_on_success_holds_or_rises_on_failure_and_reache
 
 
 def test_performance_fade_in_the_env_follows_falls_and_is_absent_in_evaluation(g1):
-    base = EnvConfig(stepping="loop").with_training_aids(curriculum_steps=10_000)
+    base = EnvConfig(stepping="loop").with_training_aids(curriculum_steps=10_000, assist=True)
     assist = dataclasses.replace(base.assist, fade="performance", success_steps=1_000, window_episodes=2,
                                  fade_step=0.5, rise_step=0.25, success_down=0.5)
     cfg = dataclasses.replace(base, assist=assist)
@@ -265,6 +284,12 @@ def test_push_randomisation_and_termination_curricula():
     assert cur.termination_thresholds(t, 0.25) == pytest.approx((0.20, 0.65))
     assert cur.termination_thresholds(t, 1.0) == pytest.approx((0.25, 0.8))
     assert cur.progress(c, 30) == 0.3 and cur.progress(CurriculumConfig(), 0) == 1.0
+    held = dataclasses.replace(c, ramp_start_progress=0.2, ramp_end_progress=0.6)  # nominal robot until p = 0.2
+    assert cur.scaled_randomization(RandomizationConfig(), held, 0.2).kp_scale == (1.0, 1.0)
+    assert cur.scaled_randomization(RandomizationConfig(), held, 0.4).kp_scale == pytest.approx((0.875, 1.125))
+    assert cur.scaled_pushes(PushConfig(), held, 0.6).force_n == pytest.approx((0.0, 60.0))
+    with pytest.raises(InputError, match="ramp_start_progress"):
+        CurriculumConfig(ramp_start_progress=0.5, ramp_end_progress=0.5)
 
 
 def test_residual_actions_target_the_reference_pose(g1):
@@ -282,6 +307,30 @@ def test_residual_actions_target_the_reference_pose(g1):
     assert env.applied_targets[0, -1, 3] == pytest.approx(ref.dof_pos_rad[1, 3] + env.action_scale[3])
     env.close()
 
+
+
+def test_ankle_tilt_feedback_moves_only_the_ankle_pitch_targets_by_the_tilt_error(g1):
+    from wmlabel import rotations as rot
+    from wmtrain.env.observations import projected_gravity
+    from wmtrain.env.reference import reference_from_labels
+
+    ref = reference_from_labels(make_labels(g1, motion=standing_motion(g1, 20, 50.0)), g1, 0.02)
+    plain = _env(g1, ref, quiet_cfg(residual_actions=True, stepping="loop"), num_envs=1)
+    fed = _env(g1, ref, quiet_cfg(residual_actions=True, stepping="loop", ankle_tilt_feedback=2.5), num_envs=1)
+    pitch = rot.quat_from_rotvec(np.array([0.0, 0.1, 0.0]))  # pelvis pitched forward by 0.1 rad
+    for env in (plain, fed):
+        env.qpos[0, 3:7] = rot.quat_mul(pitch, ref.root_quat_wxyz[0])
+    zero = np.zeros((1, fed.cfg.decimation, g1.num_dof))
+    d = fed._targets(zero) - plain._targets(zero)
+    tilt = projected_gravity(fed.qpos[:, 3:7])[0, 0] - fed.ref_proj_gravity[0, 0]
+    assert tilt == pytest.approx(np.sin(0.1), rel=1e-3)  # forward tilt: gravity leans toward +x in the pelvis
+    ankles = [i for i, n in enumerate(g1.joint_names) if "ankle_pitch" in n]
+    assert len(ankles) == 2
+    np.testing.assert_allclose(d[0, :, ankles], 2.5 * tilt)
+    d[0][:, ankles] = 0.0
+    assert not d.any()
+    plain.close()
+    fed.close()
 
 # ---------------------------------------------------------------- falls judged by the robot
 
@@ -337,3 +386,27 @@ def test_ppo_command_refuses_an_unknown_gain_set(tmp_path):
     )
     assert res.exit_code != 0 and "--gains must be one of asap, beyondmimic" in res.output
     assert not (tmp_path / "r").exists()
+
+
+# ---------------------------------------------------------------- the critic's optional domain parameters
+
+
+def test_privileged_domain_gives_the_critic_the_drawn_parameters(g1):
+    from wmtrain.env import observations as obs_mod
+
+    cfg = dataclasses.replace(quiet_cfg(), randomization=RandomizationConfig(), privileged_domain=True)
+    env = make_env(g1, cfg, num_envs=3, num_frames=30)
+    base = make_env(g1, quiet_cfg(), num_envs=3, num_frames=30)
+    priv, paper = env.get_observations()["privileged"].numpy(), base.get_observations()["privileged"].numpy()
+    sizes = dict(obs_mod.domain_terms(g1.num_dof, len(env.com_ids)))
+    assert priv.shape[1] == paper.shape[1] + sum(sizes.values()) and env.get_observations()["actor"].shape == \
+        base.get_observations()["actor"].shape  # the actor's input is unchanged
+    K, extra = g1.num_dof, priv[:, paper.shape[1]:]
+    d = env.domain
+    at = 1 + sizes["com_offset"] + K
+    np.testing.assert_allclose(extra[:, at : at + K], d.kp_scale, rtol=1e-6)
+    np.testing.assert_allclose(extra[:, 1 : 1 + sizes["com_offset"]], d.com_offset_m.reshape(3, -1), atol=1e-6)
+    np.testing.assert_allclose(extra[:, -1], d.delay_steps * cfg.sim_dt_s, atol=1e-7)
+    mass = env.base_model.body_mass
+    np.testing.assert_allclose(extra[:, 0], d.mass_scale @ mass / mass.sum(), rtol=1e-6)
+    assert np.ptp(extra[:, 0]) > 0  # drawn per environment

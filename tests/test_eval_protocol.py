@@ -114,6 +114,30 @@ def test_free_leg_is_the_raised_one(g1):
     assert free_leg_side(SimpleNamespace(body_names=names, body_pos_m=pos)) == "left"
 
 
+@pytest.mark.parametrize(
+    "task, pushes, expected",
+    [("sit", None, False), ("lie", None, False), ("lean-elbow", None, True), ("sit", True, True),
+     ("lean-shoulder", False, False)],
+)
+def test_pushes_follow_the_paper_unless_asked(task, pushes, expected):
+    """The paper perturbs only the lean task's free leg; its randomisation table (sit, lie) has no pushes."""
+    from types import SimpleNamespace
+
+    from wmtrain.env.config import EnvConfig, merge_overrides
+    from wmtrain.evaluate.protocol import _condition_overrides
+
+    names = ["left_ankle_roll_link", "right_ankle_roll_link"]
+    pos = np.zeros((4, 2, 3))
+    pos[2, 0, 2] = 0.3
+    ref = SimpleNamespace(body_names=names, body_pos_m=pos)
+    over = _condition_overrides(task, ref, ProtocolConfig(pushes=pushes))
+    cfg = EnvConfig.from_dict(merge_overrides(EnvConfig().to_dict(), over))
+    assert cfg.pushes.enabled is expected and cfg.randomization.enabled
+    assert cfg.pushes.body == ("left_knee_link" if task.startswith("lean") else "pelvis")
+    off = _condition_overrides(task, ref, ProtocolConfig(randomization=False, pushes=True))
+    assert off["pushes"]["enabled"] is False and off["randomization"]["enabled"] is False
+
+
 def test_summarize_means_and_rates():
     def rec(exp, ci, ok, e):
         return TrialRecord(exp, "baseline", "r", "sit", "c", ci, 0.2, "m", 0, 0, ok, False, 10, e, e, e, e, e, e, "{}")

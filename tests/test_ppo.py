@@ -18,7 +18,10 @@ from wmtrain.rl.config import PPOConfig, runner_config
 def test_runner_config_is_asymmetric_and_takes_the_wm_group():
     cfg = runner_config(PPOConfig())
     assert cfg["obs_groups"] == {"actor": ["actor"], "critic": ["actor", "privileged"]}
-    assert cfg["actor"]["distribution_cfg"]["class_name"] == "GaussianDistribution"
+    assert cfg["actor"]["distribution_cfg"]["class_name"].endswith("rsl_adapter:CorrelatedGaussian")
+    assert runner_config(PPOConfig(noise_correlation=0.0))["actor"]["distribution_cfg"]["class_name"] == (
+        "GaussianDistribution"
+    )
     assert "distribution_cfg" not in cfg["critic"]
     cfg2 = runner_config(PPOConfig(), ("wm",))
     assert cfg2["obs_groups"] == {"actor": ["actor", "wm"], "critic": ["actor", "privileged", "wm"]}

@@ -11,6 +11,7 @@ import pytest
 import torch
 from test_env import make_env, quiet_cfg
 
+from wmlabel.errors import InputError
 from wmtrain.rl import rsl_adapter as rsl
 from wmtrain.rl.checkpoints import checkpoints
 from wmtrain.rl.config import PPOConfig
@@ -163,8 +164,6 @@ def test_ppo_config_from_a_run_json_table_refuses_unknown_keys_and_bad_values(tm
     import dataclasses
     import json
 
-    from wmlabel.errors import InputError
-
     table = json.loads(json.dumps(dataclasses.asdict(TINY)))  # as run.json stores it: tuples become lists
     assert PPOConfig.from_dict(table) == TINY and PPOConfig.from_dict(table).actor_hidden_dims == (16,)
     run_json = tmp_path / "run.json"
@@ -195,3 +194,46 @@ def test_actor_export_without_onnx_warns_and_keeps_torchscript(g1, tmp_path, mon
     assert [p.name for p in files] == ["policy.pt", "policy.json"] and not (tmp_path / "exported/policy.onnx").exists()
     desc = json.loads((tmp_path / "exported/policy.json").read_text())
     assert desc["joint_names"] == list(g1.joint_names) and len(desc["action_scale_rad"]) == g1.num_dof
+
+
+def _rollout_noise(dist, steps: int, shape=(2048, 3)) -> torch.Tensor:
+    """(steps, *shape) standardised samples ε_t = (a_t − μ) / σ of ``dist`` drawn as in a rollout."""
+    mean, std = torch.full(shape, 0.3), 0.5
+    out = []
+    with torch.inference_mode():
+        for _ in range(steps):
+            dist.update(mean)
+            dist.std_param.data.fill_(std)
+            out.append((dist.sample() - mean) / std)
+    return torch.stack(out)
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.9])
+def test_correlated_gaussian_keeps_the_marginal_and_correlates_successive_samples(rho):
+    torch.manual_seed(0)
+    dist = rsl.CorrelatedGaussian(3, init_std=0.5, noise_correlation=rho)
+    eps = _rollout_noise(dist, 60)[10:]  # past the start-up of the AR(1) process
+    assert abs(float(eps.std()) - 1.0) < 0.03  # each step is still N(μ, σ²): PPO's ratio stays exact per step
+    assert abs(float(eps.mean())) < 0.03
+    lag1 = float((eps[1:] * eps[:-1]).mean() / eps.var())
+    assert abs(lag1 - rho) < 0.03
+
+
+def test_correlated_gaussian_update_samples_leave_the_rollout_noise_alone():
+    torch.manual_seed(0)
+    dist = rsl.CorrelatedGaussian(3, init_std=0.5, noise_correlation=0.99)
+    first = _rollout_noise(dist, 1)[0]
+    dist.update(torch.zeros(7, 3, requires_grad=True))  # a PPO mini-batch: gradients on, another shape
+    dist.sample()
+    second = _rollout_noise(dist, 1)[0]
+    assert float(torch.corrcoef(torch.stack([first.flatten(), second.flatten()]))[0, 1]) > 0.95
+
+
+def test_ppo_config_selects_the_correlated_gaussian(g1):
+    runner = _runner(g1, cfg=PPOConfig(**{**TINY.__dict__, "noise_correlation": 0.8}))
+    dist = runner.alg.actor.distribution
+    assert isinstance(dist, rsl.CorrelatedGaussian) and dist.noise_correlation == 0.8
+    white = _runner(g1, cfg=PPOConfig(**{**TINY.__dict__, "noise_correlation": 0.0})).alg.actor.distribution
+    assert type(white) is not rsl.CorrelatedGaussian
+    with pytest.raises(InputError, match="noise_correlation"):
+        PPOConfig(noise_correlation=1.0)

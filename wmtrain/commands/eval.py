@@ -24,6 +24,10 @@ def main(
     no_randomization: bool = typer.Option(
         False, "--no-randomization", help="Switch domain randomisation and pushes off (the paper keeps them on)."
     ),
+    pushes: bool | None = typer.Option(
+        None, "--pushes/--no-pushes", help="Random pushes during the trials. Default: as the paper, only for lean "
+        "(on the free leg); sit and lie get the paper's randomisation table, which has no pushes."
+    ),
     condition_source: str = typer.Option(
         "scene",
         "--conditions",
@@ -52,6 +56,7 @@ def main(
         seed=seed,
         num_envs=min(num_envs, trials),
         randomization=not no_randomization,
+        pushes=pushes,
         record_trials=record,
         condition_source=condition_source,
     )

@@ -26,6 +26,10 @@ def main(
                               "(docs/env.md)."),
     residual: bool = typer.Option(False, "--residual", help="Actions as offsets from the reference pose (a "
                                   "documented deviation from the paper)."),
+    ankle_feedback: float = typer.Option(0.0, "--ankle-feedback", min=0.0, help="Ankle balance feedback (a "
+                                         "documented deviation): both ankle-pitch targets += GAIN · forward tilt "
+                                         "error (pelvis gravity direction, robot − reference); 0 = off. "
+                                         "docs/env.md \"Ankle feedback\"."),
     wm: Path | None = typer.Option(None, "--wm", help="WM checkpoint (wmtrain fit): gate torques with the WM from "
                                       "the start (the paper's 'WM w/o ft')."),
     backend: str | None = typer.Option(None, "--backend", help="Physics: cpu (C MuJoCo, default) or warp (MuJoCo "
@@ -45,7 +49,7 @@ def main(
         raise InputError(f"--device must be cpu or cuda, got '{device}'")
     if gains not in GAIN_SETS:
         raise InputError(f"--gains must be one of {', '.join(GAIN_SETS)}, got '{gains}'")
-    env_cfg = EnvConfig(gains=gains, residual_actions=residual)
+    env_cfg = EnvConfig(gains=gains, residual_actions=residual, ankle_tilt_feedback=ankle_feedback)
     if no_randomization:
         env_cfg = dataclasses.replace(env_cfg, randomization=RandomizationConfig(enabled=False),
                                       pushes=PushConfig(enabled=False))

@@ -15,6 +15,10 @@ from dataclasses import asdict, dataclass, field
 from wmlabel.errors import InputError
 
 GAIN_SETS = ("asap", "beyondmimic")
+# Learning aids (EnvConfig.with_training_aids): whether the assistive wrench is one of them, and the share of
+# episodes that start at the clip's first frame (measurements behind both: docs/results.md).
+AIDS_ASSIST = False
+AIDS_FIRST_FRAME_RATIO = 0.5
 CONES = ("pyramidal", "elliptic")
 TERMINATION_MODES = ("tracking", "robot")
 
@@ -175,16 +179,20 @@ class AssistConfig:
 class CurriculumConfig:
     """Training progress p = min(1, control steps per environment / ``steps``); ``steps`` 0 means p = 1
     (no curriculum: evaluation, play, and runs that do not ask for one). Pushes and randomisation ranges
-    grow linearly from ``*_start_scale`` of their width at p = 0 to the full width at ``ramp_end_progress``."""
+    stay at ``*_start_scale`` of their width until ``ramp_start_progress``, then grow linearly to the full width at
+    ``ramp_end_progress``."""
 
     steps: int = 0
     push_start_scale: float = 1.0
     randomization_start_scale: float = 1.0
+    ramp_start_progress: float = 0.0
     ramp_end_progress: float = 0.5
 
     def __post_init__(self):
-        if self.steps < 0 or not 0.0 < self.ramp_end_progress <= 1.0:
-            raise InputError("env config: curriculum needs steps ≥ 0 and 0 < ramp_end_progress ≤ 1")
+        if self.steps < 0 or not 0.0 <= self.ramp_start_progress < self.ramp_end_progress <= 1.0:
+            raise InputError(
+                "env config: curriculum needs steps ≥ 0 and 0 ≤ ramp_start_progress < ramp_end_progress ≤ 1"
+            )
 
 
 @dataclass
@@ -193,6 +201,10 @@ class StartSamplingConfig:
     "adaptive" (BeyondMimic: phase bins weighted toward where episodes fail), "start" (the first frame)."""
 
     mode: str = "adaptive"
+    # Share of episodes that start at the clip's first frame whatever the mode (where evaluation starts). The
+    # rest follow ``mode``. A fall in the first seconds then ends most episodes, so the early phase is trained
+    # until the robot gets through it and reaches the later phases on its own.
+    first_frame_ratio: float = 0.0
     bin_s: float = 0.2  # phase-bin width
     uniform_ratio: float = 0.1  # share of the probability mass spread uniformly over the bins
     kernel_decay: float = 0.8  # a failure in bin b also raises bins b−1, b−2, … by decay^k
@@ -202,20 +214,24 @@ class StartSamplingConfig:
     def __post_init__(self):
         if self.mode not in ("uniform", "adaptive", "start"):
             raise InputError(f"env config: start.mode must be uniform, adaptive or start, got '{self.mode}'")
+        if not 0.0 <= self.first_frame_ratio <= 1.0:
+            raise InputError(f"env config: start.first_frame_ratio must be in [0, 1], got {self.first_frame_ratio}")
 
 
 @dataclass
 class PhysicsConfig:
-    """MuJoCo solver settings (``mjOption``) and the feet's collision geometry. ``foot_geoms``: "capsules"
-    (the MJCF's 7 sole capsules per foot) or "box" (one box spanning them, same footprint); ``foot_box_contacts``
-    False drops the feet's contacts with scene boxes (they still touch the ground). ``bench/env.py`` compares
-    trajectories and speed of these settings against MuJoCo's defaults (docs/env.md)."""
+    """MuJoCo solver settings (``mjOption``) and the feet's collision geometry. ``foot_geoms``: "box" (default:
+    one box per foot whose sole is the rectangle bounding the MJCF's capsule contact points, at their height; up
+    to 4 contacts per foot instead of 14, 1.55× the env steps/s) or "capsules" (the MJCF's 7 sole capsules per
+    foot); ``foot_box_contacts`` False drops the feet's contacts with scene boxes (they still touch the ground).
+    ``bench/env.py`` compares speed, trajectories (against the trajectories' own sensitivity to a 1e-4 rad nudge of
+    the start) and closed-loop standing of these settings against MuJoCo's defaults with capsules (docs/env.md)."""
 
     iterations: int = 100
     ls_iterations: int = 50
     tolerance: float = 1e-8
     cone: str = "pyramidal"
-    foot_geoms: str = "capsules"
+    foot_geoms: str = "box"
     foot_box_contacts: bool = True
 
     def __post_init__(self):
@@ -241,12 +257,21 @@ class EnvConfig:
     # Residual actions (a deviation from the paper, off by default): q* = q̂_t + scale·a (the reference's
     # pose at the current phase) instead of q* = q_default + scale·a.
     residual_actions: bool = False
+    # Ankle balance feedback (a deviation, off by default): both ankle-pitch targets get
+    # + ankle_tilt_feedback · (g_x − ĝ_x), rad per unit of the gravity direction's forward component in the
+    # pelvis frame (robot minus reference, ≈ the forward tilt error in rad), on top of the policy's action.
+    # The standing G1 is an inverted pendulum that its 40 N m/rad ankles cannot hold; this two-line law is the
+    # ankle strategy the policy would otherwise have to discover first (docs/env.md "Ankle feedback").
+    ankle_tilt_feedback: float = 0.0
     # Kp of the gain set times this; Kd times its square root (same damping ratio).
     pd_gain_scale: float = 1.0
     history_steps: int = 4  # n of the paper's o_{t-n:t-1}
     height_grid_m: float = 0.5  # side of the square of terrain samples
     height_ray_max_m: float = 2.0  # a sample with no hit reads this
     reference_state_init: bool = True  # False: every episode starts at the clip's first frame
+    # The critic also reads the episode's randomised parameters (a deviation: the paper's critic has root velocity,
+    # friction and push force only). Actor and deployment are unchanged; see observations.domain_terms.
+    privileged_domain: bool = False
     init_noise_joint_rad: float = 0.0
     rewards: RewardConfig = field(default_factory=RewardConfig)
     terminations: TerminationConfig = field(default_factory=TerminationConfig)
@@ -277,21 +302,22 @@ class EnvConfig:
         """Inverse of :meth:`to_dict` (lists become tuples); an unknown key is an error."""
         return _from_dict(cls, d, "env")
 
-    def with_training_aids(self, curriculum_steps: int) -> EnvConfig:
-        """This configuration with the single-machine learning aids of docs/env.md on: root assistance fading
-        to zero by mid-training, pushes and randomisation growing from a quarter of their width, termination
-        thresholds loosening from tight ones, adaptive start sampling; ``curriculum_steps`` control steps per
-        environment make progress run from 0 to 1 (the run's length)."""
+    def with_training_aids(self, curriculum_steps: int, assist: bool = AIDS_ASSIST) -> EnvConfig:
+        """This configuration with the single-machine learning aids of docs/env.md on: pushes and randomisation
+        growing from a quarter of their width, termination thresholds loosening from tight ones, adaptive start
+        sampling with half of the episodes from the clip's first frame, and (``assist``) root assistance fading to
+        zero by mid-training; ``curriculum_steps`` control steps per environment make progress run from 0 to 1
+        (the run's length)."""
         return dataclasses.replace(
             self,
-            assist=dataclasses.replace(self.assist, enabled=True),
+            assist=dataclasses.replace(self.assist, enabled=bool(assist)),
             curriculum=dataclasses.replace(
                 self.curriculum, steps=int(curriculum_steps), push_start_scale=0.25, randomization_start_scale=0.25
             ),
             terminations=dataclasses.replace(
                 self.terminations, root_height_error_start_m=0.15, tilt_error_start_rad=0.5
             ),
-            start=dataclasses.replace(self.start, mode="adaptive"),
+            start=dataclasses.replace(self.start, mode="adaptive", first_frame_ratio=AIDS_FIRST_FRAME_RATIO),
         )
 
     def after_curriculum(self) -> EnvConfig:

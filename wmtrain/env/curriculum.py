@@ -17,9 +17,9 @@ def progress(cfg: CurriculumConfig, steps_done: int) -> float:
     return 1.0 if cfg.steps <= 0 else min(1.0, steps_done / cfg.steps)
 
 
-def ramp(p: float, start: float, end_progress: float) -> float:
-    """Linear from ``start`` at p = 0 to 1 at ``end_progress``, 1 after."""
-    return start + (1.0 - start) * min(1.0, p / end_progress)
+def ramp(p: float, start: float, end_progress: float, start_progress: float = 0.0) -> float:
+    """``start`` until ``start_progress``, then linear to 1 at ``end_progress``, 1 after."""
+    return start + (1.0 - start) * min(1.0, max(0.0, p - start_progress) / (end_progress - start_progress))
 
 
 def assist_scale(cfg: AssistConfig, p: float) -> float:
@@ -84,14 +84,14 @@ def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
 
 def scaled_pushes(cfg: PushConfig, cur: CurriculumConfig, p: float) -> PushConfig:
     """Pushes with the force range's upper end scaled by the curriculum."""
-    s = ramp(p, cur.push_start_scale, cur.ramp_end_progress)
+    s = ramp(p, cur.push_start_scale, cur.ramp_end_progress, cur.ramp_start_progress)
     return dataclasses.replace(cfg, force_n=(cfg.force_n[0] * s, cfg.force_n[1] * s))
 
 
 def scaled_randomization(cfg: RandomizationConfig, cur: CurriculumConfig, p: float) -> RandomizationConfig:
     """Randomisation ranges shrunk toward their nominal value (1 for scales, 0 for offsets and the smallest
     delay) by the curriculum; friction shrinks toward the middle of its range."""
-    s = ramp(p, cur.randomization_start_scale, cur.ramp_end_progress)
+    s = ramp(p, cur.randomization_start_scale, cur.ramp_end_progress, cur.ramp_start_progress)
     if s >= 1.0:
         return cfg
 

@@ -44,10 +44,11 @@ def build_sim_model(profile, scene: Scene | None, cfg: EnvConfig) -> mujoco.MjMo
 def _feet_as_boxes(spec: mujoco.MjSpec, profile) -> None:
     """Replace each foot's sole capsules by one box spanning them (same footprint and sole height).
 
-    Seven capsules flat on the ground make up to 14 contacts per foot (two per capsule), a box at most 4
-    (its corners), so the constraint solver handles ~3x fewer rows while the support polygon — what
-    balance and the sit depend on — stays the capsules' outline. The feet's masses and inertias are the
-    bodies' ``inertial`` elements, not derived from the geoms, so they do not change."""
+    Seven capsules flat on the ground make up to 14 contacts per foot (two per capsule, at the segment's end
+    points), a box at most 4 (its corners), so the constraint solver handles ~3x fewer rows. The box's sole is
+    the rectangle bounding the capsules' contact points, at their height: the support polygon — what balance
+    and the sit depend on — grows only by the corners the capsules' rounded outline cuts off. The feet's masses
+    and inertias are the bodies' ``inertial`` elements, not derived from the geoms, so they do not change."""
     compiled = spec.compile()
     for foot in profile.foot_bodies:
         bid = compiled.body(foot).id
@@ -66,7 +67,9 @@ def _feet_as_boxes(spec: mujoco.MjSpec, profile) -> None:
             mujoco.mju_rotVecQuat(axis, np.array([0.0, 0.0, compiled.geom_size[g, 1]]), compiled.geom_quat[g])
             r = compiled.geom_size[g, 0]
             for end in (compiled.geom_pos[g] + axis, compiled.geom_pos[g] - axis):
-                pts += [end - r, end + r]
+                # A flat capsule touches the ground at its segment's end points, r below the axis: the box
+                # spans those points in x and y (not inflated by r) and reaches r below the axis in z.
+                pts += [end - [0.0, 0.0, r], end + [0.0, 0.0, r]]
         lo, hi = np.min(pts, axis=0), np.max(pts, axis=0)
         template = spec.geom(compiled.geom(caps[0]).name)
         body = spec.body(foot)

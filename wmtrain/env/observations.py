@@ -7,7 +7,8 @@ Actor frame (one control step), in this order (sizes for K joints; K = 23 on the
 followed by the n previous frames o_{t−n..t−1} (oldest first). Frames: ω_root and g are in the root
 (pelvis) frame; q, q^r in rad (absolute, profile order), velocities in rad/s; h in metres is the
 root's height above the terrain at each sample point. The critic group ``privileged`` holds
-v_root (3, root frame, m/s) · μ (1, ground friction) · f (3, external push force, world, N).
+v_root (3, root frame, m/s) · μ (1, ground friction) · f (3, external push force, world, N), and with
+``EnvConfig.privileged_domain`` the episode's randomised parameters after them (:func:`domain_terms`).
 See ``docs/env.md`` for the table with offsets.
 """
 
@@ -99,6 +100,21 @@ def actor_frame(
 
 def privileged(root_lin_vel_body, friction, external_force) -> np.ndarray:
     return np.concatenate([root_lin_vel_body, np.asarray(friction).reshape(-1, 1), external_force], axis=1)
+
+
+def domain_terms(num_dof: int, num_com_bodies: int) -> list[tuple[str, int]]:
+    """(name, size) of the critic's optional randomised parameters (``EnvConfig.privileged_domain``), appended to
+    ``privileged``: total-mass scale, CoM offsets (m), motor strength, Kp and Kd scales (profile order), delay (s)."""
+    return [("mass_scale_total", 1), ("com_offset", 3 * num_com_bodies), ("motor_strength", num_dof),
+            ("kp_scale", num_dof), ("kd_scale", num_dof), ("action_delay", 1)]
+
+
+def domain_privileged(domain, body_mass_kg: np.ndarray, sim_dt_s: float) -> np.ndarray:
+    """(N, Σ sizes of :func:`domain_terms`) from a ``DomainParams``; the mass scale is the whole robot's."""
+    total = (domain.mass_scale @ body_mass_kg) / body_mass_kg.sum()
+    n = len(total)
+    return np.concatenate([total[:, None], domain.com_offset_m.reshape(n, -1), domain.motor_strength,
+                           domain.kp_scale, domain.kd_scale, domain.delay_steps[:, None] * sim_dt_s], axis=1)
 
 
 def stack_history(frame: np.ndarray, history: np.ndarray) -> np.ndarray:

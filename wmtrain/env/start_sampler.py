@@ -10,6 +10,7 @@ weight α of the newest batch) rises. Starts are drawn from
 the bins just before it, where the recovery has to start; the uniform floor keeps every bin alive (and makes
 the distribution uniform before any failure). The
 frame is then uniform inside the bin. Falls concentrate samples where the policy cannot yet go on.
+``first_frame_ratio`` of the episodes start at the first frame instead, whatever the mode.
 """
 
 from __future__ import annotations
@@ -57,6 +58,8 @@ class StartSampler:
             bins = rng.choice(int(self.num_bins[c]), size=len(idx), p=self.probabilities(c))
             lo = bins * self.frames_per_bin
             out[idx] = np.minimum(lo + rng.integers(0, self.frames_per_bin, size=len(idx)), last)
+        if self.cfg.first_frame_ratio > 0.0:
+            out[rng.random(len(out)) < self.cfg.first_frame_ratio] = 0
         return out
 
     def record_failures(self, clips: np.ndarray, frames: np.ndarray, failed: np.ndarray) -> None:

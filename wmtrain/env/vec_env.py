@@ -99,6 +99,7 @@ class G1TrackingEnv(VecEnv):
             [not any(k in n for k in c.rewards.feet_joint_keywords) for n in p.joint_names], dtype=np.float64
         )
         self.default_dof = p.default_pose_rad.copy()
+        self.ankle_pitch_ids = np.array([i for i, n in enumerate(p.joint_names) if "ankle_pitch" in n], dtype=np.int64)
         self.kp_nominal, self.kd_nominal = gains_mod.gain_set(c.gains, p, c.pd_gain_scale)
         self.effort = p.effort_limit_nm.copy()
         self.action_scale = gains_mod.action_scale(
@@ -258,12 +259,14 @@ class G1TrackingEnv(VecEnv):
 
     def _targets(self, applied: np.ndarray) -> np.ndarray:
         """(N, dec, K) joint targets q* of the applied actions: around the default pose, or (residual actions)
-        around the reference's pose at the current phase."""
-        if self.cfg.residual_actions:
-            base = self.reference.dof_pos_rad[np.minimum(self.ref_step, self.ref_last)][:, None, :]
-        else:
-            base = self.default_dof
-        return base + self.action_scale * applied
+        around the reference's pose at the current phase; plus the ankle tilt feedback when configured."""
+        k = np.minimum(self.ref_step, self.ref_last)
+        base = self.reference.dof_pos_rad[k][:, None, :] if self.cfg.residual_actions else self.default_dof
+        targets = base + self.action_scale * applied
+        if self.cfg.ankle_tilt_feedback:
+            tilt = obs_mod.projected_gravity(self.qpos[:, 3:7])[:, 0] - self.ref_proj_gravity[k, 0]
+            targets[:, :, self.ankle_pitch_ids] += (self.cfg.ankle_tilt_feedback * tilt)[:, None, None]
+        return targets
 
     def _assist_wrench(self) -> np.ndarray:
         s = self.assist_scale
@@ -417,6 +420,9 @@ class G1TrackingEnv(VecEnv):
             self.history[:, -1] = frame
         v_body = rot.quat_rotate(rot.quat_conj(self.qpos[:, 3:7]), self.qvel[:, 0:3])
         priv = obs_mod.privileged(np.nan_to_num(v_body), self.domain.friction, self.pushes.force_n)
+        if self.cfg.privileged_domain:
+            dom = obs_mod.domain_privileged(self.domain, self.base_model.body_mass, self.cfg.sim_dt_s)
+            priv = np.concatenate([priv, dom], axis=1)
         groups = {
             "actor": torch.as_tensor(actor, dtype=torch.float32, device=self.device),
             "privileged": torch.as_tensor(priv, dtype=torch.float32, device=self.device),

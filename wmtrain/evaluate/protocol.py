@@ -19,10 +19,11 @@ Each trial starts at the clip's first frame and runs until the clip ends or the 
 does by the robot, not by tracking error: a body other than the feet touches the ground, or the pelvis drops
 below ``TerminationConfig.fall_pelvis_height_m`` (``env.config.evaluation_overrides``: no assistance, no
 curriculum, tracking terminations off; tracking errors are metrics only); domain randomisation (the paper's table)
-and pushes stay on, as in training. Trials run in parallel batches of ``num_envs`` environments; batch b uses
-environment seed ``seed + b`` and each trial keeps its (seed, trial) in the records, so a rerun with the same
-settings reproduces every trial. A motion-library run (several training clips) meets each condition on its own
-clip when it trained on it.
+stays on, and random pushes run where the paper perturbs the robot, the lean task's free leg
+(``ProtocolConfig.pushes`` switches them on or off for every task). Trials run in parallel batches of ``num_envs``
+environments; batch b uses environment seed ``seed + b`` and each trial keeps its (seed, trial) in the records, so
+a rerun with the same settings reproduces every trial. A motion-library run (several training clips) meets each
+condition on its own clip when it trained on it.
 """
 
 from __future__ import annotations
@@ -51,7 +52,11 @@ class ProtocolConfig:
     trials: int = 50  # per condition (paper)
     seed: int = 0
     num_envs: int = 50  # trials simulated in parallel
-    randomization: bool = True  # the paper's domain randomisation (and pushes) on
+    randomization: bool = True  # the paper's domain randomisation table on
+    # Random pushes on top of the randomisation. None: the paper's rule — it perturbs only the lean task (the free
+    # leg, "disturbance resistance of the non-weight-bearing leg"); its table of randomised parameters has no
+    # pushes, so sit and lie run without them. True/False forces them on/off for every task.
+    pushes: bool | None = None
     lean_push_body: str = (
         "{side}_knee_link"  # disturbances on the free leg ({side}: left/right, found from the reference)
     )
@@ -319,12 +324,14 @@ def evaluate_run(
 
 
 def _condition_overrides(task: str, ref, cfg: ProtocolConfig) -> dict:
-    """Environment overrides of one condition: evaluation settings, randomisation on/off, lean pushes on the knee."""
+    """Environment overrides of one condition: evaluation settings, randomisation on/off, pushes by
+    :attr:`ProtocolConfig.pushes` (lean: on the free leg's knee)."""
     overrides: dict = evaluation_overrides()
     if not cfg.randomization:
         overrides.update(randomization={"enabled": False}, pushes={"enabled": False})
     else:
-        overrides.update(randomization={"enabled": True})
+        pushed = task.startswith("lean") if cfg.pushes is None else bool(cfg.pushes)
+        overrides.update(randomization={"enabled": True}, pushes={"enabled": pushed})
     if task.startswith("lean"):
         overrides["pushes"] = {
             **overrides.get("pushes", {}),

@@ -20,8 +20,11 @@ class PPOConfig:
     critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
     activation: str = "elu"
     obs_normalization: bool = True  # absolute angles and heights of different scales → empirical normalisation
-    init_std: float = 0.5  # BeyondMimic: 1.0; see docs/env.md "PPO" for why smaller on CPU budgets
-    learning_rate: float = 1e-4  # BeyondMimic: 1e-3; docs/results.md "PPO step size" for why smaller here
+    init_std: float = 0.2  # BeyondMimic: 1.0; see docs/env.md "PPO" for why smaller on CPU budgets
+    # ρ of the exploration noise's AR(1) process (rsl_adapter.CorrelatedGaussian; 0 = rsl_rl's white noise):
+    # 0.9 keeps a perturbation for ≈ 10 control steps (0.2 s), docs/env.md "PPO".
+    noise_correlation: float = 0.9
+    learning_rate: float = 3e-5  # BeyondMimic: 1e-3; docs/results.md "PPO step size" for why smaller here
     schedule: str = "adaptive"
     desired_kl: float = 0.01
     num_learning_epochs: int = 5
@@ -51,6 +54,8 @@ class PPOConfig:
                 and getattr(self, f.name) >= 0
             )
         ]
+        if not self.noise_correlation < 1.0:
+            problems.append("noise_correlation must be below 1")
         if min(self.actor_hidden_dims + self.critic_hidden_dims, default=0) < 1:
             problems.append("hidden dims must be positive")
         if problems:
@@ -95,7 +100,7 @@ def runner_config(cfg: PPOConfig, extra_groups: tuple[str, ...] = ()) -> dict:
             "hidden_dims": list(cfg.actor_hidden_dims),
             "activation": cfg.activation,
             "obs_normalization": cfg.obs_normalization,
-            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": cfg.init_std, "std_type": "scalar"},
+            "distribution_cfg": _distribution_cfg(cfg),
         },
         "critic": {
             "class_name": "MLPModel",
@@ -104,3 +109,13 @@ def runner_config(cfg: PPOConfig, extra_groups: tuple[str, ...] = ()) -> dict:
             "obs_normalization": cfg.obs_normalization,
         },
     }
+
+
+def _distribution_cfg(cfg: PPOConfig) -> dict:
+    """The actor's output distribution: rsl_rl's Gaussian, with temporally correlated noise when ρ > 0."""
+    out = {"class_name": "GaussianDistribution", "init_std": cfg.init_std, "std_type": "scalar"}
+    if cfg.noise_correlation > 0.0:
+        from .rsl_adapter import CORRELATED_GAUSSIAN
+
+        out |= {"class_name": CORRELATED_GAUSSIAN, "noise_correlation": cfg.noise_correlation}
+    return out

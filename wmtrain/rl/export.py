@@ -34,7 +34,9 @@ def export_actor(runner, env, run_dir: str | Path) -> list[Path]:
         "actor_frame": [{"name": n, "offset": o, "size": s} for n, o, s in obs_mod.layout(obs_mod.actor_terms(K))],
         "history_steps": env.cfg.history_steps,
         "actor_size": obs_mod.actor_size(K, env.cfg.history_steps) + env.extra_obs_dim,
-        "output": "action a (K); joint targets q* = default_pose_rad + action_scale_rad ⊙ a, PD in the motors",
+        "output": _output_rule(env.cfg),
+        "residual_actions": env.cfg.residual_actions,
+        "ankle_tilt_feedback": env.cfg.ankle_tilt_feedback,
         "joint_names": list(env.profile.joint_names),
         "default_pose_rad": env.default_dof.tolist(),
         "action_scale_rad": env.action_scale.tolist(),
@@ -45,3 +47,13 @@ def export_actor(runner, env, run_dir: str | Path) -> list[Path]:
     wds.atomic_write_text(out / "policy.json", json.dumps(desc, indent=2))
     files.append(out / "policy.json")
     return files
+
+
+def _output_rule(cfg) -> str:
+    """How the actor's output becomes joint targets, in words (deployment has to do the same)."""
+    base = "reference_dof_pos_rad(t)" if cfg.residual_actions else "default_pose_rad"
+    rule = f"action a (K); joint targets q* = {base} + action_scale_rad ⊙ a"
+    if cfg.ankle_tilt_feedback:
+        rule += (f"; both ankle_pitch targets += {cfg.ankle_tilt_feedback:g} · (g_x − ĝ_x), g the gravity direction "
+                 "in the pelvis frame, ĝ the reference's")
+    return rule + "; PD in the motors"

@@ -15,7 +15,10 @@ file and that test, loudly:
 - checkpoint files ``model_<it>.pt``, written by ``learn`` every ``save_interval`` iterations and at the end;
 - ``PPO.learning_rate`` and ``PPO.optimizer`` (the adaptive schedule's current value);
 - ``PPO.load(checkpoint_dict, load_cfg, strict)``: used instead of ``OnPolicyRunner.load``, which unpickles
-  with arbitrary objects allowed (a checkpoint from elsewhere could run code); ours reads plain tensors only.
+  with arbitrary objects allowed (a checkpoint from elsewhere could run code); ours reads plain tensors only;
+- ``GaussianDistribution`` (its constructor arguments, ``sample()`` after ``update()``, and the torch ``Normal``
+  it keeps in ``_distribution``) and the ``distribution_cfg["class_name"]`` lookup of a ``"module:Class"``
+  string: :class:`CorrelatedGaussian` replaces only ``sample`` (temporally correlated exploration noise).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from importlib.metadata import version
 from pathlib import Path
 
 import torch
+from rsl_rl.modules.distribution import GaussianDistribution
 from rsl_rl.runners import OnPolicyRunner
 
 from wmlabel.errors import InputError
@@ -152,3 +156,44 @@ def checkpoint_learning_rate(ck: dict) -> float | None:
     """The learning rate stored with a checkpoint's optimiser state (None when it has none)."""
     groups = (ck.get(OPTIMIZER_STATE) or {}).get("param_groups") or []
     return float(groups[0]["lr"]) if groups and "lr" in groups[0] else None
+
+
+# ------------------------------------------------------------------ exploration noise
+#: ``distribution_cfg["class_name"]`` of :class:`CorrelatedGaussian` (rsl_rl resolves "module:Class" strings).
+CORRELATED_GAUSSIAN = f"{__name__}:CorrelatedGaussian"
+
+
+class CorrelatedGaussian(GaussianDistribution):
+    """rsl_rl's Gaussian policy whose exploration noise is correlated in time (an AR(1) process per environment).
+
+    A rollout action is a_t = μ_t + σ ⊙ ε_t with ε_t = ρ ε_{t−1} + √(1 − ρ²) η_t, η_t ~ N(0, I): every ε_t is
+    still N(0, I), so the per-step density PPO's ratio and entropy use (that of N(μ_t, σ²)) is unchanged, but
+    successive perturbations point the same way for ≈ 1 / (1 − ρ) control steps. White noise at 50 Hz averages
+    out within the ≈ 0.3 s a standing robot takes to tip over; a correlated push lasts long enough to change the
+    outcome, so its advantage is visible to PPO (Hollenstein, Martius & Piater 2024, "Colored noise in PPO").
+    ρ = 0 is rsl_rl's white noise. The noise state persists across episodes (its marginal does not depend on
+    that), restarts when the batch shape changes, and only rollouts (run without gradients) advance it. Only
+    ``sample`` differs; the mean, log-probability, entropy and KL are the parent's, so deterministic evaluation
+    and exported actors are unaffected."""
+
+    def __init__(self, output_dim: int, init_std: float = 1.0, std_range: tuple[float, float] = (1e-6, 1e6),
+                 std_type: str = "scalar", learn_std: bool = True, noise_correlation: float = 0.0) -> None:
+        super().__init__(output_dim, init_std=init_std, std_range=std_range, std_type=std_type, learn_std=learn_std)
+        if not 0.0 <= noise_correlation < 1.0:
+            raise ValueError(f"noise_correlation must be in [0, 1), got {noise_correlation}")
+        self.noise_correlation = float(noise_correlation)
+        self._noise: torch.Tensor | None = None
+
+    def sample(self) -> torch.Tensor:
+        if torch.is_grad_enabled():
+            # PPO's update re-runs the actor stochastically on mini-batches for the log-probabilities and
+            # discards the sample; rollouts run under ``torch.inference_mode``. Only rollouts advance the noise.
+            return super().sample()
+        dist = self._distribution
+        eta = torch.randn_like(dist.mean)
+        rho = self.noise_correlation
+        if self._noise is None or self._noise.shape != eta.shape or self._noise.device != eta.device:
+            self._noise = eta
+        else:
+            self._noise = rho * self._noise + (1.0 - rho * rho) ** 0.5 * eta
+        return dist.mean + dist.stddev * self._noise
