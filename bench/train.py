@@ -8,7 +8,7 @@ Every step is the ``wmtrain`` command a user would type (printed before it runs)
     wmlabel demo --out WORK/demo                                   (only without --labels)
     wmtrain fit LABELS --out WORK/wm --epochs E
     wmtrain ppo LABELS --clip demo_sit_025cm --clip demo_sit_020cm --clip demo_sit_030cm \\
-        --out WORK/baseline --iterations N1 --aids --residual --gains asap --ankle-feedback 2.5
+        --out WORK/baseline --iterations N1 --aids --residual --gains asap --ankle-feedback 2.5 --no-pushes
     wmtrain ppo ... --out WORK/wm_no_ft --iterations N2 --wm WORK/wm/best.pt
     wmtrain finetune WORK/baseline --wm WORK/wm/best.pt --out WORK/wm_ft --iterations N3
     wmtrain eval WORK/baseline --compare WORK/wm_no_ft --compare WORK/wm_ft --task sit --trials 50 --out WORK/eval
@@ -67,11 +67,12 @@ def seconds_per_iteration(
 
     import torch
 
-    from wmtrain.env.config import EnvConfig
+    from wmtrain.env.config import EnvConfig, PushConfig
     from wmtrain.ppo import PPOConfig, make_env, make_runner
 
     torch.set_num_threads(threads)
-    cfg = EnvConfig(residual_actions=True, ankle_tilt_feedback=ankle_feedback).with_training_aids(1000)
+    cfg = EnvConfig(residual_actions=True, ankle_tilt_feedback=ankle_feedback,
+                    pushes=PushConfig(enabled=False)).with_training_aids(1000)
     env = make_env(labels, clips if len(clips) > 1 else clips[0], cfg, num_envs, "cpu", 0)
     with contextlib.redirect_stdout(io.StringIO()):
         runner = make_runner(env, PPOConfig(save_interval=10**6), work / "calibration", "cpu")
@@ -334,7 +335,7 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
     )
     clip_args = [x for c in a.clips for x in ("--clip", c)]
     common = [labels, *clip_args, "--num-envs", a.num_envs, "--aids", "--residual", "--gains", "asap",
-              "--ankle-feedback", a.ankle_feedback]
+              "--ankle-feedback", a.ankle_feedback, "--no-pushes"]
     save = max(1, iters["stage 1"] // a.checkpoints)
     for d in ("baseline", "wm_no_ft", "wm_ft", "eval", "ckpt_eval"):
         shutil.rmtree(work / d, ignore_errors=True)

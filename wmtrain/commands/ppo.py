@@ -19,6 +19,8 @@ def main(
     save_interval: int = typer.Option(50, "--save-interval", min=1, help="Checkpoint every N iterations."),
     no_randomization: bool = typer.Option(False, "--no-randomization",
                                           help="Switch domain randomisation and pushes off."),
+    pushes: bool = typer.Option(True, "--pushes/--no-pushes", help="Random pushes on the pelvis during training "
+                                "(on top of the paper's randomisation table, which has none)."),
     gains: str = typer.Option("asap", "--gains", help="PD gain set: asap (ASAP/PBHC stiff gains, 0.25 rad action "
                               "scale) or beyondmimic (10 Hz gains, effort-scaled actions); see docs/env.md."),
     aids: bool = typer.Option(False, "--aids/--no-aids", help="Learning aids over the run: root assistance fading "
@@ -53,6 +55,8 @@ def main(
     if no_randomization:
         env_cfg = dataclasses.replace(env_cfg, randomization=RandomizationConfig(enabled=False),
                                       pushes=PushConfig(enabled=False))
+    if not pushes:
+        env_cfg = dataclasses.replace(env_cfg, pushes=PushConfig(enabled=False))
     if aids:
         env_cfg = env_cfg.with_training_aids(iterations * PPOConfig().num_steps_per_env)
     clip = clip[0] if len(clip) == 1 else list(clip)
