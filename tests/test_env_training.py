@@ -410,3 +410,35 @@ def test_privileged_domain_gives_the_critic_the_drawn_parameters(g1):
     mass = env.base_model.body_mass
     np.testing.assert_allclose(extra[:, 0], d.mass_scale @ mass / mass.sum(), rtol=1e-6)
     assert np.ptp(extra[:, 0]) > 0  # drawn per environment
+
+
+# ---------------------------------------------------------------- box feet
+
+
+def test_box_feet_span_the_sole_capsules_contact_points_at_their_height(g1):
+    import mujoco
+
+    from wmtrain.env.config import PhysicsConfig
+    from wmtrain.env.mujoco_env import build_sim_model
+
+    caps = build_sim_model(g1, None, EnvConfig(physics=PhysicsConfig(foot_geoms="capsules")))
+    box = build_sim_model(g1, None, EnvConfig())  # the default
+    for foot in g1.foot_bodies:
+        b = caps.body(foot).id
+        ends = []
+        for g in np.nonzero((caps.geom_bodyid == b) & (caps.geom_contype > 0))[0]:
+            assert caps.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
+            axis = np.zeros(3)
+            mujoco.mju_rotVecQuat(axis, np.array([0.0, 0.0, caps.geom_size[g, 1]]), caps.geom_quat[g])
+            ends += [caps.geom_pos[g] + axis - [0, 0, caps.geom_size[g, 0]],
+                     caps.geom_pos[g] - axis - [0, 0, caps.geom_size[g, 0]]]  # where a flat capsule touches
+        ends = np.array(ends)
+        g = box.geom(f"{foot}_sole_box").id
+        assert box.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+        lo, hi = box.geom_pos[g] - box.geom_size[g], box.geom_pos[g] + box.geom_size[g]
+        np.testing.assert_allclose(lo[:2], ends[:, :2].min(axis=0), atol=1e-9)
+        np.testing.assert_allclose(hi[:2], ends[:, :2].max(axis=0), atol=1e-9)
+        assert lo[2] == pytest.approx(ends[:, 2].min(), abs=1e-9)  # same sole height: standing height unchanged
+        assert not np.any((box.geom_bodyid == box.body(foot).id) & (box.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE)
+                          & (box.geom_contype > 0))
+        np.testing.assert_allclose(box.body_mass[box.body(foot).id], caps.body_mass[b])

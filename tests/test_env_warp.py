@@ -1,7 +1,7 @@
 """MuJoCo Warp back end (on Warp's CPU device) against the C back end; ``--backend warp`` and ``--nproc`` runs.
 
 Tolerances (why they are what they are: docs/scale.md "Equivalence test"): MuJoCo Warp computes in float32,
-C MuJoCo in float64, with the same model, integrator, solver and collision functions (capsule/sphere–plane
+C MuJoCo in float64, with the same model, integrator, solver and collision functions (capsule/sphere/box–plane
 primitives). Over 40 control steps (160 physics steps) of a standing, randomised, lightly pushed robot the
 measured differences are ~4e-5 (qpos), ~3e-3 (qvel), ~2e-5 m (body positions), contact counts equal; the bounds
 below are ~10-25× that. A hard push that makes a foot slip or stamp separates the two (float32 vs float64 at a
