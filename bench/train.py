@@ -7,7 +7,7 @@ Every step is the ``wmtrain`` command a user would type (printed before it runs)
 
     wmlabel demo --out WORK/demo                                   (only without --labels)
     wmtrain fit LABELS --out WORK/wm --epochs E
-    wmtrain ppo LABELS --clip demo_sit_025cm --clip demo_sit_020cm --clip demo_sit_030cm \\
+    wmtrain ppo LABELS --clip demo_sit_025cm --clip demo_sit_020cm --clip demo_sit_030cm --num-envs 256 \\
         --out WORK/baseline --iterations N1 --aids --residual --gains asap --ankle-feedback 2.5 --no-pushes
     wmtrain ppo ... --out WORK/wm_no_ft --iterations N2 --wm WORK/wm/best.pt
     wmtrain finetune WORK/baseline --wm WORK/wm/best.pt --out WORK/wm_ft --iterations N3
@@ -37,6 +37,7 @@ import numpy as np
 
 CLIPS = ("demo_sit_025cm", "demo_sit_020cm", "demo_sit_030cm")
 STEPS_PER_ITERATION = 24  # PPOConfig.num_steps_per_env
+CALIBRATION_MARGIN = 1.35  # planned / calibrated seconds per iteration (see run_steps)
 
 
 class Clock:
@@ -289,7 +290,8 @@ def parse_args() -> argparse.Namespace:
         "--labels", type=Path, default=None, help="labels with the demo sit clips (default: wmlabel demo into WORK)"
     )
     ap.add_argument("--clips", nargs="+", default=list(CLIPS))
-    ap.add_argument("--num-envs", type=int, default=64)
+    ap.add_argument("--num-envs", type=int, default=256, help="environments per PPO iteration (64 drifted, see "
+                    "docs/results.md)")
     ap.add_argument("--trials", type=int, default=50)
     ap.add_argument("--checkpoint-trials", type=int, default=10)
     ap.add_argument("--checkpoints", type=int, default=6, help="baseline checkpoints to evaluate along the run")
@@ -321,7 +323,10 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
     run("WM fit", wmtrain + ["fit", labels, "--out", work / "wm", "--epochs", a.wm_epochs, "--restart"])
     wm = work / "wm" / "best.pt"
 
-    per_it = seconds_per_iteration(labels, a.clips, a.num_envs, work, a.threads, a.ankle_feedback)
+    # The calibration times the first iterations, when episodes are short and resets frequent; with longer
+    # episodes later iterations took 1.37x as long (1.97 -> 2.7 s with 256 environments), so plan with that.
+    per_it = CALIBRATION_MARGIN * seconds_per_iteration(labels, a.clips, a.num_envs, work, a.threads,
+                                                        a.ankle_feedback)
     fixed_s = 240.0 + 0.25 * a.trials * 3 * 5  # evaluations (3 runs + 2 more of the baseline, 3 chairs each)
     train_s = max(clock.left_s() - fixed_s, 60.0)
     iters = {
