@@ -129,6 +129,21 @@ def checkpoint_success(run_dir: Path, trials: int, work: Path) -> list[dict]:
     return rows
 
 
+def best_checkpoint_reading(run_dir: Path, ckpt: list[dict], trials: int, work: Path, seed: int = 1000) -> dict:
+    """The checkpoint with the best 0.25 m success in ``ckpt`` (ties: the best mean over the chairs), evaluated
+    again with ``trials`` fresh trials per chair (seeds from ``seed``, disjoint from the checkpoint evaluations')."""
+    from wmtrain.evaluate.protocol import ProtocolConfig, evaluate_run
+
+    best = max(ckpt, key=lambda r: (r["success_E2"], r["success_E1"] + r["success_E2"] + r["success_E3"]))
+    it = best["iteration"]
+    tmp = work / "ckpt_eval" / f"{run_dir.name}_{it}"  # made by checkpoint_success: run.json + that checkpoint
+    recs = evaluate_run(tmp, "sit", ProtocolConfig(trials=trials, num_envs=trials, seed=seed, record_trials=0),
+                        experiment=f"it{it}")
+    success = [float(np.mean([r.success for r in recs if r.condition_index == i])) for i in range(3)]
+    print(f"  best checkpoint {it}, {trials} fresh trials per chair: success {[round(x, 2) for x in success]}")
+    return {"iteration": it, "trials": trials, "seed": seed, "success": success}
+
+
 def fall_steps(eval_dir: Path) -> dict[str, dict[str, list[int]]]:
     """experiment → condition → the control step of each fall in the final evaluation (from trials.parquet)."""
     import pyarrow.parquet as pq
@@ -398,6 +413,7 @@ def write_report(a, clock: Clock, work: Path, commands: list[str], labels: Path,
     """Checkpoint evaluations, the figure, the tables and recipe.json (copied to --docs)."""
     t = time.time()
     ckpt = checkpoint_success(work / "baseline", a.checkpoint_trials, work)
+    best = best_checkpoint_reading(work / "baseline", ckpt, a.trials, work)
     clock.steps["checkpoint evaluations"] = time.time() - t
 
     from wmlabel.robots import get_profile
@@ -412,12 +428,14 @@ def write_report(a, clock: Clock, work: Path, commands: list[str], labels: Path,
     extra = extra_readings(work)
     labels_of = {"eval_pushes": "with the training pushes (`--pushes`)",
                  "eval_nominal": "nominal robot (`--no-randomization`)"}
-    if extra:
-        rows = [f"| baseline, {labels_of[k]} | {v[0]:.2f} | {v[1]:.2f} | {v[2]:.2f} |" for k, v in extra.items()]
-        md = md.replace("## Per condition", "\n".join(
-            ["## The baseline under other evaluation settings", "",
-             "| evaluation | E1_succ (0.20 m) | E2_succ (0.25 m) | E3_succ (0.30 m) |", "|---|---|---|---|", *rows,
-             "", "## Per condition"]), 1)
+    rows = [f"| baseline, {labels_of[k]} | {v[0]:.2f} | {v[1]:.2f} | {v[2]:.2f} |" for k, v in extra.items()]
+    b = best["success"]
+    rows.append(f"| baseline checkpoint {best['iteration']} (best 0.25 m success at the checkpoint evaluations), "
+                f"{best['trials']} fresh trials (seed {best['seed']}) | {b[0]:.2f} | {b[1]:.2f} | {b[2]:.2f} |")
+    md = md.replace("## Per condition", "\n".join(
+        ["## The baseline under other evaluation settings", "",
+         "| evaluation | E1_succ (0.20 m) | E2_succ (0.25 m) | E3_succ (0.30 m) |", "|---|---|---|---|", *rows,
+         "", "## Per condition"]), 1)
     (work / "tables.md").write_text(md)
     rec = {
         "budget_min": a.minutes,
@@ -429,6 +447,7 @@ def write_report(a, clock: Clock, work: Path, commands: list[str], labels: Path,
         "clips": a.clips,
         "checkpoints": ckpt,
         "baseline_other_evaluations": extra,
+        "best_checkpoint": best,
         "slope": slope,
         "commands": commands,
         "load_average_1min": os.getloadavg()[0],
