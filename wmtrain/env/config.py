@@ -222,7 +222,7 @@ class StartSamplingConfig:
 class PhysicsConfig:
     """MuJoCo solver settings (``mjOption``) and the feet's collision geometry. ``foot_geoms``: "box" (default:
     one box per foot whose sole is the rectangle bounding the MJCF's capsule contact points, at their height; up
-    to 4 contacts per foot instead of 14, 1.55× the env steps/s) or "capsules" (the MJCF's 7 sole capsules per
+    to 4 contacts per foot instead of 14, 1.76× the env steps/s) or "capsules" (the MJCF's 7 sole capsules per
     foot); ``foot_box_contacts`` False drops the feet's contacts with scene boxes (they still touch the ground).
     ``bench/env.py`` compares speed, trajectories (against the trajectories' own sensitivity to a 1e-4 rad nudge of
     the start) and closed-loop standing of these settings against MuJoCo's defaults with capsules (docs/env.md)."""
