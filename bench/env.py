@@ -134,31 +134,27 @@ def compare_dynamics(
 def closed_loop(ref, profile, phys, num_envs: int = 48) -> list[tuple[float, float]]:
     """(mean survival in control steps, share that stood the whole clip) with zero residual actions and with the
     ankle feedback of the module docstring: randomisation on, pushes off, falls judged by the robot."""
+    from stage1_probe import survival
+
     from wmtrain.env.config import EnvConfig, PushConfig
-    from wmtrain.env.observations import projected_gravity
     from wmtrain.env.vec_env import G1TrackingEnv
 
     cfg = dataclasses.replace(
         EnvConfig(residual_actions=True, physics=phys).evaluation(), pushes=PushConfig(enabled=False)
     )
     env = G1TrackingEnv(ref, cfg, num_envs=num_envs, seed=3, profile=profile)
-    names = profile.joint_names
-    ankle = [i for i, n in enumerate(names) if "ankle_pitch" in n]
-    hip = [i for i, n in enumerate(names) if "hip_pitch" in n]
-    out = []
-    for gain, hip_action in ((0.0, 0.0), (10.0, -0.47)):
-        env.reset()
-        alive, life = np.ones(num_envs, bool), np.zeros(num_envs)
-        for _ in range(ref.num_steps - 1):
-            k = np.minimum(env.ref_step, env.ref_last)
-            tilt = projected_gravity(env.qpos[:, 3:7])[:, 0] - env.ref_proj_gravity[k][:, 0]
+    hip = [i for i, n in enumerate(profile.joint_names) if "hip_pitch" in n]
+
+    def law(gain: float, hip_action: float):
+        def policy(_obs):
             a = np.zeros((num_envs, profile.num_dof))
-            a[:, ankle] = gain * tilt[:, None]
+            a[:, env.ankle_pitch_ids] = gain * env.forward_tilt_error()[:, None]
             a[:, hip] = hip_action
-            _, _, done, extras = env.step(torch.as_tensor(a, dtype=torch.float32))
-            life += alive
-            alive &= ~(done.numpy().astype(bool) & ~extras["time_outs"].numpy().astype(bool))
-        out.append((float(life.mean()), float(alive.mean())))
+            return torch.as_tensor(a, dtype=torch.float32)
+
+        return policy
+
+    out = [survival(env, law(gain, hip_action)) for gain, hip_action in ((0.0, 0.0), (10.0, -0.47))]
     env.close()
     return out
 

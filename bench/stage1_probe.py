@@ -74,7 +74,8 @@ def _configs(a):
 
 
 def survival(env, policy) -> tuple[float, float]:
-    """(mean control steps survived from the clip's first frame, share that stood the whole clip)."""
+    """(mean control steps survived from the clip's first frame, share that stood the whole clip) of ``policy``
+    (observations → actions), falls as ``env``'s terminations judge them."""
     obs = env.reset()
     alive, life = np.ones(env.num_envs, bool), np.zeros(env.num_envs)
     with torch.inference_mode():

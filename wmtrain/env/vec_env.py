@@ -264,9 +264,16 @@ class G1TrackingEnv(VecEnv):
         base = self.reference.dof_pos_rad[k][:, None, :] if self.cfg.residual_actions else self.default_dof
         targets = base + self.action_scale * applied
         if self.cfg.ankle_tilt_feedback:
-            tilt = obs_mod.projected_gravity(self.qpos[:, 3:7])[:, 0] - self.ref_proj_gravity[k, 0]
-            targets[:, :, self.ankle_pitch_ids] += (self.cfg.ankle_tilt_feedback * tilt)[:, None, None]
+            targets[:, :, self.ankle_pitch_ids] += (self.cfg.ankle_tilt_feedback * self.forward_tilt_error())[
+                :, None, None
+            ]
         return targets
+
+    def forward_tilt_error(self) -> np.ndarray:
+        """(N,) g_x − ĝ_x: the forward component of the gravity direction in the pelvis frame, robot minus the
+        reference at the current phase (≈ the forward tilt error in rad)."""
+        k = np.minimum(self.ref_step, self.ref_last)
+        return obs_mod.projected_gravity(self.qpos[:, 3:7])[:, 0] - self.ref_proj_gravity[k, 0]
 
     def _assist_wrench(self) -> np.ndarray:
         s = self.assist_scale
