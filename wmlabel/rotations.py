@@ -190,3 +190,28 @@ def rate_limit_matrices(mat: np.ndarray, max_step_rad: float) -> np.ndarray:
         out[t] = quat_mul(out[t - 1], quat_from_rotvec(axis * (max_step_rad / ang)))
         t += 1
     return quat_to_matrix(out)
+
+
+def frame_from_left_up(left: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation with z = up, y = left (orthogonalised against up), x = y × z (forward)."""
+    up, left = np.asarray(up, dtype=np.float64), np.asarray(left, dtype=np.float64)
+    z = up / np.maximum(np.linalg.norm(up, axis=-1, keepdims=True), 1e-9)
+    y = left - z * np.sum(left * z, axis=-1, keepdims=True)
+    y = y / np.maximum(np.linalg.norm(y, axis=-1, keepdims=True), 1e-9)
+    return np.stack([np.cross(y, z), y, z], axis=-1)
+
+
+def swing_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) the smallest rotation turning direction ``a`` onto direction ``b`` (about a × b); for
+    opposite directions a half turn about an axis perpendicular to ``a``."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    a = a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), 1e-12)
+    b = b / np.maximum(np.linalg.norm(b, axis=-1, keepdims=True), 1e-12)
+    axis = np.cross(a, b)
+    s = np.linalg.norm(axis, axis=-1, keepdims=True)
+    c = np.sum(a * b, axis=-1, keepdims=True)
+    ortho = np.cross(a, np.where(np.abs(a[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]))
+    ortho = ortho / np.maximum(np.linalg.norm(ortho, axis=-1, keepdims=True), 1e-12)
+    unit = np.where(s > 1e-9, axis / np.maximum(s, 1e-12), ortho)
+    return matrix_from_rotvec(unit * np.arctan2(s, c))

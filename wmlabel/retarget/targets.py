@@ -20,6 +20,7 @@ from wmlabel.ingest.skeleton import (
     SMPL_PARENTS,
 )
 from wmlabel.motion import finite_difference
+from wmlabel.rotations import frame_from_left_up
 
 #: ankle_roll_link origin height above the sole bottom when the G1 foot is flat (sole capsules at
 #: z = −0.025 in the foot frame, radius 0.01)
@@ -40,14 +41,6 @@ class Targets:
 
 def _unit(v):
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
-
-
-def frame_from_left_up(left: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """(T, 3, 3) rotation with z = up, y = left (orthogonalised), x = y × z (forward)."""
-    z = _unit(up)
-    y = _unit(left - z * np.sum(left * z, axis=-1, keepdims=True))
-    x = np.cross(y, z)
-    return np.stack([x, y, z], axis=-1)
 
 
 def _odd_frames(seconds: float, fps: float) -> int:
@@ -248,6 +241,20 @@ def swing_foot_frame(P: np.ndarray, names: list[str], side: str, pelvis: np.ndar
     return R @ rot.matrix_about("y", np.full(len(P), -rest_pitch))
 
 
+def shin_foot_frame(P: np.ndarray, names: list[str], side: str, pelvis: np.ndarray) -> np.ndarray:
+    """World (T, 3, 3) frame of a human foot whose toe is not tracked (a 15-body layout): the foot at a
+    neutral ankle, up along the shin (ankle → knee), left from the hip–knee–ankle plane blended with the
+    pelvis' left axis (the plane's normal fades out as the leg straightens); the pelvis' heading when the
+    clip has no knee. It turns with the leg, so the foot target never fights the knee."""
+    if f"{side}_knee" not in names:
+        return rot.matrix_about("z", np.arctan2(pelvis[:, 1, 0], pelvis[:, 0, 0]))
+    a, k = P[:, names.index(f"{side}_ankle")], P[:, names.index(f"{side}_knee")]
+    left = pelvis[:, :, 1]
+    if f"{side}_hip" in names:
+        left = left + np.cross(_unit(k - P[:, names.index(f"{side}_hip")]), _unit(a - k))  # |.| = sin(knee bend)
+    return frame_from_left_up(left, k - a)
+
+
 def heading_frame(R_swing: np.ndarray, pelvis: np.ndarray) -> np.ndarray:
     """(T, 3, 3) flat foot frame (heading only) from a swing frame's forward axis; where that axis
     points steeply up or down, the pelvis' heading takes over smoothly."""
@@ -277,7 +284,7 @@ def foot_targets(human, config, P, pelvis, stance, sole_local, g) -> tuple[dict,
         if f"{side}_foot" in names:
             R_swing = swing_foot_frame(P, names, side, pelvis, rest_pitch)
         else:
-            R_swing = rot.matrix_about("z", np.arctan2(pelvis[:, 1, 0], pelvis[:, 0, 0]))
+            R_swing = shin_foot_frame(P, names, side, pelvis)
         R = blend_to(R_swing, heading_frame(R_swing, pelvis), w[:, k])
         R = rot.rate_limit_matrices(rot.smooth_matrices(R, sigma), config.foot_turn_rate_max_rad_s / human.fps)
         frames[f"{side}_foot"] = R
