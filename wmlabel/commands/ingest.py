@@ -7,7 +7,7 @@ import typer
 
 def main(
     inputs: list[Path] = typer.Argument(
-        ..., help="Motion files (AMASS .npz, GVHMR .pt, BVH) or directories (recursive)."
+        ..., help="Motion files (AMASS .npz, joint positions .npz / .npy, GVHMR .pt, BVH) or directories (recursive)."
     ),
     out: Path = typer.Option(..., "--out", help="Output dataset directory (human_motion Parquet, one file per clip)."),
     body_model_dir: Path | None = typer.Option(
@@ -16,11 +16,22 @@ def main(
     height_m: float | None = typer.Option(
         None, "--height-m", help="Subject stature in metres (overrides the estimate)."
     ),
+    layout: str | None = typer.Option(
+        None, "--layout", help="Joint order of joint-position files: smplh, smplx, lafan, mocap, smpl22, amp15."
+    ),
+    fps: float | None = typer.Option(None, "--fps", help="Frame rate of joint-position files that store none."),
+    up_axis: str | None = typer.Option(
+        None, "--up-axis", help="Up axis (z or y) of joint-position files that store none (default: the layout's)."
+    ),
+    units: str | None = typer.Option(
+        None, "--units", help="Units (m, cm, mm) of joint-position files that store none (default: m)."
+    ),
 ) -> None:
     """Read motion sources into human_motion Parquet (Z-up, metres, SMPL joint names, floor at z = 0)."""
     from wmlabel.cliutil import run_each
     from wmlabel.errors import InputError
     from wmlabel.ingest import iter_source_files
+    from wmlabel.ingest.positions import PositionOptions
     from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, source_clip_ids
     from wmlabel.stages.ingest import ingest_file
     from wmlabel.stages.output import ensure_writable
@@ -28,6 +39,7 @@ def main(
 
     if height_m is not None and not height_m > 0:
         raise InputError(f"--height-m must be positive, got {height_m}")
+    positions = PositionOptions(layout=layout, fps=fps, up_axis=up_axis, units=units)
     files = [f for f in iter_source_files(inputs) if f.suffix.lower() != ".parquet"]
     if not files:
         raise InputError("no motion files found in the inputs")
@@ -37,7 +49,9 @@ def main(
     claimed: dict[str, str] = {}
     batch = run_each(
         files,
-        lambda f: ingest_file(f, out, body_model_dir=body_model_dir, height_m=height_m, claimed=claimed),
+        lambda f: ingest_file(
+            f, out, body_model_dir=body_model_dir, height_m=height_m, claimed=claimed, positions=positions
+        ),
         description="ingest",
     )
     rows = [

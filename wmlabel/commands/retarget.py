@@ -8,7 +8,8 @@ import typer
 def main(
     inputs: list[Path] = typer.Argument(
         ...,
-        help="Motion files (AMASS .npz, GVHMR .pt, BVH, human_motion .parquet) or directories (searched recursively).",
+        help="Motion files (AMASS .npz, joint positions .npz / .npy, GVHMR .pt, BVH, human_motion .parquet) or "
+        "directories (searched recursively).",
     ),
     out: Path = typer.Option(
         ...,
@@ -16,7 +17,9 @@ def main(
         help="Output dataset directory (robot_motion Parquet, one file per clip; reports under _reports/).",
     ),
     robot: str = typer.Option("g1_23dof", "--robot", help="Robot profile."),
-    fps: float | None = typer.Option(None, "--fps", help="Output frame rate (default: the source's)."),
+    fps: float | None = typer.Option(
+        None, "--fps", help="Output frame rate (default: the source's); also the rate of position files with none."
+    ),
     config: Path | None = typer.Option(
         None, "--config", help="TOML merged over the robot's retarget config (body map, weights, scales, solver)."
     ),
@@ -27,11 +30,21 @@ def main(
         None, "--height-m", help="Subject stature in metres (overrides the estimate)."
     ),
     method: str | None = typer.Option(None, "--method", help="IK solver: dls (fast, default) or mink (reference)."),
+    layout: str | None = typer.Option(
+        None, "--layout", help="Joint order of joint-position files: smplh, smplx, lafan, mocap, smpl22, amp15."
+    ),
+    up_axis: str | None = typer.Option(
+        None, "--up-axis", help="Up axis (z or y) of joint-position files that store none (default: the layout's)."
+    ),
+    units: str | None = typer.Option(
+        None, "--units", help="Units (m, cm, mm) of joint-position files that store none (default: m)."
+    ),
 ) -> None:
     """Retarget human motion onto the robot: keypoint IK, ground alignment, quality report per clip."""
     from wmlabel.cliutil import run_each
     from wmlabel.errors import InputError
     from wmlabel.ingest import iter_source_files
+    from wmlabel.ingest.positions import PositionOptions
     from wmlabel.retarget import default_config
     from wmlabel.robots import get_profile
     from wmlabel.stages.batch import check_out_not_in_inputs, check_unique_clip_ids, source_clip_ids
@@ -42,7 +55,16 @@ def main(
     cfg = default_config(profile, config)
     if method is not None:
         cfg.method = method
-    stage = RetargetStage(profile, cfg, fps=fps, body_model_dir=body_model_dir, height_m=height_m, config_path=config)
+    positions = PositionOptions(layout=layout, up_axis=up_axis, units=units)
+    stage = RetargetStage(
+        profile,
+        cfg,
+        fps=fps,
+        body_model_dir=body_model_dir,
+        height_m=height_m,
+        config_path=config,
+        positions=positions,
+    )
     files = iter_source_files(inputs)
     if not files:
         raise InputError("no motion files found in the inputs")

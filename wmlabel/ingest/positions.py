@@ -53,12 +53,15 @@ _USED = (POSITIONS_FIELD, "joint_names", "fps", "up_axis", "units", "height")
 @dataclass
 class PositionOptions:
     """What a joint-positions file may lack: ``layout`` (a preset name), ``fps``, ``up_axis`` (z | y),
-    ``units`` (m | cm | mm). Checked on construction (an :class:`InputError` naming the option)."""
+    ``units`` (m | cm | mm). Checked on construction (an :class:`InputError` naming the option).
+    ``fps_is_output_rate``: set by the retarget, whose ``--fps`` is the output rate, so a file's own
+    rate overrides it without a warning."""
 
     layout: str | None = None
     fps: float | None = None
     up_axis: str | None = None
     units: str | None = None
+    fps_is_output_rate: bool = False
 
     def __post_init__(self) -> None:
         if self.layout is not None:
@@ -78,7 +81,7 @@ class PositionOptions:
 
     def given(self) -> dict:
         """The options set, for the record (empty when none is)."""
-        return {k: v for k, v in vars(self).items() if v is not None}
+        return {k: v for k, v in vars(self).items() if v is not None and k != "fps_is_output_rate"}
 
 
 def is_positions_npz(path: Path) -> bool:
@@ -209,11 +212,11 @@ def resolve_layout(names: list[str] | None, num_joints: int, layout: str | None,
     return LAYOUTS[fits[0]], list(LAYOUTS[fits[0]].joints)
 
 
-def _pick(file_value, option, default, what: str, option_name: str, path: Path):
+def _pick(file_value, option, default, what: str, option_name: str, path: Path, quiet: bool = False):
     """The file's value, else the option, else the default; an option the file contradicts is ignored, with
-    a warning (options fill in only what the file lacks)."""
+    a warning unless ``quiet`` (options fill in only what the file lacks)."""
     if file_value is not None:
-        if option is not None and option != file_value:
+        if option is not None and option != file_value and not quiet:
             warn(f"{path}: the file says {what} = {file_value!r}; {option_name} {option!r} ignored (it fills in "
                  "only what a file lacks)")
         return file_value, "file"
@@ -292,7 +295,7 @@ def read_positions(path: str | Path, options: PositionOptions | None = None, hei
             f"(layout '{layout.name}')",
             path,
         )
-    fps, fps_from = _pick(_positive(d, "fps", path), opt.fps, None, "fps", "--fps", path)
+    fps, fps_from = _pick(_positive(d, "fps", path), opt.fps, None, "fps", "--fps", path, opt.fps_is_output_rate)
     if fps is None:
         raise InputError("has no frame rate (no 'fps' field): give --fps", path)
     up, up_from = _pick(_choice(d, "up_axis", UP_AXES, path), opt.up_axis, layout.up_axis, "up_axis", "--up-axis", path)

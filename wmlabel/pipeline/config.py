@@ -11,6 +11,7 @@ clip is labelled, for which robot, and where the results go. Layout (every key b
     paths = ["data/amass/**/*.npz"]    # files, globs (** recurses) and directories (searched recursively)
     exclude = ["**/*_stagei.npz"]      # globs left out
     body_model_dir = ""                # SMPL/SMPL-H/SMPL-X model folder; "" = neutral skeleton
+    layout = "smpl22"                  # joint order of joint-position files (.npy, .npz without names)
 
     [demo]                             # optional: generate the built-in demo motions as inputs
     clips = [{ task = "sit", seat_height_m = 0.25 }, ...]
@@ -48,7 +49,7 @@ from wmlabel.tomlfile import read_toml
 #: the stages, in the order they run; each consumes the previous one's output
 STAGES: tuple[str, ...] = ("retarget", "smooth", "annotate")
 #: input file suffixes the ingest readers understand (for directory inputs)
-INPUT_SUFFIXES: tuple[str, ...] = (".npz", ".pt", ".pth", ".bvh", ".pkl")
+INPUT_SUFFIXES: tuple[str, ...] = (".npz", ".npy", ".pt", ".pth", ".bvh", ".pkl")
 
 
 @dataclass
@@ -71,6 +72,7 @@ class InputSpec:
     paths: list[str] = field(default_factory=list)
     exclude: list[str] = field(default_factory=list)
     body_model_dir: str | None = None
+    layout: str | None = None  # joint-position layout preset (wmlabel.ingest.layouts)
 
 
 @dataclass
@@ -138,6 +140,7 @@ class _InputsTable:
     paths: str | list[str] = field(default_factory=list)
     exclude: str | list[str] = field(default_factory=list)
     body_model_dir: str | None = None
+    layout: str | None = None
 
 
 @dataclass
@@ -215,8 +218,19 @@ def _inputs(table: _InputsTable, output_root: Path, path: Path) -> InputSpec:
     paths = [_expand(p, output_root, pipeline_dir) for p in _str_list(table.paths, "inputs.paths", path)]
     exclude = _str_list(table.exclude, "inputs.exclude", path)
     bmd = table.body_model_dir or None
+    layout = table.layout or None
+    if layout is not None:
+        from wmlabel.ingest.positions import PositionOptions
+
+        try:
+            layout = PositionOptions(layout=layout).layout
+        except InputError as exc:
+            raise InputError(f"[inputs] {exc.problem.replace('--layout', 'layout')}", path) from None
     return InputSpec(
-        paths=paths, exclude=exclude, body_model_dir=_expand(bmd, output_root, pipeline_dir) if bmd else None
+        paths=paths,
+        exclude=exclude,
+        body_model_dir=_expand(bmd, output_root, pipeline_dir) if bmd else None,
+        layout=layout,
     )
 
 

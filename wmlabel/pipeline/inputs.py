@@ -101,6 +101,7 @@ def prepare_tasks(config: PipelineConfig) -> list[InputTask]:
                 prior=manifest.get(mkey),
                 manifest_key=mkey,
                 provenance=provenance.get(key),
+                layout=config.inputs.layout,
             )
         )
     return tasks

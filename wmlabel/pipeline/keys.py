@@ -3,7 +3,7 @@
 Every stage output has a *key*: a hash of everything it depends on.
 
 * retarget: the input file's content hash (sha256), the robot, the retarget parameters and the body
-  model folder;
+  model folder (and the joint-position layout, when [inputs] names one);
 * smooth: the clip's retarget key and the smooth parameters;
 * annotate: the clip's smooth key, the annotate parameters and the scene (its spec, and the scene
   file's content hash when it is a file).
@@ -26,16 +26,17 @@ _SHOWN_PARAMS = {"seat_height_m", "incline_deg", "distance_m", "side"}
 
 
 def retarget_key(task: InputTask) -> str:
-    return params_hash(
-        {
-            "v": KEY_VERSION,
-            "stage": "retarget",
-            "input": task.input_sha256,
-            "robot": task.robot,
-            "params": task.stages["retarget"],
-            "body_model_dir": task.body_model_dir,
-        }
-    )
+    recipe = {
+        "v": KEY_VERSION,
+        "stage": "retarget",
+        "input": task.input_sha256,
+        "robot": task.robot,
+        "params": task.stages["retarget"],
+        "body_model_dir": task.body_model_dir,
+    }
+    if task.layout is not None:  # only when given, so the keys of earlier runs stay valid
+        recipe["layout"] = task.layout
+    return params_hash(recipe)
 
 
 def smooth_key(rkey: str, clip_id: str, task: InputTask) -> str:

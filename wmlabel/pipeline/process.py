@@ -97,6 +97,7 @@ def _process(task: InputTask, res: InputResult) -> None:
 
 def _retarget(task: InputTask, profile, res: InputResult) -> tuple[list[str], str] | None:
     """Ingest + retarget, unless every clip of this input is up to date: (clip ids, status), None on failure."""
+    from wmlabel.ingest.positions import PositionOptions
     from wmlabel.stages.retarget import RetargetStage, read_humans, retarget_humans
 
     rkey = res.retarget_key
@@ -118,6 +119,7 @@ def _retarget(task: InputTask, profile, res: InputResult) -> tuple[list[str], st
             fps=params.get("fps"),
             body_model_dir=task.body_model_dir,
             config_path=params.get("config") or None,
+            positions=PositionOptions(layout=task.layout),
         )
         stage_name = "ingest"
         humans = read_humans(task.input_path, stage)

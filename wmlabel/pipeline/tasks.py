@@ -29,6 +29,7 @@ class InputTask:
     prior: dict | None = None  # this input's manifest entry from an earlier run
     provenance: dict | None = None  # merged into the clips' metadata["source"] (demo: synthetic)
     manifest_key: str | None = None  # how the manifest names this input (see manifest_key())
+    layout: str | None = None  # joint-position layout preset for files that have no joint names
 
 
 @dataclass

@@ -25,8 +25,12 @@ class IngestedClip:
     format: str
 
 
-def ingest_params(body_model_dir: str | Path | None, height_m: float | None) -> dict:
-    return {"body_model_dir": None if body_model_dir is None else str(body_model_dir), "height_m": height_m}
+def ingest_params(body_model_dir: str | Path | None, height_m: float | None, positions=None) -> dict:
+    """The stage's parameters as recorded; the joint-position options only when some are given."""
+    params = {"body_model_dir": None if body_model_dir is None else str(body_model_dir), "height_m": height_m}
+    if positions is not None and positions.given():
+        params["positions"] = positions.given()
+    return params
 
 
 def ingest_file(
@@ -36,15 +40,17 @@ def ingest_file(
     body_model_dir=None,
     height_m: float | None = None,
     claimed: dict[str, str] | None = None,
+    positions=None,
 ) -> list[IngestedClip]:
     """Read one source file and write its clips to ``out_dir``. ``claimed`` (clip file name → input,
-    shared across a batch) refuses a clip another input already wrote instead of overwriting it."""
+    shared across a batch) refuses a clip another input already wrote instead of overwriting it.
+    ``positions``: :class:`~wmlabel.ingest.positions.PositionOptions` for joint-position files."""
     from wmlabel import dataset as wds
     from wmlabel.ingest import read_source
     from wmlabel.motion import save_human_motion
 
-    params = ingest_params(body_model_dir, height_m)
-    humans = read_source(path, body_model_dir=body_model_dir, height_m=height_m)
+    params = ingest_params(body_model_dir, height_m, positions)
+    humans = read_source(path, body_model_dir=body_model_dir, height_m=height_m, positions=positions)
     if not humans:
         raise InputError("no clip in the file", path)
     done = []

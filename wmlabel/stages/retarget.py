@@ -24,7 +24,9 @@ _NOT_PARAMS = ("bodies", "path")
 class RetargetStage:
     """What the stage runs with: the robot profile, the effective retarget config, the output rate
     (None: the source's), the body-model folder (None: the neutral skeleton), the subject's stature
-    override in metres, and the retarget TOML merged over the profile's (for the record)."""
+    override in metres, the retarget TOML merged over the profile's (for the record), and what
+    joint-position files may lack (:class:`~wmlabel.ingest.positions.PositionOptions`; a file without a
+    rate is read at ``fps``, which then is also its output rate)."""
 
     profile: Any
     config: Any  # wmlabel.retarget.RetargetConfig
@@ -32,6 +34,7 @@ class RetargetStage:
     body_model_dir: str | None = None
     height_m: float | None = None
     config_path: str | None = None
+    positions: Any = None  # wmlabel.ingest.positions.PositionOptions
 
     def __post_init__(self) -> None:
         if self.fps is not None and not (isinstance(self.fps, (int, float)) and self.fps > 0):
@@ -46,12 +49,14 @@ class RetargetStage:
     def params(self) -> dict:
         """The parameters recorded in the output's metadata: the effective config, not how it was given."""
         cfg = {k: v for k, v in self.config.to_dict().items() if k not in _NOT_PARAMS}
+        extra = {"positions": self.positions.given()} if self.positions is not None and self.positions.given() else {}
         return {
             "robot": self.profile.name,
             "fps": None if self.fps is None else float(self.fps),
             "config": self.config_path,
             "body_model_dir": self.body_model_dir,
             "height_m": self.height_m,
+            **extra,
             **cfg,
         }
 
@@ -67,9 +72,15 @@ class RetargetedClip:
 
 def read_humans(path: str | Path, stage: RetargetStage) -> list:
     """The ingest half: the source file's clips as HumanMotion (Z-up, metres). Raises InputError."""
-    from wmlabel.ingest import read_source
+    from dataclasses import replace
 
-    humans = read_source(path, body_model_dir=stage.body_model_dir, height_m=stage.height_m)
+    from wmlabel.ingest import read_source
+    from wmlabel.ingest.positions import PositionOptions
+
+    opts = stage.positions if stage.positions is not None else PositionOptions()
+    if opts.fps is None and stage.fps is not None:  # a file without a rate is read at the output rate
+        opts = replace(opts, fps=float(stage.fps), fps_is_output_rate=True)
+    humans = read_source(path, body_model_dir=stage.body_model_dir, height_m=stage.height_m, positions=opts)
     if not humans:
         raise InputError("no clip in the file", path)
     return humans
