@@ -105,31 +105,6 @@ def load_npz(path: str | Path, plain_fields: Iterable[str] | None = None) -> tup
     return fields, dropped
 
 
-def load_npy(path: str | Path) -> np.ndarray:
-    """A single ``.npy`` array, read without pickle: an object array, a pickle, an ``.npz`` archive
-    under an ``.npy`` name or a truncated file is an InputError naming the file."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(8)
-    except OSError as exc:
-        raise InputError(f"cannot be read ({exc.strerror or exc})", path) from None
-    if not head.startswith(b"\x93NUMPY"):
-        if head.startswith(b"PK"):
-            raise InputError("is an .npz archive, not a single .npy array (name it .npz)", path)
-        if head[:1] == b"\x80":
-            raise InputError(f"is a pickle, not an .npy array; {_PICKLE_HINT}", path)
-        raise InputError("is empty (0 bytes)" if not head else "is not an .npy array", path)
-    try:
-        value = np.load(path, allow_pickle=False)
-    except ValueError as exc:
-        if "allow_pickle" in str(exc) or "pickled" in str(exc):
-            raise InputError(f"holds Python objects (a pickle); {_PICKLE_HINT}", path) from None
-        raise InputError(f"is not a readable .npy array ({str(exc)[:120]})", path) from None
-    except (OSError, EOFError, MemoryError) as exc:
-        raise InputError(f"is not a readable .npy array ({type(exc).__name__}: {str(exc)[:120]})", path) from None
-    return value
-
 
 _TORCH_LEGACY_MAGIC = b"\x80\x02\x8a\x0a\x6c\xfc\x9c\x46\xf9\x20\x6a\xa8\x50\x19"  # pickled magic number
 

@@ -96,8 +96,30 @@ def is_positions_npz(path: Path) -> bool:
         return False
 
 
+def load_npy(path: Path) -> np.ndarray:
+    """A single ``.npy`` array, read without pickle (``allow_pickle=False``): an object array, a pickle, an
+    ``.npz`` under an ``.npy`` name or a damaged file is an InputError naming the file."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(8)
+    except OSError as exc:
+        raise InputError(f"cannot be read ({exc.strerror or exc})", path) from None
+    if not head.startswith(b"\x93NUMPY"):
+        what = "an .npz archive (name it .npz)" if head.startswith(b"PK") else "empty" if not head else "another file"
+        raise InputError(f"is not an .npy array: it is {what}", path)
+    try:
+        return np.load(path, allow_pickle=False)
+    except ValueError as exc:
+        if "allow_pickle" in str(exc) or "pickled" in str(exc):
+            hint = "pickles are never loaded from data files"
+            raise InputError(f"holds Python objects (a pickle); {hint}", path) from None
+        raise InputError(f"is not a readable .npy array ({str(exc)[:120]})", path) from None
+    except (OSError, EOFError, MemoryError) as exc:
+        raise InputError(f"is not a readable .npy array ({type(exc).__name__}: {str(exc)[:120]})", path) from None
+
+
 def _load(path: Path) -> dict:
-    from wmlabel.safe_load import load_npy, load_npz
+    from wmlabel.safe_load import load_npz
 
     if path.suffix.lower() == ".npy":
         return {POSITIONS_FIELD: load_npy(path)}
@@ -139,6 +161,22 @@ def _choice(d: dict, key: str, allowed, path: Path) -> str | None:
     if s not in allowed:
         raise InputError(f"field '{key}' is {v!r}, expected one of {', '.join(allowed)}", path)
     return s
+
+
+def _positions(d: dict, path: Path) -> np.ndarray:
+    """The (T, J, 3) float64 positions field, checked: present, three-dimensional, non-empty, finite."""
+    if POSITIONS_FIELD not in d:
+        raise InputError(f"has no '{POSITIONS_FIELD}' (keys: {', '.join(sorted(d))})", path)
+    P = float_array(d[POSITIONS_FIELD], POSITIONS_FIELD, path)
+    if P.ndim != 3 or P.shape[2] != 3:
+        raise InputError(f"field '{POSITIONS_FIELD}' has shape {P.shape}, expected (T, J, 3)", path)
+    if P.shape[0] == 0 or P.shape[1] == 0:
+        raise InputError(f"field '{POSITIONS_FIELD}' has shape {P.shape}: no frames or no joints", path)
+    bad = ~np.isfinite(P)
+    if bad.any():
+        t = int(np.argwhere(bad)[0][0])
+        raise InputError(f"field '{POSITIONS_FIELD}' has {int(bad.sum())} NaN/inf value(s), first at frame {t}", path)
+    return P
 
 
 def _joint_names(d: dict, J: int, path: Path) -> list[str] | None:
@@ -260,6 +298,21 @@ def stature_from_leg_m(leg_m: float) -> float:
     return NEUTRAL_STATURE_M * leg_m / float(neutral_leg)
 
 
+def _leg_and_stature(pos_m: np.ndarray, names: list[str], units_assumed: bool, path: Path) -> tuple[float, float]:
+    """(leg length, stature estimate) in m; with the units assumed (metres by default), a stature no person
+    has is refused, naming the unit that fits."""
+    leg = leg_length_m(pos_m, names)
+    est = stature_from_leg_m(leg)
+    if units_assumed and not (_STATURE_RANGE_M[0] <= est <= _STATURE_RANGE_M[1]):
+        guess = min(UNITS_M, key=lambda u: abs(np.log(max(est * UNITS_M[u], 1e-12) / NEUTRAL_STATURE_M)))
+        raise InputError(
+            f"read in metres the legs are {leg:.3g} m long (a stature of {est:.3g} m): the positions are not in "
+            f"metres; give --units ({guess} fits)",
+            path,
+        )
+    return leg, est
+
+
 def read_positions(path: str | Path, options: PositionOptions | None = None, height_m: float | None = None) -> list:
     """One joint-positions file → [HumanMotion] (see the module doc). ``height_m`` overrides the stature."""
     from wmlabel.motion import HumanMotion
@@ -272,20 +325,9 @@ def read_positions(path: str | Path, options: PositionOptions | None = None, hei
             path,
         )
     d = _load(path)
-    if POSITIONS_FIELD not in d:
-        raise InputError(f"has no '{POSITIONS_FIELD}' (keys: {', '.join(sorted(d))})", path)
-    P = float_array(d[POSITIONS_FIELD], POSITIONS_FIELD, path)
-    if P.ndim != 3 or P.shape[2] != 3:
-        raise InputError(f"field '{POSITIONS_FIELD}' has shape {P.shape}, expected (T, J, 3)", path)
-    T, J = P.shape[:2]
-    if T == 0 or J == 0:
-        raise InputError(f"field '{POSITIONS_FIELD}' has shape {P.shape}: no frames or no joints", path)
-    bad = ~np.isfinite(P)
-    if bad.any():
-        t = int(np.argwhere(bad)[0][0])
-        raise InputError(f"field '{POSITIONS_FIELD}' has {int(bad.sum())} NaN/inf value(s), first at frame {t}", path)
-    names = _joint_names(d, J, path)
-    layout, file_joints = resolve_layout(names, J, opt.layout, path)
+    P = _positions(d, path)
+    names = _joint_names(d, P.shape[1], path)
+    layout, file_joints = resolve_layout(names, P.shape[1], opt.layout, path)
     smpl_of = {fj: layout.smpl[fj] for fj in file_joints if fj in layout.smpl}
     missing = [r for r in REQUIRED_SMPL if r not in smpl_of.values()]
     if missing:
@@ -307,15 +349,7 @@ def read_positions(path: str | Path, options: PositionOptions | None = None, hei
     pos = P[:, [col[n] for n in smpl_names]] * UNITS_M[units]
     if up == "y":
         pos = pos @ Y_UP_TO_Z_UP.T
-    leg = leg_length_m(pos, smpl_names)
-    est = stature_from_leg_m(leg)
-    if units_from == "default" and not (_STATURE_RANGE_M[0] <= est <= _STATURE_RANGE_M[1]):
-        guess = min(UNITS_M, key=lambda u: abs(np.log(max(est * UNITS_M[u], 1e-12) / NEUTRAL_STATURE_M)))
-        raise InputError(
-            f"read in metres the legs are {leg:.3g} m long (a stature of {est:.3g} m): the positions are not in "
-            f"metres; give --units ({guess} fits)",
-            path,
-        )
+    leg, est = _leg_and_stature(pos, smpl_names, units_from == "default", path)
     h = float(height_m) if height_m is not None else file_height if file_height is not None else est
     s = h / NEUTRAL_STATURE_M
     ankle_h, toe_h = NEUTRAL_ANKLE_HEIGHT_M * s, NEUTRAL_TOE_HEIGHT_M * s
@@ -341,7 +375,7 @@ def read_positions(path: str | Path, options: PositionOptions | None = None, hei
             "file_joints": [file_joints[col[n]] for n in smpl_names],
             "orientations": "limb_directions",
         },
-    }
+    }  # fmt: skip
     return [
         HumanMotion(
             clip_id=clip_id_for(path),
