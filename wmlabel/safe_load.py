@@ -105,7 +105,6 @@ def load_npz(path: str | Path, plain_fields: Iterable[str] | None = None) -> tup
     return fields, dropped
 
 
-
 _TORCH_LEGACY_MAGIC = b"\x80\x02\x8a\x0a\x6c\xfc\x9c\x46\xf9\x20\x6a\xa8\x50\x19"  # pickled magic number
 
 

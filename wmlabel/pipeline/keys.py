@@ -26,17 +26,17 @@ _SHOWN_PARAMS = {"seat_height_m", "incline_deg", "distance_m", "side"}
 
 
 def retarget_key(task: InputTask) -> str:
-    recipe = {
-        "v": KEY_VERSION,
-        "stage": "retarget",
-        "input": task.input_sha256,
-        "robot": task.robot,
-        "params": task.stages["retarget"],
-        "body_model_dir": task.body_model_dir,
-    }
-    if task.layout is not None:  # only when given, so the keys of earlier runs stay valid
-        recipe["layout"] = task.layout
-    return params_hash(recipe)
+    return params_hash(
+        {
+            "v": KEY_VERSION,
+            "stage": "retarget",
+            "input": task.input_sha256,
+            "robot": task.robot,
+            "params": task.stages["retarget"],
+            "body_model_dir": task.body_model_dir,
+            **({"layout": task.layout} if task.layout is not None else {}),  # only when given: old keys stay valid
+        }
+    )
 
 
 def smooth_key(rkey: str, clip_id: str, task: InputTask) -> str:
