@@ -59,7 +59,7 @@ def main() -> None:
     ):
         motion_r = clip
         cfg = AnnotateConfig(support_rule=rule)
-        replay = ContactReplay(p, scene, cfg.contact_distance_m)
+        replay = ContactReplay(p, scene, cfg.replay_distance_m)
         t_replay = dt = float("inf")
         qpos = p.qpos_from(motion_r.root_pos_m, motion_r.root_quat_wxyz, motion_r.dof_pos_rad)
         for _ in range(max(args.repeat, 1)):
@@ -96,7 +96,7 @@ def _fast_paths_vs_libraries(p, scene, motion, repeat: int) -> None:
     from wmlabel.geometry import convex_hull_xy, hulls_by_frame
 
     cfg = AnnotateConfig()
-    raw = ContactReplay(p, scene, cfg.contact_distance_m).run(
+    raw = ContactReplay(p, scene, cfg.replay_distance_m).run(
         p.qpos_from(motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad)
     )
     T = raw.num_frames

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from wmlabel.annotate import AnnotateConfig, annotate, parent_path, summarize
-from wmlabel.annotate.contacts import remove_flickers
 from wmlabel.errors import InputError
+from wmlabel.geometry import min_duration
 from wmlabel.motion import load_labels, save_labels
 from wmlabel.testing.scripted import lean_motion, lie_motion, scripted_scene, sit_motion, stand_motion, without_scene
 
@@ -165,7 +165,7 @@ def test_flicker_filter_removes_short_runs_and_fills_short_gaps():
     col[2:4] = True  # 2-frame flicker: removed
     col[10:20] = True
     col[21:28] = True  # 1-frame gap at 20: filled
-    out = remove_flickers(col[:, None], 5)[:, 0]
+    out = min_duration(col[:, None], 5)[:, 0]
     assert not out[:10].any()
     assert out[10:28].all() and not out[28:].any()
 

@@ -132,8 +132,7 @@ def test_foot_lock_holds_stance_runs_and_stays_continuous():
 
 
 def test_contact_state_has_hysteresis_and_a_minimum_duration():
-    from wmlabel.geometry import runs_of_true
-    from wmlabel.retarget.targets import hysteresis, min_duration
+    from wmlabel.geometry import hysteresis, min_duration, runs_of_true
 
     h = np.array([0.10, 0.05, 0.07, 0.05, 0.08, 0.10, 0.05, 0.10, 0.10])  # sole height chattering about 0.06
     on, off = h < 0.06, h > 0.09

@@ -57,6 +57,7 @@ class FieldSpec:
     unit: str | None
     doc: str
     frame: str | None = None
+    optional: bool = False  # a column added in a minor version: files of an earlier minor version may lack it
 
 
 @dataclass(frozen=True)
@@ -95,7 +96,14 @@ def load_schema(name: str) -> SchemaSpec:
     if "extends" in raw:
         fields.extend(load_schema(raw["extends"]).fields)
     fields.extend(
-        FieldSpec(name=f["name"], type=f["type"], unit=f.get("unit"), doc=f.get("doc", ""), frame=f.get("frame"))
+        FieldSpec(
+            name=f["name"],
+            type=f["type"],
+            unit=f.get("unit"),
+            doc=f.get("doc", ""),
+            frame=f.get("frame"),
+            optional=bool(f.get("optional", False)),
+        )
         for f in raw["fields"]
     )
     return SchemaSpec(
@@ -218,8 +226,11 @@ def validate_table(table: pa.Table, kind: str, path: str | Path | None = None) -
         raise SchemaError(f"metadata is not valid JSON ({exc})", path) from None
     validate_metadata(md, kind, path)
     expected = spec.arrow_schema(dims_from_metadata(md))
+    optional = {f.name for f in spec.fields if f.optional}
     for f in expected:
         idx = table.schema.get_field_index(f.name)
+        if idx < 0 and f.name in optional:
+            continue
         if idx < 0:
             raise SchemaError(f"column '{f.name}' missing for schema {kind}", path)
         actual = table.schema.field(idx).type

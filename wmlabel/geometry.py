@@ -1,4 +1,5 @@
-"""Plain geometry shared by every stage: runs of True in a frame mask, planar convex hulls, point–polygon offsets.
+"""Plain geometry shared by every stage: runs of True in a frame mask, contact states with hysteresis and a minimum
+duration, planar convex hulls, point–polygon offsets.
 
 Conventions:
 
@@ -23,6 +24,42 @@ def runs_of_true(mask: np.ndarray) -> list[tuple[int, int]]:
     x = np.concatenate([[0], np.asarray(mask, dtype=bool).astype(np.int8).reshape(-1), [0]])
     d = np.diff(x)
     return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+
+
+def hysteresis(on: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """Contact state along axis 0 (frames) of a (T,) or (T, B) pair of masks: it switches on in a frame where ``on``
+    holds and stays on until a frame where ``off`` holds; it starts off. ``on`` and ``off`` must exclude each other
+    (two thresholds, e.g. "closer than 2 cm" and "farther than 4 cm"), so that the state is the last of the two
+    events seen, carried forward: vectorised over frames and columns."""
+    on = np.asarray(on, dtype=bool)
+    off = np.asarray(off, dtype=bool)
+    if on.shape != off.shape:
+        raise ValueError(f"hysteresis: on {on.shape} and off {off.shape} differ")
+    if len(on) == 0:
+        return on.copy()
+    frames = np.arange(len(on)).reshape((-1,) + (1,) * (on.ndim - 1))
+    last = np.maximum.accumulate(np.where(on | off, frames, -1), axis=0)
+    state = np.take_along_axis(on, np.maximum(last, 0), axis=0)
+    return state & (last >= 0)
+
+
+def min_duration(state: np.ndarray, n: int) -> np.ndarray:
+    """A (T,) or (T, B) state mask with, per column, the off-runs shorter than ``n`` frames between two on-runs
+    filled, then the on-runs shorter than ``n`` frames dropped: every state lasts at least ``n`` frames, apart from
+    runs cut by the clip's ends (judged by their visible length; a gap at an end is never filled)."""
+    out = np.array(state, dtype=bool)
+    if n <= 1 or out.size == 0:
+        return out
+    cols = out.reshape(len(out), -1)
+    for b in np.flatnonzero(cols.any(axis=0)):
+        col = cols[:, b]
+        for a, e in runs_of_true(~col):
+            if a > 0 and e < len(col) and e - a < n:
+                col[a:e] = True
+        for a, e in runs_of_true(col):
+            if e - a < n:
+                col[a:e] = False
+    return out
 
 
 def convex_hull_xy(points: np.ndarray) -> np.ndarray:

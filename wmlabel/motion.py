@@ -296,6 +296,10 @@ class Labels:
     joint_active: np.ndarray  # (T, K) bool
     wm_target: np.ndarray  # (T, K) float
     metadata: dict = field(default_factory=dict)  # labels' own metadata (scene, params, summary)
+    # the per-frame quantities before the contact hysteresis and the minimum durations (None: the same as the
+    # filtered ones, as in files of schema 1.0 that lack these columns)
+    contact_bodies_raw: list[list[str]] | None = None
+    weightless_interval_raw: np.ndarray | None = None  # (T,) bool
 
     @property
     def com_xy_m(self) -> np.ndarray:
@@ -316,6 +320,10 @@ class Labels:
         cols = self.motion.columns()
         cols.update(
             contact_bodies=pa.array(self.contact_bodies, pa.list_(pa.string())),
+            contact_bodies_raw=pa.array(
+                self.contact_bodies if self.contact_bodies_raw is None else self.contact_bodies_raw,
+                pa.list_(pa.string()),
+            ),
             contact_points_m=list_of_fixed(self.contact_points_m, 3),
             contact_normals=list_of_fixed(self.contact_normals, 3),
             contact_point_bodies=pa.array(self.contact_point_bodies, pa.list_(pa.string())),
@@ -325,6 +333,12 @@ class Labels:
             support_polygon_xy_m=list_of_fixed(self.support_polygon_xy_m, 2),
             com_in_support=pa.array(np.asarray(self.com_in_support, dtype=bool)),
             weightless_interval=pa.array(np.asarray(self.weightless_interval, dtype=bool)),
+            weightless_interval_raw=pa.array(
+                np.asarray(
+                    self.weightless_interval if self.weightless_interval_raw is None else self.weightless_interval_raw,
+                    dtype=bool,
+                )
+            ),
             joint_active=fixed_list_array(np.asarray(self.joint_active, dtype=bool), pa.bool_()),
             wm_target=fixed_list_array(self.wm_target),
         )
@@ -351,6 +365,14 @@ class Labels:
             joint_active=fixed_list_to_numpy(table.column("joint_active"), (K,), dtype=bool),
             wm_target=fixed_list_to_numpy(table.column("wm_target"), (K,)),
             metadata={k: metadata[k] for k in ("scene", "params", "summary") if k in metadata},
+            contact_bodies_raw=(
+                table.column("contact_bodies_raw").to_pylist() if "contact_bodies_raw" in table.column_names else None
+            ),
+            weightless_interval_raw=(
+                np.asarray(table.column("weightless_interval_raw").to_numpy(zero_copy_only=False), dtype=bool)
+                if "weightless_interval_raw" in table.column_names
+                else None
+            ),
         )
 
 

@@ -22,8 +22,14 @@ class AnnotateConfig:
 
     - ``contact_distance_m``: a robot collision geom within this distance of a scene geom or the
       ground is in contact (MuJoCo collision margin on the scene geoms; penetration counts too).
+    - ``contact_release_distance_m``: hysteresis of a body's contact state, as the retargeter's stance states
+      have: a body comes into contact within ``contact_distance_m`` and leaves it only once farther than this,
+      so a body hovering about the contact distance (a pelvis settling on a seat) does not flicker. None
+      (default): twice the contact distance (0.04 m).
     - ``min_contact_duration_s``: per body, contact runs and gaps shorter than this are removed
       (gaps first, then runs), so single-frame flickers neither start nor split an interval.
+    - ``min_interval_duration_s``: the same minimum duration for the weightless interval itself: pieces of I
+      and gaps between them shorter than this are removed (gaps first), so one sit is one interval.
     - ``support_rule``: ``"load"`` (default) — a foot counts in C(t) only when it carries more than
       ``load_share_threshold`` of the vertical load in a quasi-static force balance; ``"contact"`` —
       every contact counts, as the paper's text reads literally.
@@ -44,7 +50,9 @@ class AnnotateConfig:
     """
 
     contact_distance_m: float = 0.02
+    contact_release_distance_m: float | None = None
     min_contact_duration_s: float = 0.1
+    min_interval_duration_s: float = 0.2
     support_rule: str = "load"
     load_share_threshold: float | None = None
     load_share_margin: float = 0.10
@@ -59,10 +67,22 @@ class AnnotateConfig:
             self.root_contact_bodies = tuple(self.root_contact_bodies)
         if self.support_rule not in SUPPORT_RULES:
             raise InputError(f"support_rule must be one of {', '.join(SUPPORT_RULES)}, got '{self.support_rule}'")
-        for name in ("contact_distance_m", "min_contact_duration_s", "support_tolerance_m", "load_regularization"):
+        for name in (
+            "contact_distance_m",
+            "min_contact_duration_s",
+            "min_interval_duration_s",
+            "support_tolerance_m",
+            "load_regularization",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"{name} must be a finite number >= 0, got {v}")
+        r = self.contact_release_distance_m
+        if r is not None and not (math.isfinite(r) and r >= self.contact_distance_m):
+            raise InputError(
+                f"contact_release_distance_m ({r}) must be finite and not below "
+                f"contact_distance_m ({self.contact_distance_m})"
+            )
         if self.load_share_threshold is not None and not (0.0 <= self.load_share_threshold < 1.0):
             raise InputError(f"load_share_threshold must be in [0, 1), got {self.load_share_threshold}")
         if not (0.0 <= self.load_share_margin < 1.0):
@@ -73,6 +93,17 @@ class AnnotateConfig:
             self.friction_coefficient >= 0 and math.isfinite(self.friction_coefficient)
         ):
             raise InputError(f"friction_coefficient must be >= 0, got {self.friction_coefficient}")
+
+    @property
+    def release_distance_m(self) -> float:
+        """The release distance in use: the configured one, or twice the contact distance."""
+        r = self.contact_release_distance_m
+        return 2.0 * self.contact_distance_m if r is None else float(r)
+
+    @property
+    def replay_distance_m(self) -> float:
+        """The collision margin the contact replay needs: contacts up to the release distance are seen."""
+        return self.release_distance_m
 
     def to_dict(self) -> dict:
         """The settings as plain data (tuples as lists), as stored in a labels file's ``params``."""

@@ -4,7 +4,11 @@ Per frame the motion's ``qpos`` is set, ``mj_kinematics`` places the bodies and 
 finds robot–scene geom pairs closer than the contact distance: the scene geoms get a collision
 margin equal to the contact distance (MuJoCo takes the larger margin of a pair), and the
 contype/conaffinity bits of the robot MJCF and the scene (robot 1/2, scene 2/1) leave only
-robot–scene pairs, so no robot self-pairs are ever tested. No dynamics are computed.
+robot–scene pairs, so no robot self-pairs are ever tested. No dynamics are computed. MuJoCo's mid-phase
+(the per-body bounding-volume tree) is switched off: with the margin on the scene side only it drops
+pairs well inside the margin (a pelvis sphere 4–10 mm above a seat box reported no contact for three
+frames of a real sit-down); the robot's bodies have few geoms each, so the broad phase alone costs
+little.
 
 Frames: world, Z-up, metres. Contact points are MuJoCo's (midway between the two surfaces);
 normals point from the scene into the robot.
@@ -17,7 +21,6 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from wmlabel.geometry import runs_of_true
 from wmlabel.robots.kinematics import replay
 from wmlabel.scene.model import GROUND_NAME, Scene, build_model, scene_geom_ids
 
@@ -46,6 +49,13 @@ class ContactFrames:
         mask[self.frame, self.body] = True
         return mask
 
+    def body_distance_m(self, num_bodies: int) -> np.ndarray:
+        """(T, num_bodies) signed distance (m) of each body's nearest contact in each frame; +inf where the body
+        has none within the replay's collision margin."""
+        dist = np.full((self.num_frames, num_bodies), np.inf)
+        np.minimum.at(dist, (self.frame, self.body), self.dist_m)
+        return dist
+
 
 class ContactReplay:
     """A MuJoCo model of ``profile`` in ``scene`` set up for kinematic contact queries.
@@ -62,6 +72,7 @@ class ContactReplay:
         for g in self.scene_geoms:
             m.geom_margin[g] = contact_distance_m
             m.geom_gap[g] = 0.0
+        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_MIDPHASE
         self.data = mujoco.MjData(m)
         self.body_names = [m.body(b).name for b in range(m.nbody)]
         self.body_mass = np.asarray(m.body_mass, dtype=np.float64).copy()
@@ -109,23 +120,3 @@ class ContactReplay:
         # MuJoCo's frame[0:3] points from geom1 to geom2; we want scene → robot.
         normal = np.where(first_is_scene[:, None], nrm, -nrm)
         return ContactFrames(T, frame, self.geom_body[robot_geom], robot_geom, scene_geom, p, normal, dd, com)
-
-
-def remove_flickers(mask: np.ndarray, min_frames: int) -> np.ndarray:
-    """Per column of a (T, B) bool mask: fill gaps shorter than ``min_frames`` between two contact
-    runs, then drop contact runs shorter than ``min_frames``. Runs touching the clip's ends are
-    judged by their visible length too."""
-    if min_frames <= 1 or mask.size == 0:
-        return mask.copy()
-    out = mask.copy()
-    for b in np.flatnonzero(mask.any(axis=0)):
-        col = out[:, b]
-        # fill interior gaps
-        for s, e in runs_of_true(~col):
-            if s > 0 and e < len(col) and e - s < min_frames:
-                col[s:e] = True
-        for s, e in runs_of_true(col):
-            if e - s < min_frames:
-                col[s:e] = False
-        out[:, b] = col
-    return out

@@ -6,11 +6,12 @@ import numpy as np
 
 from wmlabel import dataset as wds
 from wmlabel.annotate.config import DERIVED_SUFFIX, AnnotateConfig
-from wmlabel.annotate.contacts import ContactReplay, remove_flickers
+from wmlabel.annotate.contacts import ContactReplay
 from wmlabel.annotate.hierarchy import active_joints, body_joint_masks, default_root_contact_bodies
 from wmlabel.annotate.labels import summarize, weightless_interval, wm_target
 from wmlabel.annotate.support import distances_outside, hulls_by_frame, load_shares_flat
 from wmlabel.errors import InputError
+from wmlabel.geometry import hysteresis, min_duration
 from wmlabel.motion import Labels, RobotMotion
 from wmlabel.scene.model import Scene
 
@@ -43,18 +44,14 @@ def annotate(
     cfg = config or AnnotateConfig()
     motion.check_for(profile)
     scene_r = prepare_scene(scene, motion)
-    replay = _replay_for(replay, profile, scene_r, cfg.contact_distance_m)
+    replay = _replay_for(replay, profile, scene_r, cfg.replay_distance_m)
     T = motion.num_frames
     qpos = profile.qpos_from(motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad)
     raw = replay.run(qpos)
 
-    # ---- per-body contact mask, flicker filter
-    nb = replay.model.nbody
-    body_names = replay.body_names
-    mask_raw = raw.body_mask(nb)
-    min_frames = int(round(cfg.min_contact_duration_s * motion.fps))
-    mask = remove_flickers(mask_raw, min_frames)
-    keep = mask[raw.frame, raw.body]  # contact points of bodies still in contact
+    # ---- per-body contact states (hysteresis, minimum duration) and the contact points they keep
+    nb, body_names = replay.model.nbody, replay.body_names
+    mask_raw, mask, keep = contact_states(raw, nb, cfg, motion.fps)
     pts, nrm, pbody, pframe, pgeom = raw.pos_m[keep], raw.normal[keep], raw.body[keep], raw.frame[keep], raw.geom[keep]
     off = np.searchsorted(pframe, np.arange(T + 1))
 
@@ -68,8 +65,7 @@ def annotate(
     nonfoot[:] = nonfoot & np.any(mask[:, 1:], axis=1)  # world body (0) never in contact
     friction = cfg.friction_coefficient if cfg.friction_coefficient is not None else scene_r.friction
 
-    supporting = mask.copy()
-    com = raw.com_pos_m
+    supporting, com = mask.copy(), raw.com_pos_m
     foot_threshold = _foot_thresholds(cfg, profile)
     # S(t) and P(t) ∈ S(t), all frames at once
     hulls = hulls_by_frame(pts[support_pt, :2], pframe[support_pt], T)
@@ -80,17 +76,20 @@ def annotate(
         contacts = (pts, nrm, pframe, pbody)
         _apply_load_rule(supporting, frames_lb, contacts, com, foot_ids, foot_threshold, friction, cfg)
 
-    interval = weightless_interval(in_support, nonfoot)
+    interval_raw = weightless_interval(in_support, nonfoot)
+    interval = min_duration(interval_raw, _frames(cfg.min_interval_duration_s, motion.fps))
     masks = body_joint_masks(profile, body_names, rooted)
     active = active_joints(supporting, masks, profile.joint_names.index(profile.waist_joint))
     target = wm_target(interval, active)
 
     used = {"root_contact_bodies": list(rooted), "friction_coefficient": float(friction)}
+    used["contact_release_distance_m"] = cfg.release_distance_m
     used["load_share_threshold"] = {b: float(v) for b, v in zip(profile.foot_bodies, foot_threshold)}
     params = {**cfg.to_dict(), **{f"{k}{DERIVED_SUFFIX}": v for k, v in used.items()}}
     labels = Labels(
         motion=_labelled_motion(motion, params, scene_r),
         contact_bodies=_names_per_row(mask, body_names),
+        contact_bodies_raw=_names_per_row(mask_raw, body_names),
         contact_points_m=np.split(pts, off[1:-1]),
         contact_normals=np.split(nrm, off[1:-1]),
         contact_point_bodies=_names_per_point(pbody, off, body_names),
@@ -99,12 +98,33 @@ def annotate(
         support_polygon_xy_m=hulls,
         com_in_support=in_support,
         weightless_interval=interval,
+        weightless_interval_raw=interval_raw,
         joint_active=active,
         wm_target=target,
         metadata={"scene": scene_r.to_dict(), "params": params},
     )
     labels.metadata["summary"] = summarize(labels)
     return labels
+
+
+def contact_states(raw, num_bodies: int, cfg: AnnotateConfig, fps: float):
+    """Per-body contact states of a replay's raw contacts (docs/labelling.md, "Contact states").
+
+    Returns ``(within, state, keep)``: (T, B) bool bodies within the contact distance frame by frame; (T, B)
+    bool contact states (on within the contact distance, off beyond the release distance, then the minimum
+    contact duration); (n,) bool the raw contact points kept: those of bodies in contact within the contact
+    distance or, in a frame where only the hysteresis holds the body (nothing within the contact distance),
+    those within the release distance."""
+    dist = raw.body_distance_m(num_bodies)
+    within = dist <= cfg.contact_distance_m
+    state = min_duration(hysteresis(within, dist > cfg.release_distance_m), _frames(cfg.min_contact_duration_s, fps))
+    keep = state[raw.frame, raw.body] & ((raw.dist_m <= cfg.contact_distance_m) | ~within[raw.frame, raw.body])
+    return within, state, keep
+
+
+def _frames(duration_s: float, fps: float) -> int:
+    """A duration in seconds as a whole number of frames at ``fps`` (at least 1)."""
+    return max(1, int(round(duration_s * fps)))
 
 
 def _replay_for(replay: ContactReplay | None, profile, scene: Scene, contact_distance_m: float) -> ContactReplay:

@@ -26,6 +26,9 @@ def main(
     min_contact_duration_s: float = typer.Option(
         0.1, "--min-contact-duration-s", help="Contact runs and gaps shorter than this are removed (s)."
     ),
+    min_interval_duration_s: float = typer.Option(
+        0.2, "--min-interval-duration-s", help="Weightless pieces and gaps shorter than this are removed (s)."
+    ),
     load_share_threshold: float | None = typer.Option(
         None,
         "--load-share-threshold",
@@ -52,6 +55,7 @@ def main(
     cfg = AnnotateConfig(
         contact_distance_m=contact_distance_m,
         min_contact_duration_s=min_contact_duration_s,
+        min_interval_duration_s=min_interval_duration_s,
         support_rule=support_rule,
         load_share_threshold=load_share_threshold,
         support_tolerance_m=support_tolerance_m,

@@ -11,7 +11,7 @@ import numpy as np
 from scipy.ndimage import median_filter, uniform_filter1d
 
 from wmlabel import rotations as rot
-from wmlabel.geometry import runs_of_true
+from wmlabel.geometry import hysteresis, min_duration, runs_of_true
 from wmlabel.ingest.skeleton import (
     NEUTRAL_ANKLE_HEIGHT_M,
     NEUTRAL_STATURE_M,
@@ -134,30 +134,6 @@ def human_sole_heights(human, P: np.ndarray | None = None) -> np.ndarray:
             z = np.minimum(z, P[:, names.index(f"{side}_foot"), 2] - th)
         out.append(z)
     return np.stack(out, axis=1)
-
-
-def hysteresis(on: np.ndarray, off: np.ndarray) -> np.ndarray:
-    """(T,) bool contact state: it switches on where ``on`` holds and stays on until ``off`` holds
-    (``on`` implies not ``off`` for a proper pair of thresholds)."""
-    state = np.zeros(len(on), dtype=bool)
-    cur = False
-    for t in range(len(on)):
-        cur = (not off[t]) if cur else bool(on[t])
-        state[t] = cur
-    return state
-
-
-def min_duration(state: np.ndarray, n: int) -> np.ndarray:
-    """(T,) bool with swing gaps shorter than ``n`` frames filled, then stance runs shorter than ``n``
-    frames dropped (a contact state lasts at least ``n`` frames, apart from the clip's ends)."""
-    out = np.array(state, dtype=bool)
-    for a, b in runs_of_true(~out):
-        if b - a < n and a > 0 and b < len(out):
-            out[a:b] = True
-    for a, b in runs_of_true(out):
-        if b - a < n:
-            out[a:b] = False
-    return out
 
 
 def stance_mask(human, config, P: np.ndarray | None = None) -> np.ndarray:

@@ -96,5 +96,5 @@ def _replay(replays: dict | None, scene, profile, cfg):
 
     key = id(scene)
     if key not in replays:
-        replays[key] = ContactReplay(profile, scene, cfg.contact_distance_m)
+        replays[key] = ContactReplay(profile, scene, cfg.replay_distance_m)
     return replays[key]
