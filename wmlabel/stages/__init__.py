@@ -12,6 +12,7 @@ and the same reports, ``<out>/_reports/<clip>.<stage>.json``.
 | ``smooth`` | robot_motion → smoothed robot_motion |
 | ``annotate`` | robot_motion + scene (given or inferred) → labels |
 | ``scene_infer`` | robot_motion → scene file |
+| ``quality`` | labels files → label statistics (``wmlabel info``) |
 | ``batch`` | checks before a batch (``--out`` in the inputs, clip-id collisions), one-line failure text |
 | ``output`` | output folder checks, report files, write failures as one line |
 """
