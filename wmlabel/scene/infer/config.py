@@ -33,6 +33,9 @@ class InferConfig:
     - ``min_box_size_m``: a footprint narrower than this after trimming is no support (e.g. the gap
       between a standing robot's legs under its pelvis).
     - ``back_thickness_m`` / ``wall_thickness_m``: slab thickness behind the fitted plane.
+    - ``seat_slab_thickness_m``: a seat whose box down to the ground cannot be placed (the body's own legs
+      pass under its top in some frame: feet hanging under a high stool or on its rung, legs under a
+      table) is fitted as its top slab of this thickness, which is what the body rests on (0: never).
     - ``min_back_tilt_deg``: a trunk must recline at least this far from vertical to be resting on a
       back surface (an upright trunk holds itself); beds steeper than 90 - this are not inferred.
     - ``wall_snap_deg``: a wall normal within this angle of the trunk's forward or lateral axis is
@@ -68,6 +71,7 @@ class InferConfig:
     min_box_size_m: float = 0.10
     back_thickness_m: float = 0.08
     wall_thickness_m: float = 0.10
+    seat_slab_thickness_m: float = 0.05
     min_back_tilt_deg: float = 20.0
     wall_snap_deg: float = 25.0
     foot_ground_tolerance_m: float = 0.03

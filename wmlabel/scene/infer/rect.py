@@ -32,6 +32,12 @@ class Plane:
         return np.stack([q @ self.a, q @ self.b, q @ self.normal], axis=-1)
 
 
+def plane_with_thickness(plane: Plane, thickness_m: float) -> Plane:
+    """The same support plane with a box of ``thickness_m`` below it (a seat's top slab instead of a box down to
+    the ground)."""
+    return Plane(plane.origin, plane.normal, plane.a, plane.b, thickness_m=float(thickness_m))
+
+
 def fit_rect(
     plane: Plane,
     core_ab: np.ndarray,

@@ -10,9 +10,13 @@ import numpy as np
 from wmlabel.scene.infer.candidate import Candidate, confidence_score, evidence
 from wmlabel.scene.infer.config import InferConfig
 from wmlabel.scene.infer.kinematics import Kinematics
-from wmlabel.scene.infer.rect import Plane, box_from, fit_rect, horizontal
+from wmlabel.scene.infer.rect import Plane, box_from, fit_rect, horizontal, plane_with_thickness
 from wmlabel.scene.infer.rest import resting_geoms
 from wmlabel.scene.infer.support import support_need
+
+#: how many times the lowest contact points may be dropped for the next lowest (a thigh sloping down from a high
+#: stool rests on its buttocks: the samples along the thigh, 5 per capsule, are dropped one height at a time)
+HEIGHT_TRIES = 8
 
 
 def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg: InferConfig) -> Candidate:
@@ -23,7 +27,9 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
     within ``contact_tolerance_m`` above it are in contact and span the footprint; the box stands
     on the ground, oriented with the pelvis' heading. When the lowest points cannot carry a seat
     (another geom passes below them: a thigh's end over the shin hanging in front of the seat),
-    they are dropped and the next lowest set the height (up to three tries)."""
+    they are dropped and the next lowest set the height (up to ``HEIGHT_TRIES`` times). When no box down to the
+    ground fits under the contact points (the legs pass under the top: feet hanging under a high stool,
+    on its rung, under a table), the seat is its top slab, ``seat_slab_thickness_m`` thick."""
     anchor = cfg.seat_bodies[0]
     geoms = resting_geoms(kin, cfg.seat_bodies, s, e, cfg)
     ev = evidence("seat", kin, anchor, geoms, s, e)
@@ -42,8 +48,9 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
             reason=f"no support needed: the CoM is over the feet in {100 * (1 - need):.0f}% of the rest",
         )
     heading = horizontal(np.median(kin.body_rot[s:e, kin.body_id(anchor)][:, :, 0], axis=0))
+    tolerated = max(1, int(0.02 * (e - s)))
     best = None
-    for _attempt in range(3):
+    for _attempt in range(HEIGHT_TRIES):
         smp, low = all_smp[usable], all_low[:, usable]
         low_med = np.median(low, axis=0)
         h = float(low_med.min())
@@ -65,17 +72,16 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
         lowest = np.flatnonzero((low_med[touching] <= h + 0.005) & is_seat_body[touching])
         # residual: how far the per-frame support height strays from the fitted (fixed) top
         residual = float(np.sqrt(np.mean((low.min(axis=1) - h) ** 2)))
-        rect, conflicts, why, kept = fit_rect(
-            plane, plane.local(core)[:, :2], kin, t_smp, cfg.seat_margin_m, cfg.max_seat_size_m, cfg, protect=lowest
-        )
-        best = (h, plane, t_smp, core, residual, rect, conflicts, why, kept)
-        if conflicts <= max(1, int(0.02 * (e - s))):
+        fitted, support = _fit_top(kin, (h, plane, t_smp, core, residual), lowest, tolerated, cfg)
+        if best is None or fitted[5] is not None or best[0][5] is None:
+            best = (fitted, support)
+        if fitted[5] is not None and fitted[6] <= tolerated:
             break
         drop = np.isin(all_smp, t_smp[lowest])
         if drop.all() or not (usable & ~drop).any():
             break
         usable &= ~drop
-    h, plane, t_smp, core, residual, rect, conflicts, why, kept = best
+    (h, plane, t_smp, core, residual, rect, conflicts, why, kept), ev["support"] = best
     score = confidence_score(need, (e - s) / kin.fps, residual, conflicts, e - s, cfg)
     ev.update(
         geoms=sorted({kin.geom_names[kin.sample_geom[i]] for i in t_smp[kept]}),
@@ -89,6 +95,28 @@ def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg:
         return Candidate("seat", ev, reason=why)
     box = box_from(plane, rect, "seat", ev)
     return Candidate("seat", ev, box=box, contact_xy=core[kept, :2])
+
+
+def _fit_top(kin: Kinematics, top: tuple, lowest: np.ndarray, tolerated: int, cfg: InferConfig) -> tuple:
+    """The seat box under ``top`` = (height, plane, contact samples, their median positions, residual): down to the
+    ground, or, when that cannot be placed (no footprint, or more than ``tolerated`` conflict frames), the top slab
+    of ``seat_slab_thickness_m`` when it does better. Returns ((*top, rect, conflicts, reason, kept), support)."""
+    h, plane, t_smp, core, residual = top
+    fitted = (*top, *_footprint(kin, plane, core, t_smp, lowest, cfg))
+    if (fitted[5] is None or fitted[6] > tolerated) and 0.0 < cfg.seat_slab_thickness_m < h:
+        slab = plane_with_thickness(plane, cfg.seat_slab_thickness_m)
+        on_slab = (h, slab, t_smp, core, residual, *_footprint(kin, slab, core, t_smp, lowest, cfg))
+        if on_slab[5] is not None and (fitted[5] is None or on_slab[6] <= fitted[6]):
+            return on_slab, "slab"
+    return fitted, "ground"
+
+
+def _footprint(kin: Kinematics, plane: Plane, core: np.ndarray, t_smp: np.ndarray, lowest: np.ndarray, cfg):
+    """:func:`fit_rect` of a seat top ``plane`` over its contact samples ``t_smp`` (median positions ``core``), the
+    ``lowest`` ones (that set the height) protected: (rect or None, conflict frames, reason, kept points)."""
+    return fit_rect(
+        plane, plane.local(core)[:, :2], kin, t_smp, cfg.seat_margin_m, cfg.max_seat_size_m, cfg, protect=lowest
+    )
 
 
 def _with_hands(

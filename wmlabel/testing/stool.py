@@ -1,0 +1,59 @@
+"""A scripted perch on a high stool: the body rests on its pelvis with the feet off the ground.
+
+Frames: the robot's world frame (Z-up, metres, ground z = 0), robot at the origin facing +x.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmlabel.motion import RobotMotion
+from wmlabel.testing.scripted import _motion, _smoothstep, sit_motion
+
+
+def stool_motion(
+    profile,
+    seat_height_m: float = 0.60,
+    fps: float = 50.0,
+    *,
+    hip_flex_rad: float = 1.3,
+    knee_rad: float = 2.3,
+    approach_m: float = 0.3,
+    clip_id: str = "stool",
+) -> RobotMotion:
+    """Stand 1 s ``approach_m`` in front of a high stool, get onto it in 1 s (up first, then back over its top),
+    perch 5 s, get down in 1 s.
+
+    Perched, the hips are flexed by ``hip_flex_rad`` (less than a chair's right angle: the thighs slope down to
+    the knees) and the knees by ``knee_rad`` (the shins hang back, the feet under the seat's front, well off the
+    ground); the pelvis' lowest point rests at ``seat_height_m``. ``metadata["scripted"]["scene"]`` is the
+    stool's top, a 5 cm slab under the pelvis (the legs hang around a stool's post, so no box down to the
+    ground fits); ``perch_s`` is the perch's [start, end] in s."""
+    from wmlabel.scene.infer.kinematics import forward_kinematics
+    from wmlabel.scene.model import Box, Scene
+
+    base = sit_motion(profile, 0.25, fps)  # its standing pose, trunk and arms
+    names = list(profile.joint_names)
+    stand = base.dof_pos_rad[0]
+    perch = base.dof_pos_rad[-1].copy()
+    for side in ("left", "right"):
+        perch[names.index(f"{side}_hip_pitch")] = -hip_flex_rad
+        perch[names.index(f"{side}_knee")] = knee_rad
+        perch[names.index(f"{side}_ankle_pitch")] = 0.0
+    T = int(round(8.0 * fps))
+    t = np.arange(T) / fps
+    w = _smoothstep(t - 1.0) * (t < 7.0) + _smoothstep(8.0 - t) * (t >= 7.0)
+    dof = stand[None] + w[:, None] * (perch - stand)[None]
+    root = np.tile(base.root_pos_m[0], (T, 1))
+    quat = np.tile(base.root_quat_wxyz[0], (T, 1))
+    probe = forward_kinematics(_motion(profile, clip_id, fps, root, quat, dof, {}), profile)
+    mid = int(round(4.0 * fps))
+    smp = np.isin(probe.sample_geom, probe.geoms_of(["pelvis"]))
+    low = float((probe.sample_pos_m[mid, smp, 2] - probe.sample_radius_m[smp]).min())
+    root[:, 2] += np.clip(1.6 * w, 0.0, 1.0) * (seat_height_m - low)  # up first ...
+    root[:, 0] += approach_m * (1.0 - w)  # ... then back over the top
+    centre = probe.body_pos_m[mid, probe.body_id("pelvis")]
+    stool = Box("stool", [float(centre[0]), 0.0, seat_height_m - 0.025], [0.15, 0.15, 0.025], kind="chair")
+    scene = Scene(name="stool", boxes=[stool])
+    scripted = {"kind": "stool", "scene": scene.to_dict(), "perch_s": [2.0, 7.0]}
+    return _motion(profile, clip_id, fps, root, quat, dof, scripted)
