@@ -278,3 +278,87 @@ def test_demo_condition_clips_are_named_as_the_demo_names_them(task):
         clip = generate(spec["task"], **params)[0]
         assert getattr(clip, "clip_id", None) == clip_id
         assert spec.get("seat_height_m", spec.get("incline_deg", spec.get("raise_m"))) == c.value
+
+
+def _task_labels(g1, task: str, T: int = 40):
+    """Tiny labels for a task's end-to-end run: standing, with a bed (lie) or a wall on the left and the right
+    foot lifted from frame 10 to 20 (lean)."""
+    from conftest import standing_motion
+
+    from wmlabel.scene import preset
+
+    m = standing_motion(g1, T, 50.0, task.replace("-", "_"))
+    if task == "lie":
+        return make_labels(g1, motion=m, scene=preset("bed", incline_deg=45.0))
+    ramp = np.clip((np.arange(T) - 10) / 10.0, 0.0, 1.0)[:, None]
+    J = [g1.joint_names.index(j) for j in ("right_hip_pitch", "right_knee", "right_ankle_pitch")]
+    m.dof_pos_rad[:, J] += ramp * np.array([-0.6, 1.0, -0.4])
+    m.dof_vel_rad_s = None
+    m.__post_init__()
+    return make_labels(g1, motion=m, scene=preset("wall", distance_m=0.45, side="left"))
+
+
+def test_lean_conditions_raise_the_trained_clips_free_leg(g1):
+    from wmtrain.env.reference import reference_from_labels
+    from wmtrain.evaluate.lean_raise import lean_raise_reference
+    from wmtrain.evaluate.protocol import condition_reference
+
+    ref = reference_from_labels(_task_labels(g1, "lean-elbow"), g1, 0.02)
+    b = ref.body_names.index("right_ankle_roll_link")
+    J = [g1.joint_names.index(j) for j in ("right_hip_pitch", "right_knee", "right_ankle_pitch")]
+    other = [j for j in range(g1.num_dof) if j not in J]
+    for cond in conditions("lean-elbow"):
+        r = condition_reference(ref, cond, None, g1)
+        z = r.body_pos_m[:, b, 2]
+        assert z.max() - z[0] == pytest.approx(cond.value, abs=0.003)  # the condition's raise
+        np.testing.assert_array_equal(r.dof_pos_rad[:, other], ref.dof_pos_rad[:, other])  # the rest: the same clip
+        np.testing.assert_array_equal(r.root_pos_m, ref.root_pos_m)
+        assert r.scene is ref.scene and r.num_steps == ref.num_steps
+    with pytest.raises(Exception, match="cannot be raised"):
+        lean_raise_reference(ref, 2.0, g1)
+
+
+def _tiny_train(cli, app, labels, clip, s1, ft, wm):
+    res = cli.invoke(app, ["ppo", str(labels), "--clip", clip, "--out", str(s1), "--num-envs", "2",
+                           "--iterations", "1"])
+    assert res.exit_code == 0, res.output
+    res = cli.invoke(app, ["finetune", str(s1), "--wm", str(wm), "--out", str(ft), "--iterations", "1",
+                           "--num-envs", "2"])
+    assert res.exit_code == 0, res.output
+
+
+@pytest.mark.parametrize("task", ["lie", "lean-elbow", "lean-shoulder"])
+def test_tiny_train_finetune_and_eval_end_to_end_per_task(g1, tmp_path, task):
+    """Stage 1 and fine-tuning for one iteration each on the task's clip, then the protocol with one trial per
+    condition: every condition meets the ONE trained clip, the records carry the task's success details."""
+    import pyarrow.parquet as pq
+
+    from wmlabel import dataset as wds
+    from wmlabel.motion import save_labels
+    from wmtrain.cli import app
+
+    clip = task.replace("-", "_")
+    labels = tmp_path / "labels"
+    save_labels(_task_labels(g1, task), wds.clip_path(labels, clip))
+    wm = _save_tiny_wm(g1, tmp_path / "wm.pt")
+    cli = CliRunner()
+    s1, ft, ev = tmp_path / "s1", tmp_path / "ft", tmp_path / "ev"
+    _tiny_train(cli, app, labels, clip, s1, ft, wm)
+    assert json.loads((ft / "run.json").read_text())["env"]["terminations"]["mode"] == "robot"
+    res = cli.invoke(app, ["eval", str(s1), "--task", task, "--trials", "1", "--compare", str(ft), "--out", str(ev),
+                           "--record", "0"])
+    assert res.exit_code == 0, res.output
+    t = pq.read_table(ev / "trials.parquet").to_pylist()
+    assert len(t) == 2 * 3 and [r["condition_index"] for r in t] == [0, 1, 2, 0, 1, 2]
+    assert {r["experiment"] for r in t} == {"baseline", "WM+ft"}
+    assert all(r["reference"].startswith(f"{clip} in ") for r in t)  # one reference for every condition
+    details = [json.loads(r["details"]) for r in t]
+    if task == "lie":
+        assert {r["condition_value"] for r in t} == {0.0, 45.0, 90.0}
+        assert len({r["reference"] for r in t}) == 3  # the bed changes with the condition
+        assert all("torso_bed_fraction" in d and "root_speed_rms_m_s" in d for d in details)
+    else:
+        assert [d["raise_target_m"] for d in details] == [0.1, 0.2, 0.3] * 2
+        assert all(d["free_leg_side"] == "right" and "free_leg_clear_fraction" in d for d in details)
+        assert all("free leg raised" in r["reference"] for r in t)
+    assert not (ev / "conditions").exists()  # no demo clip was generated: the trained clip meets every condition

@@ -193,3 +193,32 @@ def test_load_widened_keeps_the_stage1_learning_rate(g1, tmp_path):
     w_big = model_modules(big.alg)[0].state_dict()[FIRST_LAYER_WEIGHT]
     torch.testing.assert_close(w_big[:, : w_small.shape[1]], w_small)
     assert torch.count_nonzero(w_big[:, w_small.shape[1] :]) == 0
+
+
+def test_stage2_ends_episodes_by_the_robot_not_by_tracking_error(g1):
+    """A standing robot 0.30 m below the reference's pelvis (as when the WM lets it drop onto a seat lower than the
+    demonstrated one) ends a stage-1 episode (root-height threshold 0.25 m) but not a stage-2 one; the pelvis on
+    the floor ends both."""
+    from conftest import standing_motion
+
+    from wmtrain.env.reference import reference_from_labels
+    from wmtrain.env.vec_env import G1TrackingEnv
+    from wmtrain.finetune import stage2_env_config
+
+    m = standing_motion(g1, 20, 50.0, "high")
+    m.root_pos_m[:, 2] += 0.30
+    ref = reference_from_labels(make_labels(g1, motion=m), g1, 0.02)
+    stage1 = quiet_cfg(stepping="loop")
+    for cfg, fell_low in ((stage1, True), (stage2_env_config(stage1), False)):
+        env = G1TrackingEnv(ref, cfg, num_envs=1, seed=0, profile=g1)
+        q = g1.qpos_from(np.array([0.0, 0.0, g1.default_root_height_m]), np.array([1.0, 0, 0, 0]), g1.default_pose_rad)
+        env.physics.set_state(np.array([0]), q[None], np.zeros((1, env.base_model.nv)))
+        env._read_state(np.array([0]))
+        assert bool(env._terminated()[0]) is fell_low
+        q[2] = 0.1  # pelvis below fall_pelvis_height_m: a fall for both
+        env.physics.set_state(np.array([0]), q[None], np.zeros((1, env.base_model.nv)))
+        env._read_state(np.array([0]))
+        assert bool(env._terminated()[0])
+        env.close()
+    assert stage2_env_config(stage1, "tracking").terminations.mode == "tracking"
+    assert not stage2_env_config(stage1).assist.enabled

@@ -13,6 +13,7 @@ Library API::
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -67,6 +68,21 @@ def load_widened(runner, checkpoint: str | Path | dict, extra_inputs: int, devic
     return int(ck.get(rsl.ITERATION) or 0)
 
 
+def stage2_env_config(env_cfg, terminations: str = "robot"):
+    """The environment stage 2 trains in: stage 1's where its curricula end (no assistance, final widths), with
+    episodes ended by the robot (``terminations="robot"``: a body other than the feet on the ground, or the pelvis
+    below ``fall_pelvis_height_m`` — the evaluation's fall rule) instead of stage 1's tracking thresholds. Under the
+    WM a relaxed robot drops onto a seat lower than the reference's; a tracking threshold on the root height
+    would end that episode with the termination penalty for doing what the WM is for. ``"tracking"`` keeps
+    stage 1's terminations."""
+    from .env.config import TERMINATION_MODES
+
+    if terminations not in TERMINATION_MODES:
+        raise InputError(f"terminations must be one of {', '.join(TERMINATION_MODES)}, got '{terminations}'")
+    env_cfg = env_cfg.after_curriculum()
+    return dataclasses.replace(env_cfg, terminations=dataclasses.replace(env_cfg.terminations, mode=terminations))
+
+
 @dataclass
 class FinetuneResult:
     run_dir: Path
@@ -105,17 +121,19 @@ def finetune(
     labels_dir: str | Path | None = None,
     eval_steps: int | None = None,
     torch_threads: int = 1,
+    terminations: str = "robot",
 ) -> FinetuneResult:
     """Stage 2: continue the stage-1 run's latest policy for ``iterations`` PPO iterations with the WM in the loop.
 
     The environment, PPO settings and clip are the stage-1 run's; the actor and critic take the WM output as
     extra inputs (zero-initialised weights, so iteration 0 acts exactly like the stage-1 policy). Checkpoint
-    numbering continues from stage 1 (stage 1 of 5000 iterations + 2000 → ``model_6999.pt``)."""
+    numbering continues from stage 1 (stage 1 of 5000 iterations + 2000 → ``model_6999.pt``). Episodes end by the
+    robot's fall, not by tracking error (:func:`stage2_env_config`; ``terminations="tracking"`` keeps stage 1's)."""
     stage1_run, run_dir = Path(stage1_run), Path(run_dir)
     saved, ck, stage1_state = _check_start(stage1_run, run_dir, device)
     wm_checkpoint = Path(wm_checkpoint).resolve()
     env_cfg, ppo_cfg = runs.run_configs(saved)
-    env_cfg = env_cfg.after_curriculum()  # stage 2 continues where stage 1's curricula ended (no assistance)
+    env_cfg = stage2_env_config(env_cfg, terminations)  # where stage 1's curricula ended; falls end episodes
     num_envs = int(num_envs or saved.get("num_envs", 64))
     seed = int(saved.get("seed", 0)) if seed is None else int(seed)
     seed_everything(seed, device, torch_threads)
@@ -126,7 +144,7 @@ def finetune(
     ref = [load_reference(labels, c, profile, env_cfg.control_dt_s) for c in clips]
     run = {**saved, "kind": KIND_WM_FT, "wm": str(wm_checkpoint), "stage1_run": str(stage1_run.resolve()),
            "stage1_checkpoint": ck.name, "labels": str(Path(labels).resolve()), "num_envs": num_envs, "seed": seed,
-           "device": device}
+           "device": device, "env": env_cfg.to_dict()}
     env = make_run_env(run, ref, env_cfg, num_envs, device, seed)
     eval_env = make_run_env(run, ref, runs.eval_env_config(env_cfg), num_envs, device, seed + 10_000)
     runs.write_run(run_dir, run)

@@ -31,8 +31,9 @@ def main(
     condition_source: str = typer.Option(
         "scene",
         "--conditions",
-        help="sit/lie: 'scene' (the trained clip, the condition's chair/bed) or 'demo' (a generated demo clip per "
-        "condition); lean always uses demo clips.",
+        help="'scene' (the one trained clip meets every condition: sit/lie the condition's chair/bed, lean its free "
+        "leg raised to the condition's height), 'demo' (a generated demo clip per condition) or 'library' (a "
+        "motion-library run's own clip per condition, where it trained on one).",
     ),
 ) -> None:
     """Run the paper's evaluation protocol and write its two tables (tracking errors; success rates).
@@ -80,8 +81,8 @@ def _check_options(task: str, device: str, condition_source: str) -> None:
 
         if not torch.cuda.is_available():
             raise InputError("CUDA is not available on this machine; use --device cpu", device)
-    if condition_source not in ("scene", "demo"):
-        raise InputError(f"--conditions must be scene or demo, got '{condition_source}'")
+    if condition_source not in ("scene", "demo", "library"):
+        raise InputError(f"--conditions must be scene, demo or library, got '{condition_source}'")
 
 
 def _row_names(runs: list[Path]) -> list[str]:
@@ -131,7 +132,7 @@ def _evaluate(runs, names, task, cfg, out, device, record) -> list:
     lean_refs = None
     with progress_bar(len(runs) * len(conds) * cfg.trials, f"eval {task}") as advance:
         for r, name in zip(runs, names, strict=True):
-            if lean_refs is None and (task.startswith("lean") or cfg.condition_source == "demo"):
+            if lean_refs is None and cfg.condition_source == "demo":
                 from wmlabel.robots import get_profile
                 from wmtrain.env.config import EnvConfig
                 from wmtrain.evaluate.protocol import demo_references

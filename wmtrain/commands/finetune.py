@@ -18,6 +18,10 @@ def main(
     device: str = typer.Option("cpu", "--device", help="cpu or cuda (networks; physics always on the CPU)."),
     seed: int | None = typer.Option(None, "--seed", help="Random seed (default: the stage-1 run's)."),
     labels_dir: Path | None = typer.Option(None, "--labels", help="Labels directory, if it moved since stage 1."),
+    terminations: str = typer.Option(
+        "robot", "--terminations", help="robot (episodes end when the robot falls, the evaluation's rule) or "
+        "tracking (stage 1's tracking-error thresholds)."
+    ),
 ) -> None:
     """Fine-tune a stage-1 policy with the WM network gating its torques (stage 2).
 
@@ -31,8 +35,11 @@ def main(
 
     if device not in ("cpu", "cuda") and not device.startswith("cuda:"):
         raise InputError(f"--device must be cpu or cuda, got '{device}'")
+    if terminations not in ("robot", "tracking"):
+        raise InputError(f"--terminations must be robot or tracking, got '{terminations}'")
     res = finetune(
-        stage1_run, wm, out, iterations=iterations, num_envs=num_envs, device=device, seed=seed, labels_dir=labels_dir
+        stage1_run, wm, out, iterations=iterations, num_envs=num_envs, device=device, seed=seed, labels_dir=labels_dir,
+        terminations=terminations,
     )
     i, f = res.initial, res.final
     typer.echo(f"fine-tuned {res.iterations} iterations after {res.stage1_iterations} of stage 1 → {res.run_dir}")

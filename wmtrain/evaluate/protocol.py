@@ -6,14 +6,16 @@ Conditions (paper, "Metrics"; reference README §6):
 |---|---|---|
 | sit | chair seat 0.20 / 0.25 / 0.30 m | the SCENE: the trained clip's chair box gets that seat height |
 | lie | bed incline 0° / 45° / 90° | the SCENE: the trained clip's bed boxes become ``bed(incline_deg)`` |
-| lean-shoulder / lean-elbow | free leg raised 0.1 / 0.2 / 0.3 m, pushed | the REFERENCE: a demo lean clip per raise |
+| lean-shoulder / lean-elbow | free leg raised 0.1 / 0.2 / 0.3 m, pushed | the trained clip's FREE LEG, raised so |
 
-Why: a policy is trained on one clip, and the paper's point is that the baseline "learns a fixed motion
-trajectory" and fails when the chair height or bed incline changes — so for sit and lie the reference stays
-the trained motion and only the furniture changes. For lean the condition is the motion itself (how high the
-free leg swings), which the scene cannot express, so each condition's reference is the built-in demo lean
-generated with that raise height (``wmlabel.demo``, labelled by the demo pipeline), with the disturbance
-pushes applied to the free leg's knee instead of the pelvis.
+One reference: a policy is trained on one clip, and every condition meets that same clip. The paper's point is
+that the baseline "learns a fixed motion trajectory" and fails when the chair height or bed incline changes — so
+for sit and lie only the furniture changes. For lean the condition is the height of the non-weight-bearing leg,
+which no scene expresses: the trained clip's free leg is raised to it (``lean_raise.lean_raise_reference``), the
+rest of the motion and the wall unchanged, and the disturbance pushes go on that leg's knee.
+``ProtocolConfig.condition_source`` gives the other readings: ``"demo"`` meets each condition with the demo clip
+generated for it (``wmlabel.demo`` through the demo pipeline), ``"library"`` meets it with a motion-library run's
+own trained clip for that condition where it has one (a matched clip: a separate row, not the paper's test).
 
 Each trial starts at the clip's first frame and runs until the clip ends or the robot falls, judged as the paper
 does by the robot, not by tracking error: a body other than the feet touches the ground, or the pelvis drops
@@ -22,8 +24,7 @@ curriculum, tracking terminations off; tracking errors are metrics only); domain
 stays on, and random pushes run where the paper perturbs the robot, the lean task's free leg
 (``ProtocolConfig.pushes`` switches them on or off for every task). Trials run in parallel batches of ``num_envs``
 environments; batch b uses environment seed ``seed + b`` and each trial keeps its (seed, trial) in the records, so
-a rerun with the same settings reproduces every trial. A motion-library run (several training clips) meets each
-condition on its own clip when it trained on it.
+a rerun with the same settings reproduces every trial.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from wmtrain.evaluate.metrics import tracking_errors
 from wmtrain.evaluate.record import record_rerun
 from wmtrain.evaluate.records import TrialRecord, json_safe
 from wmtrain.evaluate.rollout import Rollout
-from wmtrain.evaluate.success import SuccessCriteria, success
+from wmtrain.evaluate.success import TORSO_BODY, SuccessCriteria, free_leg_side_of, success
 
 
 @dataclass
@@ -61,7 +62,9 @@ class ProtocolConfig:
         "{side}_knee_link"  # disturbances on the free leg ({side}: left/right, found from the reference)
     )
     record_trials: int = 1  # rerun recordings of the first N trials of every condition (0: none)
-    # sit/lie: "scene" = trained clip + condition scene; "demo" = a demo clip per condition (lean: always demo)
+    # "scene": the ONE trained clip meets every condition (sit/lie: the condition's furniture; lean: its free leg
+    # raised to the condition's height); "demo": a generated demo clip per condition; "library": a motion-library
+    # run's own trained clip per condition where it has one (else as "scene")
     condition_source: str = "scene"
     criteria: SuccessCriteria = field(default_factory=SuccessCriteria)
 
@@ -118,17 +121,22 @@ def bed_scene(scene, incline_deg: float):
     return out
 
 
-def condition_reference(base_ref, cond: Condition, lean_refs: dict | None = None):
+def condition_reference(base_ref, cond: Condition, lean_refs: dict | None = None, profile=None):
     """The reference of one condition: the condition's generated demo clip when ``lean_refs`` (value →
-    Reference, see ``demo_references``) has one — always for lean, for sit/lie with ``condition_source="demo"``
-    — else the trained clip with the condition's scene (sit, lie)."""
-    if lean_refs is not None and cond.value in lean_refs:  # generated per condition (always for lean)
+    Reference, see ``demo_references``) has one (``condition_source="demo"``), else the ONE trained clip with the
+    condition applied — sit/lie: its scene; lean: its free leg raised to the condition's height (needs
+    ``profile``, the robot's, for the forward kinematics)."""
+    if lean_refs is not None and cond.value in lean_refs:
         return lean_refs[cond.value]
     if cond.task == "sit":
         return _with_scene(base_ref, chair_scene(base_ref.scene, cond.value))
     if cond.task == "lie":
         return _with_scene(base_ref, bed_scene(base_ref.scene, cond.value))
-    raise InputError(f"no reference for lean condition {cond.label}")
+    if profile is None:
+        raise InputError(f"lean condition {cond.label} needs the robot profile to raise the free leg")
+    from wmtrain.evaluate.lean_raise import lean_raise_reference
+
+    return lean_raise_reference(base_ref, float(cond.value), profile)
 
 
 def _with_scene(ref, scene):
@@ -178,12 +186,9 @@ def demo_references(task: str, out_dir: str | Path, profile, dt_s: float) -> dic
 
 
 def free_leg_side(ref) -> str:
-    """'left' or 'right': the leg whose ankle rises highest in the reference (the free, non-supporting leg)."""
-    hi = {}
-    for side in ("left", "right"):
-        name = f"{side}_ankle_roll_link"
-        hi[side] = float(ref.body_pos_m[:, ref.body_names.index(name), 2].max()) if name in ref.body_names else -np.inf
-    return max(hi, key=hi.get)
+    """'left' or 'right': the leg whose ankle rises highest above its start in the reference (the free,
+    non-supporting leg)."""
+    return free_leg_side_of(ref.body_names, ref.body_pos_m)
 
 
 # ============================================================ trials
@@ -203,9 +208,12 @@ def contact_pairs(
     return out
 
 
-def run_trials(policy, env, task: str, record: int = 0) -> tuple[list[Rollout], list[SimpleNamespace]]:
-    """One episode per environment of ``env`` from the clip's first frame → a Rollout each (control rate),
-    plus rerun-ready traces (qpos per step) of the first ``record`` environments."""
+def run_trials(
+    policy, env, task: str, record: int = 0, info: dict | None = None
+) -> tuple[list[Rollout], list[SimpleNamespace]]:
+    """One episode per environment of ``env`` from the clip's first frame → a Rollout each (control rate; ``info``
+    joins every Rollout's ``info``), plus rerun-ready traces (qpos per step, the WM gate per step when the
+    environment has one) of the first ``record`` environments."""
     import mujoco
 
     from wmlabel.scene.model import scene_geom_ids
@@ -215,6 +223,8 @@ def run_trials(policy, env, task: str, record: int = 0) -> tuple[list[Rollout], 
     element_of_geom = scene_geom_ids(m)
     body_names = [m.body(i).name for i in range(m.nbody)]
     kinds = {b.name: b.kind for b in (r.scene.boxes if r.scene is not None else [])}
+    torso_id = m.body(TORSO_BODY).id
+    gated = getattr(env, "torque_gate", None) is not None  # the WM gates the torques: record w_t
 
     def snapshot(ids):
         k = np.minimum(env.ref_step, r.num_steps - 1)
@@ -223,11 +233,15 @@ def run_trials(policy, env, task: str, record: int = 0) -> tuple[list[Rollout], 
             mujoco.mj_collision(s.model, s.data)  # contacts of the current state (the rollout back end leaves none)
             buf[i]["qpos"].append(env.qpos[i].copy())
             buf[i]["qvel"].append(env.qvel[i].copy())
+            buf[i]["torso"].append(s.data.xquat[torso_id].copy())
+            if gated:  # the gate the last step's torques got (ones at the episode's first state)
+                buf[i]["w"].append(np.asarray(env.gate[i], dtype=np.float32).copy())
             buf[i]["body"].append(env.body_pos[i].copy())
             buf[i]["k"].append(int(k[i]))
             buf[i]["contacts"].append(contact_pairs(s.model, s.data, body_names, element_of_geom))
 
-    buf = [{"qpos": [], "qvel": [], "body": [], "k": [], "contacts": [], "rewards": []} for _ in range(N)]
+    buf = [{"qpos": [], "qvel": [], "body": [], "torso": [], "w": [], "k": [], "contacts": [], "rewards": []}
+           for _ in range(N)]
     active = np.ones(N, dtype=bool)
     fell = np.zeros(N, dtype=bool)
     obs = env.reset()
@@ -268,13 +282,16 @@ def run_trials(policy, env, task: str, record: int = 0) -> tuple[list[Rollout], 
                 fell=bool(fell[i]),
                 body_names=list(r.body_names),
                 joint_names=list(r.joint_names),
-                info={"scene_kinds": kinds, "clip_id": r.clip_id, "steps_reference": r.num_steps},
+                info={"scene_kinds": kinds, "clip_id": r.clip_id, "steps_reference": r.num_steps, **(info or {})},
+                torso_quat_wxyz=np.array(buf[i]["torso"]),
             )
         )
         if i < record:
             traces.append(
                 SimpleNamespace(
-                    qpos=q, ref_step=k, rewards=np.array(buf[i]["rewards"][: max(len(q) - 1, 0)]), fell_at=None
+                    qpos=q, ref_step=k, rewards=np.array(buf[i]["rewards"][: max(len(q) - 1, 0)]), fell_at=None,
+                    gate_w=np.array(buf[i]["w"]) if buf[i]["w"] else None,
+                    contacts=buf[i]["contacts"],
                 )
             )
     return rollouts, traces
@@ -307,7 +324,7 @@ def evaluate_run(
     env_cfg = EnvConfig.from_dict(saved["env"])
     profile = get_profile(env_cfg.robot)
     base_ref = load_reference(saved["labels"], saved["clip_id"], profile, env_cfg.control_dt_s)
-    if lean_refs is None and (task.startswith("lean") or cfg.condition_source == "demo"):
+    if lean_refs is None and cfg.condition_source == "demo":
         lean_refs = demo_references(
             task, Path(work_dir or run_dir / "eval") / "conditions", profile, env_cfg.control_dt_s
         )
@@ -315,10 +332,10 @@ def evaluate_run(
     records: list[TrialRecord] = []
     for cond in conditions(task):
         own = _demo_clip(task, cond.value)[1]
-        if lean_refs is None and own in trained and len(trained) > 1:  # a motion-library run trained on this clip
+        if cfg.condition_source == "library" and own in trained:  # a library run's own clip for this condition
             ref = load_reference(saved["labels"], own, profile, env_cfg.control_dt_s)
         else:
-            ref = condition_reference(base_ref, cond, lean_refs)
+            ref = condition_reference(base_ref, cond, lean_refs, profile)
         records += _condition_trials(run_dir, saved, experiment, task, cond, ref, cfg, device, record_dir, progress)
     return records
 
@@ -346,6 +363,10 @@ def _condition_trials(run_dir, saved, experiment, task, cond, ref, cfg: Protocol
 
     overrides = _condition_overrides(task, ref, cfg)
     where = f"{ref.clip_id} in {ref.scene.name if ref.scene is not None else 'flat'}"
+    info = {}
+    if task.startswith("lean"):
+        info = {"raise_m": float(cond.value), "free_leg_side": free_leg_side(ref)}
+        where += f", free leg raised {cond.value:g} m"
     records, done, batch = [], 0, 0
     while done < cfg.trials:
         n = min(cfg.num_envs, cfg.trials - done)
@@ -354,7 +375,7 @@ def _condition_trials(run_dir, saved, experiment, task, cond, ref, cfg: Protocol
             run_dir, reference=ref, num_envs=n, device=device, seed=seed, env_overrides=overrides
         )
         rec_n = max(0, min(cfg.record_trials - done, n)) if record_dir is not None else 0
-        rollouts, traces = run_trials(policy, env, task, record=rec_n)
+        rollouts, traces = run_trials(policy, env, task, record=rec_n, info=info)
         for j, ro in enumerate(rollouts):
             ok, detail = success(task, ro, cfg.criteria)
             records.append(

@@ -12,8 +12,9 @@ class Rollout:
     """One trial, sampled at the control rate. World frame Z-up, metres, radians, seconds, wxyz.
 
     Arrays are (T, ...) with T control steps; ``ref_*`` hold the reference motion at the same times.
-    ``contacts[t]`` is the set of (robot body, scene element) pairs touching at step t, where the scene
-    element is a box name or ``"ground"``.
+    ``torso_quat_wxyz`` is ``torso_link``'s world orientation (what the sit rule's upright test reads; None where
+    a rollout was made without it). ``contacts[t]`` is the set of (robot body, scene element) pairs touching at
+    step t, where the scene element is a box name or ``"ground"``.
     """
 
     dt_s: float
@@ -34,6 +35,7 @@ class Rollout:
     body_names: list[str] = field(default_factory=list)
     joint_names: list[str] = field(default_factory=list)
     info: dict = field(default_factory=dict)
+    torso_quat_wxyz: np.ndarray | None = None  # (T, 4) torso_link -> world
 
     @property
     def num_steps(self) -> int:
