@@ -138,6 +138,52 @@ def test_pushes_follow_the_paper_unless_asked(task, pushes, expected):
     assert off["pushes"]["enabled"] is False and off["randomization"]["enabled"] is False
 
 
+def test_sim2sim_runs_the_trials_on_capsule_feet_and_mujocos_default_solver(g1):
+    from wmtrain.env.config import EnvConfig, merge_overrides
+    from wmtrain.evaluate.protocol import SIM2SIM_PHYSICS, _condition_overrides
+
+    trained = EnvConfig.from_dict(merge_overrides(EnvConfig().to_dict(), {"physics": {"iterations": 20}}))
+    assert trained.physics.foot_geoms == "box"
+    over = _condition_overrides("sit", None, ProtocolConfig(physics=SIM2SIM_PHYSICS))
+    cfg = EnvConfig.from_dict(merge_overrides(trained.to_dict(), over))
+    assert cfg.physics.foot_geoms == "capsules" and cfg.physics.iterations == 100
+    m = mujoco.MjModel.from_xml_string("<mujoco/>")  # MuJoCo's own defaults
+    assert (cfg.physics.iterations, cfg.physics.ls_iterations, cfg.physics.tolerance) == (
+        m.opt.iterations, m.opt.ls_iterations, m.opt.tolerance)
+    assert "physics" not in _condition_overrides("sit", None, ProtocolConfig())
+
+
+def test_a_library_run_meets_every_condition_with_its_first_clip_unless_asked(g1, tmp_path, monkeypatch):
+    from wmlabel import dataset as wds
+    from wmlabel.motion import save_labels
+    from wmlabel.scene import preset
+    from wmtrain.evaluate import protocol
+
+    labels = tmp_path / "labels"
+    for cid, h in (("demo_sit_025cm", 0.25), ("demo_sit_020cm", 0.20)):
+        lab = make_labels(g1, 20, clip_id=cid, scene=preset("chair", seat_height_m=h))
+        save_labels(lab, wds.clip_path(labels, cid))
+    run = tmp_path / "run"
+    run.mkdir()
+    saved = {"kind": "baseline", "labels": str(labels), "clip_id": "demo_sit_025cm",
+             "clips": ["demo_sit_025cm", "demo_sit_020cm"], "env": quiet_cfg().to_dict()}
+    (run / "run.json").write_text(json.dumps(saved))
+    seen = []
+
+    def fake_trials(run_dir, saved, experiment, task, cond, ref, cfg, *rest):
+        seen.append((cond.value, ref.clip_id, round(float(ref.root_pos_m[0, 2]), 3)))
+        return []
+
+    monkeypatch.setattr(protocol, "_condition_trials", fake_trials)
+    protocol.evaluate_run(run, "sit", ProtocolConfig())
+    one = list(seen)
+    seen.clear()
+    protocol.evaluate_run(run, "sit", ProtocolConfig(condition_source="library"))
+    assert [c for _, c, _ in one] == ["demo_sit_025cm"] * 3  # one reference: the first trained clip
+    # matched (a separate reading): the library's own 0.20 m clip for the 0.20 m chair, the first clip elsewhere
+    assert [c for _, c, _ in seen] == ["demo_sit_020cm", "demo_sit_025cm", "demo_sit_025cm"]
+
+
 def test_summarize_means_and_rates():
     def rec(exp, ci, ok, e):
         return TrialRecord(exp, "baseline", "r", "sit", "c", ci, 0.2, "m", 0, 0, ok, False, 10, e, e, e, e, e, e, "{}")

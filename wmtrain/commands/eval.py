@@ -35,6 +35,10 @@ def main(
         "leg raised to the condition's height), 'demo' (a generated demo clip per condition) or 'library' (a "
         "motion-library run's own clip per condition, where it trained on one).",
     ),
+    sim2sim: bool = typer.Option(
+        False, "--sim2sim", help="Run the trials on a model the policy was not trained on: the MJCF's capsule feet "
+        "and MuJoCo's default solver settings (the paper validates its Isaac Gym policies in MuJoCo)."
+    ),
 ) -> None:
     """Run the paper's evaluation protocol and write its two tables (tracking errors; success rates).
 
@@ -45,7 +49,7 @@ def main(
     """
     import time
 
-    from wmtrain.evaluate.protocol import ProtocolConfig
+    from wmtrain.evaluate.protocol import SIM2SIM_PHYSICS, ProtocolConfig
 
     _check_options(task, device, condition_source)
     runs = [run_dir] + list(compare or [])
@@ -60,6 +64,7 @@ def main(
         pushes=pushes,
         record_trials=record,
         condition_source=condition_source,
+        physics=dict(SIM2SIM_PHYSICS) if sim2sim else None,
     )
     t0 = time.time()
     records = _evaluate(runs, names, task, cfg, out, device, record)
@@ -105,7 +110,8 @@ def _write_results(out, records, task, names, runs, cfg, seed, trials, no_random
         records,
         task,
         f"{trials} trials per condition, seed {seed}, domain randomisation "
-        f"{'off' if no_randomization else 'on'}; {wall:.0f} s wall.",
+        f"{'off' if no_randomization else 'on'}"
+        f"{'; sim-to-sim: capsule feet, MuJoCo default solver' if cfg.physics else ''}; {wall:.0f} s wall.",
     )
     meta = {
         "task": task,

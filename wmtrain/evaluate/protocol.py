@@ -47,6 +47,12 @@ from wmtrain.evaluate.records import TrialRecord, json_safe
 from wmtrain.evaluate.rollout import Rollout
 from wmtrain.evaluate.success import TORSO_BODY, SuccessCriteria, free_leg_side_of, success
 
+# The sim-to-sim reading (the paper trains in Isaac Gym and validates in MuJoCo): a model the policy was not trained
+# on — the MJCF's 7 sole capsules per foot instead of the training's box feet, and MuJoCo's default mjOption solver
+# settings (Newton, 100 iterations, 50 line-search iterations, tolerance 1e-8, pyramidal cones).
+SIM2SIM_PHYSICS = {"foot_geoms": "capsules", "foot_box_contacts": True, "iterations": 100, "ls_iterations": 50,
+                   "tolerance": 1e-8, "cone": "pyramidal"}
+
 
 @dataclass
 class ProtocolConfig:
@@ -67,6 +73,8 @@ class ProtocolConfig:
     # run's own trained clip per condition where it has one (else as "scene")
     condition_source: str = "scene"
     criteria: SuccessCriteria = field(default_factory=SuccessCriteria)
+    # physics settings the trials run with instead of the run's (None: the run's own; SIM2SIM_PHYSICS: sim-to-sim)
+    physics: dict | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -349,6 +357,8 @@ def _condition_overrides(task: str, ref, cfg: ProtocolConfig) -> dict:
     else:
         pushed = task.startswith("lean") if cfg.pushes is None else bool(cfg.pushes)
         overrides.update(randomization={"enabled": True}, pushes={"enabled": pushed})
+    if cfg.physics:
+        overrides["physics"] = dict(cfg.physics)
     if task.startswith("lean"):
         overrides["pushes"] = {
             **overrides.get("pushes", {}),
