@@ -408,3 +408,24 @@ def test_tiny_train_finetune_and_eval_end_to_end_per_task(g1, tmp_path, task):
         assert all(d["free_leg_side"] == "right" and "free_leg_clear_fraction" in d for d in details)
         assert all("free leg raised" in r["reference"] for r in t)
     assert not (ev / "conditions").exists()  # no demo clip was generated: the trained clip meets every condition
+    rrd = tmp_path / "ft.rrd"
+    res = cli.invoke(app, ["play", str(ft), "--save", str(rrd), "--steps", "5"])
+    assert res.exit_code == 0, res.output
+    assert "mean gate w" in res.output and rrd.read_bytes()[:4] == b"RRF2"
+
+
+def test_play_colours_each_joint_by_its_gate(g1):
+    from wmtrain.evaluate.record import ACTIVE_RGB, WEIGHTLESS_RGB, gate_colors, geom_joint_index
+
+    np.testing.assert_array_equal(gate_colors([1.0, 0.0]), [ACTIVE_RGB, WEIGHTLESS_RGB])
+    mid = gate_colors(0.5)
+    assert all(min(a, b) <= c <= max(a, b) for a, b, c in zip(ACTIVE_RGB, WEIGHTLESS_RGB, mid, strict=True))
+    m = g1.model
+    geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] > 0]
+    idx = geom_joint_index(m, geoms, list(g1.joint_names))
+    for g, j in zip(geoms, idx, strict=True):
+        body = m.body(int(m.geom_bodyid[g])).name
+        if body == "pelvis":
+            assert j == -1
+        elif body == "left_knee_link":
+            assert g1.joint_names[j] == "left_knee"  # the knee's geoms take the knee's gate

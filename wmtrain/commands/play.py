@@ -6,7 +6,7 @@ import typer
 
 
 def main(
-    run_dir: Path = typer.Argument(..., help="A run directory written by `wmtrain ppo`."),
+    run_dir: Path = typer.Argument(..., help="A run directory (wmtrain ppo, wmtrain ppo --wm, wmtrain finetune)."),
     save: Path = typer.Option(..., "--save", help="Rerun recording to write (.rrd)."),
     steps: int | None = typer.Option(
         None, "--steps", min=1, help="Control steps to roll out (default: to the clip's end)."
@@ -17,20 +17,31 @@ def main(
     ),
     seed: int = typer.Option(0, "--seed", help="Random seed of the environment."),
 ) -> None:
-    """Roll a trained policy out from the clip's start and record robot, reference and scene for rerun."""
+    """Roll a trained policy out from the clip's start and record robot, reference and scene for rerun.
+
+    With a WM run (WM w/o ft, WM+ft) every joint's geoms are coloured by its gate value w_t (blue active, red
+    weightless) and the w_t of each joint is logged beside the reference's weightless labels (``labels/``), and the
+    robot's contacts (green points, ``contacts/robot``) beside the contacts the labels mark on the reference."""
     from wmlabel.errors import InputError
+    from wmlabel.motion import load_labels
+    from wmtrain.env.config import evaluation_overrides
+    from wmtrain.env.reference import find_labels_file
+    from wmtrain.evaluate.protocol import run_trials
     from wmtrain.evaluate.record import record_rerun
-    from wmtrain.ppo import load_policy, rollout_policy
+    from wmtrain.runs import load_run_policy, read_run
 
     if save.suffix != ".rrd":
         raise InputError("--save must name a .rrd file", save)
-    from wmtrain.env.config import evaluation_overrides
-
     overrides = {**evaluation_overrides(), "stepping": "loop"}
     if not randomize:
         overrides.update(randomization={"enabled": False}, pushes={"enabled": False})
-    policy, env = load_policy(run_dir, num_envs=1, labels_dir=labels_dir, env_overrides=overrides)
-    ro = rollout_policy(policy, env, steps)
-    record_rerun(env, ro, save)
-    status = f"fell at step {ro.fell_at}" if ro.fell_at is not None else "tracked to the end"
-    typer.echo(f"{len(ro.rewards)} steps, return {ro.rewards.sum():.2f}, {status} → {save}")
+    saved = read_run(run_dir)
+    policy, env = load_run_policy(run_dir, num_envs=1, seed=seed, labels_dir=labels_dir, env_overrides=overrides)
+    ros, traces = run_trials(policy, env, "", record=1, max_steps=steps)
+    tr = traces[0]
+    tr.labels = load_labels(find_labels_file(labels_dir or saved["labels"], env.reference.clip_id))
+    record_rerun(env, tr, save)
+    env.close()
+    status = "fell" if ros[0].fell else "no fall"
+    gate = "" if tr.gate_w is None else f", mean gate w {float(tr.gate_w.mean()):.2f}"
+    typer.echo(f"{len(tr.rewards)} steps, return {tr.rewards.sum():.2f}, {status}{gate} → {save}")

@@ -217,11 +217,11 @@ def contact_pairs(
 
 
 def run_trials(
-    policy, env, task: str, record: int = 0, info: dict | None = None
+    policy, env, task: str, record: int = 0, info: dict | None = None, max_steps: int | None = None
 ) -> tuple[list[Rollout], list[SimpleNamespace]]:
-    """One episode per environment of ``env`` from the clip's first frame → a Rollout each (control rate; ``info``
-    joins every Rollout's ``info``), plus rerun-ready traces (qpos per step, the WM gate per step when the
-    environment has one) of the first ``record`` environments."""
+    """One episode per environment of ``env`` from the clip's first frame (at most ``max_steps`` control steps) →
+    a Rollout each (control rate; ``info`` joins every Rollout's ``info``), plus rerun-ready traces (qpos, the WM
+    gate when the environment has one, and contacts per step) of the first ``record`` environments."""
     import mujoco
 
     from wmlabel.scene.model import scene_geom_ids
@@ -255,7 +255,7 @@ def run_trials(
     obs = env.reset()
     snapshot(range(N))
     with torch.inference_mode():
-        for _ in range(env.max_episode_length):
+        for _ in range(min(env.max_episode_length, max_steps or env.max_episode_length)):
             obs, rew, dones, extras = env.step(policy(obs))
             done = dones.cpu().numpy().astype(bool)
             tout = extras["time_outs"].cpu().numpy().astype(bool)
