@@ -267,42 +267,41 @@ def run_trials(
             snapshot(np.nonzero(active)[0])
             if not active.any():
                 break
-    rollouts, traces = [], []
-    qa, da = env.qpos_adr, env.dof_adr
-    for i in range(N):
-        q, v, k = np.array(buf[i]["qpos"]), np.array(buf[i]["qvel"]), np.array(buf[i]["k"])
-        rollouts.append(
-            Rollout(
-                dt_s=env.dt,
-                root_pos_m=q[:, 0:3],
-                root_quat_wxyz=q[:, 3:7],
-                root_lin_vel_m_s=v[:, 0:3],
-                dof_pos_rad=q[:, qa],
-                dof_vel_rad_s=v[:, da],
-                body_pos_m=np.array(buf[i]["body"]),
-                ref_root_pos_m=r.root_pos_m[k],
-                ref_root_quat_wxyz=r.root_quat_wxyz[k],
-                ref_root_lin_vel_m_s=r.root_lin_vel_m_s[k],
-                ref_dof_pos_rad=r.dof_pos_rad[k],
-                ref_dof_vel_rad_s=r.dof_vel_rad_s[k],
-                ref_body_pos_m=r.body_pos_m[k],
-                contacts=buf[i]["contacts"],
-                fell=bool(fell[i]),
-                body_names=list(r.body_names),
-                joint_names=list(r.joint_names),
-                info={"scene_kinds": kinds, "clip_id": r.clip_id, "steps_reference": r.num_steps, **(info or {})},
-                torso_quat_wxyz=np.array(buf[i]["torso"]),
-            )
-        )
-        if i < record:
-            traces.append(
-                SimpleNamespace(
-                    qpos=q, ref_step=k, rewards=np.array(buf[i]["rewards"][: max(len(q) - 1, 0)]), fell_at=None,
-                    gate_w=np.array(buf[i]["w"]) if buf[i]["w"] else None,
-                    contacts=buf[i]["contacts"],
-                )
-            )
+    rollouts = [_rollout_of(env, b, bool(fell[i]), kinds, info) for i, b in enumerate(buf)]
+    traces = [
+        SimpleNamespace(qpos=np.array(b["qpos"]), ref_step=np.array(b["k"]),
+                        rewards=np.array(b["rewards"][: max(len(b["qpos"]) - 1, 0)]), fell_at=None,
+                        gate_w=np.array(b["w"]) if b["w"] else None, contacts=b["contacts"])
+        for b in buf[:record]
+    ]
     return rollouts, traces
+
+
+def _rollout_of(env, b: dict, fell: bool, kinds: dict, info: dict | None) -> Rollout:
+    """The Rollout of one environment's recorded steps ``b`` against the env's reference at the same phases."""
+    r = env.reference
+    q, v, k = np.array(b["qpos"]), np.array(b["qvel"]), np.array(b["k"])
+    return Rollout(
+        dt_s=env.dt,
+        root_pos_m=q[:, 0:3],
+        root_quat_wxyz=q[:, 3:7],
+        root_lin_vel_m_s=v[:, 0:3],
+        dof_pos_rad=q[:, env.qpos_adr],
+        dof_vel_rad_s=v[:, env.dof_adr],
+        body_pos_m=np.array(b["body"]),
+        ref_root_pos_m=r.root_pos_m[k],
+        ref_root_quat_wxyz=r.root_quat_wxyz[k],
+        ref_root_lin_vel_m_s=r.root_lin_vel_m_s[k],
+        ref_dof_pos_rad=r.dof_pos_rad[k],
+        ref_dof_vel_rad_s=r.dof_vel_rad_s[k],
+        ref_body_pos_m=r.body_pos_m[k],
+        contacts=b["contacts"],
+        fell=fell,
+        body_names=list(r.body_names),
+        joint_names=list(r.joint_names),
+        info={"scene_kinds": kinds, "clip_id": r.clip_id, "steps_reference": r.num_steps, **(info or {})},
+        torso_quat_wxyz=np.array(b["torso"]),
+    )
 
 
 def evaluate_run(

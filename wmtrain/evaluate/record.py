@@ -54,25 +54,7 @@ def record_rerun(env, ro, path: Path) -> None:
     os.close(fd)
     rec = rr.RecordingStream("wmtrain_play")
     rec.save(tmp)
-    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    scene = env.reference.scene
-    if scene is not None and scene.boxes:
-        rec.log(
-            "world/scene",
-            rr.Boxes3D(
-                centers=[b.center_m for b in scene.boxes],
-                half_sizes=[b.half_size_m for b in scene.boxes],
-                quaternions=[rr.Quaternion(xyzw=rot.wxyz_to_xyzw(np.asarray(b.quat_wxyz))) for b in scene.boxes],
-                labels=[b.name for b in scene.boxes],
-                colors=[190, 150, 100],
-            ),
-            static=True,
-        )
-    rec.log(
-        "world/ground",
-        rr.Boxes3D(centers=[[0, 0, -0.005]], half_sizes=[[3, 3, 0.005]], colors=[140, 140, 140]),
-        static=True,
-    )
+    _log_static(rec, env)
     dt = env.cfg.control_dt_s
     gate_w = getattr(ro, "gate_w", None)
     labels = getattr(ro, "labels", None)
@@ -112,28 +94,11 @@ def record_rerun(env, ro, path: Path) -> None:
                 "world/robot/spheres",
                 rr.Points3D(d.geom_xpos[spheres], radii=m.geom_size[spheres, 0], colors=colors(w, sph_j)),
             )
-        if w is not None:
-            for j, name in enumerate(joints):
-                rec.log(f"gate/{name}", rr.Scalars(float(w[j])))
-        if contacts is not None and k < len(contacts):
-            pairs = sorted(contacts[k])
-            rec.log("contacts/robot", rr.TextDocument("\n".join(f"{b} — {e}" for b, e in pairs) or "(none)"))
-            ids = [m.body(b).id for b, _ in pairs]
-            rec.log("world/robot/contacts", rr.Points3D(d.xpos[ids] if ids else np.zeros((0, 3)), radii=0.04,
-                                                        colors=[40, 200, 80], labels=[e for _, e in pairs]))
         ref_k = min(int(ro.ref_step[k]), env.reference.num_steps - 1)
         rec.log(
             "world/reference/bodies", rr.Points3D(env.reference.body_pos_m[ref_k], radii=0.02, colors=[230, 120, 40])
         )
-        if labels is not None:
-            lk = min(ref_k, len(labels.wm_target) - 1)
-            for j, name in enumerate(joints):
-                rec.log(f"labels/wm_target/{name}", rr.Scalars(float(labels.wm_target[lk][j])))
-            rec.log("labels/weightless_interval", rr.Scalars(float(bool(labels.weightless_interval[lk]))))
-            cb = [b for b in labels.contact_bodies[lk] if b in ref_names]
-            pts = env.reference.body_pos_m[ref_k][[ref_names.index(b) for b in cb]] if cb else np.zeros((0, 3))
-            rec.log("world/reference/label_contacts", rr.Points3D(pts, radii=0.035, colors=[250, 200, 40],
-                                                                  labels=cb))
+        _log_gate_labels_contacts(rec, m, d, env, k, ref_k, w, joints, labels, contacts, ref_names)
         if k > 0:
             rec.log("reward", rr.Scalars(float(ro.rewards[k - 1])))
     rec.flush()
@@ -141,3 +106,54 @@ def record_rerun(env, ro, path: Path) -> None:
         rec.disconnect()
     os.chmod(tmp, 0o644)
     os.replace(tmp, path)
+
+
+def _log_static(rec, env) -> None:
+    """The world frame, the scene boxes and the ground."""
+    import rerun as rr
+
+    from wmlabel import rotations as rot
+
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    scene = env.reference.scene
+    if scene is not None and scene.boxes:
+        rec.log(
+            "world/scene",
+            rr.Boxes3D(
+                centers=[b.center_m for b in scene.boxes],
+                half_sizes=[b.half_size_m for b in scene.boxes],
+                quaternions=[rr.Quaternion(xyzw=rot.wxyz_to_xyzw(np.asarray(b.quat_wxyz))) for b in scene.boxes],
+                labels=[b.name for b in scene.boxes],
+                colors=[190, 150, 100],
+            ),
+            static=True,
+        )
+    rec.log(
+        "world/ground",
+        rr.Boxes3D(centers=[[0, 0, -0.005]], half_sizes=[[3, 3, 0.005]], colors=[140, 140, 140]),
+        static=True,
+    )
+
+
+def _log_gate_labels_contacts(rec, m, d, env, k, ref_k, w, joints, labels, contacts, ref_names) -> None:
+    """Step k's gate scalars, the robot's contacts (points at the bodies, a text line) and the reference's labels
+    (wm_target per joint, the weightless interval, the labelled contact bodies on the reference)."""
+    import rerun as rr
+
+    if w is not None:
+        for j, name in enumerate(joints):
+            rec.log(f"gate/{name}", rr.Scalars(float(w[j])))
+    if contacts is not None and k < len(contacts):
+        pairs = sorted(contacts[k])
+        rec.log("contacts/robot", rr.TextDocument("\n".join(f"{b} — {e}" for b, e in pairs) or "(none)"))
+        ids = [m.body(b).id for b, _ in pairs]
+        rec.log("world/robot/contacts", rr.Points3D(d.xpos[ids] if ids else np.zeros((0, 3)), radii=0.04,
+                                                    colors=[40, 200, 80], labels=[e for _, e in pairs]))
+    if labels is not None:
+        lk = min(ref_k, len(labels.wm_target) - 1)
+        for j, name in enumerate(joints):
+            rec.log(f"labels/wm_target/{name}", rr.Scalars(float(labels.wm_target[lk][j])))
+        rec.log("labels/weightless_interval", rr.Scalars(float(bool(labels.weightless_interval[lk]))))
+        cb = [b for b in labels.contact_bodies[lk] if b in ref_names]
+        pts = env.reference.body_pos_m[ref_k][[ref_names.index(b) for b in cb]] if cb else np.zeros((0, 3))
+        rec.log("world/reference/label_contacts", rr.Points3D(pts, radii=0.035, colors=[250, 200, 40], labels=cb))
