@@ -207,7 +207,7 @@ def plot(path: Path, task: str, runs: dict[str, Path], ckpt: list[dict], falls: 
             sc = scalars(rd)
             if tag in sc:
                 it, v = sc[tag]
-                if tag.startswith("Episode"):
+                if tag.startswith("Episode") and len(v) >= 10:
                     v = np.convolve(v, np.ones(10) / 10, mode="same")
                 a.plot((it + 1) * STEPS_PER_ITERATION * num_envs / 1e6, v, label=name)
         a.set_title(title)
@@ -333,7 +333,8 @@ def tables_md(a, work: Path, clock: Clock, iters: dict, commands: list[str], ckp
                   "(reference states)."]
     lines += ["", f"## Wall time (budget {a.minutes:.0f} min)", "", "| step | iterations | wall (s) |", "|---|---|---|"]
     lines += [f"| {k} | {iters.get(k, '')} | {v:.0f} |" for k, v in clock.steps.items()]
-    lines += [f"| total | | {time.time() - clock.t0:.0f} |", "", "## Commands", "", "```"] + commands + ["```", ""]
+    lines += [f"| total (sum of the steps) | | {sum(clock.steps.values()):.0f} |", "", "## Commands", "", "```"]
+    lines += commands + ["```", ""]
     return "\n".join(lines)
 
 
@@ -357,6 +358,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--no-sim2sim", action="store_true", help="skip the sim-to-sim evaluation")
     ap.add_argument("--threads", type=int, default=2, help="torch threads")
     ap.add_argument("--docs", type=Path, default=None)
+    ap.add_argument("--report-only", action="store_true", help="only the report of a finished WORK (plan.json)")
     a = ap.parse_args(argv)
     a.reference = a.reference or REFERENCES[a.task]
     a.work = a.work or Path("runs/train_bench") / a.task
@@ -499,7 +501,16 @@ def main() -> None:
     work = a.work.resolve()
     work.mkdir(parents=True, exist_ok=True)
     commands: list[str] = []
-    labels, iters, per_it, names = run_steps(a, clock, work, commands)
+    if a.report_only:
+        saved = json.loads((work / "plan.json").read_text())
+        labels, iters, per_it, names = Path(saved["labels"]), saved["iterations"], saved["s_per_iteration"], \
+            saved["ablation_names"]
+        commands, clock.steps = saved["commands"], saved["steps_s"]
+    else:
+        labels, iters, per_it, names = run_steps(a, clock, work, commands)
+        plan_rec = {"labels": str(labels), "iterations": iters, "s_per_iteration": per_it, "ablation_names": names,
+                    "commands": commands, "steps_s": clock.steps}
+        (work / "plan.json").write_text(json.dumps(plan_rec, indent=2))
     write_report(a, clock, work, commands, labels, iters, per_it, names)
 
 
