@@ -111,6 +111,11 @@ def gate_trace(run_dir: str | Path, task: str, condition: int = 1, seed: int = 0
     out["wm_on_reference_open_step"] = _first(mean(w_ref) < 0.5)
     out["label_open_step"] = _first(mean(target) < 0.5)
     out["support_contact_step"] = _first(support)
+    n0 = max(1, int(round(0.2 / env_cfg.control_dt_s)))
+    active = slice(n0, out["label_open_step"] or len(w))  # after the first 0.2 s, while the labels say active
+    out["w_min_first_0_2s"] = float(w[:n0].min())
+    out["w_mean_first_0_2s"] = float(w[:n0].mean())
+    out["w_mean_while_labels_active"] = float(w[active].mean()) if len(w[active]) else None
     out["mean_abs_w_minus_label"] = float(np.mean(np.abs(w - target)))
     out["mean_abs_w_ref_minus_label"] = float(np.mean(np.abs(w_ref - target)))
     return out
@@ -118,7 +123,8 @@ def gate_trace(run_dir: str | Path, task: str, condition: int = 1, seed: int = 0
 
 def summary(t: dict) -> dict:
     keys = ("run", "task", "condition", "seed", "steps", "fell", "success", "gate_open_step",
-            "wm_on_reference_open_step", "label_open_step", "support_contact_step", "mean_abs_w_minus_label",
+            "wm_on_reference_open_step", "label_open_step", "support_contact_step", "w_min_first_0_2s",
+            "w_mean_first_0_2s", "w_mean_while_labels_active", "mean_abs_w_minus_label",
             "mean_abs_w_ref_minus_label", "relaxed_joints")
     return {k: t[k] for k in keys}
 

@@ -287,6 +287,10 @@ def per_condition_lines(eval_dir: Path) -> list[str]:
     return lines
 
 
+def _fmt(x) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
 def _rate_table(title: str, rows: dict[str, list[float]], labels: list[str], names: dict | None = None) -> list[str]:
     if not rows:
         return []
@@ -330,7 +334,9 @@ def tables_md(a, work: Path, clock: Clock, iters: dict, commands: list[str], ckp
                   f"at {sec('support_contact_step')}; episode {gate['steps'] * dt:.2f} s "
                   f"({'fell' if gate['fell'] else 'to the clip end'}), success {gate['success']}. Mean |w_t − label| "
                   f"{gate['mean_abs_w_minus_label']:.3f} (robot states), {gate['mean_abs_w_ref_minus_label']:.3f} "
-                  "(reference states)."]
+                  f"(reference states). All joints' w_t in the first 0.2 s: min {gate['w_min_first_0_2s']:.2f}, "
+                  f"mean {gate['w_mean_first_0_2s']:.2f}; after it, while the labels say active: mean "
+                  f"{_fmt(gate['w_mean_while_labels_active'])}."]
     lines += ["", f"## Wall time (budget {a.minutes:.0f} min)", "", "| step | iterations | wall (s) |", "|---|---|---|"]
     lines += [f"| {k} | {iters.get(k, '')} | {v:.0f} |" for k, v in clock.steps.items()]
     lines += [f"| total (sum of the steps) | | {sum(clock.steps.values()):.0f} |", "", "## Commands", "", "```"]
