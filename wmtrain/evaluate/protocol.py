@@ -318,7 +318,8 @@ def evaluate_run(
 ) -> list[TrialRecord]:
     """Run the protocol for one run directory (any kind: baseline, WM w/o ft, WM+ft) → one record per trial.
 
-    ``work_dir`` caches generated lean condition clips; ``record_dir`` receives the rerun recordings."""
+    ``work_dir`` caches the generated demo clips of ``condition_source="demo"``; ``record_dir`` receives the rerun
+    recordings."""
     from wmlabel.robots import get_profile
     from wmtrain.env.reference import load_reference
     from wmtrain.runs import read_run
