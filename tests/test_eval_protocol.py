@@ -138,6 +138,52 @@ def test_pushes_follow_the_paper_unless_asked(task, pushes, expected):
     assert off["pushes"]["enabled"] is False and off["randomization"]["enabled"] is False
 
 
+def test_sim2sim_runs_the_trials_on_capsule_feet_and_mujocos_default_solver(g1):
+    from wmtrain.env.config import EnvConfig, merge_overrides
+    from wmtrain.evaluate.protocol import SIM2SIM_PHYSICS, _condition_overrides
+
+    trained = EnvConfig.from_dict(merge_overrides(EnvConfig().to_dict(), {"physics": {"iterations": 20}}))
+    assert trained.physics.foot_geoms == "box"
+    over = _condition_overrides("sit", None, ProtocolConfig(physics=SIM2SIM_PHYSICS))
+    cfg = EnvConfig.from_dict(merge_overrides(trained.to_dict(), over))
+    assert cfg.physics.foot_geoms == "capsules" and cfg.physics.iterations == 100
+    m = mujoco.MjModel.from_xml_string("<mujoco/>")  # MuJoCo's own defaults
+    assert (cfg.physics.iterations, cfg.physics.ls_iterations, cfg.physics.tolerance) == (
+        m.opt.iterations, m.opt.ls_iterations, m.opt.tolerance)
+    assert "physics" not in _condition_overrides("sit", None, ProtocolConfig())
+
+
+def test_a_library_run_meets_every_condition_with_its_first_clip_unless_asked(g1, tmp_path, monkeypatch):
+    from wmlabel import dataset as wds
+    from wmlabel.motion import save_labels
+    from wmlabel.scene import preset
+    from wmtrain.evaluate import protocol
+
+    labels = tmp_path / "labels"
+    for cid, h in (("demo_sit_025cm", 0.25), ("demo_sit_020cm", 0.20)):
+        lab = make_labels(g1, 20, clip_id=cid, scene=preset("chair", seat_height_m=h))
+        save_labels(lab, wds.clip_path(labels, cid))
+    run = tmp_path / "run"
+    run.mkdir()
+    saved = {"kind": "baseline", "labels": str(labels), "clip_id": "demo_sit_025cm",
+             "clips": ["demo_sit_025cm", "demo_sit_020cm"], "env": quiet_cfg().to_dict()}
+    (run / "run.json").write_text(json.dumps(saved))
+    seen = []
+
+    def fake_trials(run_dir, saved, experiment, task, cond, ref, cfg, *rest):
+        seen.append((cond.value, ref.clip_id, round(float(ref.root_pos_m[0, 2]), 3)))
+        return []
+
+    monkeypatch.setattr(protocol, "_condition_trials", fake_trials)
+    protocol.evaluate_run(run, "sit", ProtocolConfig())
+    one = list(seen)
+    seen.clear()
+    protocol.evaluate_run(run, "sit", ProtocolConfig(condition_source="library"))
+    assert [c for _, c, _ in one] == ["demo_sit_025cm"] * 3  # one reference: the first trained clip
+    # matched (a separate reading): the library's own 0.20 m clip for the 0.20 m chair, the first clip elsewhere
+    assert [c for _, c, _ in seen] == ["demo_sit_020cm", "demo_sit_025cm", "demo_sit_025cm"]
+
+
 def test_summarize_means_and_rates():
     def rec(exp, ci, ok, e):
         return TrialRecord(exp, "baseline", "r", "sit", "c", ci, 0.2, "m", 0, 0, ok, False, 10, e, e, e, e, e, e, "{}")
@@ -278,3 +324,108 @@ def test_demo_condition_clips_are_named_as_the_demo_names_them(task):
         clip = generate(spec["task"], **params)[0]
         assert getattr(clip, "clip_id", None) == clip_id
         assert spec.get("seat_height_m", spec.get("incline_deg", spec.get("raise_m"))) == c.value
+
+
+def _task_labels(g1, task: str, T: int = 40):
+    """Tiny labels for a task's end-to-end run: standing, with a bed (lie) or a wall on the left and the right
+    foot lifted from frame 10 to 20 (lean)."""
+    from conftest import standing_motion
+
+    from wmlabel.scene import preset
+
+    m = standing_motion(g1, T, 50.0, task.replace("-", "_"))
+    if task == "lie":
+        return make_labels(g1, motion=m, scene=preset("bed", incline_deg=45.0))
+    ramp = np.clip((np.arange(T) - 10) / 10.0, 0.0, 1.0)[:, None]
+    J = [g1.joint_names.index(j) for j in ("right_hip_pitch", "right_knee", "right_ankle_pitch")]
+    m.dof_pos_rad[:, J] += ramp * np.array([-0.6, 1.0, -0.4])
+    m.dof_vel_rad_s = None
+    m.__post_init__()
+    return make_labels(g1, motion=m, scene=preset("wall", distance_m=0.45, side="left"))
+
+
+def test_lean_conditions_raise_the_trained_clips_free_leg(g1):
+    from wmtrain.env.reference import reference_from_labels
+    from wmtrain.evaluate.lean_raise import lean_raise_reference
+    from wmtrain.evaluate.protocol import condition_reference
+
+    ref = reference_from_labels(_task_labels(g1, "lean-elbow"), g1, 0.02)
+    b = ref.body_names.index("right_ankle_roll_link")
+    J = [g1.joint_names.index(j) for j in ("right_hip_pitch", "right_knee", "right_ankle_pitch")]
+    other = [j for j in range(g1.num_dof) if j not in J]
+    for cond in conditions("lean-elbow"):
+        r = condition_reference(ref, cond, None, g1)
+        z = r.body_pos_m[:, b, 2]
+        assert z.max() - z[0] == pytest.approx(cond.value, abs=0.003)  # the condition's raise
+        np.testing.assert_array_equal(r.dof_pos_rad[:, other], ref.dof_pos_rad[:, other])  # the rest: the same clip
+        np.testing.assert_array_equal(r.root_pos_m, ref.root_pos_m)
+        assert r.scene is ref.scene and r.num_steps == ref.num_steps
+    with pytest.raises(Exception, match="cannot be raised"):
+        lean_raise_reference(ref, 2.0, g1)
+
+
+def _tiny_train(cli, app, labels, clip, s1, ft, wm):
+    res = cli.invoke(app, ["ppo", str(labels), "--clip", clip, "--out", str(s1), "--num-envs", "2",
+                           "--iterations", "1"])
+    assert res.exit_code == 0, res.output
+    res = cli.invoke(app, ["finetune", str(s1), "--wm", str(wm), "--out", str(ft), "--iterations", "1",
+                           "--num-envs", "2"])
+    assert res.exit_code == 0, res.output
+
+
+@pytest.mark.parametrize("task", ["lie", "lean-elbow", "lean-shoulder"])
+def test_tiny_train_finetune_and_eval_end_to_end_per_task(g1, tmp_path, task):
+    """Stage 1 and fine-tuning for one iteration each on the task's clip, then the protocol with one trial per
+    condition: every condition meets the ONE trained clip, the records carry the task's success details."""
+    import pyarrow.parquet as pq
+
+    from wmlabel import dataset as wds
+    from wmlabel.motion import save_labels
+    from wmtrain.cli import app
+
+    clip = task.replace("-", "_")
+    labels = tmp_path / "labels"
+    save_labels(_task_labels(g1, task), wds.clip_path(labels, clip))
+    wm = _save_tiny_wm(g1, tmp_path / "wm.pt")
+    cli = CliRunner()
+    s1, ft, ev = tmp_path / "s1", tmp_path / "ft", tmp_path / "ev"
+    _tiny_train(cli, app, labels, clip, s1, ft, wm)
+    assert json.loads((ft / "run.json").read_text())["env"]["terminations"]["mode"] == "robot"
+    res = cli.invoke(app, ["eval", str(s1), "--task", task, "--trials", "1", "--compare", str(ft), "--out", str(ev),
+                           "--record", "0"])
+    assert res.exit_code == 0, res.output
+    t = pq.read_table(ev / "trials.parquet").to_pylist()
+    assert len(t) == 2 * 3 and [r["condition_index"] for r in t] == [0, 1, 2, 0, 1, 2]
+    assert {r["experiment"] for r in t} == {"baseline", "WM+ft"}
+    assert all(r["reference"].startswith(f"{clip} in ") for r in t)  # one reference for every condition
+    details = [json.loads(r["details"]) for r in t]
+    if task == "lie":
+        assert {r["condition_value"] for r in t} == {0.0, 45.0, 90.0}
+        assert len({r["reference"] for r in t}) == 3  # the bed changes with the condition
+        assert all("torso_bed_fraction" in d and "root_speed_rms_m_s" in d for d in details)
+    else:
+        assert [d["raise_target_m"] for d in details] == [0.1, 0.2, 0.3] * 2
+        assert all(d["free_leg_side"] == "right" and "free_leg_clear_fraction" in d for d in details)
+        assert all("free leg raised" in r["reference"] for r in t)
+    assert not (ev / "conditions").exists()  # no demo clip was generated: the trained clip meets every condition
+    rrd = tmp_path / "ft.rrd"
+    res = cli.invoke(app, ["play", str(ft), "--save", str(rrd), "--steps", "5"])
+    assert res.exit_code == 0, res.output
+    assert "mean gate w" in res.output and rrd.read_bytes()[:4] == b"RRF2"
+
+
+def test_play_colours_each_joint_by_its_gate(g1):
+    from wmtrain.evaluate.record import ACTIVE_RGB, WEIGHTLESS_RGB, gate_colors, geom_joint_index
+
+    np.testing.assert_array_equal(gate_colors([1.0, 0.0]), [ACTIVE_RGB, WEIGHTLESS_RGB])
+    mid = gate_colors(0.5)
+    assert all(min(a, b) <= c <= max(a, b) for a, b, c in zip(ACTIVE_RGB, WEIGHTLESS_RGB, mid, strict=True))
+    m = g1.model
+    geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] > 0]
+    idx = geom_joint_index(m, geoms, list(g1.joint_names))
+    for g, j in zip(geoms, idx, strict=True):
+        body = m.body(int(m.geom_bodyid[g])).name
+        if body == "pelvis":
+            assert j == -1
+        elif body == "left_knee_link":
+            assert g1.joint_names[j] == "left_knee"  # the knee's geoms take the knee's gate

@@ -31,8 +31,13 @@ def main(
     condition_source: str = typer.Option(
         "scene",
         "--conditions",
-        help="sit/lie: 'scene' (the trained clip, the condition's chair/bed) or 'demo' (a generated demo clip per "
-        "condition); lean always uses demo clips.",
+        help="'scene' (the one trained clip meets every condition: sit/lie the condition's chair/bed, lean its free "
+        "leg raised to the condition's height), 'demo' (a generated demo clip per condition) or 'library' (a "
+        "motion-library run's own clip per condition, where it trained on one).",
+    ),
+    sim2sim: bool = typer.Option(
+        False, "--sim2sim", help="Run the trials on a model the policy was not trained on: the MJCF's capsule feet "
+        "and MuJoCo's default solver settings (the paper validates its Isaac Gym policies in MuJoCo)."
     ),
 ) -> None:
     """Run the paper's evaluation protocol and write its two tables (tracking errors; success rates).
@@ -44,7 +49,7 @@ def main(
     """
     import time
 
-    from wmtrain.evaluate.protocol import ProtocolConfig
+    from wmtrain.evaluate.protocol import SIM2SIM_PHYSICS, ProtocolConfig
 
     _check_options(task, device, condition_source)
     runs = [run_dir] + list(compare or [])
@@ -59,6 +64,7 @@ def main(
         pushes=pushes,
         record_trials=record,
         condition_source=condition_source,
+        physics=dict(SIM2SIM_PHYSICS) if sim2sim else None,
     )
     t0 = time.time()
     records = _evaluate(runs, names, task, cfg, out, device, record)
@@ -80,8 +86,8 @@ def _check_options(task: str, device: str, condition_source: str) -> None:
 
         if not torch.cuda.is_available():
             raise InputError("CUDA is not available on this machine; use --device cpu", device)
-    if condition_source not in ("scene", "demo"):
-        raise InputError(f"--conditions must be scene or demo, got '{condition_source}'")
+    if condition_source not in ("scene", "demo", "library"):
+        raise InputError(f"--conditions must be scene, demo or library, got '{condition_source}'")
 
 
 def _row_names(runs: list[Path]) -> list[str]:
@@ -104,7 +110,8 @@ def _write_results(out, records, task, names, runs, cfg, seed, trials, no_random
         records,
         task,
         f"{trials} trials per condition, seed {seed}, domain randomisation "
-        f"{'off' if no_randomization else 'on'}; {wall:.0f} s wall.",
+        f"{'off' if no_randomization else 'on'}"
+        f"{'; sim-to-sim: capsule feet, MuJoCo default solver' if cfg.physics else ''}; {wall:.0f} s wall.",
     )
     meta = {
         "task": task,
@@ -131,7 +138,7 @@ def _evaluate(runs, names, task, cfg, out, device, record) -> list:
     lean_refs = None
     with progress_bar(len(runs) * len(conds) * cfg.trials, f"eval {task}") as advance:
         for r, name in zip(runs, names, strict=True):
-            if lean_refs is None and (task.startswith("lean") or cfg.condition_source == "demo"):
+            if lean_refs is None and cfg.condition_source == "demo":
                 from wmlabel.robots import get_profile
                 from wmtrain.env.config import EnvConfig
                 from wmtrain.evaluate.protocol import demo_references
