@@ -274,3 +274,49 @@ def test_process_pool_gives_the_same_labels(demo_run, tmp_path):
         a, b = _labels(out, clip), _labels(out_pool, clip)
         np.testing.assert_array_equal(a.motion.dof_pos_rad, b.motion.dof_pos_rad)
         np.testing.assert_array_equal(a.wm_target, b.wm_target)
+
+
+def _amass_tree(root: Path, good: Path) -> None:
+    """An AMASS-style tree: two subjects with the same trial name, each with a shape.npz (betas, gender)."""
+    for subject in ("subj00", "subj01"):
+        d = root / "DS" / subject
+        d.mkdir(parents=True)
+        shutil.copy(good, d / "sit_poses.npz")
+        np.savez(d / "shape.npz", betas=np.zeros(16), gender=np.array("neutral"))
+    shutil.copy(good, root / "DS" / "subj01" / "only_poses.npz")
+
+
+def test_amass_tree_runs_with_path_derived_ids_and_skips_shape_files(tmp_path):
+    from wmlabel.demo import write_demo_inputs
+    from wmlabel.pipeline.summary import print_summary
+
+    ((good, _, _),) = write_demo_inputs(
+        [{"task": "sit", "seat_height_m": 0.25, "duration_s": 4.0, "fps": 30.0}], tmp_path / "gen"
+    )
+    _amass_tree(tmp_path, good)
+    text = (
+        f'output = "{tmp_path / "out"}"\n[inputs]\npaths = ["{tmp_path / "DS"}"]\n'
+        "[stages.retarget]\nfps = 30\n[stages.smooth]\n[stages.annotate]\n"
+    )
+    cfg = load_pipeline(_write(tmp_path, text))
+    summary = run_pipeline(cfg, workers=1, show_progress=False)
+    assert not summary.failed, summary.errors
+    # colliding stems take the path below the input root; a unique stem keeps its name
+    assert sorted(c.clip_id for c in summary.clips) == ["only_poses", "subj00_sit_poses", "subj01_sit_poses"]
+    assert sorted(Path(s["file"]).parent.name for s in summary.skipped_inputs) == ["subj00", "subj01"]
+    assert all("no motion" in s["reason"] for s in summary.skipped_inputs)
+    for stage in ("retarget", "smooth", "labels"):
+        assert sorted(p.stem for p in (tmp_path / "out" / stage).glob("*.parquet")) == [
+            "only_poses",
+            "subj00_sit_poses",
+            "subj01_sit_poses",
+        ]
+    import io
+
+    buf = io.StringIO()
+    print_summary(summary, file=buf)
+    assert "2 file(s) with no motion skipped" in buf.getvalue()
+    # stable across re-runs: the same ids, every clip up to date
+    again = run_pipeline(cfg, workers=1, show_progress=False)
+    assert sorted(c.clip_id for c in again.clips) == ["only_poses", "subj00_sit_poses", "subj01_sit_poses"]
+    assert all(set(c.status.values()) == {"skipped"} for c in again.clips)

@@ -89,13 +89,14 @@ def test_motions_with_the_same_clip_id_are_refused(g1, tmp_path, command):
     assert _parquets(out) == []
 
 
-def test_run_refuses_inputs_with_the_same_clip_id(tmp_path, good_npz):
-    a, b = _copy(good_npz, tmp_path / "a" / "walk.npz"), _copy(good_npz, tmp_path / "b" / "walk.npz")
+def test_run_refuses_inputs_whose_path_derived_ids_still_collide(tmp_path, good_npz):
+    # the same path below two input roots: the path-derived ids collide too
+    a, b = _copy(good_npz, tmp_path / "r1" / "s" / "walk.npz"), _copy(good_npz, tmp_path / "r2" / "s" / "walk.npz")
     toml = tmp_path / "p.toml"
-    toml.write_text(f'output = "{tmp_path / "out"}"\n[inputs]\npaths = ["{tmp_path}/*/walk.npz"]\n')
+    toml.write_text(f'output = "{tmp_path / "out"}"\n[inputs]\npaths = ["{tmp_path / "r1"}", "{tmp_path / "r2"}"]\n')
     res = _cli("run", toml)
     assert res.exit_code == 1
-    assert f"two inputs would write the same clip 'walk' ({a} and {b})" in res.output
+    assert f"two inputs would write the same clip 's_walk' ({a} and {b})" in res.output
     assert not (tmp_path / "out" / "retarget").exists()
 
 

@@ -95,6 +95,31 @@ def _pose(d: dict, path: Path) -> tuple[str, np.ndarray, np.ndarray]:
     )
 
 
+_MOTION_FIELDS = ("trans", "poses", "pose_body", "root_orient")
+
+
+def non_motion_reason(path: str | Path) -> str | None:
+    """Why an ``.npz`` holds no motion (an AMASS subject's ``shape.npz``: betas and gender only, or a MoSh
+    ``*_stagei.npz``), or None for a motion file or one that cannot be listed (its reader reports that).
+
+    Only the archive's member names are read, never its data."""
+    import zipfile
+
+    path = Path(path)
+    if path.suffix.lower() != ".npz":
+        return None
+    if path.name.endswith("_stagei.npz"):
+        return "AMASS shape-only (stagei) file, no motion"
+    try:
+        with zipfile.ZipFile(path) as z:
+            keys = {n[:-4] if n.endswith(".npy") else n for n in z.namelist()}
+    except (OSError, zipfile.BadZipFile):
+        return None
+    if "betas" in keys and not keys & set(_MOTION_FIELDS):
+        return f"AMASS shape file ({', '.join(sorted(keys))}), no motion"
+    return None
+
+
 def read_amass(path: str | Path, body_model_dir=None, height_m: float | None = None):
     """One AMASS clip → [HumanMotion]. ``*_stagei.npz`` (shape only) files are refused."""
     path = Path(path)

@@ -2,8 +2,8 @@
 
 Every stage output has a *key*: a hash of everything it depends on.
 
-* retarget: the input file's content hash (sha256), the robot, the retarget parameters and the body
-  model folder;
+* retarget: the input file's content hash (sha256), the robot, the retarget parameters, the body
+  model folder and a path-derived clip id (where file names collide);
 * smooth: the clip's retarget key and the smooth parameters;
 * annotate: the clip's smooth key, the annotate parameters and the scene (its spec, and the scene
   file's content hash when it is a file).
@@ -35,6 +35,9 @@ def retarget_key(task: InputTask) -> str:
             "params": task.stages["retarget"],
             "body_model_dir": task.body_model_dir,
         }
+        # a path-derived clip id renames the outputs: part of the key only where it is used, so the keys of
+        # every other input are those of earlier runs
+        | ({"clip_id": task.clip_id} if task.clip_id else {})
     )
 
 

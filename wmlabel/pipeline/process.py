@@ -121,6 +121,8 @@ def _retarget(task: InputTask, profile, res: InputResult) -> tuple[list[str], st
         )
         stage_name = "ingest"
         humans = read_humans(task.input_path, stage)
+        if task.clip_id:
+            rename_clips(humans, task.input_path, task.clip_id)
         stage_name = "retarget"
         written = retarget_humans(
             humans, task.input_path, stage_dir(task, "retarget"), stage, provenance=task.provenance
@@ -137,6 +139,16 @@ def _retarget(task: InputTask, profile, res: InputResult) -> tuple[list[str], st
         if c not in clip_ids:
             remove_outputs(task, c, "retarget")
     return clip_ids, "done"
+
+
+def rename_clips(humans: list, input_path: str, clip_id: str) -> None:
+    """Give the clips of an input the path-derived id: the part of each id the reader took from the file
+    name is replaced by ``clip_id`` (a suffix the reader adds for a second clip of the file is kept)."""
+    from wmlabel.ingest.common import clip_id_for
+
+    stem = clip_id_for(Path(input_path))
+    for h in humans:
+        h.clip_id = clip_id + (h.clip_id[len(stem) :] if h.clip_id.startswith(stem) else f"_{h.clip_id}")
 
 
 def _clip_stages(task: InputTask, profile, clip_id: str, out: ClipOutcome, res: InputResult) -> None:

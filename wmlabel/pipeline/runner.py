@@ -124,8 +124,9 @@ def run_pipeline(
     records = _Records(root)
     errors_path, manifest_path = root / ERRORS_NAME, root / MANIFEST_NAME
     records.write(atomic_write_text, errors_path, "")
+    skipped: list[dict] = []  # files with no motion (an AMASS subject's shape.npz)
     with writing(root):  # the demo's inputs are generated under the output root
-        tasks = prepare_tasks(config)
+        tasks = prepare_tasks(config, skipped)
     results: list[InputResult] = []
 
     def record(res: InputResult, from_worker: bool = True) -> None:
@@ -166,6 +167,7 @@ def run_pipeline(
         workers=n_workers,
         not_run=len(tasks) - len(results),
         write_error=records.write_error,
+        skipped_inputs=skipped,
     )
     records.write(atomic_write_text, root / SUMMARY_NAME, json.dumps(summary.to_dict(), indent=2, default=json_default))
     summary.write_error = records.write_error

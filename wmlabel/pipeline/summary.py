@@ -23,6 +23,7 @@ class RunSummary:
     workers: int
     write_error: str | None = None  # the output root could not take the run's records (full, read-only)
     not_run: int = 0  # inputs left out after the run stopped (an output folder that cannot be written)
+    skipped_inputs: list[dict] = dataclasses.field(default_factory=list)  # {file, reason}: files with no motion
 
     @property
     def clips(self) -> list[ClipOutcome]:
@@ -74,6 +75,7 @@ class RunSummary:
             "errors": self.errors,
             "write_error": self.write_error,
             "not_run": self.not_run,
+            "skipped_inputs": self.skipped_inputs,
             "failed": self.failed,
         }
 
@@ -129,6 +131,13 @@ def print_summary(summary: RunSummary, file=None, max_clip_rows: int = 60) -> No
         f"{summary.wall_s:.1f} s wall ({summary.executor}, {summary.workers} worker(s)); output: {summary.output_root}"
     )
     print(line, file=file)
+    if summary.skipped_inputs:
+        first = summary.skipped_inputs[0]
+        print(
+            f"note: {len(summary.skipped_inputs)} file(s) with no motion skipped (e.g. {first['file']}: "
+            f"{first['reason']}); listed in _summary.json",
+            file=file,
+        )
     if summary.not_run:
         print(f"{summary.not_run} input(s) not run: the run stopped at an output that cannot be written", file=file)
     if summary.errors:

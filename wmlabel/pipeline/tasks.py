@@ -29,6 +29,7 @@ class InputTask:
     prior: dict | None = None  # this input's manifest entry from an earlier run
     provenance: dict | None = None  # merged into the clips' metadata["source"] (demo: synthetic)
     manifest_key: str | None = None  # how the manifest names this input (see manifest_key())
+    clip_id: str | None = None  # the clip id derived from the path where file names collide (else the reader's)
 
 
 @dataclass
