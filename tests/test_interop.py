@@ -15,7 +15,7 @@ from wmlabel import dataset as wds
 from wmlabel import rotations as rot
 from wmlabel.errors import InputError
 from wmlabel.interop import EXTENSIONS, FORMATS, InteropWarning, export_motion, import_motion
-from wmlabel.interop.common import angular_velocity_world, body_poses
+from wmlabel.interop.common import angular_velocity_world, body_poses, mjcf_joint_order
 from wmlabel.log import WeightlessWarning
 from wmlabel.motion import RobotMotion, load_robot_motion, save_robot_motion
 
@@ -82,8 +82,9 @@ def test_mjlab_npz_loads_with_plain_numpy(g1, tmp_path):
     assert list(data["body_names"]) == [m.body(i).name for i in range(1, m.nbody)]
     assert all(m.body_parentid[i] < i for i in range(1, m.nbody))
     assert data["body_names"][0] == "pelvis"
-    # Joints: MuJoCo qpos order, named.
-    names = list(data["joint_names"])
+    # Joints: MuJoCo qpos order, named as the robot's MJCF names them (``_joint`` suffix).
+    names = [n.removesuffix("_joint") for n in data["joint_names"]]
+    assert list(data["joint_names"]) == [n + "_joint" for n in names]
     assert names == sorted(g1.joint_names, key=lambda n: m.joint(n).qposadr[0])
     # Poses agree with MuJoCo's forward kinematics, quaternions wxyz.
     d = mujoco.MjData(m)
@@ -370,9 +371,11 @@ def test_cli_export_to_29_joints_and_single_file(g1, g1_29, tmp_path):
     data = np.load(tmp_path / "out.npz")
     assert data["joint_pos"].shape == (20, 29)
     names = list(data["joint_names"])
-    assert np.all(data["joint_pos"][:, names.index("left_wrist_yaw")] == 0)
+    assert np.all(data["joint_pos"][:, names.index("left_wrist_yaw_joint")] == 0)
     np.testing.assert_allclose(
-        data["joint_pos"][:, names.index("left_knee")], m.dof_pos_rad[:, g1.joint_names.index("left_knee")], atol=1e-6
+        data["joint_pos"][:, names.index("left_knee_joint")],
+        m.dof_pos_rad[:, g1.joint_names.index("left_knee")],
+        atol=1e-6,
     )
     res = _cli("export", f, "--format", "csv", "--out", tmp_path / "out.npz")
     assert res.exit_code == 1 and "writes '.csv'" in res.output
@@ -561,3 +564,42 @@ def test_npz_widths_fitting_no_layout_get_one_line(g1_29, tmp_path):
         "joint_names; expected joint_pos 29 with joint_vel 29 (joints only, as mjlab writes) or 36 with joint_vel 35 "
         "(MuJoCo qpos / qvel: root xyz + quaternion wxyz / 6 root velocities, then the joints, as holosoma writes)"
     )
+
+
+def test_every_export_writes_the_mjcf_joint_names_and_imports_read_both(g1, tmp_path):
+    """mjlab / holosoma npz ``joint_names``, GMR pkl ``dof_names`` and the CSV header carry the robot MJCF's names
+    (``left_hip_pitch_joint``); a file naming the joints either way imports to the same motion."""
+    m = _stored(_moving(g1, 20, "names"), tmp_path)
+    mjcf = [n + "_joint" for n in g1.joint_names]
+    for fmt, ext in (("mjlab-npz", "npz"), ("holosoma-npz", "npz"), ("gmr-pkl", "pkl"), ("csv", "csv")):
+        path = export_motion(m, g1, fmt, tmp_path / f"{fmt}.{ext}")
+        if fmt == "csv":
+            header = path.read_text().splitlines()[0].split(",")
+            written = [h.removesuffix("_rad") for h in header[9:]]
+        elif fmt == "gmr-pkl":
+            with open(path, "rb") as fh:
+                written = list(pickle.load(fh)["dof_names"])
+        else:
+            written = list(np.load(path)["joint_names"])
+        # holosoma carries every joint of the MJCF (the locked ones too), the others the profile's
+        assert written == ([n + "_joint" for n in mjcf_joint_order(g1)] if fmt == "holosoma-npz" else mjcf), fmt
+        # the same file with the short names imports to the same joint values
+        if fmt == "csv":
+            short = path.read_text().replace("_joint_rad", "_rad")
+            (tmp_path / "short.csv").write_text(short)
+            a, b = import_motion(path, fmt, g1), import_motion(tmp_path / "short.csv", fmt, g1)
+        elif fmt == "gmr-pkl":
+            with open(path, "rb") as fh:
+                data = pickle.load(fh)
+            data["dof_names"] = [n.removesuffix("_joint") for n in data["dof_names"]]
+            with open(tmp_path / "short.pkl", "wb") as fh:
+                pickle.dump(data, fh)
+            a, b = import_motion(path, fmt, g1), import_motion(tmp_path / "short.pkl", fmt, g1)
+        else:
+            data = dict(np.load(path))
+            data["joint_names"] = np.array([n.removesuffix("_joint") for n in data["joint_names"]])
+            np.savez(tmp_path / "short.npz", **data)
+            a, b = import_motion(path, fmt, g1), import_motion(tmp_path / "short.npz", fmt, g1)
+        assert a.joint_names == list(g1.joint_names) == b.joint_names, fmt
+        np.testing.assert_allclose(a.dof_pos_rad, b.dof_pos_rad, atol=0, err_msg=fmt)
+        np.testing.assert_allclose(a.dof_pos_rad, m.dof_pos_rad, atol=1e-6, err_msg=fmt)

@@ -112,6 +112,13 @@ def names_list(value, name: str, path: Path) -> list[str]:
 # ---------------------------------------------------------------------------- joint layout
 
 
+def mjcf_names(names) -> list[str]:
+    """The robot MJCF's joint names (``left_hip_pitch`` → ``left_hip_pitch_joint``): what every export that
+    carries joint names writes, so they match the robot file and holosoma / mjlab configs; importers accept
+    both spellings (:func:`strip_suffix`)."""
+    return [n if n.endswith(JOINT_SUFFIX) else n + JOINT_SUFFIX for n in names]
+
+
 def strip_suffix(name: str) -> str:
     """``left_knee_joint`` → ``left_knee`` (peer files name joints with the suffix, we do not)."""
     return name[: -len(JOINT_SUFFIX)] if name.endswith(JOINT_SUFFIX) else name

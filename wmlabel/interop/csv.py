@@ -4,7 +4,7 @@ Columns::
 
     frame, time_s, root_pos_x_m, root_pos_y_m, root_pos_z_m,
     root_quat_w, root_quat_x, root_quat_y, root_quat_z,      # wxyz, root body -> world
-    <joint>_rad ...                                           # one per joint, profile order
+    <joint>_joint_rad ...                                     # one per joint (MJCF name), profile order
 
 World frame Z-up, metres, radians; numbers with 9 significant digits (float32 round-trips exactly).
 The frame rate is ``1 / Δtime_s``; the clip id is the file name's stem.
@@ -42,7 +42,7 @@ JOINT_UNIT = "_rad"
 
 
 def header(motion: RobotMotion) -> list[str]:
-    return ["frame", "time_s", *ROOT_COLUMNS, *[n + JOINT_UNIT for n in motion.joint_names]]
+    return ["frame", "time_s", *ROOT_COLUMNS, *[n + JOINT_UNIT for n in c.mjcf_names(motion.joint_names)]]
 
 
 def write(motion: RobotMotion, profile, path: Path) -> Path:

@@ -62,7 +62,7 @@ def payload(motion: RobotMotion, profile) -> dict:
         "dof_pos": motion.dof_pos_rad[:, idx].astype(np.float64),
         "local_body_pos": local_pos.astype(np.float32),
         "link_body_list": c.body_names(profile),
-        "dof_names": order,
+        "dof_names": c.mjcf_names(order),
         c.METADATA_FIELD: c.metadata_json(motion),
     }
 

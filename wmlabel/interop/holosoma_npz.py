@@ -61,7 +61,7 @@ def arrays(motion: RobotMotion, profile) -> dict[str, np.ndarray]:
     f32 = np.float32
     out["joint_pos"] = np.concatenate([motion.root_pos_m, motion.root_quat_wxyz, q], axis=1).astype(f32)
     out["joint_vel"] = np.concatenate([lin, ang_root, dq], axis=1).astype(f32)
-    out["joint_names"] = np.array([n + c.JOINT_SUFFIX for n in names], dtype=str)
+    out["joint_names"] = np.array(c.mjcf_names(names), dtype=str)
     return out
 
 

@@ -15,7 +15,7 @@ Arrays (T frames, D joints, B bodies; float32 unless noted):
 ``body_quat_w``    (T, B, 4)     body orientations, body → world, **wxyz**
 ``body_lin_vel_w`` (T, B, 3)     velocity of each body frame origin, world axes, m/s
 ``body_ang_vel_w`` (T, B, 3)     angular velocity, world axes, rad/s
-``joint_names``    (D,) str      joint names (no ``_joint`` suffix)
+``joint_names``    (D,) str      the MJCF's joint names (``left_hip_pitch_joint``; read with or without the suffix)
 ``body_names``     (B,) str      body names in MuJoCo's depth-first order (body ids 1.., world left out)
 ``weightless_metadata``  () str  our metadata as JSON (provenance, stage history); peers ignore it
 =================  ===========  ==========================================================
@@ -56,7 +56,7 @@ def arrays(motion: RobotMotion, profile) -> dict[str, np.ndarray]:
         "body_quat_w": quat.astype(f32),
         "body_lin_vel_w": finite_difference(pos, motion.fps).astype(f32),
         "body_ang_vel_w": c.angular_velocity_world(quat, motion.fps).astype(f32),
-        "joint_names": np.array(order, dtype=str),
+        "joint_names": np.array(c.mjcf_names(order), dtype=str),
         "body_names": np.array(c.body_names(profile), dtype=str),
         c.METADATA_FIELD: np.array(c.metadata_json(motion), dtype=str),
     }
