@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pytest
 
 from wmlabel.retarget import default_config
 from wmlabel.retarget.ik import solve_dls
@@ -105,8 +106,36 @@ def test_solve_keeps_only_improving_steps_and_stops_on_the_tolerance(g1):
         start[g1.qpos_adr] = np.clip(start[g1.qpos_adr], lo[3:], hi[3:])
         c0 = ik._Evaluation(pb, floor, stages[1], fr, start).cost
         for n_it in (1, 2, 5):
-            out = ik._solve_stage(pb, floor, stages[1], fr, start.copy(), n_it, [0])
-            assert ik._Evaluation(pb, floor, stages[1], fr, out).cost <= c0
+            out, ev = ik._solve_stage(pb, floor, stages[1], fr, start.copy(), n_it, [0])
+            assert ik._Evaluation(pb, floor, stages[1], fr, out).cost == pytest.approx(ev.cost, rel=1e-12)
+            assert ev.cost <= c0
     counter = [0]
     ik._solve_stage(pb, floor, stages[1], fr, q[0].copy(), 10, counter)
     assert counter[0] <= 2  # at the optimum: one evaluation, one rejected or negligible step
+
+
+def test_sole_point_jacobian_from_the_foot_jacobians_equals_mujocos(g1):
+    """The sole points' z Jacobian built from the feet's body Jacobians (the fast path) is MuJoCo's mj_jac."""
+    from wmlabel.retarget import ik
+    from wmlabel.rotations import quat_from_matrix
+
+    cfg = default_config(g1)
+    q = g1.default_qpos().copy()
+    rng = np.random.default_rng(3)
+    q[g1.qpos_adr] += rng.normal(scale=0.2, size=g1.num_dof)
+    q[3:7] = [0.96, 0.1, -0.2, 0.15]
+    q[3:7] /= np.linalg.norm(q[3:7])
+    q[2] = 0.2  # deep enough that many sole points are under the floor
+    tg = _targets_from_robot(g1, cfg, np.tile(q, (2, 1)))
+    pb = ik._Problem(g1, cfg, 30.0)
+    floor = ik._Floor(g1, pb.m, cfg.floor_weight)
+    S = ik._stages(cfg, pb.body_ids, pb.nv)[1]
+    lo, hi = pb.bounds(None)
+    fr = ik._Frame(tg.pos[0], quat_from_matrix(tg.rot[0]), np.ones(2), lo, hi, None, np.zeros(pb.nv), None)
+    ev = ik._Evaluation(pb, floor, S, fr, q)
+    assert len(ev.pts) >= 4
+    ik._normal_equations(pb, floor, S, fr, ev)  # fills the body Jacobians at q
+    fast = floor.jacobian(pb.m, pb.d, ev.pts, S)
+    slow = floor.jacobian(pb.m, pb.d, ev.pts)
+    np.testing.assert_allclose(fast, slow, atol=1e-10)
+    assert np.abs(slow).max() > 0.1

@@ -40,6 +40,7 @@ class RetargetConfig:
     first_frame_iterations: int = 60
     tolerance: float = 1e-6
     relative_tolerance: float = 1e-3
+    model_stop_ratio: float = 0.0
     stage1_skip_cost: float = 1.0
     mink_damping: float = 0.5
     mink_max_iterations: int = 50
@@ -76,6 +77,7 @@ class RetargetConfig:
             "floor_weight",
             "tolerance",
             "relative_tolerance",
+            "model_stop_ratio",
             "stance_min_duration_s",
             "stance_blend_s",
             "keypoint_median_s",

@@ -60,8 +60,12 @@ class _Problem:
         # bounded coordinates: the root translation (world frame, its dofs are 0..2) and every joint
         self.bq = np.r_[0:3, self.qadr]
         self.bd = np.r_[0:3, self.dadr]
-        self.jacp = np.zeros((3, self.nv))
-        self.jacr = np.zeros((3, self.nv))
+        self.q0_joints = self.q0[self.qadr].copy()
+        self.diag = np.arange(self.nv) * (self.nv + 1)  # flat indices of an (nv, nv) matrix's diagonal
+        self.rest_diag = np.zeros(self.nv)
+        self.rest_diag[self.dadr] = config.rest_weight
+        self.res3 = np.empty(3)
+        self.no_bound = np.full(3, np.inf)
 
     def initial_qpos(self, targets: Targets) -> np.ndarray:
         q = self.q0.copy()
@@ -79,13 +83,13 @@ class _Problem:
         the joint position limits narrowed to q_prev ± v_max / fps, the root within
         ``root_speed_m_s`` / fps (scalar or per world axis) of its previous position."""
         if q_prev is None:
-            return np.r_[np.full(3, -np.inf), self.lo], np.r_[np.full(3, np.inf), self.hi]
+            return np.concatenate([-self.no_bound, self.lo]), np.concatenate([self.no_bound, self.hi])
         step = self.vmax / self.fps
         qj = q_prev[self.qadr]
         r = root_speed_m_s / self.fps
         return (
-            np.r_[q_prev[:3] - r, np.maximum(self.lo, qj - step)],
-            np.r_[q_prev[:3] + r, np.minimum(self.hi, qj + step)],
+            np.concatenate([q_prev[:3] - r, np.maximum(self.lo, qj - step)]),
+            np.concatenate([q_prev[:3] + r, np.minimum(self.hi, qj + step)]),
         )
 
     def prior(self, q1: np.ndarray | None, q2: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray]:
@@ -109,20 +113,32 @@ class _Problem:
 
 @dataclass
 class _Stage:
-    """One stage's weighted rows: position and orientation targets, with Jacobian views into
-    preallocated matrices that ``mj_jacBody`` writes straight into."""
+    """One stage's weighted rows: position then orientation targets of the mapped bodies, stacked in one
+    Jacobian ``J`` (views ``Jp`` / ``Jr``) that ``mj_jacBody`` writes straight into."""
 
     pos_b: np.ndarray
     rot_b: np.ndarray
     pos_ids: np.ndarray
     rot_ids: np.ndarray
+    J: np.ndarray  # (3·(P + R), nv)
     Jp: np.ndarray
     Jr: np.ndarray
-    wp: np.ndarray
-    wr: np.ndarray
+    w: np.ndarray  # row weights, position rows then orientation rows
     foot_z_rows: list  # (row in the position error, foot side) of each foot's z coordinate
     jac_views: list
     rot_views: list
+    anchor_rows: np.ndarray  # the feet's x, y rows (in foot_z_rows order), for the contact anchor
+    anchor_sides: list
+    anchor_bodies: np.ndarray
+    # stage 1's row weights on this stage's rows (stage 2 only, when stage 1's bodies are a subset of its own):
+    # stage 1's cost of a configuration then comes from the same evaluation
+    w1: np.ndarray | None = None
+    # rows of the feet's position / rotation Jacobians (for the sole points' Jacobians), None if untracked
+    foot_jac_rows: tuple | None = None
+
+    @property
+    def n_pos(self) -> int:
+        return 3 * len(self.pos_b)
 
 
 def _stages(config, body_ids: np.ndarray, nv: int) -> list[_Stage]:
@@ -134,7 +150,9 @@ def _stages(config, body_ids: np.ndarray, nv: int) -> list[_Stage]:
     out = []
     for W in (np.array([b.w1 for b in config.bodies], float), np.array([b.w2 for b in config.bodies], float)):
         pos_b, rot_b = np.flatnonzero(W[:, 0] > 0), np.flatnonzero(W[:, 1] > 0)
-        Jp, Jr = np.zeros((3 * len(pos_b), nv)), np.zeros((3 * len(rot_b), nv))
+        npos = 3 * len(pos_b)
+        J = np.zeros((npos + 3 * len(rot_b), nv))
+        Jp, Jr = J[:npos], J[npos:]
         fz = [(3 * list(pos_b).index(b) + 2, side) for b, side in foot_side.items() if b in pos_b]
         out.append(
             _Stage(
@@ -142,15 +160,29 @@ def _stages(config, body_ids: np.ndarray, nv: int) -> list[_Stage]:
                 rot_b,
                 body_ids[pos_b],
                 body_ids[rot_b],
+                J,
                 Jp,
                 Jr,
-                np.repeat(W[pos_b, 0], 3),
-                np.repeat(W[rot_b, 1], 3),
+                np.r_[np.repeat(W[pos_b, 0], 3), np.repeat(W[rot_b, 1], 3)],
                 fz,
                 [(int(body_ids[b]), Jp[3 * i : 3 * i + 3]) for i, b in enumerate(pos_b)],
                 [(int(body_ids[b]), Jr[3 * i : 3 * i + 3]) for i, b in enumerate(rot_b)],
+                np.array([r for row, _ in fz for r in (row - 2, row - 1)], dtype=int),
+                [side for _, side in fz],
+                body_ids[pos_b][[row // 3 for row, _ in fz]] if fz else np.zeros(0, int),
             )
         )
+    s1, s2 = out
+    if set(s1.pos_b) <= set(s2.pos_b) and set(s1.rot_b) <= set(s2.rot_b):
+        W1 = np.array([b.w1 for b in config.bodies], float)
+        s2.w1 = np.r_[np.repeat(W1[s2.pos_b, 0], 3), np.repeat(W1[s2.rot_b, 1], 3)]
+    for S in out:
+        sides = sorted(foot_side.items(), key=lambda kv: kv[1])
+        if len(sides) == 2 and all(b in S.pos_b and b in S.rot_b for b, _ in sides):
+            S.foot_jac_rows = (
+                np.array([3 * list(S.pos_b).index(b) + 2 for b, _ in sides]),
+                np.array([S.n_pos + 3 * list(S.rot_b).index(b) for b, _ in sides]),
+            )
     return out
 
 
@@ -167,20 +199,36 @@ class _Floor:
         self.jac = np.zeros((3, m.nv))
 
     def rows(self, d, contact: np.ndarray):
-        """(points (R, 2) as (foot, point), residuals (R,), row weights (R,)) at the current kinematics."""
-        zs = d.xpos[self.ids, 2][:, None] + np.einsum("fnj,fj->fn", self.local, d.xmat[self.ids, 6:9]) - self.radius
-        w = np.where(zs < 0.0, 1.0, 0.0)
-        low = zs.argmin(axis=1)
-        for k in (0, 1):
-            w[k, low[k]] = max(w[k, low[k]], contact[k])
-        pts = np.argwhere(w > 0)
-        return pts, -zs[pts[:, 0], pts[:, 1]], self.weight * w[pts[:, 0], pts[:, 1]]
+        """(points (R,) as flat indices foot·n + point, residuals (R,), row weights (R,)) at the current
+        kinematics."""
+        R = d.xmat[self.ids]  # (2, 9)
+        zs = (d.xpos[self.ids, 2:3] + np.einsum("fnj,fj->fn", self.local, R[:, 6:9]) - self.radius).reshape(-1)
+        w = (zs < 0.0).astype(float)
+        n = self.local.shape[1]
+        low = zs[:n].argmin(), n + zs[n:].argmin()
+        w[low[0]] = max(w[low[0]], contact[0])
+        w[low[1]] = max(w[low[1]], contact[1])
+        pts = np.flatnonzero(w)
+        return pts, -zs[pts], self.weight * w[pts]
 
-    def jacobian(self, m, d, pts) -> np.ndarray:
+    def jacobian(self, m, d, pts, S: _Stage | None = None) -> np.ndarray:
+        """(R, nv) Jacobian of the sole points' z. With the feet's body Jacobians in ``S`` (rows filled by
+        ``mj_jacBody``), J_z(point) = J_z(body) + (ω × r)_z = J_z + r_y J_ωx − r_x J_ωy, r = point − body origin
+        (world); otherwise one ``mj_jac`` per point."""
+        n = self.local.shape[1]
+        k, i = pts // n, pts % n
+        if S is not None and S.foot_jac_rows is not None:
+            pr, rr = S.foot_jac_rows
+            R = d.xmat[self.ids].reshape(2, 3, 3)[k]  # (R, 3, 3)
+            loc = self.local[k, i]
+            r_x = np.einsum("pj,pj->p", R[:, 0], loc)[:, None]
+            r_y = np.einsum("pj,pj->p", R[:, 1], loc)[:, None]
+            rows = rr[k]
+            return S.J[pr[k]] + r_y * S.J[rows] - r_x * S.J[rows + 1]
         Jf = np.empty((len(pts), m.nv))
-        for r, (k, n) in enumerate(pts):
-            b = self.ids[k]
-            mujoco.mj_jac(m, d, self.jac, None, d.xpos[b] + d.xmat[b].reshape(3, 3) @ self.local[k, n], b)
+        for r, (kk, nn) in enumerate(zip(k, i)):
+            b = self.ids[kk]
+            mujoco.mj_jac(m, d, self.jac, None, d.xpos[b] + d.xmat[b].reshape(3, 3) @ self.local[kk, nn], b)
             Jf[r] = self.jac[2]
         return Jf
 
@@ -200,43 +248,59 @@ class _Frame:
 
 
 class _Evaluation:
-    """Residuals and cost of one configuration (kinematics left in ``d`` for the Jacobians)."""
+    """Residuals and cost of one configuration (kinematics left in ``d`` for the Jacobians); for stage 2,
+    also stage 1's target cost of the same configuration (``target_cost_stage1``, None when not available).
+
+    ``w_h`` / ``we``: per target row, the weight in H = Jᵀ diag(w_h) J and the weighted residual in g = Jᵀ we
+    (the contact anchor's rows share the feet's x, y Jacobian rows, so they add to those rows)."""
 
     def __init__(self, pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, q: np.ndarray):
         m, d = pb.m, pb.d
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
-        self.ep = fr.pos[S.pos_b].reshape(-1) - d.xpos[S.pos_ids].reshape(-1)
-        self.er = np.zeros(len(S.wr))
-        res3 = np.zeros(3)
-        for k, b in enumerate(S.rot_ids):  # world-frame rotation error: qc ⊗ quat(res) = qt
-            mujoco.mju_subQuat(res3, fr.quat[S.rot_b[k]], d.xquat[b])
-            self.er[3 * k : 3 * k + 3] = d.xmat[b].reshape(3, 3) @ res3
-        self.wp = S.wp
-        if S.foot_z_rows:
-            self.wp = S.wp.copy()
-            for row, side in S.foot_z_rows:
-                # a foot below its height target is lifted 100x harder in swing, fading with contact
-                if self.ep[row] > 0:
-                    self.wp[row] *= 1.0 + 99.0 * (1.0 - fr.contact[side])
+        npos = S.n_pos
+        e = np.empty(len(S.w))
+        e[:npos] = fr.pos[S.pos_b].reshape(-1) - d.xpos[S.pos_ids].reshape(-1)
+        for k, b in enumerate(S.rot_ids):  # world-frame rotation error: qc ⊗ quat(res) = qt, turned to world
+            mujoco.mju_subQuat(pb.res3, fr.quat[S.rot_b[k]], d.xquat[b])
+            mujoco.mju_rotVecQuat(e[npos + 3 * k : npos + 3 * k + 3], pb.res3, d.xquat[b])
+        self.e = e
+        w, w1 = S.w, S.w1
+        for row, side in S.foot_z_rows:
+            # a foot below its height target is lifted 100x harder in swing, fading with contact
+            if e[row] > 0 and fr.contact[side] < 1.0:
+                if w is S.w:
+                    w = w.copy()
+                    w1 = w1.copy() if w1 is not None else None
+                f = 1.0 + 99.0 * (1.0 - fr.contact[side])
+                w[row] *= f
+                if w1 is not None:
+                    w1[row] *= f
+        e2 = e * e
         self.pts, self.ef, self.wf = floor.rows(d, fr.contact)
-        self.target_cost = float(
-            self.wp @ (self.ep * self.ep) + S.wr @ (self.er * self.er) + self.wf @ (self.ef * self.ef)
-        )
-        self.ea = np.zeros(0)
-        if fr.anchor_xy is not None and S.foot_z_rows:
+        shared = float(self.wf @ (self.ef * self.ef))
+        self.we = w * e
+        self.w_h = w
+        if fr.anchor_xy is not None and len(S.anchor_rows):
             # a contact foot stays where it stood: |p_xy − p_xy(t−1)|² weighted by the contact weight
-            self.wa = np.repeat([pb.cfg.contact_anchor_weight * fr.contact[side] for _, side in S.foot_z_rows], 2)
-            self.ea = np.concatenate(
-                [fr.anchor_xy[side] - d.xpos[S.pos_ids[row // 3], :2] for row, side in S.foot_z_rows]
-            )
-            self.target_cost += float(self.wa @ (self.ea * self.ea))
+            wa = np.repeat(pb.cfg.contact_anchor_weight * fr.contact[S.anchor_sides], 2)
+            ea = (fr.anchor_xy[S.anchor_sides] - d.xpos[S.anchor_bodies, :2]).reshape(-1)
+            shared += float(wa @ (ea * ea))
+            self.w_h = w.copy()
+            self.w_h[S.anchor_rows] += wa
+            self.we[S.anchor_rows] += wa * ea
+        self.target_cost = float(w @ e2) + shared
+        self.target_cost_stage1 = float(w1 @ e2) + shared if w1 is not None else None
         self.eq = np.zeros(pb.nv)
         if fr.ref is not None:
             mujoco.mj_differentiatePos(m, self.eq, 1.0, q, fr.ref)
-        self.cost = self.target_cost + float(fr.w_prior @ (self.eq * self.eq))
-        self.e_rest = pb.q0[pb.qadr] - q[pb.qadr]
-        self.cost += pb.cfg.rest_weight * float(self.e_rest @ self.e_rest)
+        self.e_rest = pb.q0_joints - q[pb.qadr]
+        self.cost = (
+            self.target_cost
+            + float(fr.w_prior @ (self.eq * self.eq))
+            + pb.cfg.rest_weight * float(self.e_rest @ self.e_rest)
+        )
+        self.feet_xy = d.xpos[floor.ids, :2].copy()  # the next frame's contact anchor
 
 
 def _normal_equations(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, ev: _Evaluation):
@@ -247,23 +311,16 @@ def _normal_equations(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, ev: _E
         mujoco.mj_jacBody(m, d, view, None, b)
     for b, view in S.rot_views:
         mujoco.mj_jacBody(m, d, None, view, b)
-    JpW, JrW = S.Jp.T * ev.wp, S.Jr.T * S.wr
-    H = JpW @ S.Jp + JrW @ S.Jr
-    g = JpW @ ev.ep + JrW @ ev.er
+    J = S.J
+    H = (J.T * ev.w_h) @ J
+    g = J.T @ ev.we
     if len(ev.pts):
-        Jf = floor.jacobian(m, d, ev.pts)
+        Jf = floor.jacobian(m, d, ev.pts, S)
         JfW = Jf.T * ev.wf
         H += JfW @ Jf
         g += JfW @ ev.ef
-    if len(ev.ea):
-        rows = np.concatenate([[row - 2, row - 1] for row, _ in S.foot_z_rows])
-        Ja = S.Jp[rows]
-        JaW = Ja.T * ev.wa
-        H += JaW @ Ja
-        g += JaW @ ev.ea
-    H[np.diag_indices(pb.nv)] += fr.w_prior
+    H.flat[pb.diag] += fr.w_prior + pb.rest_diag
     g += fr.w_prior * ev.eq
-    H[pb.dadr, pb.dadr] += pb.cfg.rest_weight
     g[pb.dadr] += pb.cfg.rest_weight * ev.e_rest
     return H, g
 
@@ -272,7 +329,7 @@ def _bounded_step(pb: _Problem, H0, g, lam: float, q: np.ndarray, fr: _Frame) ->
     """The damped step (H + λI) Δq = g; coordinates it would push past a bound are held at the bound
     and the rest re-solved (the held dofs are eliminated in place, keeping one full-size solve)."""
     H = H0.copy()
-    H[np.diag_indices(pb.nv)] += lam
+    H.flat[pb.diag] += lam
     dq = dposv(H, g)[1]
     qb = q[pb.bq]
     qn = qb + dq[pb.bd]
@@ -291,20 +348,31 @@ def _bounded_step(pb: _Problem, H0, g, lam: float, q: np.ndarray, fr: _Frame) ->
 
 
 def _solve_stage(
-    pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, q: np.ndarray, n_it: int, counter: list
-) -> np.ndarray:
-    """Levenberg-Marquardt from ``q``: only cost-lowering steps are kept; stops when the achieved or
-    the predicted decrease falls below the tolerance, when the damping runs away (no lowering step
-    exists), or after ``n_it`` steps."""
+    pb: _Problem,
+    floor: _Floor,
+    S: _Stage,
+    fr: _Frame,
+    q: np.ndarray,
+    n_it: int,
+    counter: list,
+    start: _Evaluation | None = None,
+) -> tuple[np.ndarray, _Evaluation]:
+    """Levenberg-Marquardt from ``q`` (``start``: its evaluation, when already made): only cost-lowering steps
+    are kept; stops when the achieved or the predicted decrease falls below the tolerance, when the damping
+    runs away (no lowering step exists), or after ``n_it`` steps. → (q, its evaluation)."""
     cfg = pb.cfg
-    best = _Evaluation(pb, floor, S, fr, q)
-    counter[0] += 1
+    if start is None:
+        best = _Evaluation(pb, floor, S, fr, q)
+        counter[0] += 1
+    else:
+        best = start  # the last configuration evaluated: its kinematics are in ``d`` for the Jacobians
     H, g = _normal_equations(pb, floor, S, fr, best)
     lam = cfg.damping
     for _ in range(n_it):
         dq = _bounded_step(pb, H, g, lam, q, fr)
         # the Gauss-Newton model's predicted decrease: ‖e‖² − ‖e − J Δq‖² = 2 gᵀΔq − Δqᵀ H Δq
-        if 2.0 * g @ dq - dq @ H @ dq < cfg.tolerance + cfg.relative_tolerance * best.cost:
+        predicted = 2.0 * g @ dq - dq @ H @ dq
+        if predicted < cfg.tolerance + cfg.relative_tolerance * best.cost:
             break
         q_new = q.copy()
         mujoco.mj_integratePos(pb.m, q_new, dq, 1.0)
@@ -321,9 +389,13 @@ def _solve_stage(
         q, best = q_new, ev
         if gain < cfg.tolerance + cfg.relative_tolerance * ev.cost:
             break
+        if lam <= cfg.damping and abs(gain - predicted) <= cfg.model_stop_ratio * predicted:
+            # the quadratic model predicted this undamped step's gain: the step reached the model's minimum and
+            # a further step would only gain the model's error (at most model_stop_ratio of this gain)
+            break
         lam = max(lam * 0.3, cfg.damping)
         H, g = _normal_equations(pb, floor, S, fr, best)
-    return q
+    return q, best
 
 
 def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None = None) -> np.ndarray:
@@ -346,7 +418,6 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
     out = np.zeros((T, pb.m.nq))
     q = pb.initial_qpos(targets)
     counter = [0]
-    feet = [pb.m.body(profile.feet[s].body).id for s in ("left", "right")]
     anchor = None
     for t in range(T):
         q1 = out[t - 1] if t >= 1 else None
@@ -360,14 +431,24 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
         n1, n2 = (
             (config.first_frame_iterations,) * 2 if t == 0 else (config.stage1_iterations, config.stage2_iterations)
         )
-        if t == 0 or (n1 > 0 and _Evaluation(pb, floor, stages[0], fr, q).target_cost >= config.stage1_skip_cost):
-            q = _solve_stage(pb, floor, stages[0], fr, q, n1, counter)
-        q = _solve_stage(pb, floor, stages[1], fr, q, n2, counter)
+        start = None
+        if t > 0 and n1 > 0:
+            # stage 1 runs only where the warm start leaves its targets off; stage 2's evaluation of the warm
+            # start gives stage 1's cost too (and is then stage 2's first evaluation)
+            start = _Evaluation(pb, floor, stages[1], fr, q)
+            counter[0] += 1
+            c1 = start.target_cost_stage1
+            if c1 is None:  # stage 1 tracks a body stage 2 does not: evaluate it, then stage 2 again
+                c1 = _Evaluation(pb, floor, stages[0], fr, q).target_cost
+                start = None
+            if c1 >= config.stage1_skip_cost:
+                start = None
+        if t == 0 or start is None and n1 > 0:
+            q, _ = _solve_stage(pb, floor, stages[0], fr, q, n1, counter)
+        q, best = _solve_stage(pb, floor, stages[1], fr, q, n2, counter, start)
         q[3:7] /= np.linalg.norm(q[3:7])
         out[t] = q
-        pb.d.qpos[:] = q
-        mujoco.mj_kinematics(pb.m, pb.d)
-        anchor = pb.d.xpos[feet, :2].copy()
+        anchor = best.feet_xy
     if stats is not None:
         stats["iterations"] = counter[0]
     return out
