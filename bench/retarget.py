@@ -3,14 +3,23 @@
 1. Frames/s per core end to end (read + FK + targets + IK + quality + Parquet write) and peak memory, on
    the CMU sample and a 10-minute synthetic clip, default solver (after one warm-up clip, so one-time
    imports are not counted as per-clip work).
-2. Per shared sample, at the source rate: the figures of the quality report (keypoint error, jitter,
-   flips, ankle skate per foot, root speed max, limit violations, soles > 1 cm under the floor) for the
-   default solver and the mink reference, and the human's own figures from the ingested keypoints.
+2. Per clip, at the source rate: the shared samples, the arm-heavy clips of ``wmlabel.testing.arm_clips``
+   (fast swings, arms overhead, reaching across the body, squats with the arms forward) and a hard clip (the
+   squat / arms clip for ``--hard-seconds``, default 100 s at 120 fps = 12,000 frames): the figures of the
+   quality report (keypoint error overall and per body group, legs / arms; jitter, flips, ankle skate per
+   foot, root speed max, limit violations, soles > 1 cm under the floor) for the default solver and the mink
+   reference, and the human's own figures from the ingested keypoints. Frames/s per core is end to end
+   (read + retarget + quality + Parquet write; the synthetic clips have no file to read).
 3. GMR side by side when a GMR checkout is given (``--gmr DIR`` or ``$GMR_DIR``; github YanjieZe/GMR,
    unmodified, never a dependency of the package): fed the same ingested keypoints, every frame, timed on
-   the same core; its figures computed with the same metric functions. Skipped with a message otherwise.
+   the same core right after our solve of the clip (the machine's speed drifts; the ratio is what holds);
+   its figures computed with the same metric functions. Then per clip the bars: keypoint error <= 0.8x GMR's,
+   legs and arms each <= GMR's, jitter <= GMR's, no flips, end to end >= 8x GMR's IK alone. Skipped with a
+   message otherwise.
 
-    /work/venv/bin/python bench/retarget.py [--skip-mink] [--gmr DIR]
+    /work/venv/bin/python bench/retarget.py [--skip-mink] [--gmr DIR] [--hard-seconds S] [--quick]
+
+``--quick``: the hard clip at 20 s and no throughput section.
 """
 
 from __future__ import annotations
@@ -30,8 +39,8 @@ sys.path.insert(0, str(REPO))
 SHARED = REPO.parent / "shared" / "data"
 SAMPLES = ("amass_dmpl_sample.npz", "cmu_131_01.bvh", "gvhmr_tennis_hmr4d_results.pt")
 COLUMNS = (
-    f"{'clip, system':34s} {'frames':>6s} {'f/s/core':>8s} {'kp err m':>8s} {'jitter':>7s} {'flips':>5s} "
-    f"{'skate L/R m/s':>13s} {'root max':>8s} {'lim':>4s} {'sole<-1cm':>9s}"
+    f"{'clip, system':34s} {'frames':>6s} {'f/s/core':>8s} {'kp err m':>8s} {'legs m':>7s} {'arms m':>7s} "
+    f"{'jitter':>7s} {'flips':>5s} {'skate L/R m/s':>13s} {'root max':>8s} {'lim':>4s} {'sole<-1cm':>9s}"
 )
 
 
@@ -98,10 +107,11 @@ def figures(profile, motion) -> dict:
 
 
 def row(label, n, fps_core, kp, f) -> str:
+    """One table row; ``kp``: (overall, legs, arms) keypoint errors in m."""
     sk = f"{f['skate'][0]:.3f}/{f['skate'][1]:.3f}"
     return (
-        f"{label:34s} {n:6d} {fps_core:8.0f} {kp:8.4f} {f['jitter']:7.4f} {f['flips']:5d} {sk:>13s} {f['root']:8.2f} "
-        f"{f['lim']:4d} {f['sole']:9.3f}"
+        f"{label:34s} {n:6d} {fps_core:8.0f} {kp[0]:8.4f} {kp[1]:7.4f} {kp[2]:7.4f} {f['jitter']:7.4f} "
+        f"{f['flips']:5d} {sk:>13s} {f['root']:8.2f} {f['lim']:4d} {f['sole']:9.3f}"
     )
 
 
@@ -156,11 +166,11 @@ def run_gmr(mr, human, profile):
     return motion, ik_s
 
 
-def gmr_keypoint_error(profile, motion, human) -> float:
-    """Mean ‖scaled human target − robot body origin‖ over the bodies the default body map tracks in
-    stage 2, with the targets built by this project's scaling (the quality report's definition)."""
+def gmr_keypoint_error(profile, motion, human) -> tuple[float, float, float]:
+    """(overall, legs, arms) mean ‖scaled human target − robot body origin‖ over the bodies the default body
+    map tracks in stage 2, with the targets built by this project's scaling (the quality report's definition)."""
     from wmlabel.retarget import default_config
-    from wmlabel.retarget.quality import sole_points_local
+    from wmlabel.retarget.quality import keypoint_error_per_group_m, sole_points_local
     from wmlabel.retarget.targets import build_targets
     from wmlabel.robots.kinematics import replay
 
@@ -169,63 +179,94 @@ def gmr_keypoint_error(profile, motion, human) -> float:
     pw = np.array([b.w2[0] > 0 for b in cfg.bodies])
     q = np.concatenate([motion.root_pos_m, motion.root_quat_wxyz, motion.dof_pos_rad], axis=1)
     pos = replay(profile.model, q).body_pos([b.body for b in cfg.bodies])
-    return float(np.linalg.norm(pos - tg.pos, axis=-1)[:, pw].mean())
+    err = np.linalg.norm(pos - tg.pos, axis=-1)[:, pw]
+    g = keypoint_error_per_group_m(cfg, err)
+    return float(err.mean()), g["legs"], g["arms"]
 
 
-def sample_table(profile, methods, mr) -> None:
+def _kp(rep: dict) -> tuple[float, float, float]:
+    return rep["keypoint_error_mean_m"], rep["keypoint_error_legs_mean_m"], rep["keypoint_error_arms_mean_m"]
+
+
+def bench_clips(hard_seconds: float) -> list[tuple[str, object]]:
+    """(name, source) per clip: a shared sample's path, or a synthetic HumanMotion."""
+    from wmlabel.testing.arm_clips import ARM_CLIPS, arm_clip
+
+    out: list[tuple[str, object]] = [(n, SHARED / n) for n in SAMPLES]
+    out += [(n, arm_clip(n)) for n in ARM_CLIPS]
+    out.append(("hard: squat_arms_forward 120 fps", arm_clip("squat_arms_forward", seconds=hard_seconds, fps=120.0)))
+    return out
+
+
+def _bars(kp, gmr_kp, f, gmr_f, ratio) -> str:
+    checks = {
+        "kp<=0.8xGMR": kp[0] <= 0.8 * gmr_kp[0],
+        "legs<=GMR": kp[1] <= gmr_kp[1],
+        "arms<=GMR": kp[2] <= gmr_kp[2],
+        "jitter<=GMR": f["jitter"] <= gmr_f["jitter"],
+        "0 flips": f["flips"] == 0,
+        ">=8xGMR IK": ratio >= 8.0,
+    }
+    return "  ".join(f"{k} {'ok' if v else 'NO'}" for k, v in checks.items())
+
+
+def sample_table(profile, methods, mr, hard_seconds: float) -> list[str]:
+    """The per-clip table (printed as it goes); returns the bar lines (printed at the end)."""
     from wmlabel.ingest import read_source
+    from wmlabel.motion import save_robot_motion
     from wmlabel.retarget import default_config, retarget
     from wmlabel.retarget.metrics import human_figures
 
     print(
-        "\nper sample, source rate ("
+        "\nper clip, source rate ("
         + ", ".join(methods)
         + (", GMR" if mr else "")
-        + "); jitter rad/frame², root max m/s"
+        + "); f/s/core end to end (GMR: IK alone); kp err overall / legs / arms m; jitter rad/frame², root max m/s"
     )
     print(COLUMNS)
-    for name in SAMPLES:
-        path = SHARED / name
-        if not path.is_file():
-            print(f"{name}: not present, skipped")
-            continue
-        read_source(path)  # warm-up: the reader's imports (torch for .pt) are paid once per process
-        t0 = time.process_time()
-        src = read_source(path)[0]
-        read_s = time.process_time() - t0
+    out_dir = Path(tempfile.mkdtemp(prefix="bench_retarget_clips_"))
+    bars = []
+    for name, source in bench_clips(hard_seconds):
+        if isinstance(source, Path):
+            if not source.is_file():
+                print(f"{name}: not present, skipped")
+                continue
+            read_source(source)  # warm-up: the reader's imports (torch for .pt) are paid once per process
+            t0 = time.process_time()
+            src = read_source(source)[0]
+            read_s = time.process_time() - t0
+        else:
+            src, read_s = source, 0.0
         hf = human_figures(src)
         print(
-            f"{name[:22] + ', human':34s} {src.num_frames:6d} {'':8s} {'':8s} {'':7s} {'':5s} "
+            f"{name[:26] + ', human':34s} {src.num_frames:6d} {'':8s} {'':8s} {'':7s} {'':7s} {'':7s} {'':5s} "
             f"{hf['ankle_skate_m_s']['left']:.3f}/{hf['ankle_skate_m_s']['right']:.3f} "
             f"{hf['pelvis_speed_max_m_s']:8.2f}"
         )
+        ours = None
         for method in methods:
             cfg = default_config(profile)
             cfg.method = method
             t0 = time.process_time()
             m, rep = retarget(src, profile, cfg)
+            save_robot_motion(m, out_dir / f"{m.clip_id}.parquet")
             cpu = time.process_time() - t0 + read_s
-            print(
-                row(
-                    f"{name[:22]}, {method}",
-                    m.num_frames,
-                    m.num_frames / cpu,
-                    rep["keypoint_error_mean_m"],
-                    figures(profile, m),
-                )
-            )
+            f = figures(profile, m)
+            print(row(f"{name[:26]}, {method}", m.num_frames, m.num_frames / cpu, _kp(rep), f), flush=True)
+            if method == "dls":
+                ours = (m.num_frames / cpu, _kp(rep), f)
         if mr is not None:
             m, ik_s = run_gmr(mr, src, profile)
-            print(
-                row(
-                    f"{name[:22]}, GMR",
-                    m.num_frames,
-                    m.num_frames / (ik_s + read_s),
-                    gmr_keypoint_error(profile, m, src),
-                    figures(profile, m),
+            gkp, gf = gmr_keypoint_error(profile, m, src), figures(profile, m)
+            print(row(f"{name[:26]}, GMR", m.num_frames, m.num_frames / ik_s, gkp, gf), flush=True)
+            if ours is not None:
+                ratio = ours[0] / (m.num_frames / ik_s)
+                bars.append(
+                    f"{name[:34]:34s} kp {ours[1][0] / gkp[0]:.2f}x legs {ours[1][1] / gkp[1]:.2f}x "
+                    f"arms {ours[1][2] / gkp[2]:.2f}x jitter {ours[2]['jitter'] / gf['jitter']:.2f}x "
+                    f"speed {ratio:.1f}x GMR IK | " + _bars(ours[1], gkp, ours[2], gf, ratio)
                 )
-                + f"   (IK alone {m.num_frames / ik_s:.0f} f/s)"
-            )
+    return bars
 
 
 def _throughput(label: str, n: int, cpu: float, rep: dict) -> str:
@@ -238,16 +279,24 @@ def main() -> None:
     profile = get_profile("g1_23dof")
     out = Path(tempfile.mkdtemp(prefix="bench_retarget_"))
     end_to_end(synthetic_clip(minutes=0.05), profile, out)  # warm-up: imports and first-call costs, not per-clip work
-    print(f"{'case':34s} {'frames':>7s} {'cpu s':>7s} {'frames/s/core':>14s} {'kp err m':>9s} {'peak MB':>8s}")
-    cmu = SHARED / "cmu_131_01.bvh"
-    if cmu.is_file():
-        n, cpu, rep = end_to_end(cmu, profile, out)
-        print(_throughput("CMU 131_01 (120 fps), end to end", n, cpu, rep))
-    n, cpu, rep = end_to_end(synthetic_clip(), profile, out)
-    print(_throughput("synthetic 10 min (30 fps)", n, cpu, rep))
+    quick = "--quick" in sys.argv
+    hard_s = float(sys.argv[sys.argv.index("--hard-seconds") + 1]) if "--hard-seconds" in sys.argv else 100.0
+    if quick and "--hard-seconds" not in sys.argv:
+        hard_s = 20.0
+    if not quick:
+        print(f"{'case':34s} {'frames':>7s} {'cpu s':>7s} {'frames/s/core':>14s} {'kp err m':>9s} {'peak MB':>8s}")
+        cmu = SHARED / "cmu_131_01.bvh"
+        if cmu.is_file():
+            n, cpu, rep = end_to_end(cmu, profile, out)
+            print(_throughput("CMU 131_01 (120 fps), end to end", n, cpu, rep))
+        n, cpu, rep = end_to_end(synthetic_clip(), profile, out)
+        print(_throughput("synthetic 10 min (30 fps)", n, cpu, rep))
     gmr_dir = sys.argv[sys.argv.index("--gmr") + 1] if "--gmr" in sys.argv else os.environ.get("GMR_DIR")
     mr = gmr_module(gmr_dir)
-    sample_table(profile, ["dls"] if "--skip-mink" in sys.argv else ["dls", "mink"], mr)
+    bars = sample_table(profile, ["dls"] if "--skip-mink" in sys.argv else ["dls", "mink"], mr, hard_s)
+    if bars:
+        print("\nbars per clip (dls against GMR, the ratios measured in this run)")
+        print("\n".join(bars))
 
 
 if __name__ == "__main__":

@@ -12,11 +12,17 @@ from wmlabel.motion import HumanMotion
 from wmlabel.retarget import retarget
 from wmlabel.retarget.metrics import human_figures
 
-# GMR's figures: keypoint err (m), jitter (rad/frame²), flips, ankle skate L / R (m/s), root speed max (m/s)
+# GMR's figures: keypoint err (m), jitter (rad/frame²), flips, ankle skate L / R (m/s), root speed max (m/s);
+# keypoint error per body group, legs (pelvis, hips, knees, ankles) / arms (shoulders, elbows, wrists), m, measured
+# by ``bench/retarget.py --gmr`` against this project's scaled targets (docs/retarget.md)
 GMR = {
-    "amass_dmpl_sample.npz": dict(kp=0.068, jitter=0.0141, flips=10, skate=(0.101, 0.142), root=2.93),
-    "cmu_131_01.bvh": dict(kp=0.180, jitter=0.0048, flips=1, skate=(0.278, 0.215), root=3.15),
-    "gvhmr_tennis_hmr4d_results.pt": dict(kp=0.064, jitter=0.0153, flips=6, skate=(0.109, 0.045), root=1.08),
+    "amass_dmpl_sample.npz": dict(
+        kp=0.068, legs=0.0454, arms=0.0814, jitter=0.0141, flips=10, skate=(0.101, 0.142), root=2.93
+    ),
+    "cmu_131_01.bvh": dict(kp=0.180, legs=0.1366, arms=0.3731, jitter=0.0048, flips=1, skate=(0.278, 0.215), root=3.15),
+    "gvhmr_tennis_hmr4d_results.pt": dict(
+        kp=0.064, legs=0.0353, arms=0.0616, jitter=0.0153, flips=6, skate=(0.109, 0.045), root=1.08
+    ),
 }
 
 
@@ -32,6 +38,8 @@ def samples():
 def _check_done_when(rep: dict, human, gmr: dict) -> None:
     hf = human_figures(human)
     assert rep["keypoint_error_mean_m"] <= 0.8 * gmr["kp"]
+    assert rep["keypoint_error_legs_mean_m"] <= gmr["legs"]
+    assert rep["keypoint_error_arms_mean_m"] <= gmr["arms"]
     assert rep["jitter_rad_frame2"] <= gmr["jitter"]
     assert rep["flips"] <= gmr["flips"]
     for k, side in enumerate(("left", "right")):

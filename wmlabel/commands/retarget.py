@@ -61,6 +61,8 @@ def main(
 _COLUMNS = (
     ("kp err mean m", "keypoint_error_mean_m"),
     ("kp err max m", "keypoint_error_max_m"),
+    ("legs m", "keypoint_error_legs_mean_m"),
+    ("arms m", "keypoint_error_arms_mean_m"),
     ("skate m/s", "foot_skate_mean_m_s"),
     ("penetration m", "ground_penetration_max_m"),
     ("limit viol", "joint_limit_violations"),
@@ -73,7 +75,7 @@ def _print_reports(clips: list, out: Path, robot: str) -> list[tuple]:
     """One table row per retargeted clip (printed when there is one); returns the rows."""
     from wmlabel.tables import print_table
 
-    rows = [(c.clip_id, c.num_frames, f"{c.fps:g}", *(c.report[key] for _, key in _COLUMNS)) for c in clips]
+    rows = [(c.clip_id, c.num_frames, f"{c.fps:g}", *(c.report.get(key, "-") for _, key in _COLUMNS)) for c in clips]
     if rows:
         print_table(f"retarget -> {out} ({robot})", ["clip", "frames", "fps", *(n for n, _ in _COLUMNS)], rows)
     return rows

@@ -108,7 +108,7 @@ def _retarget(task: InputTask, profile, res: InputResult) -> tuple[list[str], st
         and all(up_to_date(task, c, "retarget", rkey) for c in prior_clips)
     ):
         return prior_clips, "skipped"
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     stage_name = "retarget"
     try:
         params = task.stages["retarget"]
@@ -134,6 +134,7 @@ def _retarget(task: InputTask, profile, res: InputResult) -> tuple[list[str], st
         return None
     finally:
         res.stage_time_s["retarget"] += time.perf_counter() - t0
+        res.stage_cpu_s["retarget"] += time.process_time() - c0
     clip_ids = [c.clip_id for c in written]
     for c in prior_clips:  # clips the input no longer yields
         if c not in clip_ids:
@@ -176,7 +177,7 @@ def _smooth(task: InputTask, profile, clip_id: str, out: ClipOutcome, res: Input
     if out.status["retarget"] == "skipped" and up_to_date(task, clip_id, "smooth", out.keys["smooth"]):
         out.status["smooth"] = "skipped"
         return True
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         smooth_file(
             out_path(task, "retarget", clip_id),
@@ -193,6 +194,7 @@ def _smooth(task: InputTask, profile, clip_id: str, out: ClipOutcome, res: Input
         return False
     finally:
         res.stage_time_s["smooth"] += time.perf_counter() - t0
+        res.stage_cpu_s["smooth"] += time.process_time() - c0
 
 
 def _annotate(task: InputTask, profile, clip_id: str, spec, out: ClipOutcome, res: InputResult) -> None:
@@ -207,7 +209,7 @@ def _annotate(task: InputTask, profile, clip_id: str, spec, out: ClipOutcome, re
         out.interval_s = prior.get("interval_s")
         out.interval_count = int(prior.get("interval_count", 1 if out.interval_s else 0))
         return
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         done = annotate_file(
             out_path(task, "smooth", clip_id),
@@ -225,6 +227,7 @@ def _annotate(task: InputTask, profile, clip_id: str, spec, out: ClipOutcome, re
         out.status["annotate"] = "failed"
     finally:
         res.stage_time_s["annotate"] += time.perf_counter() - t0
+        res.stage_cpu_s["annotate"] += time.process_time() - c0
 
 
 def interval_facts(weightless, fps: float) -> tuple[float, list[float] | None, int]:

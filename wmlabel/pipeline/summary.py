@@ -52,6 +52,10 @@ class RunSummary:
     def stage_time_s(self) -> dict[str, float]:
         return {s: sum(r.stage_time_s.get(s, 0.0) for r in self.results) for s in STAGES}
 
+    def stage_cpu_s(self) -> dict[str, float]:
+        """CPU seconds per stage, summed over workers (unlike the wall time, independent of other load)."""
+        return {s: sum(r.stage_cpu_s.get(s, 0.0) for r in self.results) for s in STAGES}
+
     @property
     def frames(self) -> int:
         return sum(c.frames for c in self.clips)
@@ -68,7 +72,10 @@ class RunSummary:
             "executor": self.executor,
             "workers": self.workers,
             "wall_s": self.wall_s,
-            "stages": {s: {**self.stage_counts()[s], "time_s": self.stage_time_s()[s]} for s in STAGES},
+            "stages": {
+                s: {**self.stage_counts()[s], "time_s": self.stage_time_s()[s], "cpu_s": self.stage_cpu_s()[s]}
+                for s in STAGES
+            },
             "frames": self.frames,
             "weightless_fraction": self.weightless_fraction,
             "clips": [dataclasses.asdict(c) for c in self.clips],

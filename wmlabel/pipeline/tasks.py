@@ -51,7 +51,8 @@ class InputResult:
     input_sha256: str
     clips: list[ClipOutcome] = field(default_factory=list)
     errors: list[dict] = field(default_factory=list)  # {file, clip_id, stage, error}
-    stage_time_s: dict[str, float] = field(default_factory=lambda: {s: 0.0 for s in STAGES})
+    stage_time_s: dict[str, float] = field(default_factory=lambda: {s: 0.0 for s in STAGES})  # worker wall time
+    stage_cpu_s: dict[str, float] = field(default_factory=lambda: {s: 0.0 for s in STAGES})  # worker CPU time
     retarget_key: str | None = None
     manifest_key: str | None = None
 

@@ -30,7 +30,8 @@ class RetargetConfig:
     velocity_weight: float = 0.1
     root_prior_scale: float = 10.0
     contact_anchor_weight: float = 1000.0
-    rest_weight: float = 0.03
+    rest_weight: float = 0.003
+    first_frame_rest_weight: float = 0.03
     root_speed_factor: float = 1.0
     root_speed_margin_m_s: float = 0.5
     root_speed_window_s: float = 0.1
@@ -40,7 +41,6 @@ class RetargetConfig:
     first_frame_iterations: int = 60
     tolerance: float = 1e-6
     relative_tolerance: float = 1e-3
-    model_stop_ratio: float = 0.0
     stage1_skip_cost: float = 1.0
     mink_damping: float = 0.5
     mink_max_iterations: int = 50
@@ -69,6 +69,7 @@ class RetargetConfig:
             "accel_weight",
             "contact_anchor_weight",
             "rest_weight",
+            "first_frame_rest_weight",
             "root_speed_factor",
             "root_speed_margin_m_s",
             "root_speed_window_s",
@@ -77,7 +78,6 @@ class RetargetConfig:
             "floor_weight",
             "tolerance",
             "relative_tolerance",
-            "model_stop_ratio",
             "stance_min_duration_s",
             "stance_blend_s",
             "keypoint_median_s",

@@ -63,9 +63,14 @@ class _Problem:
         self.q0_joints = self.q0[self.qadr].copy()
         self.diag = np.arange(self.nv) * (self.nv + 1)  # flat indices of an (nv, nv) matrix's diagonal
         self.rest_diag = np.zeros(self.nv)
-        self.rest_diag[self.dadr] = config.rest_weight
+        self.set_rest_weight(config.first_frame_rest_weight)
         self.res3 = np.empty(3)
         self.no_bound = np.full(3, np.inf)
+
+    def set_rest_weight(self, weight: float) -> None:
+        """The pull toward the default pose (per rad², every joint) of the frames solved from now on."""
+        self.rest_weight = float(weight)
+        self.rest_diag[self.dadr] = self.rest_weight
 
     def initial_qpos(self, targets: Targets) -> np.ndarray:
         q = self.q0.copy()
@@ -298,7 +303,7 @@ class _Evaluation:
         self.cost = (
             self.target_cost
             + float(fr.w_prior @ (self.eq * self.eq))
-            + pb.cfg.rest_weight * float(self.e_rest @ self.e_rest)
+            + pb.rest_weight * float(self.e_rest @ self.e_rest)
         )
         self.feet_xy = d.xpos[floor.ids, :2].copy()  # the next frame's contact anchor
 
@@ -321,7 +326,7 @@ def _normal_equations(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, ev: _E
         g += JfW @ ev.ef
     H.flat[pb.diag] += fr.w_prior + pb.rest_diag
     g += fr.w_prior * ev.eq
-    g[pb.dadr] += pb.cfg.rest_weight * ev.e_rest
+    g[pb.dadr] += pb.rest_weight * ev.e_rest
     return H, g
 
 
@@ -371,8 +376,7 @@ def _solve_stage(
     for _ in range(n_it):
         dq = _bounded_step(pb, H, g, lam, q, fr)
         # the Gauss-Newton model's predicted decrease: ‖e‖² − ‖e − J Δq‖² = 2 gᵀΔq − Δqᵀ H Δq
-        predicted = 2.0 * g @ dq - dq @ H @ dq
-        if predicted < cfg.tolerance + cfg.relative_tolerance * best.cost:
+        if 2.0 * g @ dq - dq @ H @ dq < cfg.tolerance + cfg.relative_tolerance * best.cost:
             break
         q_new = q.copy()
         mujoco.mj_integratePos(pb.m, q_new, dq, 1.0)
@@ -388,10 +392,6 @@ def _solve_stage(
         gain = best.cost - ev.cost
         q, best = q_new, ev
         if gain < cfg.tolerance + cfg.relative_tolerance * ev.cost:
-            break
-        if lam <= cfg.damping and abs(gain - predicted) <= cfg.model_stop_ratio * predicted:
-            # the quadratic model predicted this undamped step's gain: the step reached the model's minimum and
-            # a further step would only gain the model's error (at most model_stop_ratio of this gain)
             break
         lam = max(lam * 0.3, cfg.damping)
         H, g = _normal_equations(pb, floor, S, fr, best)
@@ -420,6 +420,9 @@ def solve_dls(profile, config, targets: Targets, fps: float, stats: dict | None 
     counter = [0]
     anchor = None
     for t in range(T):
+        if t == 1:
+            # frame 0 (solved from the default pose) picks the branch with the firmer pull; tracking keeps a weak one
+            pb.set_rest_weight(config.rest_weight)
         q1 = out[t - 1] if t >= 1 else None
         q2 = out[t - 2] if t >= 2 else None
         lo, hi = pb.bounds(q1, root_speed[t])

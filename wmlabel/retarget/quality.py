@@ -13,6 +13,28 @@ from wmlabel.retarget import metrics as mt
 from wmlabel.robots import kinematics as kin
 
 FEET = ("left", "right")
+#: body groups of the keypoint error, by the human (SMPL-named) joint a body tracks
+BODY_GROUPS = {
+    "legs": ("pelvis", "hip", "knee", "ankle", "foot"),
+    "arms": ("collar", "shoulder", "elbow", "wrist", "hand"),
+}
+
+
+def body_group(human_joint: str) -> str | None:
+    """``legs`` (pelvis, hips, knees, ankles, feet), ``arms`` (collars, shoulders, elbows, wrists, hands) or None."""
+    return next((g for g, parts in BODY_GROUPS.items() if any(p in human_joint for p in parts)), None)
+
+
+def keypoint_error_per_group_m(config, err_m: np.ndarray) -> dict[str, float]:
+    """Mean keypoint error (m) per body group; ``err_m``: (T, Bp) errors of the bodies with a stage-2 position
+    weight, in body-map order."""
+    humans = [b.human for b in config.bodies if b.w2[0] > 0]
+    out = {}
+    for g in BODY_GROUPS:
+        cols = [k for k, h in enumerate(humans) if body_group(h) == g]
+        if cols:
+            out[g] = float(err_m[:, cols].mean())
+    return out
 
 
 def replay_with_soles(profile, qpos: np.ndarray) -> kin.Replay:
@@ -59,9 +81,7 @@ def smoothness_report(profile, motion, feet_pos, human=None) -> dict:
         "flips": int(flips.sum()),
         "flip_frames": np.flatnonzero(flips).tolist(),
         "jitter_per_frame_rad_frame2": [round(float(x), 5) for x in acc.max(axis=1)],
-        "ankle_skate_m_s": {
-            s: mt.ground_skate_m_s(feet_pos[:, k], motion.fps) for k, s in enumerate(FEET)
-        },
+        "ankle_skate_m_s": {s: mt.ground_skate_m_s(feet_pos[:, k], motion.fps) for k, s in enumerate(FEET)},
         "root_speed_max_m_s": mt.root_speed_max_m_s(motion.root_pos_m, motion.fps),
     }
     if human is not None:
@@ -114,6 +134,7 @@ def quality_report(profile, config, motion, targets, rep: kin.Replay, human=None
         "keypoint_error_mean_m": float(err.mean()),
         "keypoint_error_max_m": float(err.max()),
         "keypoint_error_per_body_mean_m": {n: float(e) for n, e in zip(kp_names, err.mean(axis=0))},
+        **{f"keypoint_error_{g}_mean_m": e for g, e in keypoint_error_per_group_m(config, err).items()},
         "keypoint_error_per_frame_m": [round(float(x), 5) for x in err.mean(axis=1)],
         "foot_skate_m_s": skate,
         "foot_skate_mean_m_s": float(np.mean(list(skate.values()))),
