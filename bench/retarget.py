@@ -19,7 +19,9 @@
 
     /work/venv/bin/python bench/retarget.py [--skip-mink] [--gmr DIR] [--hard-seconds S] [--quick]
 
-``--quick``: the hard clip at 20 s and no throughput section.
+``--quick``: the hard clip at 20 s and no throughput section. ``--ablation``: only the table of which term holds
+the arms back (the default solve against the old firm rest pull, no rest pull, no temporal prior) on the arm clips
+and the shared samples.
 """
 
 from __future__ import annotations
@@ -188,13 +190,15 @@ def _kp(rep: dict) -> tuple[float, float, float]:
     return rep["keypoint_error_mean_m"], rep["keypoint_error_legs_mean_m"], rep["keypoint_error_arms_mean_m"]
 
 
-def bench_clips(hard_seconds: float) -> list[tuple[str, object]]:
-    """(name, source) per clip: a shared sample's path, or a synthetic HumanMotion."""
+def bench_clips(hard_seconds: float | None) -> list[tuple[str, object]]:
+    """(name, source) per clip: a shared sample's path, or a synthetic HumanMotion; the hard clip unless None."""
     from wmlabel.testing.arm_clips import ARM_CLIPS, arm_clip
 
     out: list[tuple[str, object]] = [(n, SHARED / n) for n in SAMPLES]
     out += [(n, arm_clip(n)) for n in ARM_CLIPS]
-    out.append(("hard: squat_arms_forward 120 fps", arm_clip("squat_arms_forward", seconds=hard_seconds, fps=120.0)))
+    if hard_seconds is not None:
+        hard = arm_clip("squat_arms_forward", seconds=hard_seconds, fps=120.0)
+        out.append(("hard: squat_arms_forward 120 fps", hard))
     return out
 
 
@@ -269,6 +273,41 @@ def sample_table(profile, methods, mr, hard_seconds: float) -> list[str]:
     return bars
 
 
+#: (label, config overrides) of the ablation table
+ABLATION = (
+    ("default", {}),
+    ("rest pull 0.03 while tracking", {"rest_weight": 0.03}),
+    ("no rest pull", {"rest_weight": 0.0, "first_frame_rest_weight": 0.0}),
+    ("rest pull in frame 0 only", {"rest_weight": 0.0}),
+    ("no temporal prior", {"accel_weight": 0.0, "velocity_weight": 0.0}),
+    ("stage 1 every frame", {"stage1_skip_cost": 0.0}),
+)
+
+
+def ablation(profile) -> None:
+    """Keypoint error overall / legs / arms, jitter and flips per clip and per variant of the default config."""
+    from wmlabel.ingest import read_source
+    from wmlabel.retarget import default_config, retarget
+
+    print(f"{'clip, variant':52s} {'kp err m':>8s} {'legs m':>7s} {'arms m':>7s} {'jitter':>7s} {'flips':>5s}")
+    for name, source in bench_clips(None):
+        if isinstance(source, Path):
+            if not source.is_file():
+                continue
+            source = read_source(source)[0]
+        for label, over in ABLATION:
+            cfg = default_config(profile)
+            for k, v in over.items():
+                setattr(cfg, k, v)
+            _, rep = retarget(source, profile, cfg)
+            kp = _kp(rep)
+            print(
+                f"{name[:22] + ', ' + label:52s} {kp[0]:8.4f} {kp[1]:7.4f} {kp[2]:7.4f} "
+                f"{rep['jitter_rad_frame2']:7.4f} {rep['flips']:5d}",
+                flush=True,
+            )
+
+
 def _throughput(label: str, n: int, cpu: float, rep: dict) -> str:
     return f"{label:34s} {n:7d} {cpu:7.2f} {n / cpu:14.0f} {rep['keypoint_error_mean_m']:9.4f} {peak_mb():8.0f}"
 
@@ -277,6 +316,9 @@ def main() -> None:
     from wmlabel.robots import get_profile
 
     profile = get_profile("g1_23dof")
+    if "--ablation" in sys.argv:
+        ablation(profile)
+        return
     out = Path(tempfile.mkdtemp(prefix="bench_retarget_"))
     end_to_end(synthetic_clip(minutes=0.05), profile, out)  # warm-up: imports and first-call costs, not per-clip work
     quick = "--quick" in sys.argv
