@@ -2,8 +2,9 @@
 
 Every stage output has a *key*: a hash of everything it depends on.
 
-* retarget: the input file's content hash (sha256), the robot, the retarget parameters and the body
-  model folder (and the joint-position layout, when [inputs] names one);
+* retarget: the input file's content hash (sha256), the robot, the retarget parameters, the body
+  model folder, the joint-position layout (when [inputs] names one) and a path-derived clip id (where file
+  names collide);
 * smooth: the clip's retarget key and the smooth parameters;
 * annotate: the clip's smooth key, the annotate parameters and the scene (its spec, and the scene
   file's content hash when it is a file).
@@ -36,6 +37,9 @@ def retarget_key(task: InputTask) -> str:
             "body_model_dir": task.body_model_dir,
             **({"layout": task.layout} if task.layout is not None else {}),  # only when given: old keys stay valid
         }
+        # a path-derived clip id renames the outputs: part of the key only where it is used, so the keys of
+        # every other input are those of earlier runs
+        | ({"clip_id": task.clip_id} if task.clip_id else {})
     )
 
 

@@ -109,7 +109,7 @@ def _retarget(task: InputTask, profile, res: InputResult) -> tuple[list[str], st
         and all(up_to_date(task, c, "retarget", rkey) for c in prior_clips)
     ):
         return prior_clips, "skipped"
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     stage_name = "retarget"
     try:
         params = task.stages["retarget"]
@@ -123,6 +123,8 @@ def _retarget(task: InputTask, profile, res: InputResult) -> tuple[list[str], st
         )
         stage_name = "ingest"
         humans = read_humans(task.input_path, stage)
+        if task.clip_id:
+            rename_clips(humans, task.input_path, task.clip_id)
         stage_name = "retarget"
         written = retarget_humans(
             humans, task.input_path, stage_dir(task, "retarget"), stage, provenance=task.provenance
@@ -134,11 +136,22 @@ def _retarget(task: InputTask, profile, res: InputResult) -> tuple[list[str], st
         return None
     finally:
         res.stage_time_s["retarget"] += time.perf_counter() - t0
+        res.stage_cpu_s["retarget"] += time.process_time() - c0
     clip_ids = [c.clip_id for c in written]
     for c in prior_clips:  # clips the input no longer yields
         if c not in clip_ids:
             remove_outputs(task, c, "retarget")
     return clip_ids, "done"
+
+
+def rename_clips(humans: list, input_path: str, clip_id: str) -> None:
+    """Give the clips of an input the path-derived id: the part of each id the reader took from the file
+    name is replaced by ``clip_id`` (a suffix the reader adds for a second clip of the file is kept)."""
+    from wmlabel.ingest.common import clip_id_for
+
+    stem = clip_id_for(Path(input_path))
+    for h in humans:
+        h.clip_id = clip_id + (h.clip_id[len(stem) :] if h.clip_id.startswith(stem) else f"_{h.clip_id}")
 
 
 def _clip_stages(task: InputTask, profile, clip_id: str, out: ClipOutcome, res: InputResult) -> None:
@@ -166,7 +179,7 @@ def _smooth(task: InputTask, profile, clip_id: str, out: ClipOutcome, res: Input
     if out.status["retarget"] == "skipped" and up_to_date(task, clip_id, "smooth", out.keys["smooth"]):
         out.status["smooth"] = "skipped"
         return True
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         smooth_file(
             out_path(task, "retarget", clip_id),
@@ -183,6 +196,7 @@ def _smooth(task: InputTask, profile, clip_id: str, out: ClipOutcome, res: Input
         return False
     finally:
         res.stage_time_s["smooth"] += time.perf_counter() - t0
+        res.stage_cpu_s["smooth"] += time.process_time() - c0
 
 
 def _annotate(task: InputTask, profile, clip_id: str, spec, out: ClipOutcome, res: InputResult) -> None:
@@ -197,7 +211,7 @@ def _annotate(task: InputTask, profile, clip_id: str, spec, out: ClipOutcome, re
         out.interval_s = prior.get("interval_s")
         out.interval_count = int(prior.get("interval_count", 1 if out.interval_s else 0))
         return
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         done = annotate_file(
             out_path(task, "smooth", clip_id),
@@ -215,6 +229,7 @@ def _annotate(task: InputTask, profile, clip_id: str, spec, out: ClipOutcome, re
         out.status["annotate"] = "failed"
     finally:
         res.stage_time_s["annotate"] += time.perf_counter() - t0
+        res.stage_cpu_s["annotate"] += time.process_time() - c0
 
 
 def interval_facts(weightless, fps: float) -> tuple[float, list[float] | None, int]:

@@ -30,6 +30,7 @@ class InputTask:
     provenance: dict | None = None  # merged into the clips' metadata["source"] (demo: synthetic)
     manifest_key: str | None = None  # how the manifest names this input (see manifest_key())
     layout: str | None = None  # joint-position layout preset for files that have no joint names
+    clip_id: str | None = None  # the clip id derived from the path where file names collide (else the reader's)
 
 
 @dataclass
@@ -51,7 +52,8 @@ class InputResult:
     input_sha256: str
     clips: list[ClipOutcome] = field(default_factory=list)
     errors: list[dict] = field(default_factory=list)  # {file, clip_id, stage, error}
-    stage_time_s: dict[str, float] = field(default_factory=lambda: {s: 0.0 for s in STAGES})
+    stage_time_s: dict[str, float] = field(default_factory=lambda: {s: 0.0 for s in STAGES})  # worker wall time
+    stage_cpu_s: dict[str, float] = field(default_factory=lambda: {s: 0.0 for s in STAGES})  # worker CPU time
     retarget_key: str | None = None
     manifest_key: str | None = None
 
