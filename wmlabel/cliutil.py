@@ -14,7 +14,7 @@ from typing import Any
 import typer
 
 from wmlabel.errors import WeightlessError
-from wmlabel.stages.output import is_output_oserror
+from wmlabel.stages.output import FILE_IN_THE_WAY, file_in_the_way, is_output_oserror
 from wmlabel.tables import print_table
 
 
@@ -28,6 +28,13 @@ def one_line_errors(fn: Callable) -> Callable:
             return fn(*args, **kwargs)
         except WeightlessError as exc:
             typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(1) from None
+        except (FileExistsError, NotADirectoryError) as exc:
+            # a folder made on the way to an output where a file already is (an --out naming a file)
+            blocker = file_in_the_way(exc.filename) if exc.filename else None
+            if blocker is None:
+                raise
+            typer.echo(f"error: {blocker}: cannot write ({FILE_IN_THE_WAY})", err=True)
             raise typer.Exit(1) from None
         except OSError as exc:
             if not is_output_oserror(exc) or not exc.filename:

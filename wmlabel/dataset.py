@@ -14,6 +14,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 import os
 import re
 import tempfile
@@ -209,13 +210,7 @@ def file_sha256(path: str | Path, chunk: int = 1 << 20) -> str:
 def validate_table(table: pa.Table, kind: str, path: str | Path | None = None) -> dict:
     """Check a table against schema ``kind`` and its metadata; return the metadata. Raises SchemaError."""
     spec = load_schema(kind)
-    raw = (table.schema.metadata or {}).get(METADATA_KEY)
-    if raw is None:
-        raise SchemaError("no weightless metadata (not written by this toolkit?)", path)
-    try:
-        md = json.loads(raw)
-    except json.JSONDecodeError as exc:
-        raise SchemaError(f"metadata is not valid JSON ({exc})", path) from None
+    md = decode_metadata(table.schema.metadata, path)
     validate_metadata(md, kind, path)
     expected = spec.arrow_schema(dims_from_metadata(md))
     for f in expected:
@@ -227,7 +222,44 @@ def validate_table(table: pa.Table, kind: str, path: str | Path | None = None) -
             raise SchemaError(f"column '{f.name}' has type {actual}, schema {kind} {spec.version} wants {f.type}", path)
         if table.column(idx).null_count:
             raise SchemaError(f"column '{f.name}' has null values", path)
+    check_time_column(table, path)
     return md
+
+
+def check_time_column(table: pa.Table, path: str | Path | None = None) -> None:
+    """``time_s`` (every schema has it) must be finite and strictly increasing: a clip whose time goes backwards or
+    stands still is refused by every reader."""
+    if "time_s" not in table.column_names or table.num_rows < 1:
+        return
+    import numpy as np
+
+    t = table.column("time_s").to_numpy()
+    if not np.all(np.isfinite(t)):
+        raise SchemaError(f"column 'time_s' has non-finite values (first at row {int(np.argmin(np.isfinite(t)))})",
+                          path)
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        i = int(np.argmax(steps <= 0))
+        raise SchemaError(
+            f"column 'time_s' is not strictly increasing (row {i + 1}: {t[i + 1]:g} s after {t[i]:g} s)", path
+        )
+
+
+def check_finite_values(table: pa.Table, path: str | Path | None = None) -> None:
+    """Every floating-point value of every column (lists included) is finite; SchemaError naming the first column
+    with a NaN or an infinity."""
+    import numpy as np
+
+    for name in table.column_names:
+        arr = table.column(name).combine_chunks()
+        while pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):
+            arr = arr.flatten()
+        if not pa.types.is_floating(arr.type):
+            continue
+        values = arr.to_numpy(zero_copy_only=False)
+        bad = ~np.isfinite(values)
+        if bad.any():
+            raise SchemaError(f"column '{name}' has {int(bad.sum())} non-finite value(s) (NaN or infinity)", path)
 
 
 def validate_metadata(md: dict, kind: str, path: str | Path | None = None) -> None:
@@ -237,14 +269,20 @@ def validate_metadata(md: dict, kind: str, path: str | Path | None = None) -> No
     missing = [k for k in spec.metadata_required if k not in md]
     if missing:
         raise SchemaError(f"metadata lacks {missing}", path)
-    major = int(str(md["schema_version"]).split(".")[0])
+    try:
+        major = int(str(md["schema_version"]).split(".")[0])
+    except ValueError:
+        raise SchemaError(f"schema_version {md['schema_version']!r} is not a version number", path) from None
     if major != spec.major:
         raise SchemaError(
             f"schema version {md['schema_version']} is not readable by this version ({spec.version})", path
         )
     if not md.get("joint_names"):
         raise SchemaError("metadata has no joint_names", path)
-    if not (isinstance(md["fps"], (int, float)) and md["fps"] > 0):
+    if not isinstance(md["joint_names"], list) or not all(isinstance(n, str) for n in md["joint_names"]):
+        raise SchemaError("metadata joint_names is not a list of names", path)
+    fps = md["fps"]
+    if not (isinstance(fps, (int, float)) and not isinstance(fps, bool) and math.isfinite(fps) and fps > 0):
         raise SchemaError(f"fps must be positive, got {md['fps']!r}", path)
 
 
@@ -292,6 +330,8 @@ def write_table(table: pa.Table, path: str | Path, kind: str) -> Path:
 def read_table(path: str | Path, kind: str | None = None) -> tuple[pa.Table, dict]:
     """Read one Parquet file and validate it (against ``kind``, or the kind its metadata names)."""
     path = Path(path)
+    if path.is_dir():
+        raise SchemaError("is a folder, not a Parquet file", path)
     if not path.is_file():
         raise SchemaError("file not found", path)
     try:
@@ -301,8 +341,7 @@ def read_table(path: str | Path, kind: str | None = None) -> tuple[pa.Table, dic
             f"not a readable Parquet file ({type(exc).__name__}: {str(exc).splitlines()[0][:160]})", path
         ) from None
     if kind is None:
-        raw = (table.schema.metadata or {}).get(METADATA_KEY)
-        kind = json.loads(raw).get("schema") if raw else None
+        kind = decode_metadata(table.schema.metadata, path).get("schema")
         if kind not in SCHEMA_KINDS:
             raise SchemaError("no weightless metadata naming a known schema", path)
     md = validate_table(table, kind, path)
@@ -315,10 +354,25 @@ def read_metadata(path: str | Path) -> dict:
         schema = pq.read_schema(path)
     except Exception as exc:
         raise SchemaError(f"not a readable Parquet file ({type(exc).__name__})", path) from None
-    raw = (schema.metadata or {}).get(METADATA_KEY)
+    return decode_metadata(schema.metadata, path)
+
+
+def decode_metadata(schema_metadata: dict | None, path: str | Path | None = None) -> dict:
+    """The weightless metadata (a JSON object under ``METADATA_KEY``) of an Arrow schema's metadata: every reader
+    of a dataset file decodes it here, so that metadata that is missing, not JSON or not an object is one
+    SchemaError naming the file."""
+    raw = (schema_metadata or {}).get(METADATA_KEY)
     if raw is None:
-        raise SchemaError("no weightless metadata", path)
-    return json.loads(raw)
+        raise SchemaError("no weightless metadata (not written by this toolkit?)", path)
+    try:
+        md = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise SchemaError(f"weightless metadata is not valid JSON ({exc})", path) from None
+    except RecursionError:
+        raise SchemaError("weightless metadata is not valid JSON (nested too deeply)", path) from None
+    if not isinstance(md, dict):
+        raise SchemaError(f"weightless metadata is a JSON {type(md).__name__}, not an object", path)
+    return md
 
 
 def iter_parquet_files(paths: Iterable[str | Path]) -> Iterator[Path]:

@@ -20,6 +20,7 @@ import numpy as np
 from wmlabel import dataset as wds
 from wmlabel.errors import InputError, SchemaError
 from wmlabel.retarget.resample import resample_times
+from wmlabel.stages.batch import file_error_line
 
 #: The control rate the paper's timesteps are counted at.
 TIMESTEP_HZ = 50.0
@@ -122,8 +123,8 @@ def load_dataset(dataset_dir: str | Path, fps: float = TIMESTEP_HZ, min_frames: 
             continue
         try:
             clip = clip_from_labels(load_labels(f), f, fps)
-        except (SchemaError, InputError) as exc:
-            errors.append(str(exc))
+        except Exception as exc:  # one bad file is reported and skipped; the rest still trains / predicts
+            errors.append(file_error_line(exc, f))
             continue
         md = clip.metadata
         if robot is None:

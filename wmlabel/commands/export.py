@@ -33,11 +33,13 @@ def main(
 
     from wmlabel import dataset as wds
     from wmlabel.cliutil import reissue_warnings
-    from wmlabel.errors import InputError, WeightlessError
+    from wmlabel.errors import InputError
     from wmlabel.interop import EXTENSIONS, FORMATS, export_motion
     from wmlabel.motion import check_robot, load_robot_motion
     from wmlabel.progress import track
     from wmlabel.robots import get_profile
+    from wmlabel.stages.batch import check_out_not_in_inputs, file_error_line
+    from wmlabel.stages.output import OutputError, check_out_path, writing
     from wmlabel.tables import print_table
 
     if fmt not in FORMATS:
@@ -52,6 +54,9 @@ def main(
         raise InputError(f"{len(files)} clips to export but --out names one {ext} file; give a directory", out)
     if out.suffix and not single and out.suffix.lower() in {e for e in EXTENSIONS.values()}:
         raise InputError(f"--out ends in '{out.suffix}' but the format {fmt} writes '{ext}' files", out)
+    check_out_path(out, file=single)
+    if not single:
+        check_out_not_in_inputs(out, [path])
 
     failures, rows, written = [], [], set()
     for f in track(files, description=f"export {fmt}"):
@@ -70,13 +75,16 @@ def main(
                 raise InputError(f"clip_id '{motion.clip_id}' appears twice; {target} would be overwritten", f)
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                export_motion(motion, profile, fmt, target)
+                with writing(target.parent):
+                    export_motion(motion, profile, fmt, target)
             reissue_warnings(caught)
             written.add(target)
             rows.append((motion.clip_id, motion.num_frames, motion.fps, profile.name, profile.num_dof, str(target)))
-        except WeightlessError as exc:
-            failures.append(str(exc))
-            typer.echo(f"error: {exc}", err=True)
+        except OutputError:
+            raise
+        except Exception as exc:  # one bad clip is reported naming the input, and the rest is exported
+            failures.append(file_error_line(exc, f))
+            typer.echo(f"error: {failures[-1]}", err=True)
     if rows:
         print_table(f"export {fmt}", ["clip", "frames", "fps", "robot", "joints", "file"], rows)
     if failures:

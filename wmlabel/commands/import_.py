@@ -37,11 +37,13 @@ def main(
 
     from wmlabel import dataset as wds
     from wmlabel.cliutil import reissue_warnings
-    from wmlabel.errors import InputError, WeightlessError
+    from wmlabel.errors import InputError
     from wmlabel.interop import EXTENSIONS, FORMATS, import_motion
     from wmlabel.motion import save_robot_motion
     from wmlabel.progress import track
     from wmlabel.robots import get_profile
+    from wmlabel.stages.batch import check_out_not_in_inputs, file_error_line
+    from wmlabel.stages.output import OutputError, check_out_path, writing
     from wmlabel.tables import print_table
 
     if fmt not in FORMATS:
@@ -49,6 +51,8 @@ def main(
     profile = get_profile(robot)
     names = _parse_names(joint_names)
     files = _input_files(path, EXTENSIONS[fmt])
+    check_out_path(out)
+    check_out_not_in_inputs(out, [path])
 
     failures, rows, seen = [], [], {}
     for f in track(files, description=f"import {fmt}"):
@@ -60,14 +64,17 @@ def main(
             if target in seen:
                 raise InputError(f"clip_id '{motion.clip_id}' also comes from {seen[target]}; outputs would collide", f)
             reissue_warnings(caught)
-            save_robot_motion(motion, target)
+            with writing(out):
+                save_robot_motion(motion, target)
             seen[target] = f
             facts = motion.metadata["import"]
             counts = [len(facts[k]) for k in ("file_joint_names", "locked_joints", "dropped_joints")]
             rows.append((motion.clip_id, motion.num_frames, motion.fps, *counts, str(target)))
-        except WeightlessError as exc:
-            failures.append(str(exc))
-            typer.echo(f"error: {exc}", err=True)
+        except OutputError:
+            raise
+        except Exception as exc:  # one bad file is reported naming it, and the rest is imported
+            failures.append(file_error_line(exc, f))
+            typer.echo(f"error: {failures[-1]}", err=True)
     if rows:
         print_table(
             f"import {fmt} → {profile.name}",

@@ -6,20 +6,23 @@ import typer
 
 
 def main(paths: list[Path] = typer.Argument(..., help="Parquet files or dataset directories.")) -> None:
-    """Check that files match their schema and metadata; print one line per file."""
+    """Check that files match their schema and metadata, that time_s increases and that every value is finite;
+    print one line per file (``ok FILE ...`` or ``error: FILE: problem``)."""
     from wmlabel import dataset as wds
-    from wmlabel.errors import SchemaError
+    from wmlabel.errors import WeightlessError
 
     bad = 0
     for f in wds.iter_parquet_files(paths):
         try:
             table, md = wds.read_table(f)
+            wds.check_finite_values(table, f)
             typer.echo(
                 f"ok  {f}  {md['schema']} {md['schema_version']}  {table.num_rows} frames  robot={md.get('robot')}  "
                 f"fps={md['fps']:g}"
             )
-        except SchemaError as exc:
+        except WeightlessError as exc:
             bad += 1
-            typer.echo(f"bad {exc}", err=True)
+            typer.echo(f"error: {exc}", err=True)
     if bad:
+        typer.echo(f"{bad} file(s) failed validation", err=True)
         raise typer.Exit(1)

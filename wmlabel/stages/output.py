@@ -50,14 +50,42 @@ def writing(out_dir: str | Path) -> Iterator[None]:
         raise
 
 
+FILE_IN_THE_WAY = "a file is in the way: not a folder"
+
+
+def file_in_the_way(folder: str | Path) -> Path | None:
+    """The path that keeps ``folder`` from being a folder: ``folder`` itself or the nearest existing path above it
+    when that is a file (or anything else that is not a folder); None when nothing is in the way."""
+    folder = Path(folder)
+    for p in (folder, *folder.parents):
+        if p.is_dir():
+            return None
+        if p.exists() or p.is_symlink():
+            return p
+    return None
+
+
+def check_out_path(out: str | Path, *, file: bool = False) -> Path:
+    """Refuse an output path before any work and without creating anything (:class:`OutputError`): for a folder
+    (``file`` False) a file in its place or above it; for a file (``file`` True) a folder in its place, or a file
+    where one of its folders should be. Every command with an ``--out`` (or ``--save``) checks it here."""
+    out = Path(out)
+    if file and out.is_dir():
+        raise OutputError(out, "a folder is in the way: not a file")
+    blocker = file_in_the_way(out.parent if file else out)
+    if blocker is not None:
+        raise OutputError(blocker, FILE_IN_THE_WAY)
+    return out
+
+
 def ensure_writable(out_dir: str | Path) -> Path:
     """Create ``out_dir`` and check that a file can be created in it (before any clip is processed)."""
-    out_dir = Path(out_dir)
+    out_dir = check_out_path(out_dir)
     with writing(out_dir):
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
         except (FileExistsError, NotADirectoryError):
-            raise OutputError(out_dir, "a file is in the way: not a folder") from None
+            raise OutputError(file_in_the_way(out_dir) or out_dir, FILE_IN_THE_WAY) from None
         fd, probe = tempfile.mkstemp(prefix=".write-check.", suffix=".tmp", dir=out_dir)
         os.close(fd)
         os.unlink(probe)

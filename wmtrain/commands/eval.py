@@ -44,12 +44,13 @@ def main(
     """
     import time
 
+    from wmlabel.stages.output import check_out_path
     from wmtrain.evaluate.protocol import ProtocolConfig
 
     _check_options(task, device, condition_source)
     runs = [run_dir] + list(compare or [])
     names = _row_names(runs)
-    out = out or run_dir / "eval" / task
+    out = check_out_path(out or run_dir / "eval" / task)
     out.mkdir(parents=True, exist_ok=True)
     cfg = ProtocolConfig(
         trials=trials,

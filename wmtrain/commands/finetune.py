@@ -27,10 +27,12 @@ def main(
     wider network with zero weights on the new inputs, so training starts from the stage-1 behaviour.
     """
     from wmlabel.errors import InputError
+    from wmlabel.stages.output import check_out_path
     from wmtrain.finetune import finetune
 
     if device not in ("cpu", "cuda") and not device.startswith("cuda:"):
         raise InputError(f"--device must be cpu or cuda, got '{device}'")
+    check_out_path(out)
     res = finetune(
         stage1_run, wm, out, iterations=iterations, num_envs=num_envs, device=device, seed=seed, labels_dir=labels_dir
     )

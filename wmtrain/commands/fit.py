@@ -50,6 +50,7 @@ def main(
     import sys
 
     from wmlabel.errors import InputError
+    from wmlabel.stages.output import check_out_path
     from wmtrain.wm.config import WMConfig
     from wmtrain.wm.fit import fit
 
@@ -58,6 +59,7 @@ def main(
         # sys.stderr above it
         print(message, file=sys.stderr, flush=True)
 
+    check_out_path(out)
     resuming = (out / "last.pt").is_file() and not restart
     if config is not None:
         cfg = WMConfig.from_toml(config)

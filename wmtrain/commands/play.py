@@ -19,11 +19,13 @@ def main(
 ) -> None:
     """Roll a trained policy out from the clip's start and record robot, reference and scene for rerun."""
     from wmlabel.errors import InputError
+    from wmlabel.stages.output import check_out_path
     from wmtrain.evaluate.record import record_rerun
     from wmtrain.ppo import load_policy, rollout_policy
 
     if save.suffix != ".rrd":
         raise InputError("--save must name a .rrd file", save)
+    check_out_path(save, file=True)
     from wmtrain.env.config import evaluation_overrides
 
     overrides = {**evaluation_overrides(), "stepping": "loop"}

@@ -44,6 +44,7 @@ def main(
     import dataclasses
 
     from wmlabel.errors import InputError
+    from wmlabel.stages.output import check_out_path
     from wmtrain.env.config import GAIN_SETS, EnvConfig, PushConfig, RandomizationConfig
     from wmtrain.ppo import PPOConfig, train
 
@@ -59,6 +60,7 @@ def main(
         env_cfg = dataclasses.replace(env_cfg, pushes=PushConfig(enabled=False))
     if aids:
         env_cfg = env_cfg.with_training_aids(iterations * PPOConfig().num_steps_per_env)
+    check_out_path(out)
     clip = clip[0] if len(clip) == 1 else list(clip)
     if backend is not None and backend not in ("cpu", "warp"):
         raise InputError(f"--backend must be cpu or warp, got '{backend}'")

@@ -26,6 +26,7 @@ def main(
     from wmlabel import dataset as wds
     from wmlabel.cliutil import print_table
     from wmlabel.motion import load_labels
+    from wmlabel.stages.output import check_out_path
     from wmtrain.wm.checkpoint import load_bundle
     from wmtrain.wm.config import resolve_device
     from wmtrain.wm.metrics import interval_iou
@@ -33,6 +34,7 @@ def main(
 
     console = Console(stderr=True)
     resolve_device(device)
+    check_out_path(out)
     check_out_dir(dataset_dir, out)
     bundle = load_bundle(checkpoint, device)
     written, errors = predict_dataset(bundle, dataset_dir, out, device)

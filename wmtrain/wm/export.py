@@ -27,6 +27,8 @@ from wmtrain.wm.checkpoint import WMBundle, load_bundle
 from wmtrain.wm.model import WMExportable
 
 FORMATS = {"torchscript": ".ts.pt", "onnx": ".onnx"}
+#: the file-name endings an --out of each format may have (a notes.txt or a folder is never overwritten)
+SUFFIXES = {"torchscript": (".pt", ".pth"), "onnx": (".onnx",)}
 
 
 def export_metadata(bundle: WMBundle) -> dict:
@@ -62,6 +64,15 @@ def export_model(checkpoint: str | Path | WMBundle, fmt: str, out: str | Path | 
     """Write the model in ``fmt`` ("torchscript" or "onnx"); default path next to the checkpoint."""
     if fmt not in FORMATS:
         raise InputError(f"unknown export format '{fmt}' (known: {', '.join(FORMATS)})")
+    if out is not None:
+        from wmlabel.stages.output import check_out_path
+
+        if Path(out).suffix.lower() not in SUFFIXES[fmt]:
+            raise InputError(
+                f"--out must name a {' or '.join(SUFFIXES[fmt])} file for --format {fmt} (e.g. best{FORMATS[fmt]})",
+                out,
+            )
+        check_out_path(out, file=True)
     bundle = checkpoint if isinstance(checkpoint, WMBundle) else load_bundle(checkpoint, "cpu")
     bundle.model.to("cpu").eval()
     if out is None:

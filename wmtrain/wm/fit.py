@@ -158,7 +158,7 @@ def _fit(
     device = resolve_device(config.device)
     ds = wdata.load_dataset(dataset_dir, fps=config.timestep_hz)
     for e in ds.errors:
-        say(f"skipped: {e}")
+        say(f"error: {e} (skipped)")
     by_id = {c.clip_id: c for c in ds.clips}
     last_path = run_dir / "last.pt"
     ckpt = read_checkpoint(last_path) if resume and last_path.is_file() else None
