@@ -143,21 +143,30 @@ def load_torch(path: str | Path, *, what: str = "torch file", device: str = "cpu
             warnings.filterwarnings("ignore", message="Detected pickle protocol", category=UserWarning)
             return torch.load(path, map_location=device, weights_only=True)
     except pickle.UnpicklingError as exc:
-        found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", str(exc))
+        # torch names the refused global as "Unsupported global: GLOBAL mod.name" (a module it allows but a name it
+        # does not) or "unsupported GLOBAL mod.name whose module mod is blocked" (os, subprocess, builtins.exec ...)
+        found = re.search(r"unsupported (?:global: )?GLOBAL ([\w.]+)", str(exc), re.IGNORECASE)
         if found:
             raise InputError(
                 f"holds a Python object of type '{found.group(1)}', not only tensors; refused unrun "
                 "(torch.load weights_only=True reads tensors and plain containers)",
                 path,
             ) from None
-        detail = re.search(r"WeightsUnpickler error:\s*(.+?)(?:\n\n|$)", str(exc), re.DOTALL)
-        raise InputError(
-            f"is not a readable torch file of tensors ({_first_line(detail.group(1) if detail else str(exc))})", path
-        ) from None
+        raise InputError(f"is not a readable torch file of tensors ({_torch_refusal(str(exc))})", path) from None
     except Exception as exc:  # weights_only: nothing from the file ran; torch raises many types for damaged files
         raise InputError(
             f"is not a readable torch file ({type(exc).__name__}: {_first_line(str(exc))})", path
         ) from None
+
+
+def _torch_refusal(text: str) -> str:
+    """What torch's weights-only unpickler refused, without its boilerplate about the ``weights_only`` default."""
+    detail = re.search(r"WeightsUnpickler error:\s*(.+?)(?:\n\n|$)", text, re.DOTALL)
+    if detail:
+        return _first_line(detail.group(1))
+    paragraphs = [p for p in re.split(r"\n\s*\n", text) if p.strip()]
+    own = [p for p in paragraphs if not p.startswith(("Weights only load failed", "Check the documentation"))]
+    return _first_line(own[0] if own else text)
 
 
 def _first_line(text: str) -> str:

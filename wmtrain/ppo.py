@@ -97,7 +97,7 @@ def train(
             **kind})
     runner = make_runner(env, ppo_cfg, run_dir, device)
     if resume_from is not None:
-        rsl.load_checkpoint(runner, resume_from, device)
+        rsl.load_checkpoint(runner, resume_from, device, path=existing[-1])
     tail = learn_and_export(runner, env, eval_env, run_dir, iterations=iterations, device=device,
                             eval_steps=eval_steps or env.max_episode_length, summary={}, keep_history=resume)
     return TrainResult(run_dir, tail.iterations_total, tail.initial, tail.final, tail.exported)

@@ -22,12 +22,15 @@ from .env.vec_env import G1TrackingEnv
 from .rl import rsl_adapter as rsl
 from .rl.checkpoints import latest_checkpoint
 from .rl.config import PPOConfig, runner_config
+from .state_check import require_fields
 from .wm_gate import wm_hooks
 
 # run.json "kind" of the three run types the evaluation compares (the paper's ablation rows).
 KIND_BASELINE = "baseline"  # stage-1 imitation, no WM (wmtrain ppo)
 KIND_WM_NO_FT = "wm_no_ft"  # WM applied from the start (wmtrain ppo --wm)
 KIND_WM_FT = "wm_ft"  # stage-1 policy fine-tuned with the WM (wmtrain finetune)
+#: what every run.json holds (``wmtrain ppo`` and ``wmtrain finetune`` write more), and the kinds
+RUN_FIELDS = {"labels": "str", "clip_id": "str", "env": "dict"}
 
 
 def read_run(run_dir: str | Path) -> dict:
@@ -41,6 +44,13 @@ def read_run(run_dir: str | Path) -> dict:
         raise InputError(f"run.json is not valid JSON ({exc})", f) from None
     if not isinstance(saved, dict):
         raise InputError("run.json is not a JSON object", f)
+    require_fields(saved, RUN_FIELDS, f, "")
+    clips = saved.get("clips", [saved["clip_id"]])
+    if not isinstance(clips, list) or not clips or not all(isinstance(c, str) for c in clips):
+        raise InputError("'clips' is not a list of clip ids", f)
+    for key in ("ppo", "wm"):
+        if saved.get(key) is not None and not isinstance(saved[key], dict if key == "ppo" else str):
+            raise InputError(f"'{key}' is a {type(saved[key]).__name__}", f)
     saved.setdefault("kind", KIND_WM_NO_FT if saved.get("wm") else KIND_BASELINE)
     return saved
 
@@ -121,12 +131,13 @@ def load_run_policy(
 
     The checkpoint is read as plain tensors only (a crafted file is refused, never run)."""
     saved = read_run(run_dir)
-    ck = rsl.read_checkpoint(latest_checkpoint(run_dir), device)  # refused before anything is built
+    ck_path = latest_checkpoint(run_dir)
+    ck = rsl.read_checkpoint(ck_path, device)  # refused before anything is built
     env_cfg, ppo_cfg = run_configs(saved, env_overrides)
     if reference is None:
         profile = get_profile(env_cfg.robot)
         reference = load_reference(labels_dir or saved["labels"], saved["clip_id"], profile, env_cfg.control_dt_s)
     env = make_run_env(saved, reference, env_cfg, num_envs, device, int(saved.get("seed", 0)) if seed is None else seed)
     runner = make_runner(env, ppo_cfg, None, device, quiet=True)
-    rsl.load_checkpoint(runner, ck, device)
+    rsl.load_checkpoint(runner, ck, device, path=ck_path)
     return runner.get_inference_policy(device), env

@@ -29,17 +29,14 @@ def main(
     every joint of the MJCF, names with '_joint'), as holosoma's motion loader reads it; gmr-pkl is GMR's dict with
     root_rot in xyzw; csv has one row per frame and a header naming every column. A labels file exports its motion.
     """
-    import warnings
 
     from wmlabel import dataset as wds
-    from wmlabel.cliutil import reissue_warnings
     from wmlabel.errors import InputError
-    from wmlabel.interop import EXTENSIONS, FORMATS, export_motion
-    from wmlabel.motion import check_robot, load_robot_motion
+    from wmlabel.interop import EXTENSIONS, FORMATS
     from wmlabel.progress import track
     from wmlabel.robots import get_profile
     from wmlabel.stages.batch import check_out_not_in_inputs, file_error_line
-    from wmlabel.stages.output import OutputError, check_out_path, writing
+    from wmlabel.stages.output import OutputError, check_out_path
     from wmlabel.tables import print_table
 
     if fmt not in FORMATS:
@@ -61,25 +58,7 @@ def main(
     failures, rows, written = [], [], set()
     for f in track(files, description=f"export {fmt}"):
         try:
-            md = wds.read_metadata(f)
-            if md.get("schema") not in ("robot_motion", "labels"):
-                raise InputError(
-                    f"is a '{md.get('schema')}' file; only robot_motion or labels files can be exported", f
-                )
-            motion = load_robot_motion(f)
-            own = get_profile(motion.robot)
-            check_robot(motion.full_metadata(), own, f)
-            profile = target_profile or own
-            target = out if single else out / (wds.clip_path(".", motion.clip_id).stem + ext)
-            if target in written:
-                raise InputError(f"clip_id '{motion.clip_id}' appears twice; {target} would be overwritten", f)
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                with writing(target.parent):
-                    export_motion(motion, profile, fmt, target)
-            reissue_warnings(caught)
-            written.add(target)
-            rows.append((motion.clip_id, motion.num_frames, motion.fps, profile.name, profile.num_dof, str(target)))
+            rows.append(_export_one(f, fmt, out if single else None, out, target_profile, written))
         except OutputError:
             raise
         except Exception as exc:  # one bad clip is reported naming the input, and the rest is exported
@@ -90,3 +69,34 @@ def main(
     if failures:
         typer.echo(f"{len(failures)} of {len(files)} file(s) failed; {len(rows)} written", err=True)
         raise typer.Exit(1)
+
+
+def _export_one(f: Path, fmt: str, single: Path | None, out: Path, target_profile, written: set) -> tuple:
+    """Export one file (to ``single``, or ``out/<clip>.<ext>``); its row for the summary table."""
+    import warnings
+
+    from wmlabel import dataset as wds
+    from wmlabel.cliutil import reissue_warnings
+    from wmlabel.errors import InputError
+    from wmlabel.interop import EXTENSIONS, export_motion
+    from wmlabel.motion import check_robot, load_robot_motion
+    from wmlabel.robots import get_profile
+    from wmlabel.stages.output import writing
+
+    md = wds.read_metadata(f)
+    if md.get("schema") not in ("robot_motion", "labels"):
+        raise InputError(f"is a '{md.get('schema')}' file; only robot_motion or labels files can be exported", f)
+    motion = load_robot_motion(f)
+    own = get_profile(motion.robot)
+    check_robot(motion.full_metadata(), own, f)
+    profile = target_profile or own
+    target = single or out / (wds.clip_path(".", motion.clip_id).stem + EXTENSIONS[fmt])
+    if target in written:
+        raise InputError(f"clip_id '{motion.clip_id}' appears twice; {target} would be overwritten", f)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with writing(target.parent):
+            export_motion(motion, profile, fmt, target)
+    reissue_warnings(caught)
+    written.add(target)
+    return motion.clip_id, motion.num_frames, motion.fps, profile.name, profile.num_dof, str(target)

@@ -35,6 +35,7 @@ from rsl_rl.runners import OnPolicyRunner
 
 from wmlabel.errors import InputError
 from wmlabel.safe_load import load_torch
+from wmtrain.state_check import check_state_dict, network_io
 
 from .distributed import dist_info
 
@@ -135,11 +136,18 @@ def set_next_iteration(runner, iteration: int) -> None:
     runner.current_learning_iteration = int(iteration) - 1 if iteration > 0 else None
 
 
-def load_checkpoint(runner, checkpoint: str | Path | dict, device: str = "cpu") -> int:
-    """Load a checkpoint (a file, read safely, or a dict from :func:`read_checkpoint`) into ``runner``: weights,
-    optimiser and iteration; returns the iterations done."""
+def load_checkpoint(runner, checkpoint: str | Path | dict, device: str = "cpu", path: str | Path | None = None) -> int:
+    """Load a checkpoint (a file, read safely, or a dict from :func:`read_checkpoint` read from ``path``) into
+    ``runner``: weights, optimiser and iteration; returns the iterations done. Tensors that do not fit the runner's
+    networks are an InputError naming the file and the tensor."""
     ck = checkpoint if isinstance(checkpoint, dict) else read_checkpoint(checkpoint, device)
-    runner.alg.load(ck, None, True)
+    path = path if isinstance(checkpoint, dict) else checkpoint
+    for key, module in ((ACTOR_STATE, runner.alg._raw_actor), (CRITIC_STATE, runner.alg._raw_critic)):
+        check_state_dict(module, ck[key], path, what=key, context=network_io(module))
+    try:
+        runner.alg.load(ck, None, True)
+    except (ValueError, KeyError, TypeError, RuntimeError) as exc:
+        raise InputError(f"does not fit this run's networks ({type(exc).__name__}: {str(exc)[:160]})", path) from None
     done = int(ck[ITERATION]) + 1
     set_next_iteration(runner, done)
     return done

@@ -19,6 +19,7 @@ import torch
 from wmlabel.dataset import atomic_write_bytes
 from wmlabel.errors import InputError
 from wmlabel.safe_load import load_torch
+from wmtrain.state_check import check_state_dict, require_fields
 from wmtrain.wm.config import WMConfig
 from wmtrain.wm.model import WMNet, build_model
 
@@ -32,12 +33,34 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
     return Path(path)
 
 
+#: the entries every WM checkpoint holds, and their kinds (see the module docstring)
+REQUIRED = {
+    "config": "dict",
+    "model_state": "dict",
+    "robot": "str",
+    "joint_names": "list",
+    "timestep_hz": "number",
+    "epoch": "int",
+}
+
+
 def read_checkpoint(path: str | Path) -> dict:
+    """A WM checkpoint read safely, its entries checked (:data:`REQUIRED`); InputError naming the file otherwise."""
     ckpt = load_torch(path, what="WM checkpoint")
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         found = ckpt.get("format") if isinstance(ckpt, dict) else None
         raise InputError(f"not a WM checkpoint (format {found!r}, expected {FORMAT})", path)
+    require_fields(ckpt, REQUIRED, path, "WM checkpoint")
+    if not ckpt["joint_names"] or not all(isinstance(n, str) for n in ckpt["joint_names"]):
+        raise InputError("WM checkpoint 'joint_names' is not a list of joint names", path)
+    if not ckpt["timestep_hz"] > 0:
+        raise InputError(f"WM checkpoint 'timestep_hz' must be positive, got {ckpt['timestep_hz']!r}", path)
     return ckpt
+
+
+def made_for(ckpt: dict) -> str:
+    """What a (checked) WM checkpoint was trained for, in words."""
+    return f"robot '{ckpt['robot']}' with {len(ckpt['joint_names'])} joints"
 
 
 @dataclass
@@ -66,6 +89,9 @@ def load_bundle(path: str | Path, device: str = "cpu") -> WMBundle:
     ckpt = read_checkpoint(path)
     config = WMConfig.from_dict(ckpt["config"], path)
     model = build_model(config, len(ckpt["joint_names"]))
+    check_state_dict(
+        model, ckpt["model_state"], path, what="model_state", context=f"checkpoint made for {made_for(ckpt)}"
+    )
     model.load_state_dict(ckpt["model_state"])
     model.eval().to(device)
     return WMBundle(

@@ -34,6 +34,7 @@ from wmlabel.log import warn
 from wmlabel.progress import progress_bar
 from wmtrain import data as wdata
 from wmtrain import windows as ww
+from wmtrain.state_check import check_state_dict, require_fields
 from wmtrain.wm import metrics as wmetrics
 from wmtrain.wm.batches import gather_batch, make_epoch_data, sequence_starts
 from wmtrain.wm.checkpoint import read_checkpoint, save_checkpoint
@@ -163,6 +164,8 @@ def _fit(
     last_path = run_dir / "last.pt"
     ckpt = read_checkpoint(last_path) if resume and last_path.is_file() else None
     if ckpt is not None:
+        require_fields(ckpt, {"split": "dict", "optimizer_state": "dict", "best": "dict"}, last_path,
+                       "WM checkpoint to resume")
         config = _check_resume_config(WMConfig.from_dict(ckpt["config"], last_path), config, run_dir)
     train_ids, val_ids = _split(ds, by_id, ckpt, config, dataset_dir, run_dir, say)
     train, val = [by_id[c] for c in train_ids], [by_id[c] for c in val_ids]
@@ -172,7 +175,7 @@ def _fit(
     wdata.write_split(run_dir / "split.json", train_ids, val_ids, config.seed, config.val_fraction, ds.clips, groups)
     if ds.errors:
         atomic_write_text(run_dir / "data_errors.json", json.dumps(ds.errors, indent=2) + "\n")
-    model, optimizer, start_epoch, best = _build(config, len(ds.joint_names), train, device, ckpt)
+    model, optimizer, start_epoch, best = _build(config, len(ds.joint_names), train, device, ckpt, last_path)
     if ckpt is not None:
         say(f"resuming {run_dir} after epoch {start_epoch}")
     truncate_metrics(run_dir / "metrics.jsonl", start_epoch)
@@ -248,7 +251,7 @@ def _split(ds, by_id: dict, ckpt: dict | None, config: WMConfig, dataset_dir, ru
     return wdata.split_clips(list(by_id), config.val_fraction, config.seed, groups)
 
 
-def _build(config: WMConfig, num_joints: int, train: list, device, ckpt: dict | None):
+def _build(config: WMConfig, num_joints: int, train: list, device, ckpt: dict | None, path: Path | None = None):
     """(model, optimiser, epochs done, best so far): fresh (normalised on the training clips) or from ``ckpt``."""
     torch.manual_seed(config.seed)
     model = build_model(config, num_joints)
@@ -259,8 +262,14 @@ def _build(config: WMConfig, num_joints: int, train: list, device, ckpt: dict | 
     optimizer = opt_cls(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     if ckpt is None:
         return model, optimizer, 0, {"epoch": 0, "score": -math.inf, "metrics": {}}
+    check_state_dict(
+        model, ckpt["model_state"], path, what="model_state", context="the network of this run's config.toml"
+    )
     model.load_state_dict(ckpt["model_state"])
-    optimizer.load_state_dict(ckpt["optimizer_state"])
+    try:
+        optimizer.load_state_dict(ckpt["optimizer_state"])
+    except (ValueError, KeyError, TypeError, RuntimeError) as exc:
+        raise InputError(f"optimizer_state does not fit the network ({type(exc).__name__}: {exc})", path) from None
     return model, optimizer, int(ckpt["epoch"]), ckpt["best"]
 
 
