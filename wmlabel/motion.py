@@ -75,6 +75,25 @@ def _with_metadata(columns: dict[str, pa.Array], kind: str, metadata: dict) -> p
     return pa.Table.from_arrays([columns[f.name] for f in schema], schema=schema)
 
 
+#: the farthest a recorded position may lie from the world origin (m): beyond it the numbers are no motion in metres
+#: (a unit mix-up or a damaged file), and rotations built from them lose all precision
+MAX_POSITION_M = 1.0e4
+
+
+def check_positions(pos_m: np.ndarray, name: str, clip_id: str) -> None:
+    """Refuse (:class:`InputError`) positions farther than :data:`MAX_POSITION_M` from the origin (NaNs are left to
+    the finite checks of the stages)."""
+    with np.errstate(invalid="ignore"):
+        far = np.abs(pos_m) > MAX_POSITION_M
+    if far.any():
+        frame = int(np.argwhere(far)[0][0])
+        worst = float(np.nanmax(np.abs(pos_m)))
+        raise InputError(
+            f"clip '{clip_id}': {name} reaches {worst:.3g} m from the origin (first at frame {frame}); positions "
+            f"beyond {MAX_POSITION_M:g} m are not a motion in metres"
+        )
+
+
 def finite_difference(x: np.ndarray, fps: float) -> np.ndarray:
     """Time derivative along axis 0 by central differences (one-sided at the ends), per second."""
     if len(x) < 2:
@@ -119,6 +138,7 @@ class RobotMotion:
         ):
             if arr.shape != shape:
                 raise SchemaError(f"clip '{self.clip_id}': {name} has shape {arr.shape}, expected {shape}")
+        check_positions(self.root_pos_m, "root_pos_m", self.clip_id)
 
     @property
     def num_frames(self) -> int:
@@ -221,6 +241,7 @@ class HumanMotion:
                 f"clip '{self.clip_id}': joint arrays {self.joint_pos_m.shape} / {self.joint_quat_wxyz.shape} do not "
                 f"match {len(self.joint_names)} joints"
             )
+        check_positions(self.joint_pos_m, "joint_pos_m", self.clip_id)
 
     @property
     def num_frames(self) -> int:

@@ -42,7 +42,7 @@ def main(
     from wmlabel.motion import save_robot_motion
     from wmlabel.progress import track
     from wmlabel.robots import get_profile
-    from wmlabel.stages.batch import check_out_not_in_inputs, file_error_line
+    from wmlabel.stages.batch import check_out_not_in_inputs, check_rate, file_error_line
     from wmlabel.stages.output import OutputError, check_out_path, writing
     from wmlabel.tables import print_table
 
@@ -50,6 +50,8 @@ def main(
         raise InputError(f"unknown --format '{fmt}' (known: {', '.join(FORMATS)})")
     profile = get_profile(robot)
     names = _parse_names(joint_names)
+    if fps is not None:
+        check_rate(fps, "--fps")
     files = _input_files(path, EXTENSIONS[fmt])
     check_out_path(out)
     check_out_not_in_inputs(out, [path])

@@ -77,10 +77,14 @@ def unit_quaternions(q: np.ndarray, name: str, path: Path) -> np.ndarray:
 
 
 def check_fps(value, path: Path, name: str = "fps") -> float:
+    """A file's frame rate: one finite positive number (a list of several rates is refused, not read as its first)."""
     try:
-        fps = float(np.asarray(value, dtype=np.float64).reshape(-1)[0])
-    except (TypeError, ValueError, IndexError):
-        raise InputError(f"field '{name}' is not a number ({value!r})", path) from None
+        rates = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(f"field '{name}' is not a number ({str(value)[:60]})", path) from None
+    if rates.size != 1:
+        raise InputError(f"field '{name}' must be one frame rate, got {rates.size} values {rates.tolist()[:4]}", path)
+    fps = float(rates[0])
     if not (np.isfinite(fps) and fps > 0):
         raise InputError(f"field '{name}' must be a positive frame rate, got {fps!r}", path)
     return fps

@@ -81,6 +81,12 @@ def read(path: Path, profile, fps: float | None = None) -> c.PeerMotion:
     rows = lines[1:] if has_header else lines
     if not rows:
         raise InputError("has a header but no frames", path)
+    width = len(first)
+    for i, row in enumerate(_csv.reader(rows)):
+        if len(row) != width:
+            line = i + (2 if has_header else 1)
+            raise InputError(f"row {line} has {len(row)} columns, the {'header' if has_header else 'first row'} "
+                             f"{width}: every row must give every column", path)
     try:
         data = np.loadtxt(io.StringIO("\n".join(rows)), delimiter=",", dtype=np.float64, ndmin=2)
     except ValueError as exc:

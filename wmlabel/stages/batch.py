@@ -30,6 +30,20 @@ def _is_within(child: Path, parent: Path) -> bool:
     return child == parent or parent in child.parents
 
 
+#: the highest frame rate an option may ask for (Hz): motion capture records at up to a few hundred
+MAX_RATE_HZ = 1000.0
+
+
+def check_rate(value, option: str) -> float:
+    """A frame-rate option (``--fps``) as a float, refused up front unless finite and in (0, MAX_RATE_HZ]."""
+    import math
+
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not (ok and 0 < value <= MAX_RATE_HZ):
+        raise InputError(f"{option} must be a frame rate above 0 and at most {MAX_RATE_HZ:g} Hz, got {value!r}")
+    return float(value)
+
+
 def check_out_not_in_inputs(out: str | Path, inputs: Iterable[str | Path]) -> None:
     """Refuse an output folder that is an input folder (or inside one) or the folder of an input file."""
     out_r = _resolved(out)

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from wmlabel.errors import InputError
-from wmlabel.stages.batch import claim_clip
+from wmlabel.stages.batch import check_rate, claim_clip
 from wmlabel.stages.output import write_report, writing
 
 #: retarget config fields that are not parameters (the body map is recorded in metadata["retarget"])
@@ -34,12 +34,14 @@ class RetargetStage:
     config_path: str | None = None
 
     def __post_init__(self) -> None:
-        if self.fps is not None and not (isinstance(self.fps, (int, float)) and self.fps > 0):
-            raise InputError(f"--fps must be positive, got {self.fps}")
+        if self.fps is not None:
+            check_rate(self.fps, "--fps")
         if self.config.method not in ("dls", "mink"):
             raise InputError(f"--method must be dls or mink, not '{self.config.method}'")
-        if self.height_m is not None and not self.height_m > 0:
-            raise InputError(f"--height-m must be positive, got {self.height_m}")
+        if self.height_m is not None and not (isinstance(self.height_m, (int, float)) and 0 < self.height_m < 10):
+            raise InputError(f"--height-m must be a stature in metres (0 to 10), got {self.height_m}")
+        if self.body_model_dir is not None and not Path(self.body_model_dir).is_dir():
+            raise InputError("body model folder not found (--body-model-dir / body_model_dir)", self.body_model_dir)
         self.body_model_dir = None if self.body_model_dir is None else str(self.body_model_dir)
         self.config_path = None if self.config_path is None else str(self.config_path)
 
