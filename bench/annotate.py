@@ -8,7 +8,7 @@ Then the two hand-written fast paths against the libraries they replace, on the 
 against ``scipy.spatial.ConvexHull`` frame by frame (``geometry.convex_hull_xy``), and the force balance's ridge
 NNLS by the batched dual Newton (``support.load_shares_flat``) against ``scipy.optimize.nnls`` on the stacked
 system frame by frame (``support.load_shares`` / ``ridge_nnls``), with the largest deviation.
-Run: /work/venv/bin/python bench/annotate.py [--frames 20000]
+Run: python bench/annotate.py [--frames 20000]
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Environment steps/s of the G1 tracking environment, physics settings before/after, and the evidence
 that the faster settings leave the dynamics unchanged where the task needs them.
 
-    /work/venv/bin/python bench/env.py [--num-envs 64] [--steps 100] [--repeats 3] [--labels DIR]
-    /work/venv/bin/python bench/env.py --backend warp --device cuda --num-envs 4096
+    python bench/env.py [--num-envs 64] [--steps 100] [--repeats 3] [--labels DIR]
+    python bench/env.py --backend warp --device cuda --num-envs 4096
 
 CPU back end: for each physics setting (``legacy`` = MuJoCo's solver defaults with the MJCF's 7 sole
 capsules per foot; the shipped ``EnvConfig().physics``; any variant below) it prints control steps/s of

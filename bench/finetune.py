@@ -1,6 +1,6 @@
 """Cost of the WM in the loop: environment control steps per second with and without the WM gate.
 
-    /work/venv/bin/python bench/finetune.py [--num-envs 32] [--steps 100] [--wm CHECKPOINT]
+    python bench/finetune.py [--num-envs 32] [--steps 100] [--wm CHECKPOINT]
 
 Without ``--wm`` an untrained WM of the paper's size (LSTM 256-256, FC 64) is used: the cost does not depend
 on the weights. Prints env steps/s (control steps × environments per second) and peak memory.

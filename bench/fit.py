@@ -1,7 +1,7 @@
 """Benchmark: WM network training throughput on CPU (the paper's network and batch), and stateful
 inference latency. Prints samples/s (one sample = one timestep of one sequence) and peak memory.
 
-    /work/venv/bin/python bench/fit.py [--steps 10] [--threads 0] [--device cpu]
+    python bench/fit.py [--steps 10] [--threads 0] [--device cpu]
 """
 
 from __future__ import annotations

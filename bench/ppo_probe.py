@@ -1,6 +1,6 @@
 """Probe of stage-1 PPO's step size: the KL and learning rate of every update, and the observation normaliser.
 
-    /work/venv/bin/python bench/ppo_probe.py LABELS --out RUN [--clip demo_sit_025cm] [--iterations 120]
+    python bench/ppo_probe.py LABELS --out RUN [--clip demo_sit_025cm] [--iterations 120]
         [--num-envs 64] [--seed 0] [--schedule adaptive|fixed] [--lr 1e-3] [--init-std 0.5] [--desired-kl 0.01]
         [--epochs 5] [--mini-batches 4] [--fade time|performance]
 

@@ -10,7 +10,7 @@
    unmodified, never a dependency of the package): fed the same ingested keypoints, every frame, timed on
    the same core; its figures computed with the same metric functions. Skipped with a message otherwise.
 
-    /work/venv/bin/python bench/retarget.py [--skip-mink] [--gmr DIR]
+    python bench/retarget.py [--skip-mink] [--gmr DIR]
 """
 
 from __future__ import annotations

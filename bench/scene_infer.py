@@ -1,6 +1,6 @@
 """Benchmark: scene inference speed (frames/s) and peak memory on scripted robot motions.
 
-Run: /work/venv/bin/python bench/scene_infer.py
+Run: python bench/scene_infer.py
 """
 
 from __future__ import annotations

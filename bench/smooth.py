@@ -1,6 +1,6 @@
 """Throughput of wmlabel.smooth on one core: frames/s and peak memory.
 
-Run: /work/venv/bin/python bench/smooth.py [--frames N] [--repeats R]
+Run: python bench/smooth.py [--frames N] [--repeats R]
 Target: over 100,000 frames/s per core for the default configuration.
 """
 

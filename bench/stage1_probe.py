@@ -1,6 +1,6 @@
 """Stage-1 probe: how fast a PPO setting learns to stand and sit, evaluated every few iterations.
 
-    /work/venv/bin/python bench/stage1_probe.py LABELS --out DIR [--clip demo_sit_025cm] [--iterations 300]
+    python bench/stage1_probe.py LABELS --out DIR [--clip demo_sit_025cm] [--iterations 300]
         [--chunk 50] [--num-envs 64] [--init-std 0.2] [--noise-correlation 0.9] [--ankle-feedback 2.5]
         [--start adaptive|start|uniform] [--first-frame-ratio 0.5] [--assist] [--privileged-domain]
         [--no-randomization] [--pushes] [--eval-pushes] [--feet box|capsules] [--history 4] [--seed 0]

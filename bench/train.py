@@ -1,7 +1,7 @@
 """The end-to-end CPU recipe for the sit task, within a wall-clock budget: WM fit, stage 1 (baseline), WM w/o ft,
 stage 2 (WM fine-tuning), the paper's evaluation on chairs of 0.20 / 0.25 / 0.30 m, learning curves and tables.
 
-    /work/venv/bin/python bench/train.py [--minutes 60] [--work runs/train_bench] [--labels DIR] [--docs docs]
+    python bench/train.py [--minutes 60] [--work runs/train_bench] [--labels DIR] [--docs docs]
 
 Every step is the ``wmtrain`` command a user would type (printed before it runs):
 
@@ -326,8 +326,15 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
     bindir = Path(sys.executable).parent
     wmtrain, wmlabel = [str(bindir / "wmtrain")], [str(bindir / "wmlabel")]
 
+    def shown(c) -> str:
+        """An argument as the report shows it: paths under the work or labels folder as WORK/... or LABELS/..."""
+        for root, name in ((work, "WORK"), (a.labels, "LABELS")):
+            if root is not None and isinstance(c, Path) and c.is_absolute() and c.is_relative_to(root.resolve()):
+                return str(Path(name) / c.relative_to(root.resolve()))
+        return str(c)
+
     def run(name, cmd):
-        commands.append(" ".join(Path(c).name if i == 0 else str(c) for i, c in enumerate(cmd)))
+        commands.append(" ".join(Path(c).name if i == 0 else shown(c) for i, c in enumerate(cmd)))
         clock.run(name, [str(c) for c in cmd], env)
 
     labels = a.labels

@@ -3,7 +3,7 @@
 A scripted sit-down of the 23-DOF G1 onto a 0.25 m chair is annotated once and its labels are
 tiled to ``--frames`` frames; the bench times the forward kinematics of the capsules, a whole
 recording written to .rrd (load + FK + logging + file), and the labels figure.
-Run: /work/venv/bin/python bench/viz.py [--frames 6000]
+Run: python bench/viz.py [--frames 6000]
 """
 
 from __future__ import annotations

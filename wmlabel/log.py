@@ -8,7 +8,11 @@ default; the filter shows each distinct message once per place it is issued from
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import re
 import warnings
+from collections.abc import Iterator
 
 
 class WeightlessWarning(UserWarning):
@@ -32,4 +36,31 @@ def _format(message, category, filename, lineno, line=None) -> str:
 
 warnings.formatwarning = _format
 
-__all__ = ["WeightlessWarning", "warn"]
+
+class _DropMatching(logging.Filter):
+    def __init__(self, pattern: str):
+        super().__init__()
+        self.pattern = re.compile(pattern)
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not self.pattern.search(record.getMessage())
+
+
+@contextlib.contextmanager
+def drop_log_records(logger_name: str, pattern: str) -> Iterator[None]:
+    """While the block runs, drop the records of a library's logger whose message matches ``pattern`` (lines that
+    are about the library's own optional parts, not about the user's work); every other record still comes out."""
+    logger = logging.getLogger(logger_name)
+    dropped = _DropMatching(pattern)
+    logger.addFilter(dropped)
+    try:
+        yield
+    finally:
+        logger.removeFilter(dropped)
+
+
+#: torch's ONNX exporter logs one line per torchvision operator it cannot register when torchvision is absent;
+#: our networks use none of them
+ONNX_TORCHVISION_NOTES = ("torch.onnx._internal.exporter._registration", r"^torchvision is not installed\b")
+
+__all__ = ["ONNX_TORCHVISION_NOTES", "WeightlessWarning", "drop_log_records", "warn"]

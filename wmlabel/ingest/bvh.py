@@ -144,11 +144,17 @@ def parse_bvh(path: Path) -> BvhData:
         motion = np.array(rows, dtype=np.float64)
     except (ValueError, IndexError) as exc:
         raise InputError(f"malformed BVH ({exc})", path) from None
-    if not joints or frame_time <= 0 or nframes < 1:
+    if not joints or not (np.isfinite(frame_time) and frame_time > 0) or nframes < 1:
         raise InputError("BVH without joints, frames or a positive frame time", path)
-    if motion.size < nframes * nch:
-        raise InputError(f"BVH motion has {motion.size} values, expected {nframes} frames x {nch} channels", path)
-    motion = motion[: nframes * nch].reshape(nframes, nch)
+    if nch == 0:
+        raise InputError("BVH skeleton has no CHANNELS: there is no motion to read", path)
+    # the header's frame count is checked against the data (so the arrays built from it are bounded by the file)
+    if motion.size != nframes * nch:
+        held = f"{motion.size // nch} frames" + (f" and {motion.size % nch} values" if motion.size % nch else "")
+        raise InputError(
+            f"BVH header says Frames: {nframes} but the data holds {held} of {nch} channels", path
+        )
+    motion = motion.reshape(nframes, nch)
     if not np.isfinite(motion).all():
         raise InputError("non-finite values in the BVH motion", path)
     return BvhData(joints, frame_time, motion)

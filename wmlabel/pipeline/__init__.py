@@ -3,7 +3,7 @@
 Library API::
 
     from wmlabel.pipeline import load_pipeline, run_pipeline, print_summary
-    cfg = load_pipeline("pipelines/demo.toml", out="/tmp/demo")
+    cfg = load_pipeline("pipelines/demo.toml", out="runs/demo")
     summary = run_pipeline(cfg, executor="local", workers=2)
     print_summary(summary); summary.failed
 

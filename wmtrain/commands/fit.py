@@ -59,6 +59,8 @@ def main(
         # sys.stderr above it
         print(message, file=sys.stderr, flush=True)
 
+    if epochs is not None and epochs < 1:
+        raise InputError(f"--epochs must be at least 1, got {epochs}")
     check_out_path(out)
     resuming = (out / "last.pt").is_file() and not restart
     if config is not None:

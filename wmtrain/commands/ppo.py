@@ -4,6 +4,8 @@ from pathlib import Path
 
 import typer
 
+from wmtrain.env.config import AIDS_ASSIST
+
 
 def main(
     labels_dir: Path = typer.Argument(..., help="A labels dataset directory (or one labels file)."),
@@ -23,9 +25,9 @@ def main(
                                 "(on top of the paper's randomisation table, which has none)."),
     gains: str = typer.Option("asap", "--gains", help="PD gain set: asap (ASAP/PBHC stiff gains, 0.25 rad action "
                               "scale) or beyondmimic (10 Hz gains, effort-scaled actions); see docs/env.md."),
-    aids: bool = typer.Option(False, "--aids/--no-aids", help="Learning aids over the run: root assistance fading "
-                              "to zero, push/randomisation and termination curricula, adaptive start sampling "
-                              "(docs/env.md)."),
+    aids: bool = typer.Option(False, "--aids/--no-aids", help="Learning aids over the run: "
+                              f"{'root assistance fading to zero, ' if AIDS_ASSIST else ''}push/randomisation and "
+                              "termination curricula, adaptive start sampling (docs/env.md)."),
     residual: bool = typer.Option(False, "--residual", help="Actions as offsets from the reference pose (a "
                                   "documented deviation from the paper)."),
     ankle_feedback: float = typer.Option(0.0, "--ankle-feedback", min=0.0, help="Ankle balance feedback (a "

@@ -1,7 +1,7 @@
 """Configuration of the G1 tracking environment: validated dataclasses, units in the field names.
 
 Defaults follow the paper (reward table, domain-randomisation table) and, where the paper is silent,
-the peers named in ``/work/shared/reference/README.md``: ASAP/PBHC for the gains and the 0.25 rad action
+the peers named in ``docs/env.md``: ASAP/PBHC for the gains and the 0.25 rad action
 scale (§1), BeyondMimic/mjlab for 0.005 s x 4, termination thresholds and adaptive start sampling (§7).
 The curricula (assistive force, push/randomisation strength, termination thresholds) are training aids
 that change with training progress p ∈ [0, 1] and are off in evaluation. See ``docs/env.md``.

@@ -7,7 +7,7 @@ import warnings
 from pathlib import Path
 
 from wmlabel import dataset as wds
-from wmlabel.log import warn
+from wmlabel.log import ONNX_TORCHVISION_NOTES, drop_log_records, warn
 from wmtrain.env import observations as obs_mod
 
 
@@ -24,7 +24,8 @@ def export_actor(runner, env, run_dir: str | Path) -> list[Path]:
             warnings.filterwarnings(
                 "ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated", category=FutureWarning
             )
-            runner.export_policy_to_onnx(str(out), "policy.onnx")
+            with drop_log_records(*ONNX_TORCHVISION_NOTES):
+                runner.export_policy_to_onnx(str(out), "policy.onnx")
         files.append(out / "policy.onnx")
     except Exception as exc:  # ONNX export depends on optional exporter pieces; TorchScript is always there
         warn(f"ONNX export failed ({exc}); TorchScript written")

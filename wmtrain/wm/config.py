@@ -70,10 +70,15 @@ class WMConfig:
             problems.append(f"dropout must be in [0, 1), got {self.dropout}")
         if not 0.0 <= self.val_fraction < 1.0:
             problems.append(f"val_fraction must be in [0, 1), got {self.val_fraction}")
-        if self.sequence_frames < 2 or self.batch_sequences < 1 or self.epochs < 0 or self.learning_rate <= 0:
-            problems.append(
-                "sequence_frames >= 2, batch_sequences >= 1, epochs >= 0 and learning_rate > 0 are required"
-            )
+        for name, low, strict in (
+            ("sequence_frames", 2, False),
+            ("batch_sequences", 1, False),
+            ("epochs", 0, False),
+            ("learning_rate", 0.0, True),
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and (value > low if strict else value >= low)):
+                problems.append(f"{name} must be {'>' if strict else '>='} {low}, got {value}")
         if self.smoothness_weight < 0:
             problems.append("smoothness_weight must be >= 0")
         if self.future_offset_per not in ("step", "clip"):
@@ -84,7 +89,7 @@ class WMConfig:
             problems.append(f"select_best_by must be 'interval_iou' or 'val_loss', got {self.select_best_by!r}")
         if self.optimizer.lower() not in ("adam", "adamw"):
             problems.append(f"optimizer must be 'adam' or 'adamw', got {self.optimizer!r}")
-        if self.timestep_hz <= 0:
+        if not (math.isfinite(self.timestep_hz) and self.timestep_hz > 0):
             problems.append("timestep_hz must be positive")
         if problems:
             raise InputError("invalid WM config: " + "; ".join(problems))

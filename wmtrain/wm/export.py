@@ -23,6 +23,7 @@ import torch
 
 from wmlabel.dataset import atomic_write_bytes, atomic_write_text
 from wmlabel.errors import InputError
+from wmlabel.log import ONNX_TORCHVISION_NOTES, drop_log_records
 from wmtrain.wm.checkpoint import WMBundle, load_bundle
 from wmtrain.wm.model import WMExportable
 
@@ -96,7 +97,7 @@ def export_model(checkpoint: str | Path | WMBundle, fmt: str, out: str | Path | 
         import onnx
 
         buf = io.BytesIO()
-        with torch.no_grad(), warnings.catch_warnings():
+        with torch.no_grad(), warnings.catch_warnings(), drop_log_records(*ONNX_TORCHVISION_NOTES):
             # the LSTM batch-size warning does not apply: h0/c0 are explicit inputs
             warnings.filterwarnings("ignore", message=".*batch_size other than 1.*")
             warnings.simplefilter("ignore", torch.jit.TracerWarning)
