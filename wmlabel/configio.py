@@ -35,6 +35,19 @@ def _is_tuple_type(tp: Any) -> bool:
     return False
 
 
+def _is_text_type(tp: Any) -> bool:
+    """True for ``str`` and ``str | None`` (a text field: a number or a list there is a mistake in the file)."""
+    if tp is str:
+        return True
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        return set(typing.get_args(tp)) == {str, type(None)}
+    return False
+
+
+def _allows_none(tp: Any) -> bool:
+    return typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in typing.get_args(tp)
+
+
 def _dataclass_type(tp: Any) -> type | None:
     """The dataclass in ``tp`` (``Cfg`` or ``Cfg | None``), else None."""
     if isinstance(tp, type) and dataclasses.is_dataclass(tp):
@@ -67,6 +80,8 @@ def config_from_dict(cls: type[T], data: Mapping[str, Any], *, path: str | Path 
             value = config_from_dict(sub, value, path=path, where=f"{label}.{key}")
         elif _is_tuple_type(tp) and isinstance(value, list):
             value = tuple(value)
+        elif _is_text_type(tp) and not (isinstance(value, str) or (value is None and _allows_none(tp))):
+            raise InputError(f"[{label}] {key} must be a string, got {type(value).__name__} {value!r}", path)
         kwargs[key] = value
     try:
         return cls(**kwargs)

@@ -197,6 +197,7 @@ def pipeline_from_dict(raw: dict, path: str | Path, *, out: str | Path | None = 
     for s in STAGES:
         check_stage_params(s, stages[s], path, robot=str(top.robot))
     scenes = config_from_dict(_ScenesTable, top.scenes, path=path, where="scenes")
+    _check_scene(str(scenes.default), _expand(str(scenes.default), output_root, pipeline_dir), "scenes.default", path)
     return PipelineConfig(
         name=str(top.name or path.stem),
         robot=str(top.robot),
@@ -215,6 +216,8 @@ def _inputs(table: _InputsTable, output_root: Path, path: Path) -> InputSpec:
     paths = [_expand(p, output_root, pipeline_dir) for p in _str_list(table.paths, "inputs.paths", path)]
     exclude = _str_list(table.exclude, "inputs.exclude", path)
     bmd = table.body_model_dir or None
+    if bmd and "{out}" not in bmd and not Path(_expand(bmd, output_root, pipeline_dir)).is_dir():
+        raise InputError(f"inputs.body_model_dir '{bmd}' is not a folder", path)
     return InputSpec(
         paths=paths, exclude=exclude, body_model_dir=_expand(bmd, output_root, pipeline_dir) if bmd else None
     )
@@ -244,7 +247,22 @@ def _scene_rules(rules: list, output_root: Path, path: Path) -> list[SceneRule]:
             raise InputError(f"scenes.rules[{i}] needs string keys 'match' and 'scene'", path)
         rule = config_from_dict(SceneRule, r, path=path, where=f"scenes.rules[{i}]")
         out.append(SceneRule(match=rule.match, scene=_expand(rule.scene, output_root, pipeline_dir)))
+        _check_scene(rule.scene, out[-1].scene, f"scenes.rules[{i}]", path)
     return out
+
+
+def _check_scene(given: str, spec: str, where: str, path: Path) -> None:
+    """Load a scene spec once at load time, so that an unknown preset or a missing scene file is refused before
+    any clip runs (a spec under ``{out}`` may be written by the run itself and is left to the run)."""
+    from wmlabel.errors import WeightlessError
+    from wmlabel.scene.resolve import load_given_scene
+
+    if "{out}" in given:
+        return
+    try:
+        load_given_scene(spec)
+    except WeightlessError as exc:
+        raise InputError(f"{where} scene '{given}': {exc}", path) from None
 
 
 # ---------------------------------------------------------------------------- stage parameters

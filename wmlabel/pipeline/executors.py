@@ -65,6 +65,10 @@ def sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+#: what a task whose worker died is reported with
+WORKER_DIED = "the worker process died while processing this input (killed: out of memory?); the rest went on"
+
+
 class LocalExecutor:
     """A process pool (``spawn`` start method: no state leaks from the parent into workers)."""
 
@@ -83,37 +87,68 @@ class LocalExecutor:
         *,
         show_progress: bool = True,
         description: str = "",
+        on_crash: Callable[[Any, str], Any] | None = None,
     ) -> None:
+        """``on_result(fn(task))`` for every task. A worker that dies (killed: what an out-of-memory kill does)
+        breaks the pool; the tasks it took down are run again in a fresh one-worker pool, where the next death
+        names its task: ``on_result(on_crash(task, reason))`` reports it and the rest goes on in a fresh pool.
+        Without ``on_crash`` the death is raised."""
         with progress_bar(len(tasks), description, show=show_progress) as advance:
             if self.workers == 1 or len(tasks) == 1:
                 for t in tasks:
                     on_result(fn(t))
                     advance()
                 return
-            import multiprocessing as mp
-            from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+            todo, single = list(tasks), False
+            while todo:
+                lost = self._pool_map(fn, todo, 1 if single else self.workers, on_result, advance)
+                if lost and on_crash is None:
+                    raise RuntimeError(f"a worker process died while processing {lost[0]}")
+                if lost and single:  # one worker, tasks in order: the first one lost is the one that was running
+                    on_result(on_crash(lost[0], WORKER_DIED))
+                    advance()
+                    lost = lost[1:]
+                    single = False
+                elif lost:
+                    single = True
+                todo = lost
 
-            pool = ProcessPoolExecutor(
-                max_workers=min(self.workers, len(tasks)),
-                mp_context=mp.get_context("spawn"),
-                initializer=_exit_when_orphaned,
-                initargs=(os.getpid(),),
-            )
-            try:
-                futures = {pool.submit(fn, t) for t in tasks}
-                while futures:
-                    done, futures = wait(futures, return_when=FIRST_COMPLETED)
-                    for f in done:
-                        on_result(f.result())
-                        advance()
-            except BaseException:
-                # Ctrl-C or a crashed worker: stop the workers now; their outputs are atomic, so at
-                # worst a hidden temp file is left, which the next run removes.
-                for p in list(getattr(pool, "_processes", {}).values()):
-                    p.terminate()
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
+    def _pool_map(self, fn, tasks: list, workers: int, on_result, advance) -> list:
+        """Run ``tasks`` in a fresh spawn pool; returns the tasks (in order) lost when a worker died, [] else."""
+        import multiprocessing as mp
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        pool = ProcessPoolExecutor(
+            max_workers=min(workers, len(tasks)),
+            mp_context=mp.get_context("spawn"),
+            initializer=_exit_when_orphaned,
+            initargs=(os.getpid(),),
+        )
+        order = {}
+        try:
+            for i, t in enumerate(tasks):
+                order[pool.submit(fn, t)] = i
+            futures, lost = set(order), []
+            while futures:
+                done, futures = wait(futures, return_when=FIRST_COMPLETED)
+                for f in sorted(done, key=order.get):
+                    try:
+                        res = f.result()
+                    except BrokenProcessPool:
+                        lost.append(order[f])
+                        continue
+                    on_result(res)
+                    advance()
             pool.shutdown(wait=True)
+            return [tasks[i] for i in sorted(lost)]
+        except BaseException:
+            # Ctrl-C: stop the workers now; their outputs are atomic, so at worst a hidden temp file is
+            # left, which the next run removes.
+            for p in list(getattr(pool, "_processes", {}).values()):
+                p.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
 
 
 class RayExecutor:
@@ -133,6 +168,7 @@ class RayExecutor:
         *,
         show_progress: bool = True,
         description: str = "",
+        on_crash: Callable[[Any, str], Any] | None = None,  # Ray reports a lost task as its error already
     ) -> None:
         import ray
 

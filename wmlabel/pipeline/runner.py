@@ -172,6 +172,16 @@ def run_pipeline(
     return summary
 
 
+def crashed_result(task: InputTask, reason: str) -> InputResult:
+    """The result of an input whose worker process died: one error naming the input, nothing written for it."""
+    return InputResult(
+        input_path=task.input_path,
+        input_sha256=task.input_sha256,
+        errors=[{"file": task.input_path, "clip_id": None, "stage": "worker", "error": reason}],
+        manifest_key=task.manifest_key,
+    )
+
+
 def _run_pending(ex, pending: list[InputTask], record: Callable, show_progress: bool, description: str) -> None:
     """``process_input`` on every pending input through the executor ``ex``, each result recorded as it arrives;
     SIGTERM is handled like Ctrl-C, and a record that finds the output folder unwritable ends the map."""
@@ -179,6 +189,7 @@ def _run_pending(ex, pending: list[InputTask], record: Callable, show_progress: 
 
     try:
         with sigterm_as_interrupt():
-            ex.map(process_input, pending, record, show_progress=show_progress, description=description)
+            ex.map(process_input, pending, record, show_progress=show_progress, description=description,
+                   on_crash=crashed_result)
     except _StopRun:
         pass
