@@ -43,12 +43,14 @@ from typing import Any
 
 from wmlabel.configio import config_from_dict
 from wmlabel.errors import InputError
+from wmlabel.ingest import SOURCE_SUFFIXES
 from wmlabel.tomlfile import read_toml
 
 #: the stages, in the order they run; each consumes the previous one's output
 STAGES: tuple[str, ...] = ("retarget", "smooth", "annotate")
-#: input file suffixes the ingest readers understand (for directory inputs)
-INPUT_SUFFIXES: tuple[str, ...] = (".npz", ".pt", ".pth", ".bvh", ".pkl")
+#: input file suffixes the ingest readers understand (for directory inputs): the readers' own list, less the
+#: project's Parquet files (a pipeline starts from recordings)
+INPUT_SUFFIXES: tuple[str, ...] = tuple(s for s in SOURCE_SUFFIXES if s != ".parquet")
 
 
 @dataclass

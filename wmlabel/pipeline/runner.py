@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from wmlabel.errors import WeightlessError
 from wmlabel.pipeline.config import STAGES, PipelineConfig
 from wmlabel.pipeline.keys import annotate_key, retarget_key, scene_identity, scene_label, scene_spec_for, smooth_key
 from wmlabel.pipeline.manifest import (
@@ -119,13 +120,19 @@ def run_pipeline(
 
     t_start = time.perf_counter()
     check_executor(executor, address)
+    created = not Path(config.output_root).exists()
     root = ensure_writable(Path(config.output_root))
     clean_temp_files(root)
     records = _Records(root)
     errors_path, manifest_path = root / ERRORS_NAME, root / MANIFEST_NAME
+    try:
+        with writing(root):  # the demo's inputs are generated under the output root
+            tasks = prepare_tasks(config)
+    except WeightlessError:
+        if created and not any(root.iterdir()):  # a refused run leaves no empty output folder behind
+            root.rmdir()
+        raise
     records.write(atomic_write_text, errors_path, "")
-    with writing(root):  # the demo's inputs are generated under the output root
-        tasks = prepare_tasks(config)
     results: list[InputResult] = []
 
     def record(res: InputResult, from_worker: bool = True) -> None:

@@ -21,7 +21,6 @@ def main(
 ) -> None:
     """Predict per-frame relaxation levels w for every labels clip (wm_prediction Parquet)."""
     import numpy as np
-    from rich.console import Console
 
     from wmlabel import dataset as wds
     from wmlabel.cliutil import print_table
@@ -32,7 +31,6 @@ def main(
     from wmtrain.wm.metrics import interval_iou
     from wmtrain.wm.predict import check_out_dir, load_prediction, predict_dataset
 
-    console = Console(stderr=True)
     resolve_device(device)
     check_out_path(out)
     check_out_dir(dataset_dir, out)
@@ -72,6 +70,6 @@ def main(
             )
     print_table("WM predictions", ["clip", "frames", "fps", "weightless share", "interval IoU vs labels", "file"], rows)
     for e in errors:
-        console.print(f"error: {e}", highlight=False)
+        typer.echo(f"error: {e}", err=True)  # one line each, never wrapped to the terminal's width
     if errors:
         raise typer.Exit(1)
