@@ -162,11 +162,8 @@ def load_torch(path: str | Path, *, what: str = "torch file", device: str = "cpu
 def _torch_refusal(text: str) -> str:
     """What torch's weights-only unpickler refused, without its boilerplate about the ``weights_only`` default."""
     detail = re.search(r"WeightsUnpickler error:\s*(.+?)(?:\n\n|$)", text, re.DOTALL)
-    if detail:
-        return _first_line(detail.group(1))
-    paragraphs = [p for p in re.split(r"\n\s*\n", text) if p.strip()]
-    own = [p for p in paragraphs if not p.startswith(("Weights only load failed", "Check the documentation"))]
-    return _first_line(own[0] if own else text)
+    own = [p for p in re.split(r"\n\s*\n", text) if p.strip() and not p.startswith(("Weights only", "Check the doc"))]
+    return _first_line(detail.group(1) if detail else own[0] if own else text)
 
 
 def _first_line(text: str) -> str:

@@ -33,17 +33,13 @@ def main(
     in MuJoCo order, with a warning. Bad input (NaNs, zero-norm quaternions, wrong joint count, unknown joint names)
     is reported naming the file and field, and nothing is written for it.
     """
-    import warnings
 
-    from wmlabel import dataset as wds
-    from wmlabel.cliutil import reissue_warnings
     from wmlabel.errors import InputError
-    from wmlabel.interop import EXTENSIONS, FORMATS, import_motion
-    from wmlabel.motion import save_robot_motion
+    from wmlabel.interop import EXTENSIONS, FORMATS
     from wmlabel.progress import track
     from wmlabel.robots import get_profile
     from wmlabel.stages.batch import check_out_not_in_inputs, check_rate, file_error_line
-    from wmlabel.stages.output import OutputError, check_out_path, writing
+    from wmlabel.stages.output import OutputError, check_out_path
     from wmlabel.tables import print_table
 
     if fmt not in FORMATS:
@@ -59,19 +55,7 @@ def main(
     failures, rows, seen = [], [], {}
     for f in track(files, description=f"import {fmt}"):
         try:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                motion = import_motion(f, fmt, profile, joint_names=names, fps=fps)
-            target = wds.clip_path(out, motion.clip_id)
-            if target in seen:
-                raise InputError(f"clip_id '{motion.clip_id}' also comes from {seen[target]}; outputs would collide", f)
-            reissue_warnings(caught)
-            with writing(out):
-                save_robot_motion(motion, target)
-            seen[target] = f
-            facts = motion.metadata["import"]
-            counts = [len(facts[k]) for k in ("file_joint_names", "locked_joints", "dropped_joints")]
-            rows.append((motion.clip_id, motion.num_frames, motion.fps, *counts, str(target)))
+            rows.append(_import_one(f, fmt, profile, names, fps, out, seen))
         except OutputError:
             raise
         except Exception as exc:  # one bad file is reported naming it, and the rest is imported
@@ -86,6 +70,32 @@ def main(
     if failures:
         typer.echo(f"{len(failures)} of {len(files)} file(s) failed; {len(rows)} written", err=True)
         raise typer.Exit(1)
+
+
+def _import_one(f: Path, fmt: str, profile, names, fps, out: Path, seen: dict) -> tuple:
+    """Import one file into ``out/<clip>.parquet``; its row for the summary table."""
+    import warnings
+
+    from wmlabel import dataset as wds
+    from wmlabel.cliutil import reissue_warnings
+    from wmlabel.errors import InputError
+    from wmlabel.interop import import_motion
+    from wmlabel.motion import save_robot_motion
+    from wmlabel.stages.output import writing
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        motion = import_motion(f, fmt, profile, joint_names=names, fps=fps)
+    target = wds.clip_path(out, motion.clip_id)
+    if target in seen:
+        raise InputError(f"clip_id '{motion.clip_id}' also comes from {seen[target]}; outputs would collide", f)
+    reissue_warnings(caught)
+    with writing(out):
+        save_robot_motion(motion, target)
+    seen[target] = f
+    facts = motion.metadata["import"]
+    counts = [len(facts[k]) for k in ("file_joint_names", "locked_joints", "dropped_joints")]
+    return (motion.clip_id, motion.num_frames, motion.fps, *counts, str(target))
 
 
 def _input_files(path: Path, ext: str) -> list[Path]:

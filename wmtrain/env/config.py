@@ -10,6 +10,7 @@ that change with training progress p ∈ [0, 1] and are off in evaluation. See `
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import asdict, dataclass, field
 
 from wmlabel.errors import InputError
@@ -289,6 +290,18 @@ class EnvConfig:
             raise InputError(f"env config: gains must be one of {', '.join(GAIN_SETS)}, got '{self.gains}'")
         if self.sim_dt_s <= 0 or self.decimation < 1 or self.action_scale <= 0:
             raise InputError("env config: sim_dt_s, decimation and action_scale must be positive")
+        _check_finite(asdict(self), "")
+
+
+def _check_finite(values, where: str) -> None:
+    """Every number of a config (nested tables and lists included) is finite: an inf or NaN option is refused."""
+    items = values.items() if isinstance(values, dict) else enumerate(values)
+    for key, v in items:
+        name = f"{where}.{key}" if where else str(key)
+        if isinstance(v, (dict, list, tuple)):
+            _check_finite(v, name)
+        elif isinstance(v, float) and not math.isfinite(v):
+            raise InputError(f"env config: {name} must be a finite number, got {v}")
 
     @property
     def control_dt_s(self) -> float:
