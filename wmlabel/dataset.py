@@ -282,8 +282,36 @@ def validate_metadata(md: dict, kind: str, path: str | Path | None = None) -> No
     if not isinstance(md["joint_names"], list) or not all(isinstance(n, str) for n in md["joint_names"]):
         raise SchemaError("metadata joint_names is not a list of names", path)
     fps = md["fps"]
-    if not (isinstance(fps, (int, float)) and not isinstance(fps, bool) and math.isfinite(fps) and fps > 0):
-        raise SchemaError(f"fps must be positive, got {md['fps']!r}", path)
+    if not _positive_number(fps):
+        raise SchemaError(f"fps must be a positive number, got {md['fps']!r}", path)
+    _check_metadata_types(md, path)
+
+
+def _positive_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+
+def _check_metadata_types(md: dict, path) -> None:
+    """The metadata values every reader relies on have their types: clip_id a name, robot a name (or null),
+    and for a human_motion file joint_parents one parent index per joint (-1 for the root) and subject_height_m a
+    stature."""
+    if not isinstance(md.get("clip_id"), str) or not md["clip_id"]:
+        raise SchemaError(f"metadata clip_id must be a non-empty string, got {md.get('clip_id')!r}", path)
+    if md.get("robot") is not None and not isinstance(md["robot"], str):
+        raise SchemaError(f"metadata robot must be a profile name, got {md['robot']!r}", path)
+    if md.get("schema") != "human_motion":  # robot files carry their human source's keys along: not checked
+        return
+    if "joint_parents" in md:
+        parents, n = md["joint_parents"], len(md["joint_names"])
+        ok = isinstance(parents, list) and len(parents) == n and all(
+            isinstance(p, int) and not isinstance(p, bool) and -1 <= p < n and p != i for i, p in enumerate(parents)
+        )
+        if not ok:
+            raise SchemaError(f"metadata joint_parents must give each of the {n} joints a parent index (-1 for the "
+                              f"root), got {str(parents)[:80]}", path)
+    if "subject_height_m" in md and not (_positive_number(md["subject_height_m"]) and md["subject_height_m"] < 10):
+        raise SchemaError(f"metadata subject_height_m must be a stature in metres, got {md['subject_height_m']!r}",
+                          path)
 
 
 # ---------------------------------------------------------------------------- write / read

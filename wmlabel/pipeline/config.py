@@ -254,12 +254,14 @@ def _scene_rules(rules: list, output_root: Path, path: Path) -> list[SceneRule]:
 
 
 def _check_scene(given: str, spec: str, where: str, path: Path) -> None:
-    """Load a scene spec once at load time, so that an unknown preset or a missing scene file is refused before
-    any clip runs (a spec under ``{out}`` may be written by the run itself and is left to the run)."""
+    """Check a preset spec (``chair:seat_height_m=0.25``, ``sofa``) once at load time, so that an unknown preset or a
+    bad parameter is refused before any clip runs. A spec that names a file (a path or a file name with a suffix)
+    is left to each clip, which records a missing or bad scene file as that clip's failure."""
     from wmlabel.errors import WeightlessError
     from wmlabel.scene.resolve import load_given_scene
 
-    if "{out}" in given:
+    name = given.split(":", 1)[0]
+    if "{" in name or "/" in name or "\\" in name or Path(name).suffix:
         return
     try:
         load_given_scene(spec)

@@ -24,6 +24,17 @@ CONES = ("pyramidal", "elliptic")
 TERMINATION_MODES = ("tracking", "robot")
 
 
+def _check_finite(values, where: str) -> None:
+    """Every number of a config (nested tables and lists included) is finite: an inf or NaN option is refused."""
+    items = values.items() if isinstance(values, dict) else enumerate(values)
+    for key, v in items:
+        name = f"{where}.{key}" if where else str(key)
+        if isinstance(v, (dict, list, tuple)):
+            _check_finite(v, name)
+        elif isinstance(v, float) and not math.isfinite(v):
+            raise InputError(f"env config: {name} must be a finite number, got {v}")
+
+
 def _check_range(name: str, lo_hi, lo_ok: float | None = None) -> None:
     lo, hi = lo_hi
     if lo > hi or (lo_ok is not None and lo < lo_ok):
@@ -291,17 +302,6 @@ class EnvConfig:
         if self.sim_dt_s <= 0 or self.decimation < 1 or self.action_scale <= 0:
             raise InputError("env config: sim_dt_s, decimation and action_scale must be positive")
         _check_finite(asdict(self), "")
-
-
-def _check_finite(values, where: str) -> None:
-    """Every number of a config (nested tables and lists included) is finite: an inf or NaN option is refused."""
-    items = values.items() if isinstance(values, dict) else enumerate(values)
-    for key, v in items:
-        name = f"{where}.{key}" if where else str(key)
-        if isinstance(v, (dict, list, tuple)):
-            _check_finite(v, name)
-        elif isinstance(v, float) and not math.isfinite(v):
-            raise InputError(f"env config: {name} must be a finite number, got {v}")
 
     @property
     def control_dt_s(self) -> float:
