@@ -164,7 +164,8 @@ def test_finetune_from_the_wrong_run_kind_is_refused(tmp_path):
 
     run = tmp_path / "run"
     run.mkdir()
-    (run / "run.json").write_text(json.dumps({"kind": "wm_ft", "env": {}, "ppo": {}}))
+    doc = {"kind": "wm_ft", "labels": "labels", "clip_id": "sit", "env": {}, "ppo": {}}
+    (run / "run.json").write_text(json.dumps(doc))
     with pytest.raises(InputError, match="stage-1"):
         finetune(run, tmp_path / "wm.pt", tmp_path / "out", iterations=1)
 

@@ -390,3 +390,44 @@ def test_docs_and_docstrings_name_no_machine_paths():
     found = [f"{f.relative_to(REPO)}: {m.group(0)}" for f in files if f.is_file()
              for m in re.finditer(r"(?<![\w.])/(?:work|tmp)/[\w./-]*", f.read_text(errors="replace"))]
     assert not found, found
+
+
+def test_human_metadata_of_the_wrong_types_is_named_by_every_reader(tmp_path):
+    src = _amass(tmp_path / "walk.npz")
+    assert _run(label_app, "ingest", src, "--out", tmp_path / "hm").exit_code == 0
+    good = tmp_path / "hm" / "walk.parquet"
+    t = pq.read_table(good)
+    md = json.loads(t.schema.metadata[b"weightless"])
+    d = tmp_path / "odd"
+    d.mkdir()
+    for name, change in (("parents", {"joint_parents": [99] * len(md["joint_parents"])}),
+                         ("height", {"subject_height_m": "tall"}), ("clip", {"clip_id": 5})):
+        raw = json.dumps({**md, **change}).encode()
+        pq.write_table(t.replace_schema_metadata({**t.schema.metadata, b"weightless": raw}), d / f"{name}.parquet")
+    res = _run(label_app, "retarget", d / "parents.parquet", "--out", tmp_path / "rt")
+    _one_error(res, d / "parents.parquet", "metadata joint_parents must give each of the 24 joints a parent index")
+    res = _run(label_app, "validate", d)
+    errs = sorted(ln for ln in res.output.splitlines() if ln.startswith("error:"))
+    assert res.exit_code == 1 and len(errs) == 3 and "Traceback" not in res.output
+    assert "metadata clip_id must be a non-empty string, got 5" in errs[0]
+    assert "metadata subject_height_m must be a stature in metres, got 'tall'" in errs[1]
+
+
+def test_an_infinite_option_is_refused_before_training(tmp_path, labels):
+    res = _run(train_app, "ppo", labels, "--clip", "stand", "--out", tmp_path / "run", "--ankle-feedback", "inf",
+               "--iterations", "1", "--num-envs", "1")
+    assert res.exit_code == 1 and res.output.strip() == (
+        "error: env config: ankle_tilt_feedback must be a finite number, got inf")
+    assert not (tmp_path / "run").exists()
+
+
+def test_export_names_the_bad_input_not_its_output_and_plot_refuses_an_empty_clip(g1, tmp_path):
+    d = tmp_path / "ds"
+    save_robot_motion(standing_motion(g1, 5, 50.0, "one"), d / "one.parquet")
+    empty = save_robot_motion(standing_motion(g1, 0, 50.0, "zero"), d / "zero.parquet")
+    res = _run(label_app, "export", d, "--format", "csv", "--out", tmp_path / "csv")
+    line = _one_error(res, empty, "clip 'zero' has no frames; at least 1 needed; nothing exported")
+    assert line.startswith(f"error: {empty}: ") and "zero.csv" not in line
+    assert [p.name for p in (tmp_path / "csv").iterdir()] == ["one.csv"]
+    _one_error(_run(label_app, "validate", d), empty, "has no frames (0 rows)")
+    _one_error(_run(label_app, "plot", empty, "--out", tmp_path / "z.png"), empty, "has no frames: nothing to plot")

@@ -90,7 +90,7 @@ class SchemaSpec:
 def load_schema(name: str) -> SchemaSpec:
     path = schemas_dir() / f"{name}.json"
     if not path.is_file():
-        raise SchemaError(f"no schema named '{name}' (known: {', '.join(SCHEMA_KINDS)})", path)
+        raise SchemaError(f"no schema named '{name}' (known: {', '.join(SCHEMA_KINDS)})")
     raw = json.loads(path.read_text())
     fields: list[FieldSpec] = []
     if "extends" in raw:

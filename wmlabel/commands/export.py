@@ -95,8 +95,13 @@ def _export_one(f: Path, fmt: str, single: Path | None, out: Path, target_profil
         raise InputError(f"clip_id '{motion.clip_id}' appears twice; {target} would be overwritten", f)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        with writing(target.parent):
-            export_motion(motion, profile, fmt, target)
+        try:
+            with writing(target.parent):
+                export_motion(motion, profile, fmt, target)
+        except InputError as exc:  # a problem of the clip is the input's, not the file it would have written
+            if exc.path is None or exc.path == target:
+                raise InputError(exc.problem.removesuffix("; nothing exported") + "; nothing exported", f) from None
+            raise
     reissue_warnings(caught)
     written.add(target)
     return motion.clip_id, motion.num_frames, motion.fps, profile.name, profile.num_dof, str(target)

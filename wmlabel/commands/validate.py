@@ -9,13 +9,15 @@ def main(paths: list[Path] = typer.Argument(..., help="Parquet files or dataset 
     """Check that files match their schema and metadata, that time_s increases and that every value is finite;
     print one line per file (``ok FILE ...`` or ``error: FILE: problem``)."""
     from wmlabel import dataset as wds
-    from wmlabel.errors import WeightlessError
+    from wmlabel.errors import SchemaError, WeightlessError
 
     bad = 0
     for f in wds.iter_parquet_files(paths):
         try:
             table, md = wds.read_table(f)
             wds.check_finite_values(table, f)
+            if table.num_rows == 0:
+                raise SchemaError("has no frames (0 rows)", f)
             typer.echo(
                 f"ok  {f}  {md['schema']} {md['schema_version']}  {table.num_rows} frames  robot={md.get('robot')}  "
                 f"fps={md['fps']:g}"

@@ -324,6 +324,11 @@ def plot_file(path: str | Path, out: str | Path, clip: str | None = None, title:
     from wmlabel.viz.inputs import load_clip
 
     inputs = load_clip(path, clip=clip)
+    shown = inputs.labels.motion if inputs.labels is not None else inputs.motion or inputs.human
+    if shown is not None and shown.num_frames < 1:
+        from wmlabel.errors import InputError
+
+        raise InputError(f"clip '{shown.clip_id}' has no frames: nothing to plot", path)
     if inputs.labels is not None:
         return plot_labels(inputs.labels, out, title=title)
     return plot_motion(inputs.motion if inputs.motion is not None else inputs.human, out, title=title)
