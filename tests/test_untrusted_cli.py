@@ -431,3 +431,10 @@ def test_export_names_the_bad_input_not_its_output_and_plot_refuses_an_empty_cli
     assert [p.name for p in (tmp_path / "csv").iterdir()] == ["one.csv"]
     _one_error(_run(label_app, "validate", d), empty, "has no frames (0 rows)")
     _one_error(_run(label_app, "plot", empty, "--out", tmp_path / "z.png"), empty, "has no frames: nothing to plot")
+
+
+def test_a_missing_input_is_refused_before_any_folder_is_made(tmp_path):
+    for command in ("ingest", "retarget"):
+        res = _run(label_app, command, tmp_path / "no_such.npz", "--out", tmp_path / command)
+        _one_error(res, tmp_path / "no_such.npz", "no such file or directory")
+        assert not (tmp_path / command).exists()

@@ -45,9 +45,11 @@ def read_source(path: str | Path, body_model_dir: str | Path | None = None, heig
 
 def iter_source_files(paths) -> list[Path]:
     """Files given, and motion files found recursively in directories given (sorted; ``_``-prefixed
-    folders such as ``_reports`` skipped)."""
+    folders such as ``_reports`` skipped). A path that does not exist is refused before any work, as a typo."""
     out: list[Path] = []
     for p in map(Path, paths):
+        if not p.exists():
+            raise InputError("no such file or directory", p)
         if p.is_dir():
             for f in sorted(p.rglob("*")):
                 rel = f.relative_to(p).parts
