@@ -105,6 +105,10 @@ def test_export_and_import_refuse_out_equal_to_the_input(tmp_path, labels):
     assert _run(label_app, "export", labels, "--format", "csv", "--out", csvs).exit_code == 0
     _one_error(_run(label_app, "import", csvs, "--format", "csv", "--out", csvs), csvs, "--out is the input folder")
     assert not list(csvs.glob("*.parquet"))
+    afile = tmp_path / "afile.txt"
+    afile.write_text("notes\n")
+    _one_error(_run(label_app, "import", csvs, "--format", "csv", "--out", afile), f"error: {afile}: ",
+               "cannot write (a file is in the way: not a folder)")
 
 
 # ---------------------------------------------------------------------------- metadata that is not JSON
@@ -371,10 +375,18 @@ def test_validate_flags_nan_joint_angles_and_backward_time(g1, tmp_path):
 # ---------------------------------------------------------------------------- what a user reads
 
 
-def test_onnx_export_prints_no_torchvision_notes(tmp_path, wm, capfd):
-    res = _run(train_app, "export", wm, "--format", "onnx", "--out", tmp_path / "w.onnx")
-    assert res.exit_code == 0, res.output
-    assert "torchvision" not in res.output + "".join(capfd.readouterr())
+def test_the_onnx_exporters_torchvision_notes_are_dropped_and_nothing_else(caplog):
+    import logging
+
+    from wmlabel.log import ONNX_TORCHVISION_NOTES, drop_log_records
+
+    logger = logging.getLogger(ONNX_TORCHVISION_NOTES[0])
+    with caplog.at_level(logging.WARNING, logger=ONNX_TORCHVISION_NOTES[0]), drop_log_records(*ONNX_TORCHVISION_NOTES):
+        logger.warning("torchvision is not installed. Skipping %s", "torchvision::nms")
+        logger.warning("an exporter problem of our network")
+    logger.warning("torchvision is not installed. Skipping %s", "torchvision::roi_align")  # outside: kept
+    assert [r.getMessage() for r in caplog.records] == [
+        "an exporter problem of our network", "torchvision is not installed. Skipping torchvision::roi_align"]
 
 
 def test_ppo_help_for_aids_matches_the_default():
