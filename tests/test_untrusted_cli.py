@@ -450,3 +450,11 @@ def test_a_missing_input_is_refused_before_any_folder_is_made(tmp_path):
         res = _run(label_app, command, tmp_path / "no_such.npz", "--out", tmp_path / command)
         _one_error(res, tmp_path / "no_such.npz", "no such file or directory")
         assert not (tmp_path / command).exists()
+
+
+def test_a_folder_given_as_checkpoint_and_a_dataset_of_one_bad_file_say_so(tmp_path, labels):
+    _one_error(_run(train_app, "export", labels, "--format", "onnx"), labels, "is a folder, not a WM checkpoint")
+    bad = _bad_metadata_copy(labels / "stand.parquet", tmp_path / "bad.parquet")
+    res = _run(train_app, "fit", bad, "--out", tmp_path / "run", "--epochs", "1")
+    _one_error(res, bad, "no usable labels clips (1 unreadable, the first: ")
+    assert "weightless metadata is not valid JSON" in res.output and not (tmp_path / "run").exists()

@@ -134,7 +134,7 @@ def load_torch(path: str | Path, *, what: str = "torch file", device: str = "cpu
 
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"{what} not found", path)
+        raise InputError(f"is a folder, not a {what}" if path.is_dir() else f"{what} not found", path)
     problem = _torch_header_problem(path)
     if problem:
         raise InputError(problem, path)

@@ -144,7 +144,7 @@ def load_dataset(dataset_dir: str | Path, fps: float = TIMESTEP_HZ, min_frames: 
         seen.add(clip.clip_id)
         clips.append(clip)
     if not clips:
-        detail = f" ({len(errors)} unreadable)" if errors else ""
+        detail = f" ({len(errors)} unreadable, the first: {errors[0]})" if errors else ""
         raise InputError(f"no usable labels clips{detail}", dataset_dir)
     return LoadedDataset(clips=clips, errors=errors, robot=robot, joint_names=names)
 
