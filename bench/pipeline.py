@@ -17,7 +17,7 @@ per core = source frames / every CPU second of the run (parent and workers). CPU
 not count the time other work on a shared machine takes the core; the wall-time scaling 1 → 2 workers is
 printed too and is only meaningful with two free cores (the load average is printed beside each run).
 
-    /work/venv/bin/python bench/pipeline.py [--frames N] [--keep DIR]
+    python bench/pipeline.py [--frames N] [--keep DIR]
 """
 
 from __future__ import annotations

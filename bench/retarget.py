@@ -17,7 +17,7 @@
    legs and arms each <= GMR's, jitter <= GMR's, no flips, end to end >= 8x GMR's IK alone. Skipped with a
    message otherwise.
 
-    /work/venv/bin/python bench/retarget.py [--skip-mink] [--gmr DIR] [--hard-seconds S] [--quick]
+    python bench/retarget.py [--skip-mink] [--gmr DIR] [--hard-seconds S] [--quick]
 
 ``--quick``: the hard clip at 20 s and no throughput section. ``--ablation``: only the table of which term holds
 the arms back (the default solve against the old firm rest pull, no rest pull, no temporal prior) on the arm clips

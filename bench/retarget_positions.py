@@ -12,7 +12,7 @@ back through ``read_source`` with ``--layout`` and retargeted the same way. Prin
 * jitter (rad/frame²) against GMR's on that sample (the figure ``docs/retarget.md`` gives; bar: <=),
   flips (bar: 0), fraction of frames with a sole point more than 1 cm under the floor (bar: 0).
 
-    /work/venv/bin/python bench/retarget_positions.py [--layouts smpl22,amp15,...]
+    python bench/retarget_positions.py [--layouts smpl22,amp15,...]
 """
 
 from __future__ import annotations

@@ -14,6 +14,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 import os
 import re
 import tempfile
@@ -90,7 +91,7 @@ class SchemaSpec:
 def load_schema(name: str) -> SchemaSpec:
     path = schemas_dir() / f"{name}.json"
     if not path.is_file():
-        raise SchemaError(f"no schema named '{name}' (known: {', '.join(SCHEMA_KINDS)})", path)
+        raise SchemaError(f"no schema named '{name}' (known: {', '.join(SCHEMA_KINDS)})")
     raw = json.loads(path.read_text())
     fields: list[FieldSpec] = []
     if "extends" in raw:
@@ -217,13 +218,7 @@ def file_sha256(path: str | Path, chunk: int = 1 << 20) -> str:
 def validate_table(table: pa.Table, kind: str, path: str | Path | None = None) -> dict:
     """Check a table against schema ``kind`` and its metadata; return the metadata. Raises SchemaError."""
     spec = load_schema(kind)
-    raw = (table.schema.metadata or {}).get(METADATA_KEY)
-    if raw is None:
-        raise SchemaError("no weightless metadata (not written by this toolkit?)", path)
-    try:
-        md = json.loads(raw)
-    except json.JSONDecodeError as exc:
-        raise SchemaError(f"metadata is not valid JSON ({exc})", path) from None
+    md = decode_metadata(table.schema.metadata, path)
     validate_metadata(md, kind, path)
     expected = spec.arrow_schema(dims_from_metadata(md))
     optional = {f.name for f in spec.fields if f.optional}
@@ -238,7 +233,44 @@ def validate_table(table: pa.Table, kind: str, path: str | Path | None = None) -
             raise SchemaError(f"column '{f.name}' has type {actual}, schema {kind} {spec.version} wants {f.type}", path)
         if table.column(idx).null_count:
             raise SchemaError(f"column '{f.name}' has null values", path)
+    check_time_column(table, path)
     return md
+
+
+def check_time_column(table: pa.Table, path: str | Path | None = None) -> None:
+    """``time_s`` (every schema has it) must be finite and strictly increasing: a clip whose time goes backwards or
+    stands still is refused by every reader."""
+    if "time_s" not in table.column_names or table.num_rows < 1:
+        return
+    import numpy as np
+
+    t = table.column("time_s").to_numpy()
+    if not np.all(np.isfinite(t)):
+        raise SchemaError(f"column 'time_s' has non-finite values (first at row {int(np.argmin(np.isfinite(t)))})",
+                          path)
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        i = int(np.argmax(steps <= 0))
+        raise SchemaError(
+            f"column 'time_s' is not strictly increasing (row {i + 1}: {t[i + 1]:g} s after {t[i]:g} s)", path
+        )
+
+
+def check_finite_values(table: pa.Table, path: str | Path | None = None) -> None:
+    """Every floating-point value of every column (lists included) is finite; SchemaError naming the first column
+    with a NaN or an infinity."""
+    import numpy as np
+
+    for name in table.column_names:
+        arr = table.column(name).combine_chunks()
+        while pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):
+            arr = arr.flatten()
+        if not pa.types.is_floating(arr.type):
+            continue
+        values = arr.to_numpy(zero_copy_only=False)
+        bad = ~np.isfinite(values)
+        if bad.any():
+            raise SchemaError(f"column '{name}' has {int(bad.sum())} non-finite value(s) (NaN or infinity)", path)
 
 
 def validate_metadata(md: dict, kind: str, path: str | Path | None = None) -> None:
@@ -248,15 +280,49 @@ def validate_metadata(md: dict, kind: str, path: str | Path | None = None) -> No
     missing = [k for k in spec.metadata_required if k not in md]
     if missing:
         raise SchemaError(f"metadata lacks {missing}", path)
-    major = int(str(md["schema_version"]).split(".")[0])
+    try:
+        major = int(str(md["schema_version"]).split(".")[0])
+    except ValueError:
+        raise SchemaError(f"schema_version {md['schema_version']!r} is not a version number", path) from None
     if major != spec.major:
         raise SchemaError(
             f"schema version {md['schema_version']} is not readable by this version ({spec.version})", path
         )
     if not md.get("joint_names"):
         raise SchemaError("metadata has no joint_names", path)
-    if not (isinstance(md["fps"], (int, float)) and md["fps"] > 0):
-        raise SchemaError(f"fps must be positive, got {md['fps']!r}", path)
+    if not isinstance(md["joint_names"], list) or not all(isinstance(n, str) for n in md["joint_names"]):
+        raise SchemaError("metadata joint_names is not a list of names", path)
+    fps = md["fps"]
+    if not _positive_number(fps):
+        raise SchemaError(f"fps must be a positive number, got {md['fps']!r}", path)
+    _check_metadata_types(md, path)
+
+
+def _positive_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+
+def _check_metadata_types(md: dict, path) -> None:
+    """The metadata values every reader relies on have their types: clip_id a name, robot a name (or null),
+    and for a human_motion file joint_parents one parent index per joint (-1 for the root) and subject_height_m a
+    stature."""
+    if not isinstance(md.get("clip_id"), str) or not md["clip_id"]:
+        raise SchemaError(f"metadata clip_id must be a non-empty string, got {md.get('clip_id')!r}", path)
+    if md.get("robot") is not None and not isinstance(md["robot"], str):
+        raise SchemaError(f"metadata robot must be a profile name, got {md['robot']!r}", path)
+    if md.get("schema") != "human_motion":  # robot files carry their human source's keys along: not checked
+        return
+    if "joint_parents" in md:
+        parents, n = md["joint_parents"], len(md["joint_names"])
+        ok = isinstance(parents, list) and len(parents) == n and all(
+            isinstance(p, int) and not isinstance(p, bool) and -1 <= p < n and p != i for i, p in enumerate(parents)
+        )
+        if not ok:
+            raise SchemaError(f"metadata joint_parents must give each of the {n} joints a parent index (-1 for the "
+                              f"root), got {str(parents)[:80]}", path)
+    if "subject_height_m" in md and not (_positive_number(md["subject_height_m"]) and md["subject_height_m"] < 10):
+        raise SchemaError(f"metadata subject_height_m must be a stature in metres, got {md['subject_height_m']!r}",
+                          path)
 
 
 # ---------------------------------------------------------------------------- write / read
@@ -303,6 +369,8 @@ def write_table(table: pa.Table, path: str | Path, kind: str) -> Path:
 def read_table(path: str | Path, kind: str | None = None) -> tuple[pa.Table, dict]:
     """Read one Parquet file and validate it (against ``kind``, or the kind its metadata names)."""
     path = Path(path)
+    if path.is_dir():
+        raise SchemaError("is a folder, not a Parquet file", path)
     if not path.is_file():
         raise SchemaError("file not found", path)
     try:
@@ -312,8 +380,7 @@ def read_table(path: str | Path, kind: str | None = None) -> tuple[pa.Table, dic
             f"not a readable Parquet file ({type(exc).__name__}: {str(exc).splitlines()[0][:160]})", path
         ) from None
     if kind is None:
-        raw = (table.schema.metadata or {}).get(METADATA_KEY)
-        kind = json.loads(raw).get("schema") if raw else None
+        kind = decode_metadata(table.schema.metadata, path).get("schema")
         if kind not in SCHEMA_KINDS:
             raise SchemaError("no weightless metadata naming a known schema", path)
     md = validate_table(table, kind, path)
@@ -326,10 +393,25 @@ def read_metadata(path: str | Path) -> dict:
         schema = pq.read_schema(path)
     except Exception as exc:
         raise SchemaError(f"not a readable Parquet file ({type(exc).__name__})", path) from None
-    raw = (schema.metadata or {}).get(METADATA_KEY)
+    return decode_metadata(schema.metadata, path)
+
+
+def decode_metadata(schema_metadata: dict | None, path: str | Path | None = None) -> dict:
+    """The weightless metadata (a JSON object under ``METADATA_KEY``) of an Arrow schema's metadata: every reader
+    of a dataset file decodes it here, so that metadata that is missing, not JSON or not an object is one
+    SchemaError naming the file."""
+    raw = (schema_metadata or {}).get(METADATA_KEY)
     if raw is None:
-        raise SchemaError("no weightless metadata", path)
-    return json.loads(raw)
+        raise SchemaError("no weightless metadata (not written by this toolkit?)", path)
+    try:
+        md = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise SchemaError(f"weightless metadata is not valid JSON ({exc})", path) from None
+    except RecursionError:
+        raise SchemaError("weightless metadata is not valid JSON (nested too deeply)", path) from None
+    if not isinstance(md, dict):
+        raise SchemaError(f"weightless metadata is a JSON {type(md).__name__}, not an object", path)
+    return md
 
 
 def iter_parquet_files(paths: Iterable[str | Path]) -> Iterator[Path]:

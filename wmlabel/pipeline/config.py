@@ -44,12 +44,14 @@ from typing import Any
 
 from wmlabel.configio import config_from_dict
 from wmlabel.errors import InputError
+from wmlabel.ingest import SOURCE_SUFFIXES
 from wmlabel.tomlfile import read_toml
 
 #: the stages, in the order they run; each consumes the previous one's output
 STAGES: tuple[str, ...] = ("retarget", "smooth", "annotate")
-#: input file suffixes the ingest readers understand (for directory inputs)
-INPUT_SUFFIXES: tuple[str, ...] = (".npz", ".npy", ".pt", ".pth", ".bvh", ".pkl")
+#: input file suffixes the ingest readers understand (for directory inputs): the readers' own list, less the
+#: project's Parquet files (a pipeline starts from recordings)
+INPUT_SUFFIXES: tuple[str, ...] = tuple(s for s in SOURCE_SUFFIXES if s != ".parquet")
 
 
 @dataclass
@@ -200,6 +202,7 @@ def pipeline_from_dict(raw: dict, path: str | Path, *, out: str | Path | None = 
     for s in STAGES:
         check_stage_params(s, stages[s], path, robot=str(top.robot))
     scenes = config_from_dict(_ScenesTable, top.scenes, path=path, where="scenes")
+    _check_scene(str(scenes.default), _expand(str(scenes.default), output_root, pipeline_dir), "scenes.default", path)
     return PipelineConfig(
         name=str(top.name or path.stem),
         robot=str(top.robot),
@@ -226,6 +229,8 @@ def _inputs(table: _InputsTable, output_root: Path, path: Path) -> InputSpec:
             layout = PositionOptions(layout=layout).layout
         except InputError as exc:
             raise InputError(f"[inputs] {exc.problem.replace('--layout', 'layout')}", path) from None
+    if bmd and "{out}" not in bmd and not Path(_expand(bmd, output_root, pipeline_dir)).is_dir():
+        raise InputError(f"inputs.body_model_dir '{bmd}' is not a folder", path)
     return InputSpec(
         paths=paths,
         exclude=exclude,
@@ -258,7 +263,24 @@ def _scene_rules(rules: list, output_root: Path, path: Path) -> list[SceneRule]:
             raise InputError(f"scenes.rules[{i}] needs string keys 'match' and 'scene'", path)
         rule = config_from_dict(SceneRule, r, path=path, where=f"scenes.rules[{i}]")
         out.append(SceneRule(match=rule.match, scene=_expand(rule.scene, output_root, pipeline_dir)))
+        _check_scene(rule.scene, out[-1].scene, f"scenes.rules[{i}]", path)
     return out
+
+
+def _check_scene(given: str, spec: str, where: str, path: Path) -> None:
+    """Check a preset spec (``chair:seat_height_m=0.25``, ``sofa``) once at load time, so that an unknown preset or a
+    bad parameter is refused before any clip runs. A spec that names a file (a path or a file name with a suffix)
+    is left to each clip, which records a missing or bad scene file as that clip's failure."""
+    from wmlabel.errors import WeightlessError
+    from wmlabel.scene.resolve import load_given_scene
+
+    name = given.split(":", 1)[0]
+    if "{" in name or "/" in name or "\\" in name or Path(name).suffix:
+        return
+    try:
+        load_given_scene(spec)
+    except WeightlessError as exc:
+        raise InputError(f"{where} scene '{given}': {exc}", path) from None
 
 
 # ---------------------------------------------------------------------------- stage parameters

@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from wmlabel.errors import WeightlessError
 from wmlabel.pipeline.config import STAGES, PipelineConfig
 from wmlabel.pipeline.keys import annotate_key, retarget_key, scene_identity, scene_label, scene_spec_for, smooth_key
 from wmlabel.pipeline.manifest import (
@@ -119,14 +120,20 @@ def run_pipeline(
 
     t_start = time.perf_counter()
     check_executor(executor, address)
+    created = not Path(config.output_root).exists()
     root = ensure_writable(Path(config.output_root))
     clean_temp_files(root)
     records = _Records(root)
     errors_path, manifest_path = root / ERRORS_NAME, root / MANIFEST_NAME
-    records.write(atomic_write_text, errors_path, "")
     skipped: list[dict] = []  # files with no motion (an AMASS subject's shape.npz)
-    with writing(root):  # the demo's inputs are generated under the output root
-        tasks = prepare_tasks(config, skipped)
+    try:
+        with writing(root):  # the demo's inputs are generated under the output root
+            tasks = prepare_tasks(config, skipped)
+    except WeightlessError:
+        if created and not any(root.iterdir()):  # a refused run leaves no empty output folder behind
+            root.rmdir()
+        raise
+    records.write(atomic_write_text, errors_path, "")
     results: list[InputResult] = []
 
     def record(res: InputResult, from_worker: bool = True) -> None:
@@ -174,6 +181,16 @@ def run_pipeline(
     return summary
 
 
+def crashed_result(task: InputTask, reason: str) -> InputResult:
+    """The result of an input whose worker process died: one error naming the input, nothing written for it."""
+    return InputResult(
+        input_path=task.input_path,
+        input_sha256=task.input_sha256,
+        errors=[{"file": task.input_path, "clip_id": None, "stage": "worker", "error": reason}],
+        manifest_key=task.manifest_key,
+    )
+
+
 def _run_pending(ex, pending: list[InputTask], record: Callable, show_progress: bool, description: str) -> None:
     """``process_input`` on every pending input through the executor ``ex``, each result recorded as it arrives;
     SIGTERM is handled like Ctrl-C, and a record that finds the output folder unwritable ends the map."""
@@ -181,6 +198,7 @@ def _run_pending(ex, pending: list[InputTask], record: Callable, show_progress: 
 
     try:
         with sigterm_as_interrupt():
-            ex.map(process_input, pending, record, show_progress=show_progress, description=description)
+            ex.map(process_input, pending, record, show_progress=show_progress, description=description,
+                   on_crash=crashed_result)
     except _StopRun:
         pass

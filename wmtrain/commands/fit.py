@@ -50,6 +50,7 @@ def main(
     import sys
 
     from wmlabel.errors import InputError
+    from wmlabel.stages.output import check_out_path
     from wmtrain.wm.config import WMConfig
     from wmtrain.wm.fit import fit
 
@@ -58,6 +59,9 @@ def main(
         # sys.stderr above it
         print(message, file=sys.stderr, flush=True)
 
+    if epochs is not None and epochs < 1:
+        raise InputError(f"--epochs must be at least 1, got {epochs}")
+    check_out_path(out)
     resuming = (out / "last.pt").is_file() and not restart
     if config is not None:
         cfg = WMConfig.from_toml(config)

@@ -24,6 +24,7 @@ def main(
     robot's contacts (green points, ``contacts/robot``) beside the contacts the labels mark on the reference."""
     from wmlabel.errors import InputError
     from wmlabel.motion import load_labels
+    from wmlabel.stages.output import check_out_path
     from wmtrain.env.config import evaluation_overrides
     from wmtrain.env.reference import find_labels_file
     from wmtrain.evaluate.protocol import run_trials
@@ -32,6 +33,7 @@ def main(
 
     if save.suffix != ".rrd":
         raise InputError("--save must name a .rrd file", save)
+    check_out_path(save, file=True)
     overrides = {**evaluation_overrides(), "stepping": "loop"}
     if not randomize:
         overrides.update(randomization={"enabled": False}, pushes={"enabled": False})

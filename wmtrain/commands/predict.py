@@ -21,18 +21,18 @@ def main(
 ) -> None:
     """Predict per-frame relaxation levels w for every labels clip (wm_prediction Parquet)."""
     import numpy as np
-    from rich.console import Console
 
     from wmlabel import dataset as wds
     from wmlabel.cliutil import print_table
     from wmlabel.motion import load_labels
+    from wmlabel.stages.output import check_out_path
     from wmtrain.wm.checkpoint import load_bundle
     from wmtrain.wm.config import resolve_device
     from wmtrain.wm.metrics import interval_iou
     from wmtrain.wm.predict import check_out_dir, load_prediction, predict_dataset
 
-    console = Console(stderr=True)
     resolve_device(device)
+    check_out_path(out)
     check_out_dir(dataset_dir, out)
     bundle = load_bundle(checkpoint, device)
     written, errors = predict_dataset(bundle, dataset_dir, out, device)
@@ -70,6 +70,6 @@ def main(
             )
     print_table("WM predictions", ["clip", "frames", "fps", "weightless share", "interval IoU vs labels", "file"], rows)
     for e in errors:
-        console.print(f"error: {e}", highlight=False)
+        typer.echo(f"error: {e}", err=True)  # one line each, never wrapped to the terminal's width
     if errors:
         raise typer.Exit(1)

@@ -1,7 +1,7 @@
 """Configuration of the G1 tracking environment: validated dataclasses, units in the field names.
 
 Defaults follow the paper (reward table, domain-randomisation table) and, where the paper is silent,
-the peers named in ``/work/shared/reference/README.md``: ASAP/PBHC for the gains and the 0.25 rad action
+the peers named in ``docs/env.md``: ASAP/PBHC for the gains and the 0.25 rad action
 scale (§1), BeyondMimic/mjlab for 0.005 s x 4, termination thresholds and adaptive start sampling (§7).
 The curricula (assistive force, push/randomisation strength, termination thresholds) are training aids
 that change with training progress p ∈ [0, 1] and are off in evaluation. See ``docs/env.md``.
@@ -10,6 +10,7 @@ that change with training progress p ∈ [0, 1] and are off in evaluation. See `
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import asdict, dataclass, field
 
 from wmlabel.errors import InputError
@@ -21,6 +22,17 @@ AIDS_ASSIST = False
 AIDS_FIRST_FRAME_RATIO = 0.5
 CONES = ("pyramidal", "elliptic")
 TERMINATION_MODES = ("tracking", "robot")
+
+
+def _check_finite(values, where: str) -> None:
+    """Every number of a config (nested tables and lists included) is finite: an inf or NaN option is refused."""
+    items = values.items() if isinstance(values, dict) else enumerate(values)
+    for key, v in items:
+        name = f"{where}.{key}" if where else str(key)
+        if isinstance(v, (dict, list, tuple)):
+            _check_finite(v, name)
+        elif isinstance(v, float) and not math.isfinite(v):
+            raise InputError(f"env config: {name} must be a finite number, got {v}")
 
 
 def _check_range(name: str, lo_hi, lo_ok: float | None = None) -> None:
@@ -289,6 +301,7 @@ class EnvConfig:
             raise InputError(f"env config: gains must be one of {', '.join(GAIN_SETS)}, got '{self.gains}'")
         if self.sim_dt_s <= 0 or self.decimation < 1 or self.action_scale <= 0:
             raise InputError("env config: sim_dt_s, decimation and action_scale must be positive")
+        _check_finite(asdict(self), "")
 
     @property
     def control_dt_s(self) -> float:

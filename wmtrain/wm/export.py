@@ -23,10 +23,13 @@ import torch
 
 from wmlabel.dataset import atomic_write_bytes, atomic_write_text
 from wmlabel.errors import InputError
+from wmlabel.log import ONNX_TORCHVISION_NOTES, drop_log_records
 from wmtrain.wm.checkpoint import WMBundle, load_bundle
 from wmtrain.wm.model import WMExportable
 
 FORMATS = {"torchscript": ".ts.pt", "onnx": ".onnx"}
+#: the file-name endings an --out of each format may have (a notes.txt or a folder is never overwritten)
+SUFFIXES = {"torchscript": (".pt", ".pth"), "onnx": (".onnx",)}
 
 
 def export_metadata(bundle: WMBundle) -> dict:
@@ -62,6 +65,15 @@ def export_model(checkpoint: str | Path | WMBundle, fmt: str, out: str | Path | 
     """Write the model in ``fmt`` ("torchscript" or "onnx"); default path next to the checkpoint."""
     if fmt not in FORMATS:
         raise InputError(f"unknown export format '{fmt}' (known: {', '.join(FORMATS)})")
+    if out is not None:
+        from wmlabel.stages.output import check_out_path
+
+        if Path(out).suffix.lower() not in SUFFIXES[fmt]:
+            raise InputError(
+                f"--out must name a {' or '.join(SUFFIXES[fmt])} file for --format {fmt} (e.g. best{FORMATS[fmt]})",
+                out,
+            )
+        check_out_path(out, file=True)
     bundle = checkpoint if isinstance(checkpoint, WMBundle) else load_bundle(checkpoint, "cpu")
     bundle.model.to("cpu").eval()
     if out is None:
@@ -85,7 +97,7 @@ def export_model(checkpoint: str | Path | WMBundle, fmt: str, out: str | Path | 
         import onnx
 
         buf = io.BytesIO()
-        with torch.no_grad(), warnings.catch_warnings():
+        with torch.no_grad(), warnings.catch_warnings(), drop_log_records(*ONNX_TORCHVISION_NOTES):
             # the LSTM batch-size warning does not apply: h0/c0 are explicit inputs
             warnings.filterwarnings("ignore", message=".*batch_size other than 1.*")
             warnings.simplefilter("ignore", torch.jit.TracerWarning)
