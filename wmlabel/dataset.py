@@ -27,6 +27,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from wmlabel.dataset_values import check_time_column
 from wmlabel.errors import SchemaError
 
 METADATA_KEY = b"weightless"
@@ -235,42 +236,6 @@ def validate_table(table: pa.Table, kind: str, path: str | Path | None = None) -
             raise SchemaError(f"column '{f.name}' has null values", path)
     check_time_column(table, path)
     return md
-
-
-def check_time_column(table: pa.Table, path: str | Path | None = None) -> None:
-    """``time_s`` (every schema has it) must be finite and strictly increasing: a clip whose time goes backwards or
-    stands still is refused by every reader."""
-    if "time_s" not in table.column_names or table.num_rows < 1:
-        return
-    import numpy as np
-
-    t = table.column("time_s").to_numpy()
-    if not np.all(np.isfinite(t)):
-        raise SchemaError(f"column 'time_s' has non-finite values (first at row {int(np.argmin(np.isfinite(t)))})",
-                          path)
-    steps = np.diff(t)
-    if np.any(steps <= 0):
-        i = int(np.argmax(steps <= 0))
-        raise SchemaError(
-            f"column 'time_s' is not strictly increasing (row {i + 1}: {t[i + 1]:g} s after {t[i]:g} s)", path
-        )
-
-
-def check_finite_values(table: pa.Table, path: str | Path | None = None) -> None:
-    """Every floating-point value of every column (lists included) is finite; SchemaError naming the first column
-    with a NaN or an infinity."""
-    import numpy as np
-
-    for name in table.column_names:
-        arr = table.column(name).combine_chunks()
-        while pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):
-            arr = arr.flatten()
-        if not pa.types.is_floating(arr.type):
-            continue
-        values = arr.to_numpy(zero_copy_only=False)
-        bad = ~np.isfinite(values)
-        if bad.any():
-            raise SchemaError(f"column '{name}' has {int(bad.sum())} non-finite value(s) (NaN or infinity)", path)
 
 
 def validate_metadata(md: dict, kind: str, path: str | Path | None = None) -> None:

@@ -115,8 +115,7 @@ def run_pipeline(
     """
     from wmlabel.dataset import atomic_write_text
     from wmlabel.pipeline.executors import check_executor, get_executor
-    from wmlabel.pipeline.inputs import prepare_tasks
-    from wmlabel.stages.output import ensure_writable, writing
+    from wmlabel.stages.output import ensure_writable
 
     t_start = time.perf_counter()
     check_executor(executor, address)
@@ -126,13 +125,7 @@ def run_pipeline(
     records = _Records(root)
     errors_path, manifest_path = root / ERRORS_NAME, root / MANIFEST_NAME
     skipped: list[dict] = []  # files with no motion (an AMASS subject's shape.npz)
-    try:
-        with writing(root):  # the demo's inputs are generated under the output root
-            tasks = prepare_tasks(config, skipped)
-    except WeightlessError:
-        if created and not any(root.iterdir()):  # a refused run leaves no empty output folder behind
-            root.rmdir()
-        raise
+    tasks = _prepare(config, root, created, skipped)
     records.write(atomic_write_text, errors_path, "")
     results: list[InputResult] = []
 
@@ -179,6 +172,20 @@ def run_pipeline(
     records.write(atomic_write_text, root / SUMMARY_NAME, json.dumps(summary.to_dict(), indent=2, default=json_default))
     summary.write_error = records.write_error
     return summary
+
+
+def _prepare(config: PipelineConfig, root: Path, created: bool, skipped: list[dict]) -> list[InputTask]:
+    """The run's tasks (``skipped`` gets the files with no motion); a refused run leaves no empty output folder."""
+    from wmlabel.pipeline.inputs import prepare_tasks
+    from wmlabel.stages.output import writing
+
+    try:
+        with writing(root):  # the demo's inputs are generated under the output root
+            return prepare_tasks(config, skipped)
+    except WeightlessError:
+        if created and not any(root.iterdir()):
+            root.rmdir()
+        raise
 
 
 def crashed_result(task: InputTask, reason: str) -> InputResult:
