@@ -9,13 +9,14 @@ def main(paths: list[Path] = typer.Argument(..., help="Parquet files or dataset 
     """Check that files match their schema and metadata, that time_s increases and that every value is finite;
     print one line per file (``ok FILE ...`` or ``error: FILE: problem``)."""
     from wmlabel import dataset as wds
+    from wmlabel.dataset_values import check_finite_values
     from wmlabel.errors import SchemaError, WeightlessError
 
     bad = 0
     for f in wds.iter_parquet_files(paths):
         try:
             table, md = wds.read_table(f)
-            wds.check_finite_values(table, f)
+            check_finite_values(table, f)
             if table.num_rows == 0:
                 raise SchemaError("has no frames (0 rows)", f)
             typer.echo(
