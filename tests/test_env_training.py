@@ -320,17 +320,53 @@ def test_ankle_tilt_feedback_moves_only_the_ankle_pitch_targets_by_the_tilt_erro
     pitch = rot.quat_from_rotvec(np.array([0.0, 0.1, 0.0]))  # pelvis pitched forward by 0.1 rad
     for env in (plain, fed):
         env.qpos[0, 3:7] = rot.quat_mul(pitch, ref.root_quat_wxyz[0])
-    zero = np.zeros((1, fed.cfg.decimation, g1.num_dof))
-    d = fed._targets(zero) - plain._targets(zero)
+    zero = np.zeros((1, g1.num_dof))
+    d = fed.issued_targets(zero) - plain.issued_targets(zero)
     tilt = projected_gravity(fed.qpos[:, 3:7])[0, 0] - fed.ref_proj_gravity[0, 0]
     assert tilt == pytest.approx(np.sin(0.1), rel=1e-3)  # forward tilt: gravity leans toward +x in the pelvis
     ankles = [i for i, n in enumerate(g1.joint_names) if "ankle_pitch" in n]
     assert len(ankles) == 2
-    np.testing.assert_allclose(d[0, :, ankles], 2.5 * tilt)
-    d[0][:, ankles] = 0.0
+    np.testing.assert_allclose(d[0, ankles], 2.5 * tilt)
+    d[0, ankles] = 0.0
     assert not d.any()
     plain.close()
     fed.close()
+
+
+@pytest.mark.parametrize("residual,ankle", [(True, 0.0), (False, 2.5), (True, 2.5)])
+def test_every_target_term_goes_through_the_action_delay(g1, residual, ankle):
+    """Reference feed-forward, ankle law and action: sub-step k of control step t applies the whole target issued
+    at step t − ⌊(k − delay)/4⌋ (what the controller sent then), not today's reference or today's tilt."""
+    from wmtrain.env.randomization import delayed_action_index
+    from wmtrain.env.reference import reference_from_labels
+
+    m = standing_motion(g1, 30, 50.0)
+    m.dof_pos_rad[:, 3] += np.linspace(0.0, 0.6, 30)  # the reference knee moves every frame
+    ref = reference_from_labels(make_labels(g1, motion=m), g1, 0.02)
+    env = _env(g1, ref, quiet_cfg(residual_actions=residual, ankle_tilt_feedback=ankle, stepping="loop"),
+               num_envs=4)
+    env.domain.delay_steps[:] = [0, 2, 4, 5]
+    idx = delayed_action_index(env.domain.delay_steps, env.cfg.decimation)
+    rng = np.random.default_rng(0)
+    issued = [env.issued_targets(np.zeros((4, g1.num_dof)))] * 2  # what the controller holds before the first action
+    ankles = env.ankle_pitch_ids
+    moved = 0.0
+    for _ in range(5):
+        a = rng.normal(0.0, 0.3, (4, g1.num_dof))
+        k = np.minimum(env.ref_step, env.ref_last)
+        base = ref.dof_pos_rad[k] if residual else env.default_dof
+        want = base + env.action_scale * a
+        want[:, ankles] += ankle * env.forward_tilt_error()[:, None]  # the law on the state the action was issued in
+        issued.append(want)
+        env.step(torch.as_tensor(a, dtype=torch.float32))
+        for i in range(4):
+            for sub in range(env.cfg.decimation):
+                np.testing.assert_allclose(env.applied_targets[i, sub], issued[-1 - idx[i, sub]][i], atol=1e-5)
+        moved = max(moved, float(np.abs(issued[-1] - issued[-2]).max()))
+    assert moved > 0.01  # consecutive targets differ, so a missing delay would fail the comparison
+    if ankle:
+        assert np.abs(env.forward_tilt_error()).max() > 1e-4  # the ankle term was not zero
+    env.close()
 
 # ---------------------------------------------------------------- falls judged by the robot
 

@@ -40,7 +40,7 @@ from .randomization import PushState, delayed_action_index, sample_domain
 from .rewards import TERMS, RewardState, compute_rewards
 from .start_sampler import StartSampler
 
-MAX_DELAY_ACTIONS = 3  # delay ≤ 25 ms = 5 physics steps < 2 control steps: a_t, a_{t−1}, a_{t−2}
+MAX_DELAY_TARGETS = 3  # delay ≤ 25 ms = 5 physics steps < 2 control steps: q*_t, q*_{t−1}, q*_{t−2}
 
 
 class G1TrackingEnv(VecEnv):
@@ -147,11 +147,12 @@ class G1TrackingEnv(VecEnv):
         c, r = self.cfg, self.reference
         N = self.num_envs
         a = np.clip(actions.detach().to("cpu").numpy().astype(np.float64), -c.action_clip, c.action_clip)
-        self.action_hist[:, 1:] = self.action_hist[:, :-1]
-        self.action_hist[:, 0] = a
+        # The whole joint target issued now (reference feed-forward, ankle law and action alike) goes through the
+        # randomised delay: the robot's controller would receive every term of it late.
+        self.target_hist[:, 1:] = self.target_hist[:, :-1]
+        self.target_hist[:, 0] = self.issued_targets(a)
         idx = delayed_action_index(self.domain.delay_steps, c.decimation)  # (N, dec)
-        applied = self.action_hist[np.arange(N)[:, None], idx]  # (N, dec, K)
-        targets = self._targets(applied)
+        targets = self.target_hist[np.arange(N)[:, None], idx]  # (N, dec, K)
         self.applied_targets = targets
         if self.torque_gate is not None:
             self.gate = np.clip(np.asarray(self.torque_gate(self), dtype=np.float64).reshape(N, -1), 0.0, 1.0)
@@ -239,7 +240,7 @@ class G1TrackingEnv(VecEnv):
         self.clip = np.zeros(N, dtype=np.int64)
         self.ref_step = np.zeros(N, dtype=np.int64)
         self.ref_last = np.zeros(N, dtype=np.int64)
-        self.action_hist = np.zeros((N, MAX_DELAY_ACTIONS, K))
+        self.target_hist = np.tile(self.default_dof, (N, MAX_DELAY_TARGETS, 1))  # issued q*, newest first
         self.prev_action = np.zeros((N, K))
         self.last_dof_vel = np.zeros((N, K))
         self.gate = np.ones((N, K))
@@ -257,16 +258,16 @@ class G1TrackingEnv(VecEnv):
         self.common_step = 0  # control steps taken by every environment: the curricula's clock
         self.assist = np.zeros((N, 6))
 
-    def _targets(self, applied: np.ndarray) -> np.ndarray:
-        """(N, dec, K) joint targets q* of the applied actions: around the default pose, or (residual actions)
-        around the reference's pose at the current phase; plus the ankle tilt feedback when configured."""
-        k = np.minimum(self.ref_step, self.ref_last)
-        base = self.reference.dof_pos_rad[k][:, None, :] if self.cfg.residual_actions else self.default_dof
-        targets = base + self.action_scale * applied
+    def issued_targets(self, actions: np.ndarray, ids: np.ndarray | None = None) -> np.ndarray:
+        """(n, K) joint targets q* issued now for ``actions`` (n, K) of environments ``ids`` (default all): around
+        the default pose, or (residual actions) around the reference's pose at the current phase; plus the ankle
+        tilt feedback from the current state when configured. :meth:`step` delays them as a whole."""
+        ids = slice(None) if ids is None else ids
+        k = np.minimum(self.ref_step[ids], self.ref_last[ids])
+        base = self.reference.dof_pos_rad[k] if self.cfg.residual_actions else self.default_dof
+        targets = base + self.action_scale * actions
         if self.cfg.ankle_tilt_feedback:
-            targets[:, :, self.ankle_pitch_ids] += (self.cfg.ankle_tilt_feedback * self.forward_tilt_error())[
-                :, None, None
-            ]
+            targets[:, self.ankle_pitch_ids] += (self.cfg.ankle_tilt_feedback * self.forward_tilt_error()[ids])[:, None]
         return targets
 
     def forward_tilt_error(self) -> np.ndarray:
@@ -354,11 +355,12 @@ class G1TrackingEnv(VecEnv):
         self.physics.set_state(ids, qpos, qvel)
         self._write_gains(ids)
         self.pushes.reset(ids)
-        self.action_hist[ids] = 0.0
         self.prev_action[ids] = 0.0
         self.last_dof_vel[ids] = r.dof_vel_rad_s[phase]
         self.episode_length_buf[torch.as_tensor(ids, dtype=torch.long)] = 0
         self._read_state(ids)
+        # Before the first action the controller holds the zero action's target at the start state.
+        self.target_hist[ids] = self.issued_targets(np.zeros((n, self.num_actions)), ids)[:, None, :]
 
     def _set_scenes(self, ids: np.ndarray, clips: np.ndarray) -> None:
         """Each environment's scene geoms become those of its clip's scene (same layout, other sizes/poses)."""
