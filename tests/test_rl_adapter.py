@@ -237,3 +237,37 @@ def test_ppo_config_selects_the_correlated_gaussian(g1):
     assert type(white) is not rsl.CorrelatedGaussian
     with pytest.raises(InputError, match="noise_correlation"):
         PPOConfig(noise_correlation=1.0)
+
+
+@pytest.mark.parametrize("kl_stop", [0.0, 1.5])
+def test_kl_stop_bounds_how_far_one_update_moves_the_policy(g1, kl_stop):
+    """With a step size the schedule cannot bring down in time (here fixed, as the adaptive one is at its 1e-5
+    floor), rsl_rl's 5 epochs x 4 mini-batches move the policy several times the KL target from the rollout's;
+    the KL stop ends the update near kl_stop x desired_kl (docs/results.md "Keeping what is learned")."""
+    torch.manual_seed(0)
+    cfg = PPOConfig(num_steps_per_env=8, learning_rate=3e-5, schedule="fixed", kl_stop=kl_stop,
+                    actor_hidden_dims=(32,), critic_hidden_dims=(32,), save_interval=10**6,
+                    obs_normalization=False)  # the normaliser refits after the update: measure the steps alone
+    runner = make_runner(make_env(g1, quiet_cfg(), num_envs=8, num_frames=40), cfg, None, "cpu", quiet=True)
+    alg = runner.alg
+    seen = {}
+    update = alg.update
+
+    def capturing():
+        st = alg.storage
+        seen["obs"] = st.observations.flatten(0, 1).clone()
+        seen["old"] = tuple(p.flatten(0, 1).clone() for p in st.distribution_params)
+        return update()
+
+    alg.update = capturing
+    runner.learn(1)
+    with torch.no_grad():
+        alg.actor(seen["obs"], stochastic_output=True)
+        kl = float(alg.actor.get_kl_divergence(seen["old"], alg.actor.output_distribution_params).mean())
+    limit = 1.5 * cfg.desired_kl
+    if kl_stop:
+        assert 1 <= alg.update_steps < cfg.num_learning_epochs * cfg.num_mini_batches
+        assert kl < 3 * limit  # the limit plus the one mini-batch step taken after it was crossed (measured 0.030)
+    else:
+        assert alg.update_steps == cfg.num_learning_epochs * cfg.num_mini_batches
+        assert kl > 3 * limit  # what the stop prevents (measured 0.072)

@@ -10,8 +10,8 @@ def main(
     clip: list[str] = typer.Option(..., "--clip", help="Clip id to track; repeat it for a motion library (each "
                                    "environment draws a clip)."),
     out: Path = typer.Option(..., "--out", help="Run directory: checkpoints, TensorBoard logs, exported actor."),
-    num_envs: int = typer.Option(64, "--num-envs", min=1, help="Parallel environments."),
-    iterations: int = typer.Option(500, "--iterations", min=1, help="PPO iterations (each: 24 steps per environment)."),
+    num_envs: int = typer.Option(256, "--num-envs", min=1, help="Parallel environments."),
+    iterations: int = typer.Option(400, "--iterations", min=1, help="PPO iterations (each: 24 steps per environment)."),
     device: str = typer.Option("cpu", "--device",
                                help="cpu or cuda: the networks, and with --backend warp the physics too."),
     seed: int = typer.Option(0, "--seed", help="Random seed."),
@@ -19,15 +19,16 @@ def main(
     save_interval: int = typer.Option(50, "--save-interval", min=1, help="Checkpoint every N iterations."),
     no_randomization: bool = typer.Option(False, "--no-randomization",
                                           help="Switch domain randomisation and pushes off."),
-    pushes: bool = typer.Option(True, "--pushes/--no-pushes", help="Random pushes on the pelvis during training "
-                                "(on top of the paper's randomisation table, which has none)."),
+    pushes: bool = typer.Option(False, "--pushes/--no-pushes", help="Random pushes on the pelvis during training "
+                                "(on top of the paper's randomisation table, which has none; off by default)."),
     gains: str = typer.Option("asap", "--gains", help="PD gain set: asap (ASAP/PBHC stiff gains, 0.25 rad action "
                               "scale) or beyondmimic (10 Hz gains, effort-scaled actions); see docs/env.md."),
-    aids: bool = typer.Option(False, "--aids/--no-aids", help="Learning aids over the run: root assistance fading "
-                              "to zero, push/randomisation and termination curricula, adaptive start sampling "
-                              "(docs/env.md)."),
-    residual: bool = typer.Option(False, "--residual", help="Actions as offsets from the reference pose (a "
-                                  "documented deviation from the paper)."),
+    aids: bool = typer.Option(True, "--aids/--no-aids", help="Learning aids over the run (on by default): "
+                              "push/randomisation and termination curricula, adaptive start sampling with half of "
+                              "the episodes from the first frame (docs/env.md)."),
+    residual: bool = typer.Option(True, "--residual/--no-residual", help="Actions as offsets from the reference pose "
+                                  "(on by default, a documented deviation: the actor's zero output tracks the "
+                                  "reference; --no-residual is the paper's q* = q_default + 0.25 a)."),
     ankle_feedback: float = typer.Option(0.0, "--ankle-feedback", min=0.0, help="Ankle balance feedback (a "
                                          "documented deviation): both ankle-pitch targets += GAIN · forward tilt "
                                          "error (pelvis gravity direction, robot − reference); 0 = off. "

@@ -27,6 +27,9 @@ class PPOConfig:
     learning_rate: float = 3e-5  # BeyondMimic: 1e-3; docs/results.md "PPO step size" for why smaller here
     schedule: str = "adaptive"
     desired_kl: float = 0.01
+    # An update ends once its KL from the rollout's policy exceeds kl_stop × desired_kl (rsl_adapter.KLStopPPO;
+    # 0 = rsl_rl's update, every epoch whatever the KL): docs/results.md "Keeping what is learned".
+    kl_stop: float = 1.5
     num_learning_epochs: int = 5
     num_mini_batches: int = 4
     clip_param: float = 0.2
@@ -73,6 +76,8 @@ def runner_config(cfg: PPOConfig, extra_groups: tuple[str, ...] = ()) -> dict:
 
     Observation groups: the actor reads ``actor`` (+ ``wm`` in stage 2), the critic ``actor`` +
     ``privileged`` (root linear velocity, friction, push force) — the paper's asymmetric PPO."""
+    from .rsl_adapter import KL_STOP_PPO
+
     extra = list(extra_groups)
     return {
         "num_steps_per_env": cfg.num_steps_per_env,
@@ -81,7 +86,8 @@ def runner_config(cfg: PPOConfig, extra_groups: tuple[str, ...] = ()) -> dict:
         "check_for_nan": True,
         "obs_groups": {"actor": ["actor"] + extra, "critic": ["actor", "privileged"] + extra},
         "algorithm": {
-            "class_name": "PPO",
+            "class_name": KL_STOP_PPO,
+            "kl_stop": cfg.kl_stop,
             "num_learning_epochs": cfg.num_learning_epochs,
             "num_mini_batches": cfg.num_mini_batches,
             "clip_param": cfg.clip_param,

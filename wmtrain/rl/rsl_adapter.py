@@ -18,7 +18,11 @@ file and that test, loudly:
   with arbitrary objects allowed (a checkpoint from elsewhere could run code); ours reads plain tensors only;
 - ``GaussianDistribution`` (its constructor arguments, ``sample()`` after ``update()``, and the torch ``Normal``
   it keeps in ``_distribution``) and the ``distribution_cfg["class_name"]`` lookup of a ``"module:Class"``
-  string: :class:`CorrelatedGaussian` replaces only ``sample`` (temporally correlated exploration noise).
+  string: :class:`CorrelatedGaussian` replaces only ``sample`` (temporally correlated exploration noise);
+- ``PPO.update`` drawing its mini-batches from ``storage.mini_batch_generator(num_mini_batches, num_epochs)``,
+  ``actor.output_distribution_params`` (what the last forward pass gave), ``actor.get_kl_divergence``, the
+  ``algorithm["class_name"]`` lookup, and the loss dict's means over ``num_learning_epochs × num_mini_batches``:
+  :class:`KLStopPPO` ends an update early by ending that generator.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from importlib.metadata import version
 from pathlib import Path
 
 import torch
+from rsl_rl.algorithms import PPO
 from rsl_rl.modules.distribution import GaussianDistribution
 from rsl_rl.runners import OnPolicyRunner
 
@@ -197,3 +202,68 @@ class CorrelatedGaussian(GaussianDistribution):
         else:
             self._noise = rho * self._noise + (1.0 - rho * rho) ** 0.5 * eta
         return dist.mean + dist.stddev * self._noise
+
+
+# ------------------------------------------------------------------ PPO with a KL stop
+#: ``algorithm["class_name"]`` of :class:`KLStopPPO`.
+KL_STOP_PPO = f"{__name__}:KLStopPPO"
+
+
+class KLStopPPO(PPO):
+    """rsl_rl's PPO whose update ends once the policy has moved by more than ``kl_stop × desired_kl`` from the
+    rollout's (the early stopping of Schulman et al.'s PPO baselines / Spinning Up's ``target_kl``).
+
+    rsl_rl's adaptive schedule measures the KL of every mini-batch but only divides the learning rate by 1.5,
+    down to a 1e-5 floor; at the floor nothing bounds how far the 5 epochs × 4 mini-batches of one update move
+    the policy, and every update overshoots the trust region. Here, before each mini-batch step after the first,
+    the mean KL between the rollout's action distribution and the one the previous mini-batch's forward pass gave
+    (the figure rsl_rl's schedule reacts to, one step old: no extra forward pass) is compared with the limit and
+    the remaining mini-batches are skipped once it is above. ``kl_stop = 0`` is rsl_rl's update unchanged.
+    Under several processes the KL is averaged over the ranks, so all stop at the same step. ``update_steps`` and
+    ``update_kl`` hold the last update's mini-batch steps and measured KL; the loss means are over the steps
+    taken."""
+
+    def __init__(self, *args, kl_stop: float = 0.0, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        if not kl_stop >= 0.0:
+            raise ValueError(f"kl_stop must be >= 0, got {kl_stop}")
+        self.kl_stop = float(kl_stop)
+        self.update_steps = 0
+        self.update_kl = 0.0
+
+    def _kl_since_rollout(self, batch) -> float:
+        with torch.no_grad():
+            params = tuple(p.detach() for p in self.actor.output_distribution_params)
+            kl = self.actor.get_kl_divergence(batch.old_distribution_params, params).mean()
+            if self.is_multi_gpu:
+                torch.distributed.all_reduce(kl, op=torch.distributed.ReduceOp.SUM)
+                kl /= self.gpu_world_size
+        return float(kl)
+
+    def update(self) -> tuple[dict[str, float], dict[str, float]]:
+        limit = self.kl_stop * (self.desired_kl or 0.0)
+        storage = self.storage
+        full = storage.mini_batch_generator
+        self.update_steps, self.update_kl = 0, 0.0
+
+        def generator(num_mini_batches: int, num_epochs: int = 8):
+            prev = None
+            for batch in full(num_mini_batches, num_epochs):
+                if prev is not None and limit > 0.0:
+                    self.update_kl = self._kl_since_rollout(prev)
+                    if self.update_kl > limit:
+                        return
+                yield batch
+                prev = batch
+                self.update_steps += 1
+
+        storage.mini_batch_generator = generator
+        try:
+            loss, stats = super().update()
+        finally:
+            del storage.mini_batch_generator  # the class's method again
+        planned = self.num_learning_epochs * self.num_mini_batches
+        loss = {k: v * planned / max(self.update_steps, 1) for k, v in loss.items()}
+        stats["Optimizer/update_steps"] = float(self.update_steps)
+        stats["Optimizer/update_kl"] = self.update_kl
+        return loss, stats
