@@ -36,12 +36,11 @@ def _parse(argv):
     p.add_argument("--rounds", type=int, default=2)
     p.add_argument("--variant", action="append", default=[], help="NAME:key=value,key=value")
     p.add_argument("--old-defaults", action="store_true",
-                   help="baseline = the earlier PPO settings (1 thread, 5 epochs, 512-256-128 actor and critic)")
+                   help="baseline = the earlier PPO update (kl_stop 0: every epoch whatever the KL)")
     return p.parse_args(argv)
 
 
-OLD = {"actor_hidden_dims": (512, 256, 128), "critic_hidden_dims": (512, 256, 128), "num_learning_epochs": 5,
-       "num_mini_batches": 4, "torch_threads": 1}
+OLD = {"kl_stop": 0.0}
 
 
 DEFAULT_THREADS = 1

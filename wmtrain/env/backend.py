@@ -96,9 +96,21 @@ class CpuBackend:
         self.num_threads = cfg.num_threads or (os.cpu_count() or 1)
         self._pool = ThreadPoolExecutor(self.num_threads) if self.stepping == "threads" else None
         if self.stepping == "rollout":
+            from mujoco import rollout
+
             self._scratch = [mujoco.MjData(base_model) for _ in range(self.num_threads)]
             self._models = [s.model for s in self.sims]
             self._xfrc_col = base_model.nu + 6 * self.sims[0].push_body
+            # Buffers reused every control step (rollout's checks skipped: the shapes are fixed here). The start
+            # state and solver warm start of each environment are kept as arrays: the state is the previous
+            # rollout's last one, and both change otherwise only in set_state.
+            n = len(self.sims)
+            self._rollout = rollout.Rollout(nthread=self.num_threads)
+            self._ctrl = np.zeros((n, cfg.decimation, base_model.nu + 6 * base_model.nbody))
+            self._init = np.stack([s.get_state() for s in self.sims])
+            self._warm = np.stack([s.data.qacc_warmstart for s in self.sims])
+            self._out = np.zeros((n, cfg.decimation, self._init.shape[1]))
+            self._sensor = np.zeros((n, cfg.decimation, base_model.nsensordata))
 
     def set_gains(self, ids, kp, kd, effort_nm=None) -> None:
         for j, i in enumerate(ids):
@@ -113,6 +125,9 @@ class CpuBackend:
     def set_state(self, ids, qpos, qvel) -> None:
         for j, i in enumerate(ids):
             self.sims[i].set_state(qpos[j], qvel[j])
+            if self.stepping == "rollout":
+                self._init[i] = self.sims[i].get_state()
+                self._warm[i] = self.sims[i].data.qacc_warmstart
 
     def read(self, ids):
         ds = [self.sims[i].data for i in ids]
@@ -162,33 +177,26 @@ class CpuBackend:
                 sim.step(targets[i], wrench[i])
 
     def _step_rollout(self, targets: np.ndarray, wrench: np.ndarray) -> None:
-        from mujoco import rollout
-
-        m = self.base_model
-        N, dec = len(self.sims), targets.shape[1]
-        init = np.stack([s.get_state() for s in self.sims])
-        warm = np.stack([s.data.qacc_warmstart for s in self.sims])
-        ctrl = np.zeros((N, dec, m.nu + 6 * m.nbody))
+        dec = targets.shape[1]
+        ctrl = self._ctrl[:, :dec]
         ctrl[:, :, self.sims[0].act] = targets
         ctrl[:, :, self._xfrc_col : self._xfrc_col + 6] = wrench[:, None, :]
         spec = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
-        state, _ = rollout.rollout(
-            self._models,
-            self._scratch,
-            init,
-            ctrl,
-            control_spec=spec,
-            nstep=dec,
-            initial_warmstart=warm,
-            persistent_pool=True,
-        )
+        state = self._out[:, :dec]
+        self._rollout.rollout(self._models, self._scratch, self._init, ctrl, control_spec=spec, nstep=dec,
+                              initial_warmstart=self._warm, state=state, sensordata=self._sensor[:, :dec],
+                              skip_checks=True)
+        self._init[:] = state[:, -1]
         for i, s in enumerate(self.sims):
-            s.load_state(state[i, -1])
+            s.load_state(self._init[i])
             s.data.ctrl[s.act] = targets[i, -1]
             s.data.xfrc_applied[s.push_body] = wrench[i]
             mujoco.mj_kinematics(s.model, s.data)
 
     def close(self) -> None:
+        if getattr(self, "_rollout", None) is not None:
+            self._rollout.close()
+            self._rollout = None
         if self._pool is not None:
             self._pool.shutdown()
             self._pool = None
