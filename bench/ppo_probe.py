@@ -2,7 +2,7 @@
 
     /work/venv/bin/python bench/ppo_probe.py LABELS --out RUN [--clip demo_sit_025cm] [--iterations 120]
         [--num-envs 64] [--seed 0] [--schedule adaptive|fixed] [--lr 1e-3] [--init-std 0.5] [--desired-kl 0.01]
-        [--epochs 5] [--mini-batches 4] [--fade time|performance]
+        [--epochs 5] [--mini-batches 4] [--kl-stop 1.5] [--fade time|performance]
 
 Trains like ``wmtrain ppo LABELS --clip ID --aids --residual --gains asap`` (same environment and learning aids)
 with the PPO settings given (``--fade`` picks the assistance schedule, ``AssistConfig.fade``), and records,
@@ -52,6 +52,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--desired-kl", type=float, default=None)
     p.add_argument("--epochs", type=int, default=None)
     p.add_argument("--mini-batches", type=int, default=None)
+    p.add_argument("--kl-stop", type=float, default=None, help="PPOConfig.kl_stop (0: every epoch whatever the KL)")
     p.add_argument("--fade", choices=("time", "performance"), default="time",
                    help="assistance schedule: fade by training progress or by episode success")
     p.add_argument("--assist-set", action="append", default=[], metavar="KEY=VALUE",
@@ -63,7 +64,8 @@ def _ppo_cfg(args):
     from wmtrain.rl.config import PPOConfig
 
     over = {"schedule": args.schedule, "learning_rate": args.lr, "init_std": args.init_std,
-            "desired_kl": args.desired_kl, "num_learning_epochs": args.epochs, "num_mini_batches": args.mini_batches}
+            "desired_kl": args.desired_kl, "num_learning_epochs": args.epochs, "num_mini_batches": args.mini_batches,
+            "kl_stop": args.kl_stop}
     return PPOConfig(save_interval=max(args.iterations, 1), **{k: v for k, v in over.items() if v is not None})
 
 
