@@ -101,15 +101,11 @@ class CpuBackend:
             self._scratch = [mujoco.MjData(base_model) for _ in range(self.num_threads)]
             self._models = [s.model for s in self.sims]
             self._xfrc_col = base_model.nu + 6 * self.sims[0].push_body
-            # Buffers reused every control step (rollout's checks skipped: the shapes are fixed here). The start
-            # state and solver warm start of each environment are kept as arrays: the state is the previous
-            # rollout's last one, and both change otherwise only in set_state.
+            # Buffers reused every control step (rollout's checks skipped: the shapes are fixed here).
             n = len(self.sims)
             self._rollout = rollout.Rollout(nthread=self.num_threads)
             self._ctrl = np.zeros((n, cfg.decimation, base_model.nu + 6 * base_model.nbody))
-            self._init = np.stack([s.get_state() for s in self.sims])
-            self._warm = np.stack([s.data.qacc_warmstart for s in self.sims])
-            self._out = np.zeros((n, cfg.decimation, self._init.shape[1]))
+            self._out = np.zeros((n, cfg.decimation, self.sims[0].state_size))
             self._sensor = np.zeros((n, cfg.decimation, base_model.nsensordata))
 
     def set_gains(self, ids, kp, kd, effort_nm=None) -> None:
@@ -125,9 +121,6 @@ class CpuBackend:
     def set_state(self, ids, qpos, qvel) -> None:
         for j, i in enumerate(ids):
             self.sims[i].set_state(qpos[j], qvel[j])
-            if self.stepping == "rollout":
-                self._init[i] = self.sims[i].get_state()
-                self._warm[i] = self.sims[i].data.qacc_warmstart
 
     def read(self, ids):
         ds = [self.sims[i].data for i in ids]
@@ -182,13 +175,13 @@ class CpuBackend:
         ctrl[:, :, self.sims[0].act] = targets
         ctrl[:, :, self._xfrc_col : self._xfrc_col + 6] = wrench[:, None, :]
         spec = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
+        init = np.stack([s.get_state() for s in self.sims])  # each sim's data is the truth (tests set it too)
+        warm = np.stack([s.data.qacc_warmstart for s in self.sims])
         state = self._out[:, :dec]
-        self._rollout.rollout(self._models, self._scratch, self._init, ctrl, control_spec=spec, nstep=dec,
-                              initial_warmstart=self._warm, state=state, sensordata=self._sensor[:, :dec],
-                              skip_checks=True)
-        self._init[:] = state[:, -1]
+        self._rollout.rollout(self._models, self._scratch, init, ctrl, control_spec=spec, nstep=dec,
+                              initial_warmstart=warm, state=state, sensordata=self._sensor[:, :dec], skip_checks=True)
         for i, s in enumerate(self.sims):
-            s.load_state(self._init[i])
+            s.load_state(state[i, -1])
             s.data.ctrl[s.act] = targets[i, -1]
             s.data.xfrc_applied[s.push_body] = wrench[i]
             mujoco.mj_kinematics(s.model, s.data)

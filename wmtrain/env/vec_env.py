@@ -147,8 +147,7 @@ class G1TrackingEnv(VecEnv):
         c, r = self.cfg, self.reference
         N = self.num_envs
         a = np.clip(actions.detach().to("cpu").numpy().astype(np.float64), -c.action_clip, c.action_clip)
-        # The whole joint target issued now (reference feed-forward, ankle law and action alike) goes through the
-        # randomised delay: the robot's controller would receive every term of it late.
+        # The whole target issued now (reference feed-forward, ankle law, action) goes through the randomised delay.
         self.target_hist[:, 1:] = self.target_hist[:, :-1]
         self.target_hist[:, 0] = self.issued_targets(a)
         idx = delayed_action_index(self.domain.delay_steps, c.decimation)  # (N, dec)
@@ -259,9 +258,8 @@ class G1TrackingEnv(VecEnv):
         self.assist = np.zeros((N, 6))
 
     def issued_targets(self, actions: np.ndarray, ids: np.ndarray | None = None) -> np.ndarray:
-        """(n, K) joint targets q* issued now for ``actions`` (n, K) of environments ``ids`` (default all): around
-        the default pose, or (residual actions) around the reference's pose at the current phase; plus the ankle
-        tilt feedback from the current state when configured. :meth:`step` delays them as a whole."""
+        """(n, K) targets q* issued now for ``actions`` (n, K) of environments ``ids`` (default all): default pose,
+        or (residual) the reference's pose at the current phase, + s·a + the ankle law on the current state."""
         ids = slice(None) if ids is None else ids
         k = np.minimum(self.ref_step[ids], self.ref_last[ids])
         base = self.reference.dof_pos_rad[k] if self.cfg.residual_actions else self.default_dof
