@@ -216,9 +216,9 @@ class KLStopPPO(PPO):
     rsl_rl's adaptive schedule measures the KL of every mini-batch but only divides the learning rate by 1.5,
     down to a 1e-5 floor; at the floor nothing bounds how far the 5 epochs × 4 mini-batches of one update move
     the policy, and every update overshoots the trust region. Here, before each mini-batch step after the first,
-    the mean KL between the rollout's action distribution and the one the previous mini-batch's forward pass gave
-    (the figure rsl_rl's schedule reacts to, one step old: no extra forward pass) is compared with the limit and
-    the remaining mini-batches are skipped once it is above. ``kl_stop = 0`` is rsl_rl's update unchanged.
+    the mean KL between the rollout's action distribution and the current policy's on that mini-batch (one extra
+    forward pass of the actor) is compared with the limit and the remaining mini-batches are skipped once it is
+    above. ``kl_stop = 0`` is rsl_rl's update unchanged.
     Under several processes the KL is averaged over the ranks, so all stop at the same step. ``update_steps`` and
     ``update_kl`` hold the last update's mini-batch steps and measured KL; the loss means are over the steps
     taken."""
@@ -232,6 +232,10 @@ class KLStopPPO(PPO):
         self.update_kl = 0.0
 
     def _kl_since_rollout(self, batch) -> float:
+        """Mean KL(rollout policy ‖ current policy) on ``batch``: one forward pass of the actor, with gradients
+        enabled so that :class:`CorrelatedGaussian` draws throw-away white noise and the rollout noise stays."""
+        with torch.enable_grad():
+            self.actor(batch.observations, stochastic_output=True)
         with torch.no_grad():
             params = tuple(p.detach() for p in self.actor.output_distribution_params)
             kl = self.actor.get_kl_divergence(batch.old_distribution_params, params).mean()
@@ -240,6 +244,15 @@ class KLStopPPO(PPO):
                 kl /= self.gpu_world_size
         return float(kl)
 
+    def _schedule_on_stop(self) -> None:
+        """rsl_rl's adaptive rule (lr / 1.5 above 2 × desired_kl, floor 1e-5) applied to the KL that stopped the
+        update: the schedule only sees the mini-batches that run, whose KL is below the limit, so without this
+        the rate could only rise."""
+        if self.schedule == "adaptive" and self.update_kl > 2.0 * self.desired_kl:
+            self.learning_rate = max(1e-5, self.learning_rate / 1.5)
+            for group in self.optimizer.param_groups:
+                group["lr"] = self.learning_rate
+
     def update(self) -> tuple[dict[str, float], dict[str, float]]:
         limit = self.kl_stop * (self.desired_kl or 0.0)
         storage = self.storage
@@ -247,14 +260,13 @@ class KLStopPPO(PPO):
         self.update_steps, self.update_kl = 0, 0.0
 
         def generator(num_mini_batches: int, num_epochs: int = 8):
-            prev = None
             for batch in full(num_mini_batches, num_epochs):
-                if prev is not None and limit > 0.0:
-                    self.update_kl = self._kl_since_rollout(prev)
+                if self.update_steps and limit > 0.0:
+                    self.update_kl = self._kl_since_rollout(batch)
                     if self.update_kl > limit:
+                        self._schedule_on_stop()
                         return
                 yield batch
-                prev = batch
                 self.update_steps += 1
 
         storage.mini_batch_generator = generator
