@@ -271,3 +271,15 @@ def test_kl_stop_bounds_how_far_one_update_moves_the_policy(g1, kl_stop):
     else:
         assert alg.update_steps == cfg.num_learning_epochs * cfg.num_mini_batches
         assert kl > 3 * limit  # what the stop prevents (measured 0.072)
+
+
+def test_a_kl_stop_above_twice_the_target_lowers_the_adaptive_rate(g1):
+    """The adaptive schedule only sees the mini-batches that run (KL below the stop's limit), so it could only
+    raise the rate; the stop itself applies rsl_rl's rule (lr / 1.5 above 2 x desired_kl)."""
+    torch.manual_seed(0)
+    cfg = PPOConfig(num_steps_per_env=8, learning_rate=1e-3, kl_stop=1.5, actor_hidden_dims=(32,),
+                    critic_hidden_dims=(32,), save_interval=10**6, obs_normalization=False)
+    runner = make_runner(make_env(g1, quiet_cfg(), num_envs=8, num_frames=40), cfg, None, "cpu", quiet=True)
+    runner.learn(1)
+    assert runner.alg.update_steps == 1 and runner.alg.update_kl > 2 * cfg.desired_kl  # one step overshot
+    assert runner.alg.learning_rate == pytest.approx(1e-3 / 1.5)
