@@ -447,7 +447,9 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
                                   a.ankle_feedback, n1])
         else:
             abl = [labels, "--clip", a.reference, *flags]
-            abl += ["--ankle-feedback", a.ankle_feedback] if k == "residual" else ["--residual", "--ankle-feedback", 0]
+            # wmtrain ppo's actions are residual by default: the residual ablation says --no-residual
+            abl += (["--no-residual", "--ankle-feedback", a.ankle_feedback] if k == "residual"
+                    else ["--residual", "--ankle-feedback", 0])
             run(f"ablation {k}", wmtrain + ["ppo", *abl, "--out", d, "--iterations", n1, "--save-interval", n1])
         ablation_names[f"baseline ({d.name})"] = f"baseline {ABLATIONS[k]}"
     if a.ablations:

@@ -96,9 +96,17 @@ class CpuBackend:
         self.num_threads = cfg.num_threads or (os.cpu_count() or 1)
         self._pool = ThreadPoolExecutor(self.num_threads) if self.stepping == "threads" else None
         if self.stepping == "rollout":
+            from mujoco import rollout
+
             self._scratch = [mujoco.MjData(base_model) for _ in range(self.num_threads)]
             self._models = [s.model for s in self.sims]
             self._xfrc_col = base_model.nu + 6 * self.sims[0].push_body
+            # Buffers reused every control step (rollout's checks skipped: the shapes are fixed here).
+            n = len(self.sims)
+            self._rollout = rollout.Rollout(nthread=self.num_threads)
+            self._ctrl = np.zeros((n, cfg.decimation, base_model.nu + 6 * base_model.nbody))
+            self._out = np.zeros((n, cfg.decimation, self.sims[0].state_size))
+            self._sensor = np.zeros((n, cfg.decimation, base_model.nsensordata))
 
     def set_gains(self, ids, kp, kd, effort_nm=None) -> None:
         for j, i in enumerate(ids):
@@ -162,26 +170,16 @@ class CpuBackend:
                 sim.step(targets[i], wrench[i])
 
     def _step_rollout(self, targets: np.ndarray, wrench: np.ndarray) -> None:
-        from mujoco import rollout
-
-        m = self.base_model
-        N, dec = len(self.sims), targets.shape[1]
-        init = np.stack([s.get_state() for s in self.sims])
-        warm = np.stack([s.data.qacc_warmstart for s in self.sims])
-        ctrl = np.zeros((N, dec, m.nu + 6 * m.nbody))
+        dec = targets.shape[1]
+        ctrl = self._ctrl[:, :dec]
         ctrl[:, :, self.sims[0].act] = targets
         ctrl[:, :, self._xfrc_col : self._xfrc_col + 6] = wrench[:, None, :]
         spec = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
-        state, _ = rollout.rollout(
-            self._models,
-            self._scratch,
-            init,
-            ctrl,
-            control_spec=spec,
-            nstep=dec,
-            initial_warmstart=warm,
-            persistent_pool=True,
-        )
+        init = np.stack([s.get_state() for s in self.sims])  # each sim's data is the truth (tests set it too)
+        warm = np.stack([s.data.qacc_warmstart for s in self.sims])
+        state = self._out[:, :dec]
+        self._rollout.rollout(self._models, self._scratch, init, ctrl, control_spec=spec, nstep=dec,
+                              initial_warmstart=warm, state=state, sensordata=self._sensor[:, :dec], skip_checks=True)
         for i, s in enumerate(self.sims):
             s.load_state(state[i, -1])
             s.data.ctrl[s.act] = targets[i, -1]
@@ -189,6 +187,9 @@ class CpuBackend:
             mujoco.mj_kinematics(s.model, s.data)
 
     def close(self) -> None:
+        if getattr(self, "_rollout", None) is not None:
+            self._rollout.close()
+            self._rollout = None
         if self._pool is not None:
             self._pool.shutdown()
             self._pool = None
