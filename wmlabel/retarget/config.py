@@ -32,6 +32,8 @@ class RetargetConfig:
     contact_anchor_weight: float = 1000.0
     rest_weight: float = 0.003
     first_frame_rest_weight: float = 0.03
+    limit_weight: float = 0.0
+    limit_margin_rad: float = 0.1
     root_speed_factor: float = 1.0
     root_speed_margin_m_s: float = 0.5
     root_speed_window_s: float = 0.1
@@ -70,6 +72,8 @@ class RetargetConfig:
             "contact_anchor_weight",
             "rest_weight",
             "first_frame_rest_weight",
+            "limit_weight",
+            "limit_margin_rad",
             "root_speed_factor",
             "root_speed_margin_m_s",
             "root_speed_window_s",

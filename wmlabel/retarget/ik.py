@@ -64,6 +64,10 @@ class _Problem:
         self.diag = np.arange(self.nv) * (self.nv + 1)  # flat indices of an (nv, nv) matrix's diagonal
         self.rest_diag = np.zeros(self.nv)
         self.set_rest_weight(config.first_frame_rest_weight)
+        # the soft joint-limit band: within limit_margin_rad of a limit a joint's cost rises quadratically
+        margin = np.minimum(config.limit_margin_rad, 0.25 * (self.hi - self.lo))
+        self.soft_lo, self.soft_hi = self.lo + margin, self.hi - margin
+        self.limit_weight = float(config.limit_weight)
         self.res3 = np.empty(3)
         self.no_bound = np.full(3, np.inf)
 
@@ -252,12 +256,20 @@ class _Evaluation:
         self.eq = np.zeros(pb.nv)
         if fr.ref is not None:
             mujoco.mj_differentiatePos(m, self.eq, 1.0, q, fr.ref)
-        self.e_rest = pb.q0_joints - q[pb.qadr]
+        qj = q[pb.qadr]
+        self.e_rest = pb.q0_joints - qj
         self.cost = (
             self.target_cost
             + float(fr.w_prior @ (self.eq * self.eq))
             + pb.rest_weight * float(self.e_rest @ self.e_rest)
         )
+        self.e_lim = None
+        if pb.limit_weight > 0:
+            # inside the band next to a limit: the residual back to the band's edge (0 elsewhere)
+            e_lim = np.minimum(pb.soft_hi - qj, 0.0) + np.maximum(pb.soft_lo - qj, 0.0)
+            if e_lim.any():
+                self.e_lim = e_lim
+                self.cost += pb.limit_weight * float(e_lim @ e_lim)
         self.feet_xy = d.xpos[floor.ids, :2].copy()  # the next frame's contact anchor
 
 
@@ -280,6 +292,10 @@ def _normal_equations(pb: _Problem, floor: _Floor, S: _Stage, fr: _Frame, ev: _E
     H.flat[pb.diag] += fr.w_prior + pb.rest_diag
     g += fr.w_prior * ev.eq
     g[pb.dadr] += pb.rest_weight * ev.e_rest
+    if ev.e_lim is not None:
+        on = ev.e_lim != 0.0
+        H.flat[pb.diag[pb.dadr[on]]] += pb.limit_weight
+        g[pb.dadr[on]] += pb.limit_weight * ev.e_lim[on]
     return H, g
 
 

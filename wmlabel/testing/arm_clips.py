@@ -77,7 +77,7 @@ def arm_clip(name: str, seconds: float = 8.0, fps: float = 30.0, height_m: float
             hang = rot.rotation_from_wxyz(rot.quat_from_rotvec([0.0, 0.0, -1.3 * side]))
             fwd = rot.rotation_from_wxyz(rot.quat_from_rotvec(np.outer(-1.5 * lift, [1.0, 0.0, 0.0])))
             bp[:, sh] = (fwd * hang).as_rotvec()
-            bp[:, el, 1] = side * (0.2 + 0.5 * np.abs(np.sin(2 * np.pi * 0.9 * t)))
+            bp[:, el, 1] = side * (0.2 + 0.5 * np.sin(2 * np.pi * 0.9 * t) ** 2)
         squat = 0.9
         _stepping_legs(t, bp, hz=0.0, squat=squat)
         bp[:, SPINE1, 0] = 0.3 * lift  # the torso leans forward in the squat
