@@ -189,14 +189,7 @@ CASES = [
     ("cmu_131_01.bvh", "lafan"),
     ("cmu_131_01.bvh", "amp15"),
     ("gvhmr_tennis_hmr4d_results.pt", "smplh"),
-    # Known shortfall: with the light rest-pose pull that lets the arms follow the human, the 15-body layout
-    # (no spine, no toes, no twist about the bone) switches the left shoulder's branch twice in the swing
-    # (2 flips at frames 129 and 131); strict, so the day it passes the mark has to go.
-    pytest.param(
-        "gvhmr_tennis_hmr4d_results.pt",
-        "amp15",
-        marks=pytest.mark.xfail(strict=True, reason="2 shoulder flips in the tennis swing from 15 bodies"),
-    ),
+    ("gvhmr_tennis_hmr4d_results.pt", "amp15"),
 ]
 
 

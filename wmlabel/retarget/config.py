@@ -43,7 +43,7 @@ class RetargetConfig:
     first_frame_iterations: int = 60
     tolerance: float = 1e-6
     relative_tolerance: float = 1e-3
-    stage1_skip_cost: float = 1.0
+    stage1_skip_cost: float = 100.0
     mink_damping: float = 0.5
     mink_max_iterations: int = 50
     reference_height_m: float = 1.70
