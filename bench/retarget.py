@@ -20,8 +20,8 @@
     python bench/retarget.py [--skip-mink] [--gmr DIR] [--hard-seconds S] [--quick]
 
 ``--quick``: the hard clip at 20 s and no throughput section. ``--ablation``: only the table of which term holds
-the arms back (the default solve against the old firm rest pull, no rest pull, no temporal prior) on the arm clips
-and the shared samples.
+the arms back and what keeps the solve smooth (the default solve against the old firm rest pull, no rest pull, no
+temporal prior, stage 1 on more frames, no soft joint limits) on the arm clips and the shared samples.
 """
 
 from __future__ import annotations
@@ -281,6 +281,8 @@ ABLATION = (
     ("rest pull in frame 0 only", {"rest_weight": 0.0}),
     ("no temporal prior", {"accel_weight": 0.0, "velocity_weight": 0.0}),
     ("stage 1 every frame", {"stage1_skip_cost": 0.0}),
+    ("stage 1 where its cost > 1", {"stage1_skip_cost": 1.0}),
+    ("no soft joint limits", {"limit_weight": 0.0}),
 )
 
 

@@ -91,7 +91,7 @@ def main() -> None:
                 human = read_source(src, positions=opts)[0]
                 m, r = retarget(human, profile)
                 f = figures(profile, m)
-                kp_x = gmr_keypoint_error(profile, m, full)
+                kp_x = gmr_keypoint_error(profile, m, full)[0]  # (overall, legs, arms): the overall figure
                 ratio = kp_x / kp_full
                 print(
                     f"{'  ' + layout + ' (' + src.suffix + ')':34s} {m.num_frames:6d} "

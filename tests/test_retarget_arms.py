@@ -18,8 +18,8 @@ GMR = {
     "reach_across": dict(kp=0.0549, legs=0.0439, arms=0.0678, jitter=0.0049, flips=0),
     "squat_arms_forward": dict(kp=0.0563, legs=0.0450, arms=0.0694, jitter=0.0022, flips=0),
 }
-# where the default solve is rougher than GMR's (a documented shortfall, docs/retarget.md): the arm crosses the
-# G1's shoulder-roll limit overhead, the squat clip's smooth synthetic keypoints leave GMR very little to smooth
+# where the default solve's jitter is above GMR's (a documented shortfall, docs/retarget.md): the arm crosses the
+# G1's shoulder-roll limit overhead and moves to another branch; GMR's elbows stay still on both clips
 JITTER_SHORTFALL = {"arms_overhead", "squat_arms_forward"}
 
 
@@ -44,9 +44,9 @@ def test_arms_and_legs_follow_the_human_better_than_gmr(solved, name):
     arms = [v for k, v in per_body.items() if any(p in k for p in ("shoulder", "elbow", "wrist"))]
     assert rep["keypoint_error_arms_mean_m"] == pytest.approx(sum(arms) / len(arms))
     assert rep["joint_limit_violations"] == 0
+    assert rep["flips"] == 0
     if name not in JITTER_SHORTFALL:
         assert rep["jitter_rad_frame2"] <= gmr["jitter"]
-        assert rep["flips"] == 0
 
 
 @pytest.mark.parametrize("name", ["arm_swing_fast", "reach_across"])
