@@ -177,17 +177,22 @@ def rate_limit_matrices(mat: np.ndarray, max_step_rad: float) -> np.ndarray:
     out = q.copy()
     t = int(np.argmax(step > max_step_rad)) + 1
     while t < len(q):
-        rel = quat_mul(quat_conj(out[t - 1]), q[t])
-        ang = 2.0 * np.arccos(min(1.0, abs(rel[0])))
-        if ang <= max_step_rad:
+        p, target = out[t - 1], q[t]
+        c = float(p @ target)  # the scalar part of p⁻¹ ⊗ target: cos of half the angle between them
+        if c < 0.0:
+            target, c = -target, -c
+        half = float(np.arccos(min(1.0, c)))
+        if 2.0 * half <= max_step_rad:
             out[t] = q[t]
             later = np.flatnonzero(step[t:] > max_step_rad)  # caught up: jump to the next fast stretch
             if not len(later):
                 break
             t += int(later[0]) + 1
             continue
-        axis = quat_to_rotvec(rel)
-        out[t] = quat_mul(out[t - 1], quat_from_rotvec(axis * (max_step_rad / ang)))
+        # the geodesic step of max_step_rad from p toward the target: p ⊗ exp(f · log(p⁻¹ ⊗ target)), f the
+        # step's fraction of the angle, written as the slerp from p to the target at f
+        f = max_step_rad / (2.0 * half)
+        out[t] = (np.sin((1.0 - f) * half) * p + np.sin(f * half) * target) / np.sin(half)
         t += 1
     return quat_to_matrix(out)
 
