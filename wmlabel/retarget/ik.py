@@ -137,7 +137,7 @@ class _Stage:
     jac_views: list
     rot_views: list
     anchor_rows: np.ndarray  # the feet's x, y rows (in foot_z_rows order), for the contact anchor
-    anchor_sides: list
+    anchor_sides: np.ndarray
     anchor_bodies: np.ndarray
     # stage 1's row weights on this stage's rows (stage 2 only, when stage 1's bodies are a subset of its own):
     # stage 1's cost of a configuration then comes from the same evaluation
@@ -177,7 +177,7 @@ def _stages(config, body_ids: np.ndarray, nv: int) -> list[_Stage]:
                 [(int(body_ids[b]), Jp[3 * i : 3 * i + 3]) for i, b in enumerate(pos_b)],
                 [(int(body_ids[b]), Jr[3 * i : 3 * i + 3]) for i, b in enumerate(rot_b)],
                 np.array([r for row, _ in fz for r in (row - 2, row - 1)], dtype=int),
-                [side for _, side in fz],
+                np.array([side for _, side in fz], dtype=int),
                 body_ids[pos_b][[row // 3 for row, _ in fz]] if fz else np.zeros(0, int),
             )
         )
@@ -243,9 +243,10 @@ class _Evaluation:
         shared = float(self.wf @ (self.ef * self.ef))
         self.we = w * e
         self.w_h = w
-        if fr.anchor_xy is not None and len(S.anchor_rows):
+        c_anchor = fr.contact[S.anchor_sides] if fr.anchor_xy is not None and len(S.anchor_rows) else None
+        if c_anchor is not None and c_anchor.any():
             # a contact foot stays where it stood: |p_xy − p_xy(t−1)|² weighted by the contact weight
-            wa = np.repeat(pb.cfg.contact_anchor_weight * fr.contact[S.anchor_sides], 2)
+            wa = np.repeat(pb.cfg.contact_anchor_weight * c_anchor, 2)
             ea = (fr.anchor_xy[S.anchor_sides] - d.xpos[S.anchor_bodies, :2]).reshape(-1)
             shared += float(wa @ (ea * ea))
             self.w_h = w.copy()
@@ -266,7 +267,7 @@ class _Evaluation:
         self.e_lim = None
         if pb.limit_weight > 0:
             # inside the band next to a limit: the residual back to the band's edge (0 elsewhere)
-            e_lim = np.minimum(pb.soft_hi - qj, 0.0) + np.maximum(pb.soft_lo - qj, 0.0)
+            e_lim = np.clip(qj, pb.soft_lo, pb.soft_hi) - qj
             if e_lim.any():
                 self.e_lim = e_lim
                 self.cost += pb.limit_weight * float(e_lim @ e_lim)
