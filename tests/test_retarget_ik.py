@@ -139,3 +139,28 @@ def test_sole_point_jacobian_from_the_foot_jacobians_equals_mujocos(g1):
     slow = floor.jacobian(pb.m, pb.d, ev.pts)
     np.testing.assert_allclose(fast, slow, atol=1e-10)
     assert np.abs(slow).max() > 0.1
+
+
+def test_soft_joint_limits_stop_a_joint_at_the_band_edge_over_frames(g1):
+    """An elbow driven linearly through its upper limit: without the soft band it runs into the hard bound and
+    halts in one frame; with it, it stops near the band's inner edge (limit_margin_rad short of the limit),
+    decelerating over more than one frame (a smaller largest second difference)."""
+    import dataclasses
+
+    cfg = default_config(g1)
+    T, fps = 40, 30.0
+    j = list(g1.joint_names).index("left_elbow")
+    lo, hi = g1.joint_limits_rad[j]
+    q = np.tile(g1.default_qpos(), (T, 1))
+    q[:, g1.qpos_adr[j]] = np.linspace(hi - 0.6, hi + 0.4, T)  # the targets' elbow goes 0.4 rad past the limit
+    tg = _targets_from_robot(g1, cfg, q)
+    elbow, second = {}, {}
+    for w in (0.0, cfg.limit_weight):
+        out = solve_dls(g1, dataclasses.replace(cfg, limit_weight=w), tg, fps=fps)
+        elbow[w] = out[:, g1.qpos_adr[j]]
+        assert np.all(elbow[w] <= hi + 1e-9) and np.all(elbow[w] >= lo - 1e-9)
+        second[w] = float(np.abs(np.diff(elbow[w][5:], 2)).max())  # past the first frames' start-up
+    assert cfg.limit_weight > 0 and cfg.limit_margin_rad > 0
+    assert elbow[0.0].max() == pytest.approx(hi)
+    assert elbow[cfg.limit_weight].max() < hi - 0.5 * cfg.limit_margin_rad
+    assert second[cfg.limit_weight] < 0.8 * second[0.0]
