@@ -29,6 +29,7 @@ from wmlabel.ingest.skeleton import (
     NEUTRAL_ANKLE_HEIGHT_M,
     NEUTRAL_STATURE_M,
     NEUTRAL_TOE_HEIGHT_M,
+    REQUIRED_SMPL,
     SMPL_JOINT_NAMES,
     SMPL_PARENTS,
     Y_UP_TO_Z_UP,
@@ -36,21 +37,6 @@ from wmlabel.ingest.skeleton import (
     stance_floor_z,
 )
 
-REQUIRED_SMPL = (
-    "pelvis",
-    "left_hip",
-    "right_hip",
-    "left_knee",
-    "right_knee",
-    "left_ankle",
-    "right_ankle",
-    "left_shoulder",
-    "right_shoulder",
-    "left_elbow",
-    "right_elbow",
-    "left_wrist",
-    "right_wrist",
-)
 UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu_asf": 0.0254 / 0.45}
 TYPICAL_LEG_LENGTH_M = 0.85
 

@@ -29,6 +29,7 @@ from wmlabel.ingest.skeleton import (
     NEUTRAL_ANKLE_HEIGHT_M,
     NEUTRAL_STATURE_M,
     NEUTRAL_TOE_HEIGHT_M,
+    REQUIRED_SMPL,
     SMPL_JOINT_NAMES,
     SMPL_PARENTS,
     Y_UP_TO_Z_UP,
@@ -40,11 +41,6 @@ from wmlabel.log import warn
 POSITIONS_FIELD = "global_joint_positions"
 UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 UP_AXES = ("z", "y")
-#: the SMPL joints the retarget needs (its position targets and the pelvis / torso frames)
-REQUIRED_SMPL = (
-    "pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
-    "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
-)  # fmt: skip
 #: statures (m) a reading in the given units must give to be taken as a person
 _STATURE_RANGE_M = (0.5, 2.6)
 _USED = (POSITIONS_FIELD, "joint_names", "fps", "up_axis", "units", "height")
