@@ -90,6 +90,7 @@ def _neutral_offsets() -> np.ndarray:
         raise RuntimeError("smpl_neutral_skeleton.json is not in SMPL joint order")
     return np.array([j["offset_m"] for j in data["joints"]], dtype=np.float64)
 
+
 #: the SMPL joints the retarget needs from every source (its position targets and the pelvis / torso frames)
 REQUIRED_SMPL = (
     "pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
