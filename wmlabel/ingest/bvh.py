@@ -26,15 +26,13 @@ from wmlabel.errors import InputError
 from wmlabel.ingest.bvh_families import FAMILIES
 from wmlabel.ingest.common import clip_id_for, source_record
 from wmlabel.ingest.skeleton import (
-    NEUTRAL_ANKLE_HEIGHT_M,
-    NEUTRAL_STATURE_M,
-    NEUTRAL_TOE_HEIGHT_M,
     REQUIRED_SMPL,
     SMPL_JOINT_NAMES,
     SMPL_PARENTS,
     Y_UP_TO_Z_UP,
-    neutral_skeleton,
+    foot_heights_m,
     stance_floor_z,
+    stature_from_leg_m,
 )
 
 UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu_asf": 0.0254 / 0.45}
@@ -303,16 +301,9 @@ def read_bvh(path: str | Path, height_m: float | None = None, unit_m: float | No
     fps = 1.0 / data.frame_time_s
     if abs(fps - round(fps)) < 1e-3 * fps:
         fps = float(round(fps))
-    neutral = neutral_skeleton()
-    n_legs = [
-        np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_knee")])
-        + np.linalg.norm(neutral.offsets_m[SMPL_JOINT_NAMES.index(f"{s}_ankle")])
-        for s in ("left", "right")
-    ]
-    est_height = NEUTRAL_STATURE_M * leg_u * unit / float(np.mean(n_legs))
+    est_height = stature_from_leg_m(leg_u * unit)
     h = float(height_m) if height_m is not None else est_height
-    s = h / NEUTRAL_STATURE_M
-    ankle_h, toe_h = NEUTRAL_ANKLE_HEIGHT_M * s, NEUTRAL_TOE_HEIGHT_M * s
+    ankle_h, toe_h = foot_heights_m(h)
     floor_z = stance_floor_z(pos, smpl_names, fps, ankle_h, toe_h)
     pos[..., 2] -= floor_z
     md = {

@@ -26,15 +26,14 @@ from wmlabel.ingest.common import clip_id_for, float_array, source_record
 from wmlabel.ingest.layouts import LAYOUTS, Layout, normalise_joint_name
 from wmlabel.ingest.limb_frames import orientations_from_positions
 from wmlabel.ingest.skeleton import (
-    NEUTRAL_ANKLE_HEIGHT_M,
     NEUTRAL_STATURE_M,
-    NEUTRAL_TOE_HEIGHT_M,
     REQUIRED_SMPL,
     SMPL_JOINT_NAMES,
     SMPL_PARENTS,
     Y_UP_TO_Z_UP,
-    neutral_skeleton,
+    foot_heights_m,
     stance_floor_z,
+    stature_from_leg_m,
 )
 from wmlabel.log import warn
 
@@ -284,16 +283,6 @@ def leg_length_m(pos_m: np.ndarray, names: list[str]) -> float:
     return float(np.median((legs[0] + legs[1]) / 2))
 
 
-def stature_from_leg_m(leg_m: float) -> float:
-    """The SMPL neutral stature scaled by the ratio of ``leg_m`` to the neutral body's leg length."""
-    off = neutral_skeleton().offsets_m
-    i = {n: SMPL_JOINT_NAMES.index(n) for n in ("left_knee", "left_ankle", "right_knee", "right_ankle")}
-    neutral_leg = np.mean(
-        [np.linalg.norm(off[i[f"{s}_knee"]]) + np.linalg.norm(off[i[f"{s}_ankle"]]) for s in ("left", "right")]
-    )
-    return NEUTRAL_STATURE_M * leg_m / float(neutral_leg)
-
-
 def _leg_and_stature(pos_m: np.ndarray, names: list[str], units_assumed: bool, path: Path) -> tuple[float, float]:
     """(leg length, stature estimate) in m; with the units assumed (metres by default), a stature no person
     has is refused, naming the unit that fits."""
@@ -347,8 +336,7 @@ def read_positions(path: str | Path, options: PositionOptions | None = None, hei
         pos = pos @ Y_UP_TO_Z_UP.T
     leg, est = _leg_and_stature(pos, smpl_names, units_from == "default", path)
     h = float(height_m) if height_m is not None else file_height if file_height is not None else est
-    s = h / NEUTRAL_STATURE_M
-    ankle_h, toe_h = NEUTRAL_ANKLE_HEIGHT_M * s, NEUTRAL_TOE_HEIGHT_M * s
+    ankle_h, toe_h = foot_heights_m(h)
     floor_z = stance_floor_z(pos, smpl_names, fps, ankle_h, toe_h)
     pos[..., 2] -= floor_z
     md = {

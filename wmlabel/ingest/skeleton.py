@@ -189,6 +189,23 @@ def sole_height_per_frame(
     return np.min(np.stack(cands, axis=1), axis=1)
 
 
+def stature_from_leg_m(leg_m: float) -> float:
+    """The SMPL neutral stature (m) scaled by the ratio of ``leg_m`` (hip → knee → ankle, m) to the neutral body's
+    leg length: the subject height a reader assumes when the source gives none."""
+    off = neutral_skeleton().offsets_m
+    i = {n: SMPL_JOINT_NAMES.index(n) for n in ("left_knee", "left_ankle", "right_knee", "right_ankle")}
+    neutral_leg = np.mean(
+        [np.linalg.norm(off[i[f"{s}_knee"]]) + np.linalg.norm(off[i[f"{s}_ankle"]]) for s in ("left", "right")]
+    )
+    return NEUTRAL_STATURE_M * leg_m / float(neutral_leg)
+
+
+def foot_heights_m(stature_m: float) -> tuple[float, float]:
+    """(ankle, toe) joint heights above the sole (m) of the neutral body scaled to a subject of ``stature_m``."""
+    s = stature_m / NEUTRAL_STATURE_M
+    return NEUTRAL_ANKLE_HEIGHT_M * s, NEUTRAL_TOE_HEIGHT_M * s
+
+
 def stance_floor_z(joint_pos_m: np.ndarray, joint_names, fps: float, ankle_height_m: float, toe_height_m: float,
                    speed_threshold_m_s: float = 0.25) -> float:
     """Floor height (m) of a clip: the lowest sole estimate over its *stance* frames.
