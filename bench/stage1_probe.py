@@ -1,12 +1,14 @@
 """Stage-1 probe: how fast a PPO setting learns to stand and sit, evaluated every few iterations.
 
     python bench/stage1_probe.py LABELS --out DIR [--clip demo_sit_025cm] [--iterations 300]
-        [--chunk 50] [--num-envs 64] [--init-std 0.2] [--noise-correlation 0.9] [--kl-stop 1.5] [--ankle-feedback 2.5]
+        [--chunk 50] [--num-envs 64] [--init-std 0.2] [--noise-correlation 0.9] [--kl-stop 1.5] [--critic-lr 1e-3]
+        [--critic-dims 256-128-64] [--ankle-feedback 2.5]
         [--start adaptive|start|uniform] [--first-frame-ratio 0.5] [--assist] [--privileged-domain]
         [--no-randomization] [--pushes] [--eval-pushes] [--feet box|capsules] [--history 4] [--seed 0]
 
 Trains like ``wmtrain ppo LABELS --clip ID --aids --residual --gains asap`` with the settings given (each maps to
-one config field: ``PPOConfig.init_std`` / ``noise_correlation`` / ``learning_rate`` / ``kl_stop``,
+one config field: ``PPOConfig.init_std`` / ``noise_correlation`` / ``learning_rate`` / ``kl_stop`` /
+``critic_learning_rate`` / ``critic_hidden_dims``,
 ``EnvConfig.ankle_tilt_feedback`` / ``privileged_domain`` / ``history_steps``, ``StartSamplingConfig.mode`` /
 ``first_frame_ratio``, ``assist.enabled``,
 ``PhysicsConfig.foot_geoms``) and every ``--chunk`` iterations evaluates the deterministic policy as ``wmtrain eval``
@@ -44,6 +46,8 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--noise-correlation", type=float, default=0.9)
     p.add_argument("--lr", type=float, default=None)
     p.add_argument("--kl-stop", type=float, default=None, help="PPOConfig.kl_stop (0: rsl_rl's update, every epoch)")
+    p.add_argument("--critic-lr", type=float, default=None, help="PPOConfig.critic_learning_rate (0: the actor's)")
+    p.add_argument("--critic-dims", default=None, help="PPOConfig.critic_hidden_dims, e.g. 256-128-64")
     p.add_argument("--ankle-feedback", type=float, default=0.0)
     p.add_argument("--start", choices=("adaptive", "start", "uniform"), default="adaptive")
     p.add_argument("--first-frame-ratio", type=float, default=0.5)
@@ -74,6 +78,10 @@ def _configs(a):
         ppo["learning_rate"] = a.lr
     if a.kl_stop is not None:
         ppo["kl_stop"] = a.kl_stop
+    if a.critic_lr is not None:
+        ppo["critic_learning_rate"] = a.critic_lr
+    if a.critic_dims:
+        ppo["critic_hidden_dims"] = tuple(int(h) for h in a.critic_dims.split("-"))
     return cfg, PPOConfig(**ppo)
 
 

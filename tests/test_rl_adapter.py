@@ -105,10 +105,12 @@ def test_checkpoint_numbering_and_the_iteration_counter(g1, tmp_path):
 def test_learning_rate_is_the_adaptive_schedules_state(g1, tmp_path):
     runner = _runner(g1, tmp_path / "run")
     rsl.set_learning_rate(runner.alg, 3.3e-4)
-    assert all(g["lr"] == pytest.approx(3.3e-4) for g in runner.alg.optimizer.param_groups)
-    runner.learn(1)  # the adaptive schedule moves PPO.learning_rate and writes it to the optimiser
+    actor_group, critic_group = runner.alg.optimizer.param_groups  # the critic has its own rate (the default)
+    assert actor_group["lr"] == pytest.approx(3.3e-4) and critic_group["lr"] == pytest.approx(1e-3)
+    runner.learn(1)  # the adaptive schedule moves PPO.learning_rate and writes it to the actor's group only
     lr = runner.alg.learning_rate
-    assert lr != pytest.approx(1e-3) and all(g["lr"] == pytest.approx(lr) for g in runner.alg.optimizer.param_groups)
+    assert lr != pytest.approx(1e-3) and actor_group["lr"] == pytest.approx(lr)
+    assert critic_group["lr"] == pytest.approx(1e-3)
     ck = rsl.read_checkpoint(checkpoints(tmp_path / "run")[-1])
     assert rsl.checkpoint_learning_rate(ck) == pytest.approx(lr)
 
@@ -128,7 +130,8 @@ def test_normaliser_is_fixed_between_rollout_and_update(g1, monkeypatch):
         return out
 
     monkeypatch.setattr(MLPModel, "get_kl_divergence", recording)
-    runner = _runner(g1)  # 2 environments x 4 steps, one mini-batch per update
+    shared = PPOConfig(**{**TINY.__dict__, "critic_learning_rate": 0.0})  # rsl_rl's own schedule measures the KL
+    runner = _runner(g1, cfg=shared)  # 2 environments x 4 steps, one mini-batch per update
     norm = rsl.model_modules(runner.alg)[0].obs_normalizer
     runner.learn(1)
     assert int(norm.count) == 2 * TINY.num_steps_per_env  # one update of the statistics per iteration
@@ -283,3 +286,49 @@ def test_a_kl_stop_above_twice_the_target_lowers_the_adaptive_rate(g1):
     runner.learn(1)
     assert runner.alg.update_steps == 1 and runner.alg.update_kl > 2 * cfg.desired_kl  # one step overshot
     assert runner.alg.learning_rate == pytest.approx(1e-3 / 1.5)
+
+
+def _one_update_with_critic_rate(g1, critic_lr):
+    """One iteration whose actor stops after its first step (lr 1e-3 overshoots the KL limit); returns the
+    algorithm, the critic's squared error on the rollout's returns before and after, and the actor's first weight
+    at each optimiser step."""
+    torch.manual_seed(0)
+    cfg = PPOConfig(num_steps_per_env=8, learning_rate=1e-3, kl_stop=1.5, critic_learning_rate=critic_lr,
+                    actor_hidden_dims=(32,), critic_hidden_dims=(32,), save_interval=10**6, obs_normalization=False,
+                    clip_value_loss=False)  # the clip would cap each value's move at 0.2 whatever the steps
+    runner = make_runner(make_env(g1, quiet_cfg(), num_envs=8, num_frames=40), cfg, None, "cpu", quiet=True)
+    alg = runner.alg
+    seen = {"actor": []}
+    update, step = alg.update, alg.optimizer.step
+
+    def capturing():
+        st = alg.storage
+        seen["obs"], seen["returns"] = st.observations.flatten(0, 1).clone(), st.returns.flatten(0, 1).clone()
+        with torch.no_grad():
+            seen["before"] = float((alg.critic(seen["obs"]) - seen["returns"]).pow(2).mean())
+        return update()
+
+    def stepping():
+        seen["actor"].append(next(alg.actor.parameters()).detach().clone())
+        return step()
+
+    alg.update, alg.optimizer.step = capturing, stepping
+    runner.learn(1)
+    with torch.no_grad():
+        after = float((alg.critic(seen["obs"]) - seen["returns"]).pow(2).mean())
+    return alg, cfg, seen["before"], after, seen["actor"]
+
+
+def test_the_critic_keeps_training_after_the_actors_kl_stop(g1):
+    """With its own rate the critic takes every planned mini-batch although the actor stopped after its first
+    (value loss only: the actor does not move after the stop); with rsl_rl's shared rate it stops with the actor,
+    and fits the returns far less in the same update."""
+    own, cfg, before_own, after_own, actor_own = _one_update_with_critic_rate(g1, 1e-3)
+    shared, _, before_shared, after_shared, _ = _one_update_with_critic_rate(g1, 0.0)
+    planned = cfg.num_learning_epochs * cfg.num_mini_batches
+    assert own.update_steps == 1 and shared.update_steps == 1  # both actors overshot on their first step
+    assert own.critic_steps == planned and len(own.optimizer.param_groups) == 2
+    assert shared.critic_steps == 1 and len(shared.optimizer.param_groups) == 1
+    assert not any(not torch.equal(a, b) for a, b in zip(actor_own[1:], actor_own[2:]))  # critic-only steps
+    assert before_own == pytest.approx(before_shared)
+    assert after_own < 0.5 * after_shared

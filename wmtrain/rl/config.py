@@ -30,6 +30,12 @@ class PPOConfig:
     # An update ends once its KL from the rollout's policy exceeds kl_stop × desired_kl (rsl_adapter.KLStopPPO;
     # 0 = rsl_rl's update, every epoch whatever the KL): docs/results.md "Keeping what is learned".
     kl_stop: float = 1.5
+    # The critic's own fixed learning rate, trained on every mini-batch even after the actor's KL stop
+    # (rsl_adapter.KLStopPPO); 0 = rsl_rl's shared rate, the actor's.
+    critic_learning_rate: float = 1e-3
+    # rsl_rl's clipped value loss (each value kept within clip_param of the rollout's per update); False: plain
+    # squared error (Spinning Up's value loss).
+    clip_value_loss: bool = True
     num_learning_epochs: int = 5
     num_mini_batches: int = 4
     clip_param: float = 0.2
@@ -88,6 +94,7 @@ def runner_config(cfg: PPOConfig, extra_groups: tuple[str, ...] = ()) -> dict:
         "algorithm": {
             "class_name": KL_STOP_PPO,
             "kl_stop": cfg.kl_stop,
+            "critic_learning_rate": cfg.critic_learning_rate,
             "num_learning_epochs": cfg.num_learning_epochs,
             "num_mini_batches": cfg.num_mini_batches,
             "clip_param": cfg.clip_param,
@@ -97,7 +104,7 @@ def runner_config(cfg: PPOConfig, extra_groups: tuple[str, ...] = ()) -> dict:
             "entropy_coef": cfg.entropy_coef,
             "learning_rate": cfg.learning_rate,
             "max_grad_norm": cfg.max_grad_norm,
-            "use_clipped_value_loss": True,
+            "use_clipped_value_loss": cfg.clip_value_loss,
             "schedule": cfg.schedule,
             "desired_kl": cfg.desired_kl,
         },

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import itertools
 import re
 from importlib.metadata import version
 from pathlib import Path
@@ -159,9 +160,11 @@ def load_checkpoint(runner, checkpoint: str | Path | dict, device: str = "cpu", 
 
 
 def set_learning_rate(alg, lr: float) -> None:
-    """Set PPO's current learning rate (the adaptive schedule continues from it) on every parameter group."""
+    """Set PPO's current (actor) learning rate, from which the adaptive schedule continues: every parameter group
+    when actor and critic share the rate, the actor's group when the critic has its own (:class:`KLStopPPO`)."""
     alg.learning_rate = float(lr)
-    for group in alg.optimizer.param_groups:
+    groups = alg.optimizer.param_groups
+    for group in groups[:1] if getattr(alg, "separate_critic", False) else groups:
         group["lr"] = alg.learning_rate
 
 
@@ -215,29 +218,53 @@ class CorrelatedGaussian(GaussianDistribution):
 # ------------------------------------------------------------------ PPO with a KL stop
 #: ``algorithm["class_name"]`` of :class:`KLStopPPO`.
 KL_STOP_PPO = f"{__name__}:KLStopPPO"
+LR_FLOOR, LR_CEILING = 1e-5, 1e-2  # rsl_rl's adaptive schedule's bounds
 
 
 class KLStopPPO(PPO):
-    """rsl_rl's PPO whose update ends once the policy has moved by more than ``kl_stop × desired_kl`` from the
-    rollout's (the early stopping of Schulman et al.'s PPO baselines / Spinning Up's ``target_kl``).
+    """rsl_rl's PPO whose actor update ends once the policy has moved by more than ``kl_stop × desired_kl`` from the
+    rollout's, while the critic keeps its own learning rate and trains on every planned mini-batch (Spinning Up's
+    PPO: early stopping on ``target_kl`` for the policy, ``train_v_iters`` steps at ``vf_lr`` for the value).
 
     rsl_rl's adaptive schedule measures the KL of every mini-batch but only divides the learning rate by 1.5,
     down to a 1e-5 floor; at the floor nothing bounds how far the 5 epochs × 4 mini-batches of one update move
     the policy, and every update overshoots the trust region. Here, before each mini-batch step after the first,
     the mean KL between the rollout's action distribution and the current policy's on that mini-batch (one extra
-    forward pass of the actor) is compared with the limit and the remaining mini-batches are skipped once it is
-    above. ``kl_stop = 0`` is rsl_rl's update unchanged.
-    Under several processes the KL is averaged over the ranks, so all stop at the same step. ``update_steps`` and
-    ``update_kl`` hold the last update's mini-batch steps and measured KL; the loss means are over the steps
-    taken."""
+    forward pass of the actor) is compared with the limit and the actor's remaining steps are skipped once it is
+    above. ``kl_stop = 0`` never stops the actor.
 
-    def __init__(self, *args, kl_stop: float = 0.0, **kwargs) -> None:
+    rsl_rl's single optimiser gives actor and critic one rate, the one the actor's trust region sets (3e-5 here);
+    with the stop the critic would then get 1–3 such steps per iteration, too few to follow returns of tens.
+    With ``critic_learning_rate > 0`` the optimiser holds two parameter groups — the actor's at the adaptive rate,
+    the critic's at that fixed rate — and the adaptive rule (rate / 1.5 when a mini-batch's KL is above
+    2 × desired_kl, × 1.5 below desired_kl / 2, within [1e-5, 1e-2]) is applied here to the actor's group only;
+    after a stop the critic alone takes the remaining mini-batches (value loss only). ``critic_learning_rate = 0``
+    is rsl_rl's shared rate and joint steps (with the stop, the critic stops too).
+    Under several processes the KL is averaged over the ranks, so all stop at the same step. ``update_steps``,
+    ``critic_steps`` and ``update_kl`` hold the last update's actor steps, critic steps and measured KL."""
+
+    def __init__(self, *args, kl_stop: float = 0.0, critic_learning_rate: float = 0.0, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        if not kl_stop >= 0.0:
-            raise ValueError(f"kl_stop must be >= 0, got {kl_stop}")
+        if not kl_stop >= 0.0 or not critic_learning_rate >= 0.0:
+            raise ValueError(f"kl_stop and critic_learning_rate must be >= 0, got {kl_stop}, {critic_learning_rate}")
         self.kl_stop = float(kl_stop)
+        self.critic_learning_rate = float(critic_learning_rate)
+        if self.critic_learning_rate > 0.0:
+            critic_params = list(self.critic.parameters())
+            ids = {id(q) for q in critic_params}
+            actor_params = [q for q in dict.fromkeys(self.actor.parameters()) if id(q) not in ids]
+            self.optimizer = type(self.optimizer)(
+                [{"params": actor_params, "lr": self.learning_rate},
+                 {"params": critic_params, "lr": self.critic_learning_rate}]
+            )
         self.update_steps = 0
+        self.critic_steps = 0
         self.update_kl = 0.0
+        self._adaptive = self.schedule == "adaptive"
+
+    @property
+    def separate_critic(self) -> bool:
+        return self.critic_learning_rate > 0.0
 
     def _kl_since_rollout(self, batch) -> float:
         """Mean KL(rollout policy ‖ current policy) on ``batch``: one forward pass of the actor, with gradients
@@ -252,38 +279,101 @@ class KLStopPPO(PPO):
                 kl /= self.gpu_world_size
         return float(kl)
 
-    def _schedule_on_stop(self) -> None:
-        """rsl_rl's adaptive rule (lr / 1.5 above 2 × desired_kl, floor 1e-5) applied to the KL that stopped the
-        update: the schedule only sees the mini-batches that run, whose KL is below the limit, so without this
-        the rate could only rise."""
-        if self.schedule == "adaptive" and self.update_kl > 2.0 * self.desired_kl:
-            self.learning_rate = max(1e-5, self.learning_rate / 1.5)
-            for group in self.optimizer.param_groups:
-                group["lr"] = self.learning_rate
+    def _adapt_rate(self, kl: float, stopping: bool) -> None:
+        """rsl_rl's adaptive rule on a measured KL, on the actor's rate only when the critic has its own. With the
+        shared rate rsl_rl applies the rule itself to the mini-batches that run, whose KL is below the limit; the
+        one that stopped the update is applied here, or the rate could only rise."""
+        if not self._adaptive or not self.desired_kl:
+            return
+        if not self.separate_critic:
+            if not stopping:
+                return
+            groups = self.optimizer.param_groups
+        else:
+            groups = self.optimizer.param_groups[:1]
+        if kl > 2.0 * self.desired_kl:
+            self.learning_rate = max(LR_FLOOR, self.learning_rate / 1.5)
+        elif 0.0 < kl < self.desired_kl / 2.0:
+            self.learning_rate = min(LR_CEILING, self.learning_rate * 1.5)
+        for group in groups:
+            group["lr"] = self.learning_rate
+
+    def _value_loss(self, batch) -> torch.Tensor:
+        """rsl_rl's (clipped) value loss on ``batch``."""
+        values = self.critic(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[1])
+        if not self.use_clipped_value_loss:
+            return (batch.returns - values).pow(2).mean()
+        clipped = batch.values + (values - batch.values).clamp(-self.clip_param, self.clip_param)
+        return torch.max((values - batch.returns).pow(2), (clipped - batch.returns).pow(2)).mean()
+
+    def _critic_only_steps(self, batches) -> float:
+        """Value-loss steps of the critic's parameter group on ``batches``; returns the summed value loss."""
+        total = 0.0
+        for batch in batches:
+            loss = self._value_loss(batch)
+            self.optimizer.zero_grad(set_to_none=True)  # actor grads None: Adam leaves the actor untouched
+            (self.value_loss_coef * loss).backward()
+            if self.is_multi_gpu:
+                self.reduce_parameters()
+            torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
+            self.optimizer.step()
+            total += float(loss.detach())
+            self.critic_steps += 1
+        return total
 
     def update(self) -> tuple[dict[str, float], dict[str, float]]:
         limit = self.kl_stop * (self.desired_kl or 0.0)
+        measure = limit > 0.0 or (self.separate_critic and self.schedule == "adaptive")  # before it is switched
         storage = self.storage
         full = storage.mini_batch_generator
-        self.update_steps, self.update_kl = 0, 0.0
+        self.update_steps, self.critic_steps, self.update_kl = 0, 0, 0.0
+        extra_value = [0.0]
 
         def generator(num_mini_batches: int, num_epochs: int = 8):
-            for batch in full(num_mini_batches, num_epochs):
-                if self.update_steps and limit > 0.0:
+            batches = iter(full(num_mini_batches, num_epochs))
+            for batch in batches:
+                if self.update_steps and measure:
                     self.update_kl = self._kl_since_rollout(batch)
-                    if self.update_kl > limit:
-                        self._schedule_on_stop()
+                    stopping = limit > 0.0 and self.update_kl > limit
+                    self._adapt_rate(self.update_kl, stopping)
+                    if stopping:
+                        if self.separate_critic:
+                            extra_value[0] = self._critic_only_steps(itertools.chain([batch], batches))
                         return
                 yield batch
                 self.update_steps += 1
+                self.critic_steps += 1
 
         storage.mini_batch_generator = generator
+        schedule = self.schedule
+        self._adaptive = schedule == "adaptive"
+        if self.separate_critic:
+            self.schedule = "fixed"  # the rule runs in the generator, on the actor's group only
         try:
             loss, stats = super().update()
         finally:
             del storage.mini_batch_generator  # the class's method again
+            self.schedule = schedule
         planned = self.num_learning_epochs * self.num_mini_batches
+        value_sum = loss.get("value", 0.0) * planned + extra_value[0]
         loss = {k: v * planned / max(self.update_steps, 1) for k, v in loss.items()}
+        loss["value"] = value_sum / max(self.critic_steps, 1)
         stats["Optimizer/update_steps"] = float(self.update_steps)
+        stats["Optimizer/critic_steps"] = float(self.critic_steps)
         stats["Optimizer/update_kl"] = self.update_kl
+        stats["Optimizer/learning_rate"] = self.learning_rate
         return loss, stats
+
+    def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
+        """rsl_rl's load; an optimiser state with another parameter-group layout (a checkpoint of a run whose
+        critic shared the actor's rate) is not loaded: the optimiser starts fresh at the checkpoint's rate."""
+        cfg = dict(load_cfg if load_cfg is not None else self.get_default_load_cfg())
+        groups = (loaded_dict.get(OPTIMIZER_STATE) or {}).get("param_groups") or []
+        if cfg.get("optimizer") and len(groups) != len(self.optimizer.param_groups):
+            cfg["optimizer"] = False
+            out = super().load(loaded_dict, cfg, strict)
+            lr = checkpoint_learning_rate(loaded_dict)
+            if lr is not None:
+                set_learning_rate(self, lr)
+            return out
+        return super().load(loaded_dict, cfg, strict)
