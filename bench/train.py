@@ -11,7 +11,7 @@ Every step is the ``wmtrain`` command a user would type (printed before it runs)
     wmlabel demo --out WORK/demo                                   (only without --labels)
     wmtrain fit LABELS --out WORK/wm --epochs E
     wmtrain ppo LABELS --clip demo_sit_025cm --num-envs 256 --out WORK/baseline --iterations N1 \
-        --aids --residual --gains asap --ankle-feedback 2.5 --no-pushes
+        --aids --residual --gains asap --ankle-feedback 0 --no-pushes          (wmtrain ppo's defaults)
     wmtrain ppo ... --out WORK/wm_no_ft --iterations N1+N2 --wm WORK/wm/best.pt
     wmtrain finetune WORK/baseline --wm WORK/wm/best.pt --out WORK/wm_ft --iterations N2
     wmtrain eval WORK/baseline --compare WORK/wm_no_ft --compare WORK/wm_ft --task sit --trials 50 --out WORK/eval
@@ -52,8 +52,9 @@ LIBRARIES = {"sit": ("demo_sit_025cm", "demo_sit_020cm", "demo_sit_030cm"),
              "lean-elbow": ("demo_lean_elbow_20cm", "demo_lean_elbow_10cm", "demo_lean_elbow_30cm"),
              "lean-shoulder": ("demo_lean_shoulder_20cm", "demo_lean_shoulder_10cm", "demo_lean_shoulder_30cm")}
 ABLATIONS = {"residual": "without residual actions (`--residual` off)",
-             "ankle": "without the ankle law (`--ankle-feedback 0`)",
+             "ankle": "with the ankle law (`--ankle-feedback 2.5`)",
              "box": "capsule feet instead of box feet (trained and evaluated on capsules)"}
+ANKLE_LAW = 2.5  # rad per unit tilt error: the ankle ablation's law when the recipe has none
 STEPS_PER_ITERATION = 24  # PPOConfig.num_steps_per_env
 CALIBRATION_MARGIN = 1.35  # planned / calibrated seconds per iteration (see run_steps)
 WM_COST = 1.6  # seconds per iteration with the WM gate / without (docs/finetune.md: 3525 → 2255 env steps/s)
@@ -356,7 +357,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--checkpoint-trials", type=int, default=10)
     ap.add_argument("--checkpoints", type=int, default=6, help="baseline checkpoints to evaluate along the run")
     ap.add_argument("--wm-epochs", type=int, default=15)
-    ap.add_argument("--ankle-feedback", type=float, default=2.5, help="wmtrain ppo --ankle-feedback (0: off)")
+    ap.add_argument("--ankle-feedback", type=float, default=0.0, help="wmtrain ppo --ankle-feedback of the "
+                    "recipe (0: off, the default; the 'ankle' ablation adds the law at 2.5 when it is off)")
     ap.add_argument("--ft-ratio", type=float, default=0.4, help="fine-tuning / stage-1 iterations (paper 2000/5000)")
     ap.add_argument("--iterations", type=int, default=None, help="stage-1 iterations N1 (skips the calibration)")
     ap.add_argument("--ablations", nargs="*", default=list(ABLATIONS), choices=list(ABLATIONS))
@@ -448,12 +450,15 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
         else:
             abl = [labels, "--clip", a.reference, *flags]
             # wmtrain ppo's actions are residual by default: the residual ablation says --no-residual
+            ankle_ablation = 0.0 if a.ankle_feedback else ANKLE_LAW
             abl += (["--no-residual", "--ankle-feedback", a.ankle_feedback] if k == "residual"
-                    else ["--residual", "--ankle-feedback", 0])
+                    else ["--residual", "--ankle-feedback", ankle_ablation])
             run(f"ablation {k}", wmtrain + ["ppo", *abl, "--out", d, "--iterations", n1, "--save-interval", n1])
-        ablation_names[f"baseline ({d.name})"] = f"baseline {ABLATIONS[k]}"
+        name = "without the ankle law (`--ankle-feedback 0`)" if k == "ankle" and a.ankle_feedback else ABLATIONS[k]
+        ablation_names[f"baseline ({d.name})"] = f"baseline {name}"
     if a.ablations:
-        ablation_names["baseline (baseline)"] = "baseline (residual actions, ankle law, box feet: the recipe)"
+        law = "ankle law" if a.ankle_feedback else "no ankle law"
+        ablation_names["baseline (baseline)"] = f"baseline (residual actions, {law}, box feet: the recipe)"
         compare = [x for k in a.ablations for x in ("--compare", work / f"ablation_{k}")]
         run("eval ablations", wmtrain + ["eval", out["baseline"], *compare, *ev, "--out", work / "eval_ablations"])
     if not a.no_sim2sim:
