@@ -2,6 +2,7 @@
 ``wmtrain eval`` judges it, against env steps and wall seconds, with each run's time split.
 
     python bench/stage1_curve.py RUN [RUN ...] [--task sit] [--trials 20] [--seed 2000] [--png curves.png]
+                                 [--names "with the ankle law,without"]
 
 For each run: seconds per iteration split into collection and PPO update (the run's TensorBoard
 ``Performance/collection_time`` / ``learning_time``), env steps per second and the update's share of the
@@ -75,11 +76,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--trials", type=int, default=20)
     p.add_argument("--seed", type=int, default=2000)
     p.add_argument("--png", type=Path, default=None)
+    p.add_argument("--names", default=None, help="comma-separated legend names, one per run (default: folder names)")
     a = p.parse_args(argv)
     from wmtrain.runs import read_run
 
+    names = a.names.split(",") if a.names else [r.name for r in a.runs]
+    if len(names) != len(a.runs):
+        p.error("--names needs one name per run")
     curves = {}
-    for run in a.runs:
+    for run, name in zip(a.runs, names):
         saved = read_run(run)
         per_it = int(saved["num_envs"]) * int(saved["ppo"]["num_steps_per_env"])
         t = timing(run, per_it)
@@ -99,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         best = max(rows, key=lambda r: r["success_E2"])
         print(f"final (iteration {final['iteration']}) E2 {final['success_E2']:.2f}; best (iteration "
               f"{best['iteration']}) {best['success_E2']:.2f}; distance {best['success_E2'] - final['success_E2']:.2f}")
-        curves[run.name] = rows
+        curves[name] = rows
     if a.png:
         import matplotlib
 

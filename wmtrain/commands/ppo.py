@@ -32,10 +32,10 @@ def main(
     residual: bool = typer.Option(True, "--residual/--no-residual", help="Actions as offsets from the reference pose "
                                   "(on by default, a documented deviation: the actor's zero output tracks the "
                                   "reference; --no-residual is the paper's q* = q_default + 0.25 a)."),
-    ankle_feedback: float = typer.Option(0.0, "--ankle-feedback", min=0.0, help="Ankle balance feedback (a "
-                                         "documented deviation): both ankle-pitch targets += GAIN · forward tilt "
-                                         "error (pelvis gravity direction, robot − reference); 0 = off. "
-                                         "docs/env.md \"Ankle feedback\"."),
+    ankle_feedback: float = typer.Option(2.5, "--ankle-feedback", min=0.0, help="Ankle balance feedback (a "
+                                         "documented deviation, on by default): both ankle-pitch targets += GAIN · "
+                                         "forward tilt error (pelvis gravity direction, robot − reference), through "
+                                         "the action delay; 0 = off. docs/env.md \"Ankle feedback\"."),
     wm: Path | None = typer.Option(None, "--wm", help="WM checkpoint (wmtrain fit): gate torques with the WM from "
                                       "the start (the paper's 'WM w/o ft')."),
     backend: str | None = typer.Option(None, "--backend", help="Physics: cpu (C MuJoCo, default) or warp (MuJoCo "
