@@ -11,7 +11,7 @@ Every step is the ``wmtrain`` command a user would type (printed before it runs)
     wmlabel demo --out WORK/demo                                   (only without --labels)
     wmtrain fit LABELS --out WORK/wm --epochs E
     wmtrain ppo LABELS --clip demo_sit_025cm --num-envs 256 --out WORK/baseline --iterations N1 \
-        --aids --residual --gains asap --ankle-feedback 0 --no-pushes          (wmtrain ppo's defaults)
+        --aids --residual --gains asap --ankle-feedback 2.5 --no-pushes        (wmtrain ppo's defaults)
     wmtrain ppo ... --out WORK/wm_no_ft --iterations N1+N2 --wm WORK/wm/best.pt
     wmtrain finetune WORK/baseline --wm WORK/wm/best.pt --out WORK/wm_ft --iterations N2
     wmtrain eval WORK/baseline --compare WORK/wm_no_ft --compare WORK/wm_ft --task sit --trials 50 --out WORK/eval
@@ -52,7 +52,7 @@ LIBRARIES = {"sit": ("demo_sit_025cm", "demo_sit_020cm", "demo_sit_030cm"),
              "lean-elbow": ("demo_lean_elbow_20cm", "demo_lean_elbow_10cm", "demo_lean_elbow_30cm"),
              "lean-shoulder": ("demo_lean_shoulder_20cm", "demo_lean_shoulder_10cm", "demo_lean_shoulder_30cm")}
 ABLATIONS = {"residual": "without residual actions (`--residual` off)",
-             "ankle": "with the ankle law (`--ankle-feedback 2.5`)",
+             "ankle": "without the ankle law (`--ankle-feedback 0`)",
              "box": "capsule feet instead of box feet (trained and evaluated on capsules)"}
 ANKLE_LAW = 2.5  # rad per unit tilt error: the ankle ablation's law when the recipe has none
 STEPS_PER_ITERATION = 24  # PPOConfig.num_steps_per_env
@@ -357,8 +357,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--checkpoint-trials", type=int, default=10)
     ap.add_argument("--checkpoints", type=int, default=6, help="baseline checkpoints to evaluate along the run")
     ap.add_argument("--wm-epochs", type=int, default=15)
-    ap.add_argument("--ankle-feedback", type=float, default=0.0, help="wmtrain ppo --ankle-feedback of the "
-                    "recipe (0: off, the default; the 'ankle' ablation adds the law at 2.5 when it is off)")
+    ap.add_argument("--ankle-feedback", type=float, default=2.5, help="wmtrain ppo --ankle-feedback of the "
+                    "recipe (2.5, wmtrain ppo's default; the 'ankle' ablation turns it off, or on at 2.5 when it is 0)")
     ap.add_argument("--ft-ratio", type=float, default=0.4, help="fine-tuning / stage-1 iterations (paper 2000/5000)")
     ap.add_argument("--iterations", type=int, default=None, help="stage-1 iterations N1 (skips the calibration)")
     ap.add_argument("--ablations", nargs="*", default=list(ABLATIONS), choices=list(ABLATIONS))
@@ -454,7 +454,8 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
             abl += (["--no-residual", "--ankle-feedback", a.ankle_feedback] if k == "residual"
                     else ["--residual", "--ankle-feedback", ankle_ablation])
             run(f"ablation {k}", wmtrain + ["ppo", *abl, "--out", d, "--iterations", n1, "--save-interval", n1])
-        name = "without the ankle law (`--ankle-feedback 0`)" if k == "ankle" and a.ankle_feedback else ABLATIONS[k]
+        name = f"with the ankle law (`--ankle-feedback {ANKLE_LAW}`)" if k == "ankle" and not a.ankle_feedback \
+            else ABLATIONS[k]
         ablation_names[f"baseline ({d.name})"] = f"baseline {name}"
     if a.ablations:
         law = "ankle law" if a.ankle_feedback else "no ankle law"
