@@ -189,7 +189,8 @@ def test_load_widened_keeps_the_stage1_learning_rate(g1, tmp_path):
     small.learn(1)
     assert load_widened(big, tmp_path / "model_41.pt", K) == 41
     assert big.alg.learning_rate == pytest.approx(3.3e-4)
-    assert all(gr["lr"] == pytest.approx(3.3e-4) for gr in big.alg.optimizer.param_groups)
+    actor_group, critic_group = big.alg.optimizer.param_groups  # the critic keeps its own fixed rate
+    assert actor_group["lr"] == pytest.approx(3.3e-4) and critic_group["lr"] == pytest.approx(cfg.critic_learning_rate)
     w_small = model_modules(small.alg)[0].state_dict()[FIRST_LAYER_WEIGHT]
     w_big = model_modules(big.alg)[0].state_dict()[FIRST_LAYER_WEIGHT]
     torch.testing.assert_close(w_big[:, : w_small.shape[1]], w_small)
