@@ -4,28 +4,20 @@ from pathlib import Path
 
 import typer
 
+from wmlabel.commands import source_options as opts
+
 
 def main(
     inputs: list[Path] = typer.Argument(
         ..., help="Motion files (AMASS .npz, joint positions .npz / .npy, GVHMR .pt, BVH) or directories (recursive)."
     ),
     out: Path = typer.Option(..., "--out", help="Output dataset directory (human_motion Parquet, one file per clip)."),
-    body_model_dir: Path | None = typer.Option(
-        None, "--body-model-dir", help="Folder with SMPL/SMPL-H/SMPL-X model files (else the neutral skeleton)."
-    ),
-    height_m: float | None = typer.Option(
-        None, "--height-m", help="Subject stature in metres (overrides the estimate)."
-    ),
-    layout: str | None = typer.Option(
-        None, "--layout", help="Joint order of joint-position files: smplh, smplx, lafan, mocap, smpl22, amp15."
-    ),
+    body_model_dir: Path | None = opts.BODY_MODEL_DIR,
+    height_m: float | None = opts.HEIGHT_M,
+    layout: str | None = opts.LAYOUT,
     fps: float | None = typer.Option(None, "--fps", help="Frame rate of joint-position files that store none."),
-    up_axis: str | None = typer.Option(
-        None, "--up-axis", help="Up axis (z or y) of joint-position files that store none (default: the layout's)."
-    ),
-    units: str | None = typer.Option(
-        None, "--units", help="Units (m, cm, mm) of joint-position files that store none (default: m)."
-    ),
+    up_axis: str | None = opts.UP_AXIS,
+    units: str | None = opts.UNITS,
 ) -> None:
     """Read motion sources into human_motion Parquet (Z-up, metres, SMPL joint names, floor at z = 0)."""
     from wmlabel.cliutil import run_each

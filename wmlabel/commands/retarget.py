@@ -4,6 +4,8 @@ from pathlib import Path
 
 import typer
 
+from wmlabel.commands import source_options as opts
+
 
 def main(
     inputs: list[Path] = typer.Argument(
@@ -23,22 +25,12 @@ def main(
     config: Path | None = typer.Option(
         None, "--config", help="TOML merged over the robot's retarget config (body map, weights, scales, solver)."
     ),
-    body_model_dir: Path | None = typer.Option(
-        None, "--body-model-dir", help="Folder with SMPL/SMPL-H/SMPL-X model files (else the neutral skeleton)."
-    ),
-    height_m: float | None = typer.Option(
-        None, "--height-m", help="Subject stature in metres (overrides the estimate)."
-    ),
+    body_model_dir: Path | None = opts.BODY_MODEL_DIR,
+    height_m: float | None = opts.HEIGHT_M,
     method: str | None = typer.Option(None, "--method", help="IK solver: dls (fast, default) or mink (reference)."),
-    layout: str | None = typer.Option(
-        None, "--layout", help="Joint order of joint-position files: smplh, smplx, lafan, mocap, smpl22, amp15."
-    ),
-    up_axis: str | None = typer.Option(
-        None, "--up-axis", help="Up axis (z or y) of joint-position files that store none (default: the layout's)."
-    ),
-    units: str | None = typer.Option(
-        None, "--units", help="Units (m, cm, mm) of joint-position files that store none (default: m)."
-    ),
+    layout: str | None = opts.LAYOUT,
+    up_axis: str | None = opts.UP_AXIS,
+    units: str | None = opts.UNITS,
 ) -> None:
     """Retarget human motion onto the robot: keypoint IK, ground alignment, quality report per clip."""
     from wmlabel.cliutil import run_each
