@@ -16,57 +16,23 @@ best row is printed beside it, so that a run that loses what it learned shows as
 from __future__ import annotations
 
 import argparse
-import os
-import shutil
 import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
-
-
-def scalars(run_dir: Path) -> dict[str, np.ndarray]:
-    """TensorBoard scalars of an rsl_rl run: tag → values in iteration order."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    acc = EventAccumulator(str(run_dir), size_guidance={"scalars": 0})
-    acc.Reload()
-    return {t: np.array([e.value for e in sorted(acc.Scalars(t), key=lambda e: e.step)]) for t in acc.Tags()["scalars"]}
+from train import checkpoint_success, scalars  # bench/train.py: TensorBoard scalars, every checkpoint evaluated
 
 
 def timing(run_dir: Path, steps_per_iteration: int) -> dict:
     """Median seconds per iteration (collection, update), env steps/s and update share of a run; cumulative wall
     seconds after each iteration."""
     s = scalars(run_dir)
-    col, upd = s["Performance/collection_time"], s["Performance/learning_time"]
+    col, upd = s["Performance/collection_time"][1], s["Performance/learning_time"][1]
     it_s = col + upd
     return {"collection_s": float(np.median(col)), "update_s": float(np.median(upd)),
             "env_steps_per_s": float(steps_per_iteration / np.median(it_s)),
             "update_share": float(np.median(upd / it_s)), "wall_s": np.cumsum(it_s)}
-
-
-def evaluate_checkpoints(run_dir: Path, task: str, trials: int, seed: int) -> list[dict]:
-    """Success and mean survival per condition of every checkpoint (each alone in a scratch run directory)."""
-    from wmtrain.evaluate.protocol import ProtocolConfig, evaluate_run
-    from wmtrain.ppo import checkpoints
-
-    rows = []
-    with tempfile.TemporaryDirectory() as scratch:
-        for ck in checkpoints(run_dir):
-            it = int(ck.stem.split("_")[1])
-            tmp = Path(scratch) / f"it{it}"
-            tmp.mkdir()
-            shutil.copy(run_dir / "run.json", tmp / "run.json")
-            os.symlink(ck.resolve(), tmp / ck.name)
-            recs = evaluate_run(tmp, task, ProtocolConfig(trials=trials, num_envs=trials, seed=seed, record_trials=0),
-                                experiment=f"it{it}")
-            row = {"iteration": it}
-            for i in range(3):
-                cond = [r for r in recs if r.condition_index == i]
-                row[f"success_E{i + 1}"] = float(np.mean([r.success for r in cond]))
-                row[f"steps_E{i + 1}"] = float(np.mean([r.steps for r in cond]))
-            rows.append(row)
-    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n{run.name}: {saved['num_envs']} envs, {per_it} env steps per iteration; collection "
               f"{t['collection_s']:.2f} s + update {t['update_s']:.2f} s per iteration (medians), "
               f"{t['env_steps_per_s']:.0f} env steps/s, update share {t['update_share']:.2f}", flush=True)
-        rows = evaluate_checkpoints(run, a.task, a.trials, a.seed)
+        with tempfile.TemporaryDirectory() as scratch:
+            rows = checkpoint_success(run, a.task, a.trials, Path(scratch), seed=a.seed)
         print(f"{'iteration':>9} {'env steps':>10} {'wall s':>7}  success E1 / E2 / E3   survival E1 / E2 / E3")
         for r in rows:
             it = r["iteration"]

@@ -145,8 +145,9 @@ def condition_labels(task: str) -> list[str]:
     return [c.label for c in conditions(task)]
 
 
-def checkpoint_success(run_dir: Path, task: str, trials: int, work: Path) -> list[dict]:
-    """Success per condition of every checkpoint of a run: each checkpoint alone in a scratch run directory."""
+def checkpoint_success(run_dir: Path, task: str, trials: int, work: Path, seed: int = 0) -> list[dict]:
+    """Success per condition of every checkpoint of a run (evaluation seeds from ``seed``): each checkpoint alone in a
+    scratch run directory under ``work``."""
     from wmtrain.evaluate.protocol import ProtocolConfig, evaluate_run
     from wmtrain.ppo import checkpoints
 
@@ -159,7 +160,7 @@ def checkpoint_success(run_dir: Path, task: str, trials: int, work: Path) -> lis
         if not (tmp / ck.name).exists():
             os.symlink(ck.resolve(), tmp / ck.name)
         recs = evaluate_run(
-            tmp, task, ProtocolConfig(trials=trials, num_envs=trials, record_trials=0), experiment=f"it{it}"
+            tmp, task, ProtocolConfig(trials=trials, num_envs=trials, seed=seed, record_trials=0), experiment=f"it{it}"
         )
         row = {"iteration": it, "env_steps": (it + 1) * STEPS_PER_ITERATION}
         for i in range(3):
