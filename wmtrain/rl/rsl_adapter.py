@@ -361,7 +361,6 @@ class KLStopPPO(PPO):
         stats["Optimizer/update_steps"] = float(self.update_steps)
         stats["Optimizer/critic_steps"] = float(self.critic_steps)
         stats["Optimizer/update_kl"] = self.update_kl
-        stats["Optimizer/learning_rate"] = self.learning_rate
         return loss, stats
 
     def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
