@@ -7,10 +7,9 @@ import warnings
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from test_untrusted_input import _assert_one_line_error, _cli
 
 from wmlabel import rotations as rot
-from wmlabel.cli import app
 from wmlabel.errors import InputError
 from wmlabel.ingest import read_source
 from wmlabel.ingest.layouts import LAYOUTS
@@ -243,17 +242,6 @@ def test_positions_alone_meet_the_quality_bars(tmp_path, g1, full_retargets, nam
 # ------------------------------------------------------------------ one-line errors through the CLI
 
 
-def _cli(*args):
-    res = CliRunner().invoke(app, [str(a) for a in args])
-    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
-    return res
-
-
-def _one_line_error(res, path, needle):
-    assert res.exit_code == 1, res.output
-    assert "Traceback" not in res.output
-    lines = [ln for ln in res.output.splitlines() if ln.startswith("error: ")]
-    assert lines and lines[0].startswith(f"error: {path}: ") and needle in lines[0], res.output
 
 
 def _bad(tmp_path, name, **fields):
@@ -291,13 +279,13 @@ def _bad(tmp_path, name, **fields):
 )  # fmt: skip
 def test_bad_files_give_one_line_errors(tmp_path, name, fields, args, needle):
     path = _bad(tmp_path, name, **fields)
-    _one_line_error(_cli("ingest", path, "--out", tmp_path / "out", *args), path, needle)
+    _assert_one_line_error(_cli("ingest", path, "--out", tmp_path / "out", *args), path, needle)
 
 
 def test_units_not_metres_are_caught_and_options_checked(tmp_path, walk):
     path = tmp_path / "cm.npz"
     np.savez(path, global_joint_positions=layout_positions(walk, "amp15") * 100, fps=30)
-    _one_line_error(_cli("ingest", path, "--out", tmp_path / "out"), path, "give --units (cm fits)")
+    _assert_one_line_error(_cli("ingest", path, "--out", tmp_path / "out"), path, "give --units (cm fits)")
     res = _cli("ingest", path, "--out", tmp_path / "o2", "--units", "cm")
     assert res.exit_code == 0, res.output
     for opt, val in (("--layout", "smpl23"), ("--up-axis", "x"), ("--units", "inch"), ("--fps", "0")):
@@ -310,10 +298,11 @@ def test_pickled_joint_names_and_npy_are_refused_unrun(tmp_path):
     path = tmp_path / "obj.npz"
     np.savez(path, global_joint_positions=np.zeros((5, 15, 3)), fps=30,
              joint_names=np.array(list(LAYOUTS["amp15"].joints), dtype=object))  # fmt: skip
-    _one_line_error(_cli("ingest", path, "--out", tmp_path / "out"), path, "holds Python objects")
+    _assert_one_line_error(_cli("ingest", path, "--out", tmp_path / "out"), path, "holds Python objects")
     npy = tmp_path / "obj.npy"
     np.save(npy, np.array([{"a": 1}], dtype=object), allow_pickle=True)
-    _one_line_error(_cli("ingest", npy, "--out", tmp_path / "out", "--layout", "amp15"), npy, "holds Python objects")
+    res = _cli("ingest", npy, "--out", tmp_path / "out", "--layout", "amp15")
+    _assert_one_line_error(res, npy, "holds Python objects")
     with pytest.raises(InputError, match="give --layout"):
         read_positions(npy)
 
