@@ -5,6 +5,7 @@ An rsl-rl-lib upgrade that changes one of them fails here, by name, rather than 
 
 from __future__ import annotations
 
+import os
 import types
 
 import pytest
@@ -332,3 +333,29 @@ def test_the_critic_keeps_training_after_the_actors_kl_stop(g1):
     assert not any(not torch.equal(a, b) for a, b in zip(actor_own[1:], actor_own[2:]))  # critic-only steps
     assert before_own == pytest.approx(before_shared)
     assert after_own < 0.5 * after_shared
+
+
+@pytest.mark.parametrize("update_threads", [2, 0])
+def test_the_update_takes_its_own_threads_and_gives_the_callers_back(g1, update_threads):
+    """Collection runs with the caller's torch threads (the physics has the cores); the PPO update, while the
+    physics idles, with ``update_threads`` (0: every core); afterwards the caller's setting is back."""
+    cfg = PPOConfig(**{**TINY.__dict__, "update_threads": update_threads})
+    runner = _runner(g1, cfg=cfg)
+    alg = runner.alg
+    seen = []
+    step = alg.optimizer.step
+
+    def stepping():
+        seen.append(torch.get_num_threads())
+        return step()
+
+    alg.optimizer.step = stepping
+    runner.learn(1)
+    assert seen and set(seen) == {update_threads or os.cpu_count()}
+    assert torch.get_num_threads() == 1  # the one_torch_thread fixture's setting
+
+
+def test_update_threads_must_be_a_count():
+    with pytest.raises(InputError, match="update_threads"):
+        PPOConfig(update_threads=-1)
+    assert PPOConfig().update_threads == 0

@@ -38,6 +38,10 @@ class PPOConfig:
     clip_value_loss: bool = True
     num_learning_epochs: int = 5
     num_mini_batches: int = 4
+    # torch CPU threads of the PPO update (0 = every core): the physics threads idle while the networks learn, so
+    # the update takes the cores collection used; collection keeps the caller's setting (docs/env.md "Where the
+    # time goes").
+    update_threads: int = 0
     clip_param: float = 0.2
     gamma: float = 0.99
     lam: float = 0.95
@@ -51,8 +55,11 @@ class PPOConfig:
         problems = [
             f"{f.name} must be a positive integer"
             for f in fields(self)
-            if f.type == "int" and (isinstance(getattr(self, f.name), bool) or getattr(self, f.name) < 1)
+            if f.type == "int" and f.name != "update_threads"
+            and (isinstance(getattr(self, f.name), bool) or getattr(self, f.name) < 1)
         ]
+        if isinstance(self.update_threads, bool) or not isinstance(self.update_threads, int) or self.update_threads < 0:
+            problems.append("update_threads must be an integer >= 0 (0 = every core)")
         problems += [
             f"{f.name} must be a finite number >= 0"
             for f in fields(self)
@@ -95,6 +102,7 @@ def runner_config(cfg: PPOConfig, extra_groups: tuple[str, ...] = ()) -> dict:
             "class_name": KL_STOP_PPO,
             "kl_stop": cfg.kl_stop,
             "critic_learning_rate": cfg.critic_learning_rate,
+            "update_threads": cfg.update_threads,
             "num_learning_epochs": cfg.num_learning_epochs,
             "num_mini_batches": cfg.num_mini_batches,
             "clip_param": cfg.clip_param,

@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import io
 import itertools
+import os
 import re
 from importlib.metadata import version
 from pathlib import Path
@@ -240,11 +241,15 @@ class KLStopPPO(PPO):
     2 × desired_kl, × 1.5 below desired_kl / 2, within [1e-5, 1e-2]) is applied here to the actor's group only;
     after a stop the critic alone takes the remaining mini-batches (value loss only). ``critic_learning_rate = 0``
     is rsl_rl's shared rate and joint steps (with the stop, the critic stops too).
+    The update runs with ``update_threads`` torch threads (0: every core) and gives the caller's setting back.
     Under several processes the KL is averaged over the ranks, so all stop at the same step. ``update_steps``,
     ``critic_steps`` and ``update_kl`` hold the last update's actor steps, critic steps and measured KL."""
 
-    def __init__(self, *args, kl_stop: float = 0.0, critic_learning_rate: float = 0.0, **kwargs) -> None:
+    def __init__(self, *args, kl_stop: float = 0.0, critic_learning_rate: float = 0.0, update_threads: int = 1,
+                 **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        # 0 = every core, shared among the processes of a distributed run
+        self.update_threads = int(update_threads) or max(1, (os.cpu_count() or 1) // dist_info()[2])
         if not kl_stop >= 0.0 or not critic_learning_rate >= 0.0:
             raise ValueError(f"kl_stop and critic_learning_rate must be >= 0, got {kl_stop}, {critic_learning_rate}")
         self.kl_stop = float(kl_stop)
@@ -349,11 +354,14 @@ class KLStopPPO(PPO):
         self._adaptive = schedule == "adaptive"
         if self.separate_critic:
             self.schedule = "fixed"  # the rule runs in the generator, on the actor's group only
+        threads = torch.get_num_threads()
+        torch.set_num_threads(self.update_threads)  # the physics is idle during the update
         try:
             loss, stats = super().update()
         finally:
             del storage.mini_batch_generator  # the class's method again
             self.schedule = schedule
+            torch.set_num_threads(threads)
         planned = self.num_learning_epochs * self.num_mini_batches
         value_sum = loss.get("value", 0.0) * planned + extra_value[0]
         loss = {k: v * planned / max(self.update_steps, 1) for k, v in loss.items()}
