@@ -36,6 +36,11 @@ class InferConfig:
     - ``seat_slab_thickness_m``: a seat whose box down to the ground cannot be placed (the body's own legs
       pass under its top in some frame: feet hanging under a high stool or on its rung, legs under a
       table) is fitted as its top slab of this thickness, which is what the body rests on (0: never).
+    - ``perch_reach_m``: when no seat fits under the lowest seat points and the body rests with its feet off
+      the ground (a perch on a high stool), the seat's top is set by the anchor's (buttocks') lowest point, and
+      while the anchor is within this horizontal distance of where it rests (getting on, perching, getting
+      off), the seat and contact bodies' own geoms in the seat (hips and thighs sliding over its edge, a hand
+      gripping it) are its contact, not a conflict (about a step; 0: no perch seat).
     - ``min_back_tilt_deg``: a trunk must recline at least this far from vertical to be resting on a
       back surface (an upright trunk holds itself); beds steeper than 90 - this are not inferred.
     - ``wall_snap_deg``: a wall normal within this angle of the trunk's forward or lateral axis is
@@ -72,6 +77,7 @@ class InferConfig:
     back_thickness_m: float = 0.08
     wall_thickness_m: float = 0.10
     seat_slab_thickness_m: float = 0.05
+    perch_reach_m: float = 0.4
     min_back_tilt_deg: float = 20.0
     wall_snap_deg: float = 25.0
     foot_ground_tolerance_m: float = 0.03

@@ -48,6 +48,8 @@ def fit_rect(
     cfg: InferConfig,
     reach_a0: float | None = None,
     protect: np.ndarray | None = None,
+    own: tuple[np.ndarray, np.ndarray] | None = None,
+    tolerated_frames: int | None = None,
 ) -> tuple[np.ndarray | None, int, str, np.ndarray]:
     """Footprint [a0, a1, b0, b1] of a box under ``plane``: the contact points ``core_ab`` plus
     ``margin_m``, trimmed so that no robot geom of any frame sinks more than the penetration
@@ -56,17 +58,23 @@ def fit_rect(
     A contact point over which some other geom passes through the box's volume (a thigh's end
     above the shin that hangs down in front of a seat) is dropped from the contact points, except
     the ``protect``-ed ones (the points that define the plane). Returns (rect or None, frames with a
-    conflict at a protected point, reason, mask of the kept contact points)."""
+    conflict at a protected point, reason, mask of the kept contact points).
+
+    ``own`` = (samples, (T,) frame mask): the body's own contact with the support in those frames (hips and
+    thighs sliding over a seat's edge while getting on, a hand gripping it) is no conflict. A contact point is
+    dropped when a geom passes over it in more than ``tolerated_frames`` frames (default 2 % of the clip's)."""
     loc = plane.local(kin.sample_pos_m)  # (T, S, 3)
     r = kin.sample_radius_m[None, :] + np.zeros(loc.shape[:2])
     sinks = (loc[..., 2] - r < -cfg.penetration_tolerance_m) & (loc[..., 2] + r > -plane.thickness_m)
     sinks[:, exclude_samples] = False
+    if own is not None:
+        sinks[np.ix_(np.asarray(own[1], dtype=bool), np.asarray(own[0], dtype=np.int64))] = False
     t_idx, s_idx = np.nonzero(sinks)
     pa, pb, pr = loc[t_idx, s_idx, 0], loc[t_idx, s_idx, 1], r[t_idx, s_idx] + cfg.clearance_m
     # which contact points does a sinking geom pass over (frame count per point)?
     cover = (np.abs(pa[None] - core_ab[:, :1]) < pr[None]) & (np.abs(pb[None] - core_ab[:, 1:2]) < pr[None])  # (M, N)
     frames_over = np.array([len(np.unique(t_idx[c])) for c in cover]) if len(pa) else np.zeros(len(core_ab), dtype=int)
-    tolerated = max(1, int(0.02 * kin.sample_pos_m.shape[0]))
+    tolerated = max(1, int(0.02 * kin.sample_pos_m.shape[0])) if tolerated_frames is None else tolerated_frames
     protected = np.zeros(len(core_ab), dtype=bool)
     if protect is not None:
         protected[protect] = True
