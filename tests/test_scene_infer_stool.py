@@ -10,7 +10,7 @@ from wmlabel.geometry import runs_of_true
 from wmlabel.scene.infer import InferConfig, infer_scene
 from wmlabel.scene.infer.kinematics import forward_kinematics
 from wmlabel.testing.scripted import scripted_scene
-from wmlabel.testing.stool import stool_motion
+from wmlabel.testing.stool import edge_perch_motion, stool_motion
 
 
 def _top(box) -> float:
@@ -38,7 +38,8 @@ def test_a_high_stool_is_found_at_the_height_the_body_rests_on(g1, seat_height_m
     assert roles == ["seat"], report  # no wall beside the arms, no back
     seat = scene.boxes[0]
     assert abs(_top(seat) - seat_height_m) < 0.02
-    assert seat.evidence["support"] == "slab"  # the shins hang under its top: no box down to the ground fits
+    # feet off the ground: the seat is anchored on the buttocks, behind the shins that hang under its front
+    assert seat.evidence["anchor"] == "buttocks"
     lab = annotate(m, g1, scene)
     runs = runs_of_true(lab.weightless_interval)
     assert len(runs) == 1
@@ -50,6 +51,58 @@ def test_a_high_stool_is_found_at_the_height_the_body_rests_on(g1, seat_height_m
     assert inter / np.count_nonzero(truth | lab.weightless_interval) > 0.9
 
 
-def test_without_the_slab_the_perch_gets_no_seat(g1, perch):
-    scene, _ = infer_scene(perch, g1, InferConfig(seat_slab_thickness_m=0.0))
+def test_without_the_slab_or_the_buttocks_anchor_the_perch_gets_no_seat(g1, perch):
+    scene, _ = infer_scene(perch, g1, InferConfig(seat_slab_thickness_m=0.0, perch_reach_m=0.0))
     assert not [b for b in scene.boxes if b.evidence["role"] == "seat"]
+
+
+def test_without_the_slab_the_buttocks_anchor_still_finds_the_stool(g1, perch):
+    scene, _ = infer_scene(perch, g1, InferConfig(seat_slab_thickness_m=0.0))
+    (seat,) = [b for b in scene.boxes if b.evidence["role"] == "seat"]
+    assert seat.evidence["anchor"] == "buttocks" and seat.evidence["support"] == "ground"
+    assert abs(_top(seat) - 0.60) < 0.02
+
+
+@pytest.fixture(scope="module")
+def edge_perch(g1):
+    return edge_perch_motion(g1)
+
+
+def test_the_edge_perch_looks_like_a_retargeted_real_one(g1, edge_perch):
+    m = edge_perch
+    kin = forward_kinematics(m, g1)
+    top = _top(scripted_scene(m).boxes[0])
+    low = kin.sample_pos_m[..., 2] - kin.sample_radius_m
+    lowest = {g: low[:, kin.sample_geom == kin.geom_names.index(g)].min(axis=1) for g in kin.geom_names}
+    mid = int(4.0 * m.fps)
+    soles = np.isin(kin.sample_geom, kin.sole_geoms)
+    assert low[mid, soles].min() > 0.05  # feet off the ground
+    assert 0.02 < lowest["pelvis"][0] - top < 0.06  # standing, the buttocks barely above the top
+    pelvis_xy = kin.body_pos_m[:, kin.body_id("pelvis"), :2]
+    assert np.linalg.norm(pelvis_xy[0] - pelvis_xy[mid]) < 0.15  # it stands almost where it rests
+    assert top - lowest["right_thigh"][mid] > 0.08  # the thighs slope down to the knees
+    assert top - 0.06 < lowest["right_hand"][mid] < top - 0.01  # the hand grips the edge, below the top
+    assert (lowest["right_hip"][: int(m.fps)] < top - 0.05).all()  # standing, the hips are inside the stool
+
+
+def test_a_perch_from_its_edge_is_found_on_the_buttocks(g1, edge_perch):
+    m = edge_perch
+    top = _top(scripted_scene(m).boxes[0])
+    scene, report = infer_scene(m, g1)
+    seats = [b for b in scene.boxes if b.evidence["role"] == "seat"]
+    assert len(seats) == 1, report
+    assert abs(_top(seats[0]) - top) < 0.02
+    assert seats[0].evidence["anchor"] == "buttocks"
+    lab = annotate(m, g1, scene)
+    runs = runs_of_true(lab.weightless_interval)
+    assert len(runs) == 1
+    perch_a, perch_b = (int(x * m.fps) for x in m.metadata["scripted"]["perch_s"])
+    assert runs[0][0] <= perch_a and runs[0][1] >= perch_b
+    truth = annotate(m, g1, scripted_scene(m)).weightless_interval
+    assert np.count_nonzero(truth & lab.weightless_interval) / np.count_nonzero(truth | lab.weightless_interval) > 0.9
+
+
+def test_on_the_lowest_seat_points_the_edge_perch_seat_sinks_to_the_hips(g1, edge_perch):
+    scene, _ = infer_scene(edge_perch, g1, InferConfig(perch_reach_m=0.0))
+    top = _top(scripted_scene(edge_perch).boxes[0])
+    assert all(abs(_top(b) - top) > 0.03 for b in scene.boxes if b.evidence["role"] == "seat")

@@ -57,3 +57,57 @@ def stool_motion(
     scene = Scene(name="stool", boxes=[stool])
     scripted = {"kind": "stool", "scene": scene.to_dict(), "perch_s": [2.0, 7.0]}
     return _motion(profile, clip_id, fps, root, quat, dof, scripted)
+
+
+def edge_perch_motion(
+    profile,
+    fps: float = 50.0,
+    *,
+    approach_m: float = 0.12,
+    sink_m: float = 0.04,
+    hip_flex_rad: float = 1.0,
+    knee_rad: float = 1.6,
+    hand_pitch_rad: float = 0.3,
+    clip_id: str = "edge_perch",
+) -> RobotMotion:
+    """A perch as real high-stool sits look once retargeted: the robot stands 1 s only ``approach_m`` in front of
+    where it will rest, its pelvis' lowest point barely above the stool's top; in 1 s it slides back over the edge
+    at standing height while its hips and knees fold (the thighs sweep through the seat's front, the feet leave
+    the ground), then sinks ``sink_m`` onto the top in 0.4 s; it perches 3 s with the thighs sloping steeply down
+    to the knees (``hip_flex_rad`` of hip flexion: their knee ends ≈ 0.1 m below the buttocks), the feet off the
+    ground (on the rungs) and the right hand on the seat's edge beside the hip (shoulder pitched by
+    ``hand_pitch_rad``, a few cm below the top); it gets down the same way and stands 0.6 s.
+
+    ``metadata["scripted"]``: ``scene`` (the stool's top, a 5 cm slab 0.3 × 0.3 m under the pelvis, whose height is
+    the perched pelvis geom's lowest point), ``perch_s`` (the perch's [start, end] in s)."""
+    from wmlabel.scene.infer.kinematics import forward_kinematics
+    from wmlabel.scene.model import Box, Scene
+
+    base = sit_motion(profile, 0.25, fps)  # its standing pose, trunk and arms
+    names = list(profile.joint_names)
+    stand = base.dof_pos_rad[0]
+    perch = stand.copy()
+    for side in ("left", "right"):
+        perch[names.index(f"{side}_hip_pitch")] = -hip_flex_rad
+        perch[names.index(f"{side}_knee")] = knee_rad
+        perch[names.index(f"{side}_ankle_pitch")] = 0.0
+    perch[names.index("right_shoulder_pitch")] = hand_pitch_rad
+    perch[names.index("right_shoulder_roll")] = -0.3
+    T = int(round(7.0 * fps))
+    t = np.arange(T) / fps
+    fold = _smoothstep(t - 1.0) * (t < 5.0) + _smoothstep(6.0 - t) * (t >= 5.0)  # slide back / forward
+    sink = _smoothstep((t - 2.0) / 0.4) * (t < 5.0) + _smoothstep((5.4 - t) / 0.4) * (t >= 5.0)
+    dof = stand[None] + fold[:, None] * (perch - stand)[None]
+    root = np.tile(base.root_pos_m[0], (T, 1))
+    quat = np.tile(base.root_quat_wxyz[0], (T, 1))
+    root[:, 0] += approach_m * (1.0 - fold)
+    root[:, 2] -= sink_m * sink
+    kin = forward_kinematics(_motion(profile, clip_id, fps, root, quat, dof, {}), profile)
+    mid = int(round(4.0 * fps))
+    smp = np.isin(kin.sample_geom, kin.geoms_of(["pelvis"]))
+    top = float((kin.sample_pos_m[mid, smp, 2] - kin.sample_radius_m[smp]).min())
+    centre = kin.body_pos_m[mid, kin.body_id("pelvis")]
+    stool = Box("stool", [float(centre[0]), 0.0, top - 0.025], [0.15, 0.15, 0.025], kind="chair")
+    scene = Scene(name="edge_perch", boxes=[stool])
+    scripted = {"kind": "stool", "scene": scene.to_dict(), "perch_s": [2.4, 5.0]}
+    return _motion(profile, clip_id, fps, root, quat, dof, scripted)

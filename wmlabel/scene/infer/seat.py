@@ -20,16 +20,19 @@ HEIGHT_TRIES = 8
 
 
 def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg: InferConfig) -> Candidate:
-    """A horizontal seat under the seat bodies resting in frames [s, e): on their lowest points
-    (:func:`fit_seat_on_lowest`), or, when that gives no usable seat and the body rests with its feet off the
-    ground, on the buttocks (:func:`fit_perch`), whichever is the more confident."""
+    """A horizontal seat under the seat bodies resting in frames [s, e). A body that rests with its feet off the
+    ground rests on something under its buttocks: then the seat is anchored there (:func:`fit_perch`), and only
+    when that gives no usable seat on the seat bodies' lowest points (:func:`fit_seat_on_lowest`, the only fit
+    while a foot is on the ground), whichever is the more confident."""
+    perch = None
+    if cfg.perch_reach_m > 0.0 and feet_off_ground(kin, np.arange(s, e), cfg) >= 0.5:
+        perch = fit_perch(kin, s, e, extra_support_xy, cfg)
+        if perch.box is not None and perch.confidence >= cfg.confidence_threshold:
+            return perch
     cand = fit_seat_on_lowest(kin, s, e, extra_support_xy, cfg)
-    if cand.box is not None and cand.confidence >= cfg.confidence_threshold:
-        return cand
-    if cfg.perch_reach_m <= 0.0 or feet_off_ground(kin, np.arange(s, e), cfg) < 0.5:
-        return cand
-    perch = fit_perch(kin, s, e, extra_support_xy, cfg)
-    return perch if perch.confidence > cand.confidence or cand.box is None and perch.box is not None else cand
+    if perch is not None and (perch.confidence > cand.confidence or cand.box is None and perch.box is not None):
+        return perch
+    return cand
 
 
 def fit_seat_on_lowest(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg: InferConfig) -> Candidate:
