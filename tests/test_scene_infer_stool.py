@@ -102,7 +102,11 @@ def test_a_perch_from_its_edge_is_found_on_the_buttocks(g1, edge_perch):
     assert np.count_nonzero(truth & lab.weightless_interval) / np.count_nonzero(truth | lab.weightless_interval) > 0.9
 
 
-def test_on_the_lowest_seat_points_the_edge_perch_seat_sinks_to_the_hips(g1, edge_perch):
-    scene, _ = infer_scene(edge_perch, g1, InferConfig(perch_reach_m=0.0))
+@pytest.mark.parametrize("reach_m", [0.0, 1e-4])
+def test_without_its_own_contact_tolerated_the_edge_perch_seat_sinks_to_the_hips(g1, edge_perch, reach_m):
+    # 0: the lowest-point fit alone; 1e-4: the buttocks anchor, but the hips settling into the seat as the body
+    # sinks onto it (outside the rest itself) count as a body passing through it
+    scene, _ = infer_scene(edge_perch, g1, InferConfig(perch_reach_m=reach_m))
     top = _top(scripted_scene(edge_perch).boxes[0])
-    assert all(abs(_top(b) - top) > 0.03 for b in scene.boxes if b.evidence["role"] == "seat")
+    seats = [b for b in scene.boxes if b.evidence["role"] == "seat"]
+    assert all(abs(_top(b) - top) > 0.03 and "anchor" not in b.evidence for b in seats)

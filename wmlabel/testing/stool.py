@@ -71,12 +71,13 @@ def edge_perch_motion(
     clip_id: str = "edge_perch",
 ) -> RobotMotion:
     """A perch as real high-stool sits look once retargeted: the robot stands 1 s only ``approach_m`` in front of
-    where it will rest, its pelvis' lowest point barely above the stool's top; in 1 s it slides back over the edge
-    at standing height while its hips and knees fold (the thighs sweep through the seat's front, the feet leave
-    the ground), then sinks ``sink_m`` onto the top in 0.4 s; it perches 3 s with the thighs sloping steeply down
-    to the knees (``hip_flex_rad`` of hip flexion: their knee ends ≈ 0.1 m below the buttocks), the feet off the
-    ground (on the rungs) and the right hand on the seat's edge beside the hip (shoulder pitched by
-    ``hand_pitch_rad``, a few cm below the top); it gets down the same way and stands 0.6 s.
+    where it will rest, its pelvis' lowest point barely above the stool's top and its hip geoms already inside the
+    stool; in 1 s it slides back over the edge at standing height while its hips and knees fold (the thighs sweep
+    through the seat's front, the feet leave the ground), then sinks ``sink_m`` onto the top in 0.4 s; it perches
+    2.6 s with the thighs sloping steeply down to the knees (``hip_flex_rad`` of hip flexion: their knee ends
+    ≈ 0.17 m below the buttocks, the hip geoms ≈ 4 cm), the feet off the ground (on the rungs) and the right hand
+    on the seat's edge beside the hip (shoulder pitched by ``hand_pitch_rad``, ≈ 3 cm below the top); it rises in
+    0.4 s while sliding forward in 1 s, and stands 1 s.
 
     ``metadata["scripted"]``: ``scene`` (the stool's top, a 5 cm slab 0.3 × 0.3 m under the pelvis, whose height is
     the perched pelvis geom's lowest point), ``perch_s`` (the perch's [start, end] in s)."""

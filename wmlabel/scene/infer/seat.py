@@ -1,4 +1,5 @@
-"""The seat fitter: a horizontal box top under a resting pelvis / hips, standing on the ground.
+"""The seat fitter: a horizontal box top under a resting pelvis / hips (on the buttocks when the feet are off the
+ground), standing on the ground or, when the legs pass under it, its top slab.
 
 Frames: the robot's world frame (Z-up, metres, ground z = 0).
 """
@@ -21,9 +22,9 @@ HEIGHT_TRIES = 8
 
 def fit_seat(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg: InferConfig) -> Candidate:
     """A horizontal seat under the seat bodies resting in frames [s, e). A body that rests with its feet off the
-    ground rests on something under its buttocks: then the seat is anchored there (:func:`fit_perch`), and only
-    when that gives no usable seat on the seat bodies' lowest points (:func:`fit_seat_on_lowest`, the only fit
-    while a foot is on the ground), whichever is the more confident."""
+    ground rests on something under its buttocks: the seat is then anchored there (:func:`fit_perch`). With a foot
+    on the ground, or when the perch gives no usable seat, it is fitted on the seat bodies' lowest points
+    (:func:`fit_seat_on_lowest`); of a failed perch and that, the more confident is returned."""
     perch = None
     if cfg.perch_reach_m > 0.0 and feet_off_ground(kin, np.arange(s, e), cfg) >= 0.5:
         perch = fit_perch(kin, s, e, extra_support_xy, cfg)
@@ -140,9 +141,12 @@ def fit_perch(kin: Kinematics, s: int, e: int, extra_support_xy: np.ndarray, cfg
     if h < cfg.min_height_above_ground_m:
         return Candidate("seat", {**ev, "height_m": round(h, 4), "confidence": 0.0}, reason="rests on the ground")
     own_low = np.median(kin.sample_pos_m[s:e, own, 2] - kin.sample_radius_m[own], axis=0)
+    is_anc = np.isin(own, anc)
+    anc_min = float(own_low[is_anc].min())  # the anchor sample that sets the height (≈ h)
     touching = (own_low >= h - cfg.penetration_tolerance_m) & (own_low <= h + cfg.contact_tolerance_m)
+    touching |= is_anc & (own_low <= anc_min + 0.005)
     t_smp = own[touching]
-    lowest = np.flatnonzero(np.isin(t_smp, anc) & (own_low[touching] <= h + 0.005))
+    lowest = np.flatnonzero(is_anc[touching] & (own_low[touching] <= anc_min + 0.005))
     need = support_need(kin, np.arange(s, e), extra_support_xy, cfg)
     heading = horizontal(np.median(kin.body_rot[s:e, kin.body_id(anchor)][:, :, 0], axis=0))
     up = np.array([0.0, 0.0, 1.0])
