@@ -5,7 +5,9 @@ trace in the motion itself: a non-foot body that stays still, above the ground, 
 not hold itself up on its feet, is resting on something. This module turns such rests into boxes:
 
 - **seat** — a horizontal top under a resting pelvis / hips / thighs, at the lowest point of their
-  collision geoms (sphere or capsule surface, not the body origin); the box stands on the ground.
+  collision geoms (sphere or capsule surface, not the body origin), or, when the feet are off the ground
+  (a perch on a high stool), at the lowest point of the pelvis geom (the buttocks); the box stands on the
+  ground, or is its top slab when the legs pass under it.
 - **back** — an inclined slab under a resting, reclined trunk: the plane tangent to the torso
   capsule's back side (orientation from the capsule's axis and the trunk's lateral axis).
 - **wall** — a vertical slab beside a resting shoulder / elbow / hand: the plane tangent to the geom
