@@ -9,7 +9,7 @@ learning curves, the WM gate against the labels over an evaluation episode, and 
 Every step is the ``wmtrain`` command a user would type (printed before it runs); for ``--task sit``:
 
     wmlabel demo --out WORK/demo                                   (only without --labels)
-    wmtrain fit LABELS --out WORK/wm --epochs E
+    wmtrain fit LABELS --out WORK/wm --epochs E &                  (in the background, beside stage 1)
     wmtrain ppo LABELS --clip demo_sit_025cm --num-envs 256 --out WORK/baseline --iterations N1 \
         --aids --residual --gains asap --ankle-feedback 2.5 --no-pushes        (wmtrain ppo's defaults)
     wmtrain ppo ... --out WORK/wm_no_ft --iterations N1+N2 --wm WORK/wm/best.pt
@@ -78,6 +78,22 @@ class Clock:
         self.steps[name] = time.time() - t
         print(f"[{name}: {self.steps[name]:.0f} s; {self.left_s() / 60:.1f} min of the budget left]", flush=True)
 
+    def start(self, name: str, cmd: list[str], env: dict, log: Path) -> tuple[str, subprocess.Popen, float, Path]:
+        """``cmd`` in the background, its output to ``log``; :meth:`wait` for it."""
+        print(f"\n$ {' '.join(cmd)} > {log.name} &", flush=True)
+        log.parent.mkdir(parents=True, exist_ok=True)
+        with open(log, "w") as f:
+            proc = subprocess.Popen(cmd, env=env, stdout=f, stderr=subprocess.STDOUT)
+        return name, proc, time.time(), log
+
+    def wait(self, job: tuple[str, subprocess.Popen, float, Path]) -> None:
+        name, proc, t, log = job
+        if proc.wait() != 0:
+            raise subprocess.CalledProcessError(proc.returncode, proc.args, output=log.read_text()[-2000:])
+        self.steps[name] = time.time() - t
+        print(f"[{name} (in the background, {log.name}): {self.steps[name]:.0f} s; {self.left_s() / 60:.1f} min of "
+              "the budget left]", flush=True)
+
 
 def stage1_env_config(iterations: int, residual: bool, ankle_feedback: float, foot_geoms: str = "box"):
     """The EnvConfig ``wmtrain ppo --aids [--residual] --gains asap --ankle-feedback K --no-pushes`` builds, with the
@@ -93,9 +109,9 @@ def stage1_env_config(iterations: int, residual: bool, ankle_feedback: float, fo
     return cfg.with_training_aids(iterations * PPOConfig().num_steps_per_env)
 
 
-def seconds_per_iteration(labels: Path, clip: str, num_envs: int, work: Path, threads: int,
-                          ankle_feedback: float) -> float:
-    """Seconds per PPO iteration (collection + update) of stage 1 on this machine now: 3 iterations timed."""
+def seconds_per_iteration(labels: Path, clip: str, num_envs: int, work: Path, ankle_feedback: float) -> float:
+    """Seconds per PPO iteration (collection + update) of stage 1 on this machine now: 3 iterations timed after a
+    first one."""
     import contextlib
     import io
 
@@ -103,7 +119,7 @@ def seconds_per_iteration(labels: Path, clip: str, num_envs: int, work: Path, th
 
     from wmtrain.ppo import PPOConfig, make_env, make_runner
 
-    torch.set_num_threads(threads)
+    torch.set_num_threads(1)  # as wmtrain ppo collects; the update takes every core (PPOConfig.update_threads)
     env = make_env(labels, clip, stage1_env_config(1000, True, ankle_feedback), num_envs, "cpu", 0)
     with contextlib.redirect_stdout(io.StringIO()):
         runner = make_runner(env, PPOConfig(save_interval=10**6), work / "calibration", "cpu")
@@ -341,7 +357,8 @@ def tables_md(a, work: Path, clock: Clock, iters: dict, commands: list[str], ckp
                   f"{_fmt(gate['w_mean_while_labels_active'])}."]
     lines += ["", f"## Wall time (budget {a.minutes:.0f} min)", "", "| step | iterations | wall (s) |", "|---|---|---|"]
     lines += [f"| {k} | {iters.get(k, '')} | {v:.0f} |" for k, v in clock.steps.items()]
-    lines += [f"| total (sum of the steps) | | {sum(clock.steps.values()):.0f} |", "", "## Commands", "", "```"]
+    lines += [f"| recipe (the WM fit overlaps stage 1) | | {time.time() - clock.t0:.0f} |", "", "## Commands", "",
+              "```"]
     lines += commands + ["```", ""]
     return "\n".join(lines)
 
@@ -380,16 +397,15 @@ def plan(a, clock: Clock, labels: Path, work: Path) -> tuple[dict, float]:
     n_abl = len(a.ablations) + (1 if a.library else 0)
     if a.iterations is None:
         # The calibration times the first iterations, when episodes are short; later iterations took 1.37x as long.
-        per_it = CALIBRATION_MARGIN * seconds_per_iteration(labels, a.reference, a.num_envs, work, a.threads,
-                                                            a.ankle_feedback)
+        per_it = CALIBRATION_MARGIN * seconds_per_iteration(labels, a.reference, a.num_envs, work, a.ankle_feedback)
         evals = 4 + n_abl + (0 if a.no_sim2sim else 3)  # runs evaluated on 3 conditions each
         fixed_s = 180.0 + 0.3 * a.trials * 3 * evals
         train_s = max(clock.left_s() - fixed_s, 60.0)
         # stage 1 + WM w/o ft (N1 + N2, gated) + fine-tune (N2, gated) + ablations (N1 each) = train_s
         units = 1.0 + WM_COST * (1.0 + 2.0 * a.ft_ratio) + n_abl
         n1 = max(5, int(train_s / per_it / units))
-        print(f"calibration: {per_it:.2f} s per iteration of {a.num_envs} envs; {train_s / 60:.1f} min for "
-              f"training", flush=True)
+        print(f"calibration: {per_it:.2f} s per iteration of {a.num_envs} envs (x{WM_COST} with the WM gate); "
+              f"{train_s / 60:.1f} min for training", flush=True)
     else:
         n1 = a.iterations
     n2 = max(1, int(round(a.ft_ratio * n1)))
@@ -418,12 +434,18 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
         commands.append(" ".join(Path(c).name if i == 0 else shown(c) for i, c in enumerate(cmd)))
         clock.run(name, [str(c) for c in cmd], env)
 
+    def start(name, cmd, log):
+        commands.append(" ".join(Path(c).name if i == 0 else shown(c) for i, c in enumerate(cmd)) + " &")
+        return clock.start(name, [str(c) for c in cmd], env, log)
+
     labels = a.labels
     if labels is None:
         labels = work / "demo" / "labels"
         if not labels.is_dir():
             run("demo labels", wmlabel + ["demo", "--out", work / "demo"])
-    run("WM fit", wmtrain + ["fit", labels, "--out", work / "wm", "--epochs", a.wm_epochs, "--restart"])
+    # The WM fit (one CPU thread) runs beside the calibration and stage 1, which do not need it.
+    wm_job = start("WM fit", wmtrain + ["fit", labels, "--out", work / "wm", "--epochs", a.wm_epochs, "--restart"],
+                   work / "wm_fit.log")
     wm = work / "wm" / "best.pt"
     iters, per_it = plan(a, clock, labels, work)
     n1, n2 = iters["stage 1"], iters["fine-tune"]
@@ -435,6 +457,7 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
         shutil.rmtree(work / d, ignore_errors=True)
     out = {k: work / k for k in ("baseline", "wm_no_ft", "wm_ft")}
     run("stage 1", wmtrain + ["ppo", *common, "--out", out["baseline"], "--iterations", n1, "--save-interval", save])
+    clock.wait(wm_job)
     nw = iters["WM w/o ft"]
     run("WM w/o ft", wmtrain + ["ppo", *common, "--out", out["wm_no_ft"], "--iterations", nw, "--wm", wm,
                                 "--save-interval", nw])

@@ -16,6 +16,7 @@ from wmlabel.errors import InputError
 from wmtrain.rl import rsl_adapter as rsl
 from wmtrain.rl.checkpoints import checkpoints
 from wmtrain.rl.config import PPOConfig
+from wmtrain.rl.update_threads import ThreadChooser
 from wmtrain.runs import make_runner
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -335,24 +336,41 @@ def test_the_critic_keeps_training_after_the_actors_kl_stop(g1):
     assert after_own < 0.5 * after_shared
 
 
-@pytest.mark.parametrize("update_threads", [2, 0])
-def test_the_update_takes_its_own_threads_and_gives_the_callers_back(g1, update_threads):
+def test_the_update_takes_its_own_threads_and_gives_the_callers_back(g1):
     """Collection runs with the caller's torch threads (the physics has the cores); the PPO update, while the
-    physics idles, with ``update_threads`` (0: every core); afterwards the caller's setting is back."""
-    cfg = PPOConfig(**{**TINY.__dict__, "update_threads": update_threads})
-    runner = _runner(g1, cfg=cfg)
-    alg = runner.alg
-    seen = []
-    step = alg.optimizer.step
+    physics idles, with ``update_threads``; afterwards the caller's setting is back. With 0 the first two updates
+    probe one thread and every core."""
+    seen = {}
+    for fixed in (2, 0):
+        runner = _runner(g1, cfg=PPOConfig(**{**TINY.__dict__, "update_threads": fixed}))
+        alg, step, seen[fixed] = runner.alg, runner.alg.optimizer.step, []
 
-    def stepping():
-        seen.append(torch.get_num_threads())
-        return step()
+        def stepping(alg=alg, step=step, out=seen[fixed]):
+            out.append((alg.threads.count, torch.get_num_threads()))
+            return step()
 
-    alg.optimizer.step = stepping
-    runner.learn(1)
-    assert seen and set(seen) == {update_threads or os.cpu_count()}
-    assert torch.get_num_threads() == 1  # the one_torch_thread fixture's setting
+        alg.optimizer.step = stepping
+        runner.learn(2)
+        assert torch.get_num_threads() == 1  # the one_torch_thread fixture's setting
+    assert {n for _, n in seen[2]} == {2}
+    assert {n for k, n in seen[0] if k == 0} == {1} and {n for k, n in seen[0] if k == 1} == {os.cpu_count()}
+
+
+def test_the_thread_chooser_keeps_the_faster_and_measures_again():
+    """One thread and every core are each timed once per period; the faster is kept until the next probes."""
+    ch = ThreadChooser(0, cores=4, period=5)
+    times = {1: 2.0, 4: 1.0}  # an idle machine: every core is faster
+    used = []
+    for _ in range(10):
+        n = ch.threads()
+        used.append(n)
+        ch.record(n, times[n])
+        if ch.count == 5:
+            times = {1: 1.0, 4: 3.0}  # another job takes a core
+    assert used == [1, 4, 4, 4, 4, 1, 4, 1, 1, 1]
+    assert ThreadChooser(3, cores=4).threads() == 3 and ThreadChooser(0, cores=1).candidates() == (1,)
+    with pytest.raises(ValueError):
+        ThreadChooser(-1)
 
 
 def test_update_threads_must_be_a_count():

@@ -38,9 +38,8 @@ class PPOConfig:
     clip_value_loss: bool = True
     num_learning_epochs: int = 5
     num_mini_batches: int = 4
-    # torch CPU threads of the PPO update (0 = every core): the physics threads idle while the networks learn, so
-    # the update takes the cores collection used; collection keeps the caller's setting (docs/env.md "Where the
-    # time goes").
+    # torch CPU threads of the PPO update; 0 = one or every core, whichever is faster on this machine now (timed
+    # every 50 updates: rl/update_threads.py). Collection keeps the caller's setting (docs/env.md "PPO").
     update_threads: int = 0
     clip_param: float = 0.2
     gamma: float = 0.99
@@ -59,7 +58,7 @@ class PPOConfig:
             and (isinstance(getattr(self, f.name), bool) or getattr(self, f.name) < 1)
         ]
         if isinstance(self.update_threads, bool) or not isinstance(self.update_threads, int) or self.update_threads < 0:
-            problems.append("update_threads must be an integer >= 0 (0 = every core)")
+            problems.append("update_threads must be an integer >= 0 (0 = chosen by the clock)")
         problems += [
             f"{f.name} must be a finite number >= 0"
             for f in fields(self)

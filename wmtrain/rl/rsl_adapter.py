@@ -32,6 +32,7 @@ import io
 import itertools
 import os
 import re
+import time
 from importlib.metadata import version
 from pathlib import Path
 
@@ -45,6 +46,7 @@ from wmlabel.safe_load import load_torch
 from wmtrain.state_check import check_state_dict, network_io
 
 from .distributed import dist_info
+from .update_threads import ThreadChooser
 
 RSL_RL_VERSION = version("rsl-rl-lib")
 RSL_RL_MAJOR = int(RSL_RL_VERSION.split(".")[0])
@@ -241,15 +243,16 @@ class KLStopPPO(PPO):
     2 × desired_kl, × 1.5 below desired_kl / 2, within [1e-5, 1e-2]) is applied here to the actor's group only;
     after a stop the critic alone takes the remaining mini-batches (value loss only). ``critic_learning_rate = 0``
     is rsl_rl's shared rate and joint steps (with the stop, the critic stops too).
-    The update runs with ``update_threads`` torch threads (0: every core) and gives the caller's setting back.
+    The update runs with ``update_threads`` torch threads (0: one or every core, whichever the clock says is
+    faster, :class:`~wmtrain.rl.update_threads.ThreadChooser`) and gives the caller's setting back.
     Under several processes the KL is averaged over the ranks, so all stop at the same step. ``update_steps``,
     ``critic_steps`` and ``update_kl`` hold the last update's actor steps, critic steps and measured KL."""
 
     def __init__(self, *args, kl_stop: float = 0.0, critic_learning_rate: float = 0.0, update_threads: int = 1,
                  **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        # 0 = every core, shared among the processes of a distributed run
-        self.update_threads = int(update_threads) or max(1, (os.cpu_count() or 1) // dist_info()[2])
+        # 0 = chosen by the clock between one thread and this process's share of the cores (update_threads.py)
+        self.threads = ThreadChooser(int(update_threads), max(1, (os.cpu_count() or 1) // dist_info()[2]))
         if not kl_stop >= 0.0 or not critic_learning_rate >= 0.0:
             raise ValueError(f"kl_stop and critic_learning_rate must be >= 0, got {kl_stop}, {critic_learning_rate}")
         self.kl_stop = float(kl_stop)
@@ -354,14 +357,16 @@ class KLStopPPO(PPO):
         self._adaptive = schedule == "adaptive"
         if self.separate_critic:
             self.schedule = "fixed"  # the rule runs in the generator, on the actor's group only
-        threads = torch.get_num_threads()
-        torch.set_num_threads(self.update_threads)  # the physics is idle during the update
+        callers, n = torch.get_num_threads(), self.threads.threads()
+        torch.set_num_threads(n)  # the physics is idle during the update
+        t0 = time.perf_counter()
         try:
             loss, stats = super().update()
         finally:
             del storage.mini_batch_generator  # the class's method again
             self.schedule = schedule
-            torch.set_num_threads(threads)
+            torch.set_num_threads(callers)
+        self.threads.record(n, time.perf_counter() - t0)
         planned = self.num_learning_epochs * self.num_mini_batches
         value_sum = loss.get("value", 0.0) * planned + extra_value[0]
         loss = {k: v * planned / max(self.update_steps, 1) for k, v in loss.items()}
@@ -369,6 +374,7 @@ class KLStopPPO(PPO):
         stats["Optimizer/update_steps"] = float(self.update_steps)
         stats["Optimizer/critic_steps"] = float(self.critic_steps)
         stats["Optimizer/update_kl"] = self.update_kl
+        stats["Performance/update_threads"] = float(n)
         return loss, stats
 
     def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
