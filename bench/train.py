@@ -443,11 +443,11 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
         labels = work / "demo" / "labels"
         if not labels.is_dir():
             run("demo labels", wmlabel + ["demo", "--out", work / "demo"])
-    # The WM fit (one CPU thread) runs beside the calibration and stage 1, which do not need it.
+    iters, per_it = plan(a, clock, labels, work)  # calibrated on the idle machine, before the WM fit starts
+    # The WM fit (one CPU thread) runs beside stage 1, which does not need it.
     wm_job = start("WM fit", wmtrain + ["fit", labels, "--out", work / "wm", "--epochs", a.wm_epochs, "--restart"],
                    work / "wm_fit.log")
     wm = work / "wm" / "best.pt"
-    iters, per_it = plan(a, clock, labels, work)
     n1, n2 = iters["stage 1"], iters["fine-tune"]
     flags = ["--num-envs", a.num_envs, "--aids", "--gains", "asap", "--no-pushes"]
     common = [labels, "--clip", a.reference, *flags, "--residual", "--ankle-feedback", a.ankle_feedback]

@@ -368,6 +368,21 @@ def test_the_thread_chooser_keeps_the_faster_and_measures_again():
         if ch.count == 5:
             times = {1: 1.0, 4: 3.0}  # another job takes a core
     assert used == [1, 4, 4, 4, 4, 1, 4, 1, 1, 1]
+
+
+def test_the_thread_chooser_measures_again_at_once_when_the_kept_choice_slows_down():
+    """A job that takes a core in mid-period makes every core far slower than one thread was: the chooser does not
+    wait for the period's end to probe again."""
+    ch = ThreadChooser(0, cores=2, period=50)
+    times = {1: 2.0, 2: 1.0}
+    used = []
+    for i in range(8):
+        if i == 3:
+            times = {1: 2.0, 2: 9.0}  # every core now waits for the busy one
+        n = ch.threads()
+        used.append(n)
+        ch.record(n, times[n])
+    assert used == [1, 2, 2, 2, 1, 2, 1, 1]
     assert ThreadChooser(3, cores=4).threads() == 3 and ThreadChooser(0, cores=1).candidates() == (1,)
     with pytest.raises(ValueError):
         ThreadChooser(-1)

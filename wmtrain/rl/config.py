@@ -26,7 +26,7 @@ class PPOConfig:
     noise_correlation: float = 0.9
     learning_rate: float = 3e-5  # BeyondMimic: 1e-3; docs/results.md "PPO step size" for why smaller here
     schedule: str = "adaptive"
-    desired_kl: float = 0.01
+    desired_kl: float = 0.02  # rsl_rl: 0.01; docs/results.md "A larger trust region" for the measurement
     # An update ends once its KL from the rollout's policy exceeds kl_stop × desired_kl (rsl_adapter.KLStopPPO;
     # 0 = rsl_rl's update, every epoch whatever the KL): docs/results.md "Keeping what is learned".
     kl_stop: float = 1.5

@@ -5,7 +5,8 @@ While the networks learn the physics threads idle, so on a machine of its own th
 same parallel regions wait for a thread whose core is taken, and every core is slower than one (1.72 → 2.71 s with
 one core busy). The arithmetic does not depend on the thread count, so the choice can be made by the clock:
 :class:`ThreadChooser` times the update with one thread and with every core once every ``period`` updates and keeps
-the faster until the next pair of probes.
+the faster until the next pair of probes, or until the kept one becomes ``slack`` times slower than the other was
+(another job started: probe again at once).
 """
 
 from __future__ import annotations
@@ -17,9 +18,10 @@ class ThreadChooser:
     """Threads for each PPO update: ``fixed`` > 0 always; ``fixed = 0`` chooses between 1 and ``cores`` by the
     measured update time, re-measured every ``period`` updates (the load of a shared machine changes)."""
 
-    def __init__(self, fixed: int = 0, cores: int | None = None, period: int = 50) -> None:
-        if fixed < 0 or period < 2:
-            raise ValueError(f"fixed must be >= 0 and period >= 2, got {fixed}, {period}")
+    def __init__(self, fixed: int = 0, cores: int | None = None, period: int = 50, slack: float = 1.5) -> None:
+        if fixed < 0 or period < 2 or not slack > 1.0:
+            raise ValueError(f"fixed must be >= 0, period >= 2 and slack > 1, got {fixed}, {period}, {slack}")
+        self.slack = float(slack)
         self.fixed = int(fixed)
         self.cores = max(1, int(cores if cores is not None else (os.cpu_count() or 1)))
         self.period = int(period)
@@ -49,3 +51,7 @@ class ThreadChooser:
             self._probe_s[threads] = float(seconds)
             if k == len(cand) - 1:
                 self.chosen = min(cand, key=lambda n: self._probe_s.get(n, float("inf")))
+            return
+        others = [t for n, t in self._probe_s.items() if n != threads]
+        if others and seconds > self.slack * min(others):
+            self.count += -self.count % self.period  # the next update starts a new pair of probes
