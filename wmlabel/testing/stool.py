@@ -11,6 +11,27 @@ from wmlabel.motion import RobotMotion
 from wmlabel.testing.scripted import _motion, _smoothstep, sit_motion
 
 
+def _poses(profile, fps: float, hip_flex_rad: float, knee_rad: float, seated: bool):
+    """(standing motion, joint names, standing pose, perched pose): the perch folds hips and knees of the standing
+    pose (``seated``: of the end of the 0.25 m sit, trunk and arms included), ankles level."""
+    base = sit_motion(profile, 0.25, fps)  # its standing pose, trunk and arms
+    names = list(profile.joint_names)
+    stand = base.dof_pos_rad[0]
+    perch = (base.dof_pos_rad[-1] if seated else stand).copy()
+    for side in ("left", "right"):
+        perch[names.index(f"{side}_hip_pitch")] = -hip_flex_rad
+        perch[names.index(f"{side}_knee")] = knee_rad
+        perch[names.index(f"{side}_ankle_pitch")] = 0.0
+    return base, names, stand, perch
+
+
+def _stool_top(kin, mid: int) -> tuple[float, np.ndarray]:
+    """(lowest point of the pelvis geom, pelvis origin) at frame ``mid`` of ``kin``."""
+    smp = np.isin(kin.sample_geom, kin.geoms_of(["pelvis"]))
+    low = float((kin.sample_pos_m[mid, smp, 2] - kin.sample_radius_m[smp]).min())
+    return low, kin.body_pos_m[mid, kin.body_id("pelvis")]
+
+
 def stool_motion(
     profile,
     seat_height_m: float = 0.60,
@@ -32,14 +53,7 @@ def stool_motion(
     from wmlabel.scene.infer.kinematics import forward_kinematics
     from wmlabel.scene.model import Box, Scene
 
-    base = sit_motion(profile, 0.25, fps)  # its standing pose, trunk and arms
-    names = list(profile.joint_names)
-    stand = base.dof_pos_rad[0]
-    perch = base.dof_pos_rad[-1].copy()
-    for side in ("left", "right"):
-        perch[names.index(f"{side}_hip_pitch")] = -hip_flex_rad
-        perch[names.index(f"{side}_knee")] = knee_rad
-        perch[names.index(f"{side}_ankle_pitch")] = 0.0
+    base, names, stand, perch = _poses(profile, fps, hip_flex_rad, knee_rad, seated=True)
     T = int(round(8.0 * fps))
     t = np.arange(T) / fps
     w = _smoothstep(t - 1.0) * (t < 7.0) + _smoothstep(8.0 - t) * (t >= 7.0)
@@ -47,12 +61,9 @@ def stool_motion(
     root = np.tile(base.root_pos_m[0], (T, 1))
     quat = np.tile(base.root_quat_wxyz[0], (T, 1))
     probe = forward_kinematics(_motion(profile, clip_id, fps, root, quat, dof, {}), profile)
-    mid = int(round(4.0 * fps))
-    smp = np.isin(probe.sample_geom, probe.geoms_of(["pelvis"]))
-    low = float((probe.sample_pos_m[mid, smp, 2] - probe.sample_radius_m[smp]).min())
+    low, centre = _stool_top(probe, int(round(4.0 * fps)))
     root[:, 2] += np.clip(1.6 * w, 0.0, 1.0) * (seat_height_m - low)  # up first ...
     root[:, 0] += approach_m * (1.0 - w)  # ... then back over the top
-    centre = probe.body_pos_m[mid, probe.body_id("pelvis")]
     stool = Box("stool", [float(centre[0]), 0.0, seat_height_m - 0.025], [0.15, 0.15, 0.025], kind="chair")
     scene = Scene(name="stool", boxes=[stool])
     scripted = {"kind": "stool", "scene": scene.to_dict(), "perch_s": [2.0, 7.0]}
@@ -84,14 +95,7 @@ def edge_perch_motion(
     from wmlabel.scene.infer.kinematics import forward_kinematics
     from wmlabel.scene.model import Box, Scene
 
-    base = sit_motion(profile, 0.25, fps)  # its standing pose, trunk and arms
-    names = list(profile.joint_names)
-    stand = base.dof_pos_rad[0]
-    perch = stand.copy()
-    for side in ("left", "right"):
-        perch[names.index(f"{side}_hip_pitch")] = -hip_flex_rad
-        perch[names.index(f"{side}_knee")] = knee_rad
-        perch[names.index(f"{side}_ankle_pitch")] = 0.0
+    base, names, stand, perch = _poses(profile, fps, hip_flex_rad, knee_rad, seated=False)
     perch[names.index("right_shoulder_pitch")] = hand_pitch_rad
     perch[names.index("right_shoulder_roll")] = -0.3
     T = int(round(7.0 * fps))
@@ -104,10 +108,7 @@ def edge_perch_motion(
     root[:, 0] += approach_m * (1.0 - fold)
     root[:, 2] -= sink_m * sink
     kin = forward_kinematics(_motion(profile, clip_id, fps, root, quat, dof, {}), profile)
-    mid = int(round(4.0 * fps))
-    smp = np.isin(kin.sample_geom, kin.geoms_of(["pelvis"]))
-    top = float((kin.sample_pos_m[mid, smp, 2] - kin.sample_radius_m[smp]).min())
-    centre = kin.body_pos_m[mid, kin.body_id("pelvis")]
+    top, centre = _stool_top(kin, int(round(4.0 * fps)))
     stool = Box("stool", [float(centre[0]), 0.0, top - 0.025], [0.15, 0.15, 0.025], kind="chair")
     scene = Scene(name="edge_perch", boxes=[stool])
     scripted = {"kind": "stool", "scene": scene.to_dict(), "perch_s": [2.4, 5.0]}
