@@ -250,7 +250,7 @@ def test_kl_stop_bounds_how_far_one_update_moves_the_policy(g1, kl_stop):
     floor), rsl_rl's 5 epochs x 4 mini-batches move the policy several times the KL target from the rollout's;
     the KL stop ends the update near kl_stop x desired_kl (docs/results.md "Keeping what is learned")."""
     torch.manual_seed(0)
-    cfg = PPOConfig(num_steps_per_env=8, learning_rate=3e-5, schedule="fixed", kl_stop=kl_stop,
+    cfg = PPOConfig(num_steps_per_env=8, learning_rate=3e-5, schedule="fixed", kl_stop=kl_stop, desired_kl=0.01,
                     actor_hidden_dims=(32,), critic_hidden_dims=(32,), save_interval=10**6,
                     obs_normalization=False)  # the normaliser refits after the update: measure the steps alone
     runner = make_runner(make_env(g1, quiet_cfg(), num_envs=8, num_frames=40), cfg, None, "cpu", quiet=True)
