@@ -119,7 +119,8 @@ def seconds_per_iteration(labels: Path, clip: str, num_envs: int, work: Path, an
 
     from wmtrain.ppo import PPOConfig, make_env, make_runner
 
-    torch.set_num_threads(1)  # as wmtrain ppo collects; the update takes every core (PPOConfig.update_threads)
+    callers = torch.get_num_threads()
+    torch.set_num_threads(1)  # as wmtrain ppo collects; the update chooses its own (PPOConfig.update_threads)
     env = make_env(labels, clip, stage1_env_config(1000, True, ankle_feedback), num_envs, "cpu", 0)
     with contextlib.redirect_stdout(io.StringIO()):
         runner = make_runner(env, PPOConfig(save_interval=10**6), work / "calibration", "cpu")
@@ -127,6 +128,7 @@ def seconds_per_iteration(labels: Path, clip: str, num_envs: int, work: Path, an
         t = time.time()
         runner.learn(3)
     env.close()
+    torch.set_num_threads(callers)
     shutil.rmtree(work / "calibration", ignore_errors=True)
     return (time.time() - t) / 3
 
@@ -430,12 +432,15 @@ def run_steps(a, clock: Clock, work: Path, commands: list[str]) -> tuple[Path, d
                 return str(Path(name) / c.relative_to(root.resolve()))
         return str(c)
 
+    def as_shown(cmd) -> str:
+        return " ".join(Path(c).name if i == 0 else shown(c) for i, c in enumerate(cmd))
+
     def run(name, cmd):
-        commands.append(" ".join(Path(c).name if i == 0 else shown(c) for i, c in enumerate(cmd)))
+        commands.append(as_shown(cmd))
         clock.run(name, [str(c) for c in cmd], env)
 
     def start(name, cmd, log):
-        commands.append(" ".join(Path(c).name if i == 0 else shown(c) for i, c in enumerate(cmd)) + " &")
+        commands.append(as_shown(cmd) + " &")
         return clock.start(name, [str(c) for c in cmd], env, log)
 
     labels = a.labels

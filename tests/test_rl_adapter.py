@@ -5,6 +5,7 @@ An rsl-rl-lib upgrade that changes one of them fails here, by name, rather than 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import types
 
@@ -166,7 +167,6 @@ def test_default_learning_rate_keeps_the_first_update_near_the_kl_target(g1, mon
 
 
 def test_ppo_config_from_a_run_json_table_refuses_unknown_keys_and_bad_values(tmp_path):
-    import dataclasses
     import json
 
     table = json.loads(json.dumps(dataclasses.asdict(TINY)))  # as run.json stores it: tuples become lists
@@ -342,7 +342,7 @@ def test_the_update_takes_its_own_threads_and_gives_the_callers_back(g1):
     probe one thread and every core."""
     seen = {}
     for fixed in (2, 0):
-        runner = _runner(g1, cfg=PPOConfig(**{**TINY.__dict__, "update_threads": fixed}))
+        runner = _runner(g1, cfg=dataclasses.replace(TINY, update_threads=fixed))
         alg, step, seen[fixed] = runner.alg, runner.alg.optimizer.step, []
 
         def stepping(alg=alg, step=step, out=seen[fixed]):
